@@ -1,0 +1,83 @@
+# libsonarmap, firmware_sim, the Python bridge and their tests.
+# Every tool can be overridden: make CC=clang PYTHON=python3.12
+
+ifeq ($(origin CC),default)
+CC      = gcc
+endif
+AR      ?= ar
+PYTHON  ?= python3
+VENV    ?= .venv
+BUILD   ?= build
+
+WARN_TEST = -std=c99 -Wall -Wextra -Werror -pedantic -Wmissing-prototypes -Wshadow
+WARN     = -std=c99 -Wall -Wextra -Werror -pedantic -Wmissing-prototypes \
+           -Wshadow -Wdouble-promotion
+CFLAGS  ?= -O2
+CPPFLAGS += -Iinclude
+ALL_CFLAGS = $(WARN) $(CFLAGS) -fPIC
+
+LIB_SRC  = $(wildcard src/*.c)
+LIB_OBJ  = $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
+LIB_HDR  = include/sonarmap.h src/sm_internal.h
+
+VPY      = $(VENV)/bin/python
+STAMP    = $(VENV)/.sonarbridge-installed
+PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/')
+
+.PHONY: all lib test test-c test-py demo help clean
+
+all: lib ## build build/libsonarmap.so and build/libsonarmap.a
+
+lib: $(BUILD)/libsonarmap.so $(BUILD)/libsonarmap.a
+
+$(BUILD)/obj/%.o: src/%.c $(LIB_HDR)
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(ALL_CFLAGS) -c $< -o $@
+
+$(BUILD)/libsonarmap.a: $(LIB_OBJ)
+	$(AR) rcs $@ $^
+
+$(BUILD)/libsonarmap.so: $(LIB_OBJ)
+	$(CC) -shared -o $@ $^ -lm
+
+# ---- tests -----------------------------------------------------------------
+
+C_TESTS = $(BUILD)/test_core
+
+$(BUILD)/test_core: tests/c/test_core.c tests/c/alg1.c tests/c/alg1.h $(BUILD)/libsonarmap.a
+	$(CC) $(CPPFLAGS) -Itests/c $(WARN_TEST) $(CFLAGS) tests/c/test_core.c tests/c/alg1.c \
+	    $(BUILD)/libsonarmap.a -lm -o $@
+
+test-c: $(C_TESTS) $(BUILD)/libsonarmap.so ## run the C tests
+	@for t in $(C_TESTS); do echo "== $$t"; $$t || exit 1; done
+
+$(VENV)/bin/python:
+	$(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q -r python/requirements-dev.txt
+
+# Reinstall the bindings whenever the C core or the package changes.
+$(STAMP): $(VENV)/bin/python $(LIB_SRC) $(LIB_HDR) $(PY_SRC)
+	$(VPY) -m pip install -q --no-build-isolation ./python
+	@touch $@
+
+venv: $(STAMP) ## create .venv with sonarbridge and the test tools
+
+test-py: lib $(STAMP) ## run pytest
+	$(VPY) -m pytest -q tests/python
+
+test: all test-c test-py ## build everything and run every test
+
+# ---- demo ------------------------------------------------------------------
+
+demo: all $(STAMP) ## map a simulated room and write map.pgm/.yaml/.png
+	$(VPY) -m sonarbridge.demo --out map.pgm
+
+# ---- misc ------------------------------------------------------------------
+
+help: ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
+	    awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
+
+clean: ## remove build outputs (keeps .venv)
+	rm -rf $(BUILD) python/build python/*.egg-info

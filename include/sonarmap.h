@@ -1,0 +1,365 @@
+/*
+ * sonarmap.h -- occupancy-grid mapping for wide-beam sonar rings.
+ *
+ * One header, the whole public API. libsonarmap is C99, float32, and never
+ * allocates: the grid's cells and a scratch workspace belong to the caller
+ * (a static array on a microcontroller, a numpy buffer on a host). No
+ * function keeps state outside the objects you pass it, so two mappers in
+ * two threads never interfere.
+ *
+ * Two mapping methods share one grid and one cone rasteriser:
+ *   - SM_METHOD_FM:  gradient ascent on the likelihood of a forward sensor
+ *                    model (Ma et al., "Real Time Probabilistic Mapping for
+ *                    Sonar Sensor by Optimization"), with an exact O(N)
+ *                    gradient instead of the paper's O(N^2) Algorithm 1.
+ *   - SM_METHOD_ISM: the classic inverse-sensor-model log-odds update
+ *                    (Elfes/Moravec), the baseline the paper compares with.
+ *
+ * Units: metres, radians, seconds. Map cells hold logits (log-odds,
+ * a = log(p / (1 - p))). Angles are counter-clockwise from the world x axis.
+ * Row 0 of the grid is the row at the lowest y.
+ *
+ * Errors: every function that can fail returns an int: SM_OK (0) or a
+ * negative sm_status. On failure nothing the caller owns is modified
+ * unless the comment says otherwise. sm_strerror() names each code.
+ */
+#ifndef SONARMAP_H
+#define SONARMAP_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- Version ---------------------------------------------------------- */
+
+/* Major changes break the API or the wire format; minor ones add to it. */
+#define SM_VERSION_MAJOR 0
+#define SM_VERSION_MINOR 1
+
+/* ---- Compile-time limits ---------------------------------------------- */
+/* Override with -D on the compiler line; the library, the Python bindings
+ * and your code must agree, so build them all with the same values. */
+
+/* Most sensors in one rig. Sets the size of sm_rig and of a decoded frame.
+ * 32 covers a Pioneer with front and rear rings plus spares. */
+#ifndef SM_MAX_SENSORS
+#define SM_MAX_SENSORS 32
+#endif
+
+/* Most grid cells inside one sensor cone. Sets the workspace size
+ * (sm_workspace, 36 bytes per cell). A 90 degree cone of 3 m at 0.1 m
+ * has about 710 cells; at 6 m about 2830. Lower it on small targets:
+ * sm_rig_check() rejects cones that could exceed it. */
+#ifndef SM_MAX_CONE_CELLS
+#define SM_MAX_CONE_CELLS 4096
+#endif
+
+/* Distance bins of the rasteriser's counting sort. More bins make the final
+ * insertion pass shorter; each costs 2 bytes of workspace. */
+#ifndef SM_MAX_DIST_BINS
+#define SM_MAX_DIST_BINS 1024
+#endif
+
+/* Largest range the native frame format can carry, in millimetres; the
+ * value SM_FRAME_NO_ECHO_MM itself means "no echo" (REP-117's +inf). */
+#define SM_FRAME_NO_ECHO_MM 0xFFFF
+
+/* ---- Status codes ----------------------------------------------------- */
+
+/* --- cdef begin --- (the Python bindings read the header from here) */
+
+typedef enum sm_status {
+    SM_OK               =   0, /* success */
+    SM_ERR_NULL         =  -1, /* a required pointer was NULL */
+    SM_ERR_NOT_INIT     =  -2, /* grid or mapper not initialised by its _init */
+    SM_ERR_ARG          =  -3, /* a numeric argument is outside its range */
+    SM_ERR_BUFFER       =  -4, /* a caller buffer is too small */
+    SM_ERR_GRID         =  -5, /* impossible grid geometry */
+    SM_ERR_SENSOR_COUNT =  -6, /* rig or frame sensor count is wrong */
+    SM_ERR_CONE_ANGLE   =  -7, /* cone angle <= 0 or > pi, or not finite */
+    SM_ERR_Z_RANGE      =  -8, /* z_min < 0, or z_max <= z_min, or not finite */
+    SM_ERR_CONE_TOO_BIG =  -9, /* cone may hold more than SM_MAX_CONE_CELLS */
+    SM_ERR_P_HIT        = -10, /* p_hit model outside (0, 1], sigma <= 0 */
+    SM_ERR_PARAM        = -11, /* mapper parameter invalid */
+    SM_ERR_POSE         = -12, /* pose has a NaN or an infinity */
+    SM_ERR_READING      = -13, /* range is NaN or negative */
+    SM_ERR_METHOD       = -14, /* unknown mapping method */
+    SM_ERR_FRAME_SHORT  = -15, /* frame buffer ends before the frame does */
+    SM_ERR_FRAME_SYNC   = -16, /* no sync marker where a frame must start */
+    SM_ERR_FRAME_VERSION= -17, /* frame version not supported */
+    SM_ERR_FRAME_LENGTH = -18, /* length field impossible for its version */
+    SM_ERR_FRAME_CRC    = -19  /* CRC-16 does not match */
+} sm_status;
+
+/* Static, human-readable text for a status code ("unknown status" for
+ * codes this library never returns). Never NULL. */
+const char *sm_strerror(int status);
+
+/* ---- Grid ------------------------------------------------------------- */
+
+/* A rectangular grid of logits in caller-owned memory. Row-major; cell
+ * (col, row) covers world x in [origin_x + col*res, origin_x + (col+1)*res)
+ * and likewise for y, so row 0 is at the lowest y. Fill it with
+ * sm_grid_init(); treat the fields as read-only afterwards. */
+typedef struct sm_grid {
+    float *cells;          /* width*height logits, owned by the caller */
+    int32_t width;         /* cells along x */
+    int32_t height;        /* cells along y */
+    float resolution_m;    /* cell side, metres */
+    float origin_x_m;      /* world x of the grid's lower-left corner */
+    float origin_y_m;      /* world y of the grid's lower-left corner */
+    uint32_t magic;        /* set by sm_grid_init(); detects uninitialised use */
+} sm_grid;
+
+/* Binds `cells` (capacity n_cells floats) to `grid` and sets every cell to
+ * prior_logit. width, height >= 1 and width*height <= n_cells and < 2^31;
+ * resolution > 0; origin and prior finite.
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n_cells too small) or
+ * SM_ERR_GRID (geometry); on failure `grid` and `cells` are untouched. */
+int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
+                 int32_t width, int32_t height, float resolution_m,
+                 float origin_x_m, float origin_y_m, float prior_logit);
+
+/* Sets every cell back to prior_logit (finite). Returns SM_OK,
+ * SM_ERR_NULL, SM_ERR_NOT_INIT or SM_ERR_ARG. */
+int sm_grid_fill(sm_grid *grid, float prior_logit);
+
+/* World point -> cell. Writes col/row of the cell containing (x, y), even
+ * when it lies outside the grid. Returns SM_OK if the cell is inside,
+ * SM_ERR_ARG if outside or (x, y) not finite (col/row untouched when not
+ * finite), SM_ERR_NULL or SM_ERR_NOT_INIT. */
+int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
+                          int32_t *col, int32_t *row);
+
+/* Cell -> world coordinates of its centre. Returns SM_OK, SM_ERR_NULL,
+ * SM_ERR_NOT_INIT or SM_ERR_ARG (cell outside the grid). */
+int sm_grid_cell_to_world(const sm_grid *grid, int32_t col, int32_t row,
+                          float *x_m, float *y_m);
+
+/* Occupancy probabilities sigmoid(logit) of every cell into out[] (the
+ * grid's width*height floats, same layout). Returns SM_OK, SM_ERR_NULL,
+ * SM_ERR_NOT_INIT or SM_ERR_BUFFER. */
+int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out);
+
+/* ---- Rig: the sonar ring ---------------------------------------------- */
+
+/* One sonar transducer. The chance that an occupied cell at bearing phi
+ * off the axis and distance d reflects the beam is
+ *     p_hit = p_max * exp(-phi^2 / (2 sigma_phi^2)) * exp(-falloff * d). */
+typedef struct sm_sensor {
+    float x_m;             /* mount position in the robot frame (x forward) */
+    float y_m;             /* mount position in the robot frame (y left) */
+    float yaw_rad;         /* beam axis in the robot frame */
+    float cone_rad;        /* full opening angle, in (0, pi] */
+    float z_min_m;         /* shortest reading; shorter ones are raised to it */
+    float z_max_m;         /* longest reading; >= z_max means no echo */
+    float p_max;           /* p_hit on the axis, in (0, 1] */
+    float sigma_phi_rad;   /* angular width of p_hit, > 0 */
+    float falloff_per_m;   /* range falloff rate of p_hit, >= 0 (0 = none) */
+} sm_sensor;
+
+typedef struct sm_rig {
+    int32_t n_sensors;     /* 1 .. SM_MAX_SENSORS */
+    sm_sensor sensor[SM_MAX_SENSORS];
+} sm_rig;
+
+/* Fills `rig` with the default ring `paper12`: 12 sensors every 30 degrees
+ * on a 0.25 m circle facing outwards, 90 degree cones, 0.1-3 m, as the
+ * paper's experiments (its Fig. 3 is not in the text; this is our reading).
+ * Returns SM_OK or SM_ERR_NULL. */
+int sm_rig_paper12(sm_rig *rig);
+
+/* Checks a rig against a grid resolution: sensor count, each cone angle,
+ * range limits and p_hit model, and that no cone can hold more than
+ * SM_MAX_CONE_CELLS cells at that resolution. Returns SM_OK or the first
+ * failing code (SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_CONE_ANGLE,
+ * SM_ERR_Z_RANGE, SM_ERR_P_HIT, SM_ERR_CONE_TOO_BIG, SM_ERR_ARG for a
+ * bad resolution or mount pose); *bad_sensor (may be NULL) gets the index of the
+ * offending sensor, or -1. */
+int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor);
+
+/* Upper bound on the cells of one cone at a resolution: the sector grown
+ * by half a cell diagonal (Steiner's formula), divided by a cell's area.
+ * Returns the bound (>= 0) or SM_ERR_ARG for a non-finite or non-positive input. */
+int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m);
+
+/* A pose in the world (robot or sensor): position and heading. */
+typedef struct sm_pose {
+    float x_m;
+    float y_m;
+    float theta_rad;       /* heading, counter-clockwise from world x */
+} sm_pose;
+
+/* ---- Workspace -------------------------------------------------------- */
+
+/* Scratch memory for one update, owned by the caller: declare one
+ * `static sm_workspace ws;` per mapper (36 * SM_MAX_CONE_CELLS +
+ * 2 * SM_MAX_DIST_BINS bytes, about 146 KiB by default). Its contents after a call are those of the last cone, for
+ * inspection; nothing carries over between calls. */
+typedef struct sm_workspace {
+    int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */
+    float dist_m[SM_MAX_CONE_CELLS];      /* distance from the sensor */
+    float bearing_rad[SM_MAX_CONE_CELLS]; /* |angle| off the beam axis */
+    float p_hit[SM_MAX_CONE_CELLS];       /* p_hit of the cell */
+    float logit[SM_MAX_CONE_CELLS];       /* logits gathered from the grid */
+    float grad[SM_MAX_CONE_CELLS];        /* dP/da of the last cone */
+    int32_t tmp_cell[SM_MAX_CONE_CELLS];  /* counting-sort staging */
+    float tmp_dist_m[SM_MAX_CONE_CELLS];
+    float tmp_bearing_rad[SM_MAX_CONE_CELLS];
+    uint16_t bin_count[SM_MAX_DIST_BINS + 1];
+    sm_pose sensor_pose[SM_MAX_SENSORS];  /* world pose of each sensor, last frame */
+    int32_t n_cells;                      /* cells of the last cone */
+} sm_workspace;
+
+/* ---- Poses and the cone rasteriser ----------------------------------- */
+
+/* World pose of `sensor` mounted on a robot at `robot`. Returns SM_OK,
+ * SM_ERR_NULL or SM_ERR_POSE (robot pose not finite); `out` is untouched
+ * on failure. */
+int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
+                         sm_pose *out);
+
+/* p_hit of `sensor` for a cell at distance dist_m and bearing bearing_rad
+ * off the axis (the formula of sm_sensor). Returns 0 for a NULL sensor. */
+float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad);
+
+/* Collects the cells of one cone: every grid cell whose centre lies within
+ * z_max of the sensor and within half the cone angle of its axis, clipped
+ * to the grid, sorted by distance, ties broken by |bearing| and then by
+ * cell index. Fills ws->cell, dist_m, bearing_rad, p_hit and n_cells.
+ * A cone that leaves the grid is clipped, not rejected.
+ * Returns the number of cells (>= 0), or SM_ERR_NULL, SM_ERR_NOT_INIT,
+ * SM_ERR_POSE (sensor pose not finite) or SM_ERR_CONE_TOO_BIG (more than
+ * SM_MAX_CONE_CELLS cells; sm_rig_check() rules this out in advance);
+ * on failure ws->n_cells is 0. The sensor is not validated here. */
+int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
+                      const sm_pose *sensor_pose, sm_workspace *ws);
+
+/* ---- Forward sensor model --------------------------------------------- */
+
+/* Likelihood P(z | cone) and its exact gradient dP/da_i for one cone whose
+ * n cells are given in beam order (nearest first): logit[i] = a_i,
+ * p_hit[i], dist_m[i]. With r_i = sigmoid(a_i), q_i = p_hit_i r_i,
+ * g_i = exp(-(z - d_i)^2 / (2 sigma^2)) / sqrt(2 pi sigma^2) (eq. 12) and
+ * free = (z >= z_max):
+ *     T_n = free,  T_i = q_i g_i + (1 - q_i) T_{i+1},  P = T_0
+ *     U_0 = 1,     U_{i+1} = U_i (1 - q_i)
+ *     dP/da_i = p_hit_i U_i (g_i - T_{i+1}) r_i (1 - r_i)
+ * which equals the paper's eqs. 13-17 in O(n). z may be +inf (no echo).
+ * n may be 0 (P = free). dP_da[] receives n floats; *likelihood gets P.
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n < 0 or > SM_MAX_CONE_CELLS),
+ * SM_ERR_READING (z NaN or negative), SM_ERR_ARG (sigma or z_max not
+ * positive and finite, a logit or distance not finite, p_hit outside
+ * [0, 1]); outputs untouched on failure. */
+int sm_fm_cone_gradient(const float *logit, const float *p_hit,
+                        const float *dist_m, int32_t n, float z_m,
+                        float z_max_m, float sigma_m, float *dP_da,
+                        float *likelihood);
+
+/* ---- Mapper ----------------------------------------------------------- */
+
+typedef enum sm_method {
+    SM_METHOD_FM  = 0,     /* forward model, gradient ascent (the paper) */
+    SM_METHOD_ISM = 1      /* inverse sensor model, log-odds (baseline) */
+} sm_method;
+
+/* Forward-model update: a_i += learning_rate * clip(dP/da_i / P, +-grad_max),
+ * then |a_i| <= logit_max. */
+typedef struct sm_fm_params {
+    float sigma_m;         /* range noise delta of the model (paper: 0.05) */
+    float learning_rate;   /* alpha (paper: 30) */
+    float grad_max;        /* clip of (1/P) dP/da, > 0 */
+    float logit_max;       /* logit clamp, > 0; 9 keeps sigmoid off 0 and 1 */
+    float p_min;           /* readings with P below this are skipped, > 0 */
+} sm_fm_params;
+
+/* Inverse-model update on the same cone: cells nearer than z - width/2 get
+ * l_free * w, cells within width/2 of z get l_occ * w, cells beyond are
+ * untouched; w = exp(-phi^2 / (2 sigma_phi^2)) of the sensor. */
+typedef struct sm_ism_params {
+    float l_occ;           /* logit added for an echo cell (> 0) */
+    float l_free;          /* logit added for a cell the beam crossed (< 0) */
+    float hit_width_m;     /* thickness of the echo arc, > 0 */
+    float logit_min;       /* clamp, < 0 (OctoMap: -2) */
+    float logit_max;       /* clamp, > 0 (OctoMap: 3.5) */
+    int32_t clear_on_no_echo; /* 1: a no-echo reading clears up to z_max */
+} sm_ism_params;
+
+typedef struct sm_params {
+    int32_t method;        /* an sm_method */
+    float prior_logit;     /* every cell's starting logit (0 = p 0.5) */
+    sm_fm_params fm;
+    sm_ism_params ism;
+} sm_params;
+
+/* Fills `params` with the library defaults for `method` (both sub-structs
+ * are filled either way). Returns SM_OK, SM_ERR_NULL or SM_ERR_METHOD. */
+int sm_params_default(sm_params *params, int32_t method);
+
+/* Checks every field of `params`. Returns SM_OK, SM_ERR_NULL,
+ * SM_ERR_METHOD or SM_ERR_PARAM. */
+int sm_params_check(const sm_params *params);
+
+/* Counters a mapper keeps; never reset by the library. */
+typedef struct sm_stats {
+    uint64_t frames;       /* frames applied */
+    uint64_t rejected;     /* calls refused for bad input (map untouched) */
+    uint64_t readings;     /* sensor readings applied */
+    uint64_t no_echo;      /* readings >= z_max or +inf */
+    uint64_t short_reads;  /* readings below z_min, raised to z_min */
+    uint64_t underflow;    /* forward-model readings skipped, P < p_min */
+    uint64_t empty_cones;  /* readings whose cone lies wholly off the grid */
+} sm_stats;
+
+/* A grid, a rig, parameters and a workspace bound together. All memory is
+ * the caller's: `cells` and `ws` must outlive the mapper. Treat the fields
+ * as read-only; `stats` is yours to read at any time. */
+typedef struct sm_mapper {
+    sm_grid grid;
+    sm_rig rig;
+    sm_params params;
+    sm_workspace *ws;
+    sm_stats stats;
+    uint32_t magic;
+} sm_mapper;
+
+/* Sets up a mapper on a width x height grid (see sm_grid_init) with
+ * every cell at params->prior_logit. The rig is copied and checked with
+ * sm_rig_check() against the resolution; params with sm_params_check().
+ * Returns SM_OK or the first failing code; on failure `mapper` and
+ * `cells` are untouched. */
+int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
+                   int32_t width, int32_t height, float resolution_m,
+                   float origin_x_m, float origin_y_m, const sm_rig *rig,
+                   const sm_params *params, sm_workspace *ws);
+
+/* Applies one frame: robot pose and one range per sensor, in rig order,
+ * metres. A range >= the sensor's z_max or +inf means no echo; a range
+ * below z_min is raised to z_min (counted in stats.short_reads). Sensors
+ * are applied one after another (the paper's Algorithm 1).
+ * Everything is validated first: on failure the map is bit for bit as it
+ * was and only stats.rejected changes.
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_SENSOR_COUNT
+ * (n_ranges != rig size), SM_ERR_POSE (pose not finite) or SM_ERR_READING
+ * (a range NaN or negative). */
+int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
+                     const float *ranges_m, int32_t n_ranges);
+
+/* Applies a subset of the rig's sensors (protocols such as ARCOS report
+ * only the sonars that fired): sensor_index[k] names the sensor of
+ * ranges_m[k]. Same rules and returns as sm_mapper_update, plus
+ * SM_ERR_SENSOR_COUNT for an index outside the rig. n may be 0. */
+int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
+                            const int32_t *sensor_index,
+                            const float *ranges_m, int32_t n);
+
+/* --- cdef end --- */
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* SONARMAP_H */

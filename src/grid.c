@@ -1,0 +1,93 @@
+/* The grid: caller-owned logits and world <-> cell conversion. */
+#include "sm_internal.h"
+
+int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
+                 int32_t width, int32_t height, float resolution_m,
+                 float origin_x_m, float origin_y_m, float prior_logit)
+{
+    size_t i, n;
+    if (grid == NULL || cells == NULL)
+        return SM_ERR_NULL;
+    if (width < 1 || height < 1 || !(resolution_m > 0.0f) ||
+        !sm_finite(resolution_m) || !sm_finite(origin_x_m) ||
+        !sm_finite(origin_y_m) || !sm_finite(prior_logit) ||
+        (int64_t)width * height > INT32_MAX)
+        return SM_ERR_GRID;
+    n = (size_t)width * (size_t)height;
+    if (n > n_cells)
+        return SM_ERR_BUFFER;
+    for (i = 0; i < n; i++)
+        cells[i] = prior_logit;
+    grid->cells = cells;
+    grid->width = width;
+    grid->height = height;
+    grid->resolution_m = resolution_m;
+    grid->origin_x_m = origin_x_m;
+    grid->origin_y_m = origin_y_m;
+    grid->magic = SM_GRID_MAGIC;
+    return SM_OK;
+}
+
+int sm_grid_fill(sm_grid *grid, float prior_logit)
+{
+    size_t i, n;
+    if (grid == NULL)
+        return SM_ERR_NULL;
+    if (!sm_grid_ready(grid))
+        return SM_ERR_NOT_INIT;
+    if (!sm_finite(prior_logit))
+        return SM_ERR_ARG;
+    n = (size_t)grid->width * (size_t)grid->height;
+    for (i = 0; i < n; i++)
+        grid->cells[i] = prior_logit;
+    return SM_OK;
+}
+
+int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
+                          int32_t *col, int32_t *row)
+{
+    float fx, fy;
+    if (grid == NULL || col == NULL || row == NULL)
+        return SM_ERR_NULL;
+    if (!sm_grid_ready(grid))
+        return SM_ERR_NOT_INIT;
+    if (!sm_finite(x_m) || !sm_finite(y_m))
+        return SM_ERR_ARG;
+    fx = floorf((x_m - grid->origin_x_m) / grid->resolution_m);
+    fy = floorf((y_m - grid->origin_y_m) / grid->resolution_m);
+    /* Saturate far-away points so the int conversion stays defined. */
+    *col = (int32_t)sm_clampf(fx, -2147483520.0f, 2147483520.0f);
+    *row = (int32_t)sm_clampf(fy, -2147483520.0f, 2147483520.0f);
+    if (*col < 0 || *col >= grid->width || *row < 0 || *row >= grid->height)
+        return SM_ERR_ARG;
+    return SM_OK;
+}
+
+int sm_grid_cell_to_world(const sm_grid *grid, int32_t col, int32_t row,
+                          float *x_m, float *y_m)
+{
+    if (grid == NULL || x_m == NULL || y_m == NULL)
+        return SM_ERR_NULL;
+    if (!sm_grid_ready(grid))
+        return SM_ERR_NOT_INIT;
+    if (col < 0 || col >= grid->width || row < 0 || row >= grid->height)
+        return SM_ERR_ARG;
+    *x_m = grid->origin_x_m + ((float)col + 0.5f) * grid->resolution_m;
+    *y_m = grid->origin_y_m + ((float)row + 0.5f) * grid->resolution_m;
+    return SM_OK;
+}
+
+int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out)
+{
+    size_t i, n;
+    if (grid == NULL || out == NULL)
+        return SM_ERR_NULL;
+    if (!sm_grid_ready(grid))
+        return SM_ERR_NOT_INIT;
+    n = (size_t)grid->width * (size_t)grid->height;
+    if (n_out < n)
+        return SM_ERR_BUFFER;
+    for (i = 0; i < n; i++)
+        out[i] = 1.0f / (1.0f + expf(-grid->cells[i]));
+    return SM_OK;
+}

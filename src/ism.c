@@ -1,0 +1,26 @@
+/* The inverse sensor model: classic log-odds update on the same cone. */
+#include "sm_internal.h"
+
+void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
+                  const sm_sensor *sensor, float z_m, sm_workspace *ws)
+{
+    const int32_t n = ws->n_cells;
+    const int no_echo = z_m >= sensor->z_max_m;
+    const float near_m = z_m - 0.5f * ism->hit_width_m;
+    const float far_m = z_m + 0.5f * ism->hit_width_m;
+    const float k = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
+    int32_t i;
+    if (no_echo && !ism->clear_on_no_echo)
+        return;
+    for (i = 0; i < n; i++) {
+        float d = ws->dist_m[i], b = ws->bearing_rad[i], l;
+        float *a = &grid->cells[ws->cell[i]];
+        if (no_echo || d < near_m)
+            l = ism->l_free;
+        else if (d <= far_m)
+            l = ism->l_occ;
+        else
+            break; /* beam order: every later cell is farther still */
+        *a = sm_clampf(*a + l * expf(-b * b * k), ism->logit_min, ism->logit_max);
+    }
+}

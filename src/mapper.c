@@ -1,0 +1,174 @@
+/* The mapper: parameters, validation of a frame, and one sensor after
+ * another through the chosen update. */
+#include "sm_internal.h"
+
+int sm_params_default(sm_params *params, int32_t method)
+{
+    if (params == NULL)
+        return SM_ERR_NULL;
+    if (method != SM_METHOD_FM && method != SM_METHOD_ISM)
+        return SM_ERR_METHOD;
+    params->method = method;
+    params->prior_logit = 0.0f;
+    params->fm.sigma_m = 0.05f;
+    params->fm.learning_rate = 30.0f;
+    params->fm.grad_max = 0.05f;
+    params->fm.logit_max = 9.0f;
+    params->fm.p_min = 1.0e-30f;
+    /* OctoMap's defaults: hit 0.7, miss 0.4, clamp 0.12 .. 0.97. */
+    params->ism.l_occ = 0.85f;
+    params->ism.l_free = -0.4f;
+    params->ism.hit_width_m = 0.1f;
+    params->ism.logit_min = -2.0f;
+    params->ism.logit_max = 3.5f;
+    params->ism.clear_on_no_echo = 1;
+    return SM_OK;
+}
+
+static int pos(float v) { return sm_finite(v) && v > 0.0f; }
+
+int sm_params_check(const sm_params *params)
+{
+    const sm_fm_params *fm;
+    const sm_ism_params *ism;
+    if (params == NULL)
+        return SM_ERR_NULL;
+    if (params->method != SM_METHOD_FM && params->method != SM_METHOD_ISM)
+        return SM_ERR_METHOD;
+    fm = &params->fm;
+    ism = &params->ism;
+    if (!sm_finite(params->prior_logit))
+        return SM_ERR_PARAM;
+    if (!(fm->sigma_m >= SM_SIGMA_MIN_M) || !pos(fm->sigma_m) ||
+        !pos(fm->learning_rate) || !pos(fm->grad_max) ||
+        !pos(fm->logit_max) || fm->logit_max > 80.0f || !pos(fm->p_min))
+        return SM_ERR_PARAM;
+    if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
+        !pos(-ism->logit_min) || !pos(ism->logit_max) ||
+        (ism->clear_on_no_echo != 0 && ism->clear_on_no_echo != 1))
+        return SM_ERR_PARAM;
+    /* The prior must lie inside the chosen method's clamp. */
+    if (params->method == SM_METHOD_FM
+            ? fabsf(params->prior_logit) > fm->logit_max
+            : (params->prior_logit < ism->logit_min ||
+               params->prior_logit > ism->logit_max))
+        return SM_ERR_PARAM;
+    return SM_OK;
+}
+
+int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
+                   int32_t width, int32_t height, float resolution_m,
+                   float origin_x_m, float origin_y_m, const sm_rig *rig,
+                   const sm_params *params, sm_workspace *ws)
+{
+    sm_grid grid;
+    int rc;
+    if (mapper == NULL || cells == NULL || rig == NULL || params == NULL ||
+        ws == NULL)
+        return SM_ERR_NULL;
+    if ((rc = sm_params_check(params)) != SM_OK)
+        return rc;
+    if (!pos(resolution_m))
+        return SM_ERR_GRID;
+    if ((rc = sm_rig_check(rig, resolution_m, NULL)) != SM_OK)
+        return rc;
+    if ((rc = sm_grid_init(&grid, cells, n_cells, width, height, resolution_m,
+                           origin_x_m, origin_y_m, params->prior_logit)) != SM_OK)
+        return rc;
+    mapper->grid = grid;
+    mapper->rig = *rig;
+    mapper->params = *params;
+    mapper->ws = ws;
+    mapper->stats = (sm_stats){0};
+    mapper->magic = SM_MAPPER_MAGIC;
+    ws->n_cells = 0;
+    return SM_OK;
+}
+
+/* Everything a frame can get wrong is found here, before any cell moves.
+ * Sensor world poses land in ws->sensor_pose[k]. */
+static int check_frame(sm_mapper *m, const sm_pose *robot,
+                       const int32_t *index, const float *ranges_m, int32_t n)
+{
+    int32_t k;
+    sm_pose *sp = m->ws->sensor_pose;
+    for (k = 0; k < n; k++) {
+        int32_t s = index != NULL ? index[k] : k;
+        int rc;
+        if (s < 0 || s >= m->rig.n_sensors)
+            return SM_ERR_SENSOR_COUNT;
+        if (isnan(ranges_m[k]) || ranges_m[k] < 0.0f)
+            return SM_ERR_READING;
+        rc = sm_sensor_world_pose(&m->rig.sensor[s], robot, &sp[k]);
+        if (rc != SM_OK)
+            return rc;
+        if (!sm_finite(sp[k].x_m) || !sm_finite(sp[k].y_m) ||
+            !sm_finite(sp[k].theta_rad))
+            return SM_ERR_POSE;
+    }
+    return SM_OK;
+}
+
+static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
+                  const float *ranges_m, int32_t n)
+{
+    int32_t k;
+    int rc;
+    if (m == NULL)
+        return SM_ERR_NULL;
+    if (m->magic != SM_MAPPER_MAGIC || !sm_grid_ready(&m->grid) || m->ws == NULL)
+        return SM_ERR_NOT_INIT;
+    if (robot == NULL || (n > 0 && ranges_m == NULL))
+        rc = SM_ERR_NULL;
+    else if (!sm_finite(robot->x_m) || !sm_finite(robot->y_m) ||
+        !sm_finite(robot->theta_rad))
+        rc = SM_ERR_POSE;
+    else if (index == NULL ? n != m->rig.n_sensors : (n < 0 || n > SM_MAX_SENSORS))
+        rc = SM_ERR_SENSOR_COUNT;
+    else
+        rc = check_frame(m, robot, index, ranges_m, n);
+    if (rc != SM_OK) {
+        m->stats.rejected++;
+        return rc;
+    }
+    for (k = 0; k < n; k++) {
+        const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
+        float z = ranges_m[k];
+        if (z >= s->z_max_m) {
+            /* No echo. +inf drops the Gaussian term, leaving eq. 11's
+             * free case alone. */
+            z = INFINITY;
+            m->stats.no_echo++;
+        } else if (z < s->z_min_m) {
+            z = s->z_min_m;
+            m->stats.short_reads++;
+        }
+        m->stats.readings++;
+        /* rig_check bounded every cone, so this cannot fail here. */
+        if (sm_cone_rasterize(&m->grid, s, &m->ws->sensor_pose[k], m->ws) <= 0) {
+            m->stats.empty_cones++;
+            continue;
+        }
+        if (m->params.method == SM_METHOD_FM)
+            sm_fm_apply(&m->grid, &m->params.fm, z, s->z_max_m, m->ws, &m->stats);
+        else
+            sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);
+    }
+    m->stats.frames++;
+    return SM_OK;
+}
+
+int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
+                     const float *ranges_m, int32_t n_ranges)
+{
+    return update(mapper, robot_pose, NULL, ranges_m, n_ranges);
+}
+
+int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
+                            const int32_t *sensor_index,
+                            const float *ranges_m, int32_t n)
+{
+    if (sensor_index == NULL && mapper != NULL)
+        return SM_ERR_NULL;
+    return update(mapper, robot_pose, sensor_index, ranges_m, n);
+}

@@ -1,0 +1,117 @@
+/* The sonar ring: sensor mounts, p_hit model, validation. */
+#include "sm_internal.h"
+
+int sm_rig_paper12(sm_rig *rig)
+{
+    int32_t k;
+    if (rig == NULL)
+        return SM_ERR_NULL;
+    rig->n_sensors = 12;
+    for (k = 0; k < SM_MAX_SENSORS; k++) {
+        sm_sensor *s = &rig->sensor[k];
+        float yaw = (float)k * (SM_PI_F / 6.0f);
+        if (k >= 12) {
+            /* Unused slots are zeroed so copies compare equal. */
+            *s = (sm_sensor){0};
+            continue;
+        }
+        s->x_m = 0.25f * cosf(yaw);
+        s->y_m = 0.25f * sinf(yaw);
+        s->yaw_rad = yaw;
+        s->cone_rad = SM_PI_F / 2.0f;
+        s->z_min_m = 0.1f;
+        s->z_max_m = 3.0f;
+        s->p_max = 0.9f;
+        s->sigma_phi_rad = 0.35f;
+        s->falloff_per_m = 0.0f;
+    }
+    return SM_OK;
+}
+
+int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
+{
+    float rho, area;
+    if (!sm_finite(cone_rad) || !sm_finite(z_max_m) ||
+        !sm_finite(resolution_m) || !(cone_rad > 0.0f) ||
+        !(z_max_m > 0.0f) || !(resolution_m > 0.0f))
+        return SM_ERR_ARG;
+    /* A cell whose centre is in the sector S lies inside S grown by half
+     * a cell diagonal rho; cells do not overlap, so the count is at most
+     * area(S + B_rho) / res^2, with Steiner's formula for a convex S. */
+    rho = resolution_m * 0.70710678f;
+    area = 0.5f * cone_rad * z_max_m * z_max_m +
+           (2.0f + cone_rad) * z_max_m * rho + SM_PI_F * rho * rho;
+    area = area / (resolution_m * resolution_m) + 1.0f;
+    return area > 2.0e9f ? INT32_MAX : (int32_t)area;
+}
+
+static int check_sensor(const sm_sensor *s, float resolution_m)
+{
+    if (!sm_finite(s->x_m) || !sm_finite(s->y_m) || !sm_finite(s->yaw_rad))
+        return SM_ERR_ARG;
+    if (!sm_finite(s->cone_rad) || !(s->cone_rad > 0.0f) ||
+        s->cone_rad > SM_PI_F)
+        return SM_ERR_CONE_ANGLE;
+    if (!sm_finite(s->z_min_m) || !sm_finite(s->z_max_m) ||
+        !(s->z_min_m >= 0.0f) || !(s->z_max_m > s->z_min_m))
+        return SM_ERR_Z_RANGE;
+    if (!sm_finite(s->p_max) || !(s->p_max > 0.0f) || s->p_max > 1.0f ||
+        !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad > 0.0f) ||
+        !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f))
+        return SM_ERR_P_HIT;
+    if (sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) >
+        SM_MAX_CONE_CELLS)
+        return SM_ERR_CONE_TOO_BIG;
+    return SM_OK;
+}
+
+int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor)
+{
+    int32_t k;
+    if (bad_sensor != NULL)
+        *bad_sensor = -1;
+    if (rig == NULL)
+        return SM_ERR_NULL;
+    if (!sm_finite(resolution_m) || !(resolution_m > 0.0f))
+        return SM_ERR_ARG;
+    if (rig->n_sensors < 1 || rig->n_sensors > SM_MAX_SENSORS)
+        return SM_ERR_SENSOR_COUNT;
+    for (k = 0; k < rig->n_sensors; k++) {
+        int rc = check_sensor(&rig->sensor[k], resolution_m);
+        if (rc != SM_OK) {
+            if (bad_sensor != NULL)
+                *bad_sensor = k;
+            return rc;
+        }
+    }
+    return SM_OK;
+}
+
+int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
+                         sm_pose *out)
+{
+    float c, s;
+    if (sensor == NULL || robot == NULL || out == NULL)
+        return SM_ERR_NULL;
+    if (!sm_finite(robot->x_m) || !sm_finite(robot->y_m) ||
+        !sm_finite(robot->theta_rad))
+        return SM_ERR_POSE;
+    c = cosf(robot->theta_rad);
+    s = sinf(robot->theta_rad);
+    out->x_m = robot->x_m + c * sensor->x_m - s * sensor->y_m;
+    out->y_m = robot->y_m + s * sensor->x_m + c * sensor->y_m;
+    out->theta_rad = robot->theta_rad + sensor->yaw_rad;
+    return SM_OK;
+}
+
+float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad)
+{
+    float p;
+    if (sensor == NULL)
+        return 0.0f;
+    p = sensor->p_max * expf(-bearing_rad * bearing_rad /
+                             (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad));
+    if (sensor->falloff_per_m > 0.0f)
+        p *= expf(-sensor->falloff_per_m * dist_m);
+    return p;
+}
