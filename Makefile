@@ -58,7 +58,9 @@ $(VENV)/bin/python:
 
 # Reinstall the bindings whenever the C core or the package changes.
 $(STAMP): $(VENV)/bin/python $(LIB_SRC) $(LIB_HDR) $(PY_SRC)
+	rm -rf python/build python/*.egg-info
 	$(VPY) -m pip install -q --no-build-isolation ./python
+	$(VPY) -c "import sonarbridge"
 	@touch $@
 
 venv: $(STAMP) ## create .venv with sonarbridge and the test tools

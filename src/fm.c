@@ -3,34 +3,57 @@
 #include "sm_internal.h"
 
 
-static float sigmoidf(float a) { return 1.0f / (1.0f + expf(-a)); }
+/* r = sigmoid(a) and s = 1 - r, each without cancellation: near the
+ * logit clamp 1 - r in float32 would keep only a digit or two, and the
+ * free-space term is a product of (1 - p r) = (1 - p) + p s. */
+static void sigmoid2(float a, float *r, float *s)
+{
+    if (a >= 0.0f) {
+        float e = expf(-a);
+        *r = 1.0f / (1.0f + e);
+        *s = e * *r;
+    } else {
+        float e = expf(a);
+        *s = 1.0f / (1.0f + e);
+        *r = e * *s;
+    }
+}
 
-/* Forward pass first (U_i into dP_da[i], r_i into r_buf), then a backward
- * pass that builds T_{i+1} and finishes dP/da_i = p_i U_i (g_i - T_{i+1})
- * r_i (1 - r_i). No division by (1 - q_i), so q_i = 1 is harmless. */
+/* Forward pass first (U_i into dP_da[i]; r_i, s_i into the buffers if
+ * given), then a backward pass that builds T_{i+1} and finishes
+ * dP/da_i = p_i U_i (g_i - T_{i+1}) r_i s_i. No division by (1 - q_i),
+ * so q_i = 1 is harmless. */
 static float cone_passes(const float *logit, const float *p_hit,
                          const float *dist_m, int32_t n, float z_m,
                          int free_end, float sigma_m, float *dP_da,
-                         float *r_buf)
+                         float *r_buf, float *s_buf)
 {
     const float eta = 1.0f / sqrtf(2.0f * SM_PI_F * sigma_m * sigma_m);
     const float k = 1.0f / (2.0f * sigma_m * sigma_m);
     float u = 1.0f, t = free_end ? 1.0f : 0.0f;
     int32_t i;
     for (i = 0; i < n; i++) {
-        float r = sigmoidf(logit[i]);
-        if (r_buf != NULL)
+        float r, s;
+        sigmoid2(logit[i], &r, &s);
+        if (r_buf != NULL) {
             r_buf[i] = r;
+            s_buf[i] = s;
+        }
         dP_da[i] = u;
-        u *= 1.0f - p_hit[i] * r;
+        u *= (1.0f - p_hit[i]) + p_hit[i] * s;
     }
     for (i = n - 1; i >= 0; i--) {
-        float r = r_buf != NULL ? r_buf[i] : sigmoidf(logit[i]);
-        float dz = z_m - dist_m[i];
-        float g = eta * expf(-dz * dz * k); /* 0 for z = +inf */
-        float q = p_hit[i] * r;
-        dP_da[i] = p_hit[i] * dP_da[i] * (g - t) * r * (1.0f - r);
-        t = q * g + (1.0f - q) * t;
+        float r, s, dz, g, p = p_hit[i];
+        if (r_buf != NULL) {
+            r = r_buf[i];
+            s = s_buf[i];
+        } else {
+            sigmoid2(logit[i], &r, &s);
+        }
+        dz = z_m - dist_m[i];
+        g = eta * expf(-dz * dz * k); /* 0 for z = +inf */
+        dP_da[i] = p * dP_da[i] * (g - t) * r * s;
+        t = p * r * g + ((1.0f - p) + p * s) * t;
     }
     return t;
 }
@@ -56,7 +79,7 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
             !(p_hit[i] >= 0.0f && p_hit[i] <= 1.0f))
             return SM_ERR_ARG;
     *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                              sigma_m, dP_da, NULL);
+                              sigma_m, dP_da, NULL, NULL);
     return SM_OK;
 }
 
@@ -69,9 +92,9 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float z_m,
     int32_t i;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
-    /* tmp_dist_m is free once the cone is sorted: it holds r_i. */
-    p = cone_passes(ws->logit, ws->p_hit, ws->dist_m, n, z_m,
-                    z_m >= z_max_m, fm->sigma_m, ws->grad, ws->tmp_dist_m);
+    /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
+    p = cone_passes(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
+                    fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad);
     if (!(p >= fm->p_min) || !sm_finite(p)) {
         /* All evidence shadowed: 1/P would blow up; skip the reading. */
         stats->underflow++;

@@ -10,13 +10,16 @@ int sm_params_default(sm_params *params, int32_t method)
         return SM_ERR_METHOD;
     params->method = method;
     params->prior_logit = 0.0f;
-    params->fm.sigma_m = 0.05f;
+    /* The paper's mapper uses 0.05; 0.08 holds walls better against the
+     * simulator's 0.1 (provisional, until the tuning of experiments/). */
+    params->fm.sigma_m = 0.08f;
     params->fm.learning_rate = 30.0f;
     params->fm.grad_max = 0.05f;
     params->fm.logit_max = 9.0f;
     params->fm.p_min = 1.0e-30f;
-    /* OctoMap's defaults: hit 0.7, miss 0.4, clamp 0.12 .. 0.97. */
-    params->ism.l_occ = 0.85f;
+    /* OctoMap's clamp (0.12 .. 0.97) and miss (0.4); a hit of 0.62
+     * instead of 0.7 keeps the wide cone's arcs out of free space. */
+    params->ism.l_occ = 0.5f;
     params->ism.l_free = -0.4f;
     params->ism.hit_width_m = 0.1f;
     params->ism.logit_min = -2.0f;

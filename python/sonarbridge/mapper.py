@@ -1,0 +1,200 @@
+"""The mapper: a thin layer over ``sm_mapper`` with numpy buffers."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ._sonarmap import ffi, lib
+from .errors import ParameterError, check
+from .rig import Rig
+
+METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
+
+# Python keyword -> (sub-struct, C field). Names say their units.
+PARAMS: dict[str, tuple[str | None, str]] = {
+    "prior_logit": (None, "prior_logit"),
+    "sigma_m": ("fm", "sigma_m"),
+    "learning_rate": ("fm", "learning_rate"),
+    "grad_max": ("fm", "grad_max"),
+    "logit_max": ("fm", "logit_max"),
+    "p_min": ("fm", "p_min"),
+    "l_occ": ("ism", "l_occ"),
+    "l_free": ("ism", "l_free"),
+    "hit_width_m": ("ism", "hit_width_m"),
+    "ism_logit_min": ("ism", "logit_min"),
+    "ism_logit_max": ("ism", "logit_max"),
+    "clear_on_no_echo": ("ism", "clear_on_no_echo"),
+}
+
+
+def default_params(method: str = "fm") -> dict[str, float]:
+    """The library's defaults for a method, as Mapper keywords."""
+    c = _c_params(method, {})
+    return {k: _get(c, k) for k in PARAMS}
+
+
+def _get(c: Any, key: str) -> float:
+    sub, field = PARAMS[key]
+    v = getattr(getattr(c, sub) if sub else c, field)
+    # float32 fields read back as their shortest decimal (0.05, not 0.0500000007).
+    return int(v) if field == "clear_on_no_echo" else float(f"{v:.7g}")
+
+
+def _c_params(method: str, params: dict[str, float]) -> Any:
+    if method not in METHODS:
+        raise ParameterError(lib.SM_ERR_METHOD, f"method must be one of {sorted(METHODS)}, not {method!r}")
+    c = ffi.new("sm_params *")
+    check(lib.sm_params_default(c, METHODS[method]))
+    for key, value in params.items():
+        if key not in PARAMS:
+            raise TypeError(f"unknown mapper parameter {key!r}; known: {', '.join(PARAMS)}")
+        sub, field = PARAMS[key]
+        setattr(getattr(c, sub) if sub else c, field, value)
+    check(lib.sm_params_check(c), "mapper parameters")
+    return c
+
+
+@dataclass(frozen=True)
+class MapperStats:
+    """Counters of ``sm_stats``."""
+
+    frames: int
+    rejected: int
+    readings: int
+    no_echo: int
+    short_reads: int
+    underflow: int
+    empty_cones: int
+
+
+class Mapper:
+    """An occupancy grid mapped from sonar frames by libsonarmap.
+
+    ``width`` and ``height`` are metres; the grid has round(width /
+    resolution) columns. ``method`` is "fm" (forward model, gradient
+    ascent) or "ism" (inverse model baseline); keyword parameters override
+    the library defaults (see ``default_params``).
+    """
+
+    def __init__(self, width: float, height: float, resolution: float = 0.1,
+                 origin: tuple[float, float] = (0.0, 0.0), rig: Rig | None = None,
+                 method: str = "fm", **params: float) -> None:
+        self.rig = rig if rig is not None else Rig.paper12()
+        self.method = method
+        self.resolution = float(resolution)
+        self.origin = (float(origin[0]), float(origin[1]))
+        if not (self.resolution > 0 and math.isfinite(self.resolution)):
+            raise ParameterError(lib.SM_ERR_GRID, f"resolution {resolution!r}")
+        cols, rows = round(width / self.resolution), round(height / self.resolution)
+        if cols < 1 or rows < 1:
+            raise ParameterError(lib.SM_ERR_GRID, f"map {width} x {height} m at {resolution} m")
+        self._cells = np.zeros((rows, cols), dtype=np.float32)
+        self._ws = ffi.new("sm_workspace *")
+        self._c_params = _c_params(method, params)
+        self._c_rig = self.rig.to_c()
+        self._m = ffi.new("sm_mapper *")
+        self._pose = ffi.new("sm_pose *")
+        self._ranges = np.zeros(len(self.rig), dtype=np.float32)
+        self._ranges_c = ffi.from_buffer("float[]", self._ranges, require_writable=True)
+        bad = ffi.new("int32_t *")
+        if lib.sm_rig_check(self._c_rig, self.resolution, bad) < 0:
+            self.rig.check(self.resolution)  # raises with the sensor named
+        check(lib.sm_mapper_init(self._m, ffi.from_buffer("float[]", self._cells, require_writable=True),
+                                 self._cells.size, cols, rows, self.resolution,
+                                 self.origin[0], self.origin[1], self._c_rig,
+                                 self._c_params, self._ws), "mapper")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols) of the grid."""
+        return self._cells.shape  # type: ignore[return-value]
+
+    @property
+    def params(self) -> dict[str, float]:
+        return {k: _get(self._c_params, k) for k in PARAMS}
+
+    def update(self, pose: Sequence[float], ranges: Sequence[float] | np.ndarray) -> None:
+        """Applies one frame: pose (x_m, y_m, theta_rad) and one range per
+        sensor in metres (inf or >= z_max: no echo). Raises a SonarmapError
+        subclass, leaving the map untouched, on bad input."""
+        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
+        if len(ranges) != self._ranges.size:
+            arr = np.ascontiguousarray(ranges, dtype=np.float32)
+            check(lib.sm_mapper_update(self._m, self._pose,
+                                       ffi.from_buffer("float[]", arr), arr.size))
+            return
+        self._ranges[:] = ranges
+        check(lib.sm_mapper_update(self._m, self._pose, self._ranges_c, self._ranges.size))
+
+    def update_subset(self, pose: Sequence[float], sensors: Sequence[int],
+                      ranges: Sequence[float]) -> None:
+        """Applies the readings of some sensors only (index into the rig)."""
+        idx = np.ascontiguousarray(sensors, dtype=np.int32)
+        arr = np.ascontiguousarray(ranges, dtype=np.float32)
+        if idx.size != arr.size:
+            raise ValueError("one range per sensor index")
+        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
+        check(lib.sm_mapper_update_subset(self._m, self._pose, ffi.from_buffer("int32_t[]", idx),
+                                          ffi.from_buffer("float[]", arr), idx.size))
+
+    def logits(self) -> np.ndarray:
+        """The grid's logits, (rows, cols), row 0 at the lowest y. A
+        zero-copy, read-only view of the C buffer: it follows later updates
+        and stays valid as long as you hold it."""
+        view = self._cells.view()
+        view.flags.writeable = False
+        return view
+
+    def probability(self) -> np.ndarray:
+        """Occupancy probabilities, float32 (rows, cols), row 0 at the
+        lowest y. A new array (sigmoid of the logits), not a view."""
+        out = np.empty_like(self._cells)
+        check(lib.sm_grid_probability(ffi.addressof(self._m, "grid"),
+                                      ffi.from_buffer("float[]", out, require_writable=True), out.size))
+        return out
+
+    def reset(self) -> None:
+        """Every cell back to the prior."""
+        check(lib.sm_grid_fill(ffi.addressof(self._m, "grid"), self._c_params.prior_logit))
+
+    @property
+    def stats(self) -> MapperStats:
+        s = self._m.stats
+        return MapperStats(s.frames, s.rejected, s.readings, s.no_echo, s.short_reads,
+                           s.underflow, s.empty_cones)
+
+    def world_to_cell(self, x_m: float, y_m: float) -> tuple[int, int] | None:
+        """(row, col) of the cell holding a world point, or None off the map."""
+        col, row = ffi.new("int32_t *"), ffi.new("int32_t *")
+        if lib.sm_grid_world_to_cell(ffi.addressof(self._m, "grid"), x_m, y_m, col, row) < 0:
+            return None
+        return row[0], col[0]
+
+    def save(self, path: str | Path, occupied_thresh: float = 0.7,
+             free_thresh: float = 0.3) -> list[Path]:
+        """Writes a ROS map_server pair (PGM + YAML) and a PNG beside it,
+        each atomically. Returns the paths written."""
+        from .mapio import save_map
+        return save_map(path, self.probability(), self.resolution, self.origin,
+                        occupied_thresh=occupied_thresh, free_thresh=free_thresh)
+
+
+def cone_gradient(logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float = 3.0,
+                  sigma: float = 0.05) -> tuple[float, np.ndarray]:
+    """Likelihood P(z | cone) and dP/da for one cone given in beam order
+    (``sm_fm_cone_gradient``). Inputs become float32; returns (P, grad)."""
+    a = np.ascontiguousarray(logits, dtype=np.float32)
+    p = np.ascontiguousarray(p_hit, dtype=np.float32)
+    d = np.ascontiguousarray(dist_m, dtype=np.float32)
+    if not (a.ndim == p.ndim == d.ndim == 1 and a.size == p.size == d.size):
+        raise ValueError("logits, p_hit and dist_m must be 1-D and of one length")
+    grad = np.empty_like(a)
+    lik = ffi.new("float *")
+    check(lib.sm_fm_cone_gradient(ffi.from_buffer("float[]", a), ffi.from_buffer("float[]", p),
+                                  ffi.from_buffer("float[]", d), a.size, z, z_max, sigma,
+                                  ffi.from_buffer("float[]", grad, require_writable=True), lik))
+    return float(lik[0]), grad

@@ -1,0 +1,113 @@
+"""sm_fm_cone_gradient against eqs. 9-12, central differences in float64
+and the paper's Algorithm 1, over Hypothesis-generated cones."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import sonarbridge as sb
+from reference import algorithm1, likelihood_eqs
+
+Z_MAX, DELTA = 3.0, 0.05
+f32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def cones(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    n = draw(st.integers(1, 120))
+    a = np.array(draw(st.lists(st.floats(-8, 8, width=32), min_size=n, max_size=n)), np.float32)
+    p = np.array(draw(st.lists(st.floats(0, 1, width=32), min_size=n, max_size=n)), np.float32)
+    steps = draw(st.lists(st.floats(0, 0.125, width=32), min_size=n, max_size=n))
+    d = np.cumsum(np.array(steps, np.float64)).astype(np.float32)
+    kind = draw(st.sampled_from(["echo", "at_zmax", "inf"]))
+    if kind == "echo":
+        z = float(d[draw(st.integers(0, n - 1))]) + draw(st.floats(-0.1, 0.1))
+        z = min(max(z, 0.0), Z_MAX * 0.999)
+    else:
+        z = Z_MAX if kind == "at_zmax" else math.inf
+    return a, p, d, z
+
+
+def rel_err(x: np.ndarray, ref: np.ndarray, P: float) -> float:
+    """Worst error relative to the gradient's largest entry, or to 1e-3 P
+    when every entry is smaller: float32 resolves dP/da only to about
+    1e-7 P, since it comes from differences (g_i - T_i+1) of terms of P."""
+    scale = max(float(np.max(np.abs(ref))), 1e-3 * P)
+    err = float(np.max(np.abs(x - ref)))
+    return err / scale if scale > 0 else err
+
+
+@settings(max_examples=200, deadline=None)
+@given(cones())
+def test_likelihood_matches_eqs_9_to_12(cone):
+    a, p, d, z = cone
+    P, _ = sb.cone_gradient(a, p, d, z, z_max=Z_MAX, sigma=DELTA)
+    ref = likelihood_eqs(a.astype(np.float64), p, d.astype(np.float64), z, Z_MAX, DELTA)
+    if ref < 1e-25:
+        assert P < 1e-20
+    else:
+        assert abs(P - ref) <= 1e-4 * ref
+
+
+@settings(max_examples=200, deadline=None)
+@given(cones())
+def test_gradient_matches_finite_differences(cone):
+    a, p, d, z = cone
+    P, grad = sb.cone_gradient(a, p, d, z, z_max=Z_MAX, sigma=DELTA)
+    a64, d64 = a.astype(np.float64), d.astype(np.float64)
+    h = 1e-6
+    fd = np.empty(a.size)
+    for i in range(a.size):
+        hi, lo = a64.copy(), a64.copy()
+        hi[i] += h
+        lo[i] -= h
+        fd[i] = (likelihood_eqs(hi, p, d64, z, Z_MAX, DELTA) -
+                 likelihood_eqs(lo, p, d64, z, Z_MAX, DELTA)) / (2 * h)
+    assert rel_err(grad.astype(np.float64), fd, P) <= 1e-4
+
+
+@settings(max_examples=200, deadline=None)
+@given(cones())
+def test_gradient_matches_algorithm_1(cone):
+    a, p, d, z = cone
+    P, grad = sb.cone_gradient(a, p, d, z, z_max=Z_MAX, sigma=DELTA)
+    P_ref, g_ref = algorithm1(a.astype(np.float64), p.astype(np.float64),
+                              d.astype(np.float64), z, Z_MAX, DELTA)
+    if P_ref > 1e-25:
+        assert abs(P - P_ref) <= 1e-4 * P_ref
+    assert rel_err(grad.astype(np.float64), g_ref, P_ref) <= 1e-4
+
+
+def test_algorithm1_typo_matters():
+    """Eq. 12 has 2 delta^2; Algorithm 1 prints delta^2. Ours follows eq. 12,
+    so a reading 1.5 delta from the only cell must give exp(-1.125)."""
+    a, p, d = np.array([9.0], np.float32), np.array([1.0], np.float32), np.array([1.0], np.float32)
+    z = 1.0 + 1.5 * DELTA
+    P, _ = sb.cone_gradient(a, p, d, z, z_max=Z_MAX, sigma=DELTA)
+    r = 1 / (1 + math.exp(-9.0))
+    expect = r / math.sqrt(2 * math.pi * DELTA ** 2) * math.exp(-1.125)
+    assert P == pytest.approx(expect, rel=1e-5)
+
+
+@pytest.mark.parametrize("bad", [
+    dict(z=float("nan")), dict(z=-1.0), dict(sigma=0.0), dict(sigma=float("nan")),
+    dict(z_max=0.0), dict(p_hit=[1.5, 0.5]), dict(logits=[float("inf"), 0.0]),
+    dict(dist_m=[0.1, float("nan")]),
+])
+def test_cone_gradient_rejects_bad_input(bad):
+    args = dict(logits=[0.0, 1.0], p_hit=[0.5, 0.5], dist_m=[0.5, 1.0], z=0.7,
+                z_max=Z_MAX, sigma=DELTA)
+    args.update(bad)
+    with pytest.raises(sb.SonarmapError):
+        sb.cone_gradient(**args)
+
+
+def test_empty_cone():
+    P, g = sb.cone_gradient([], [], [], 1.0, z_max=Z_MAX, sigma=DELTA)
+    assert P == 0.0 and g.size == 0
+    P, g = sb.cone_gradient([], [], [], math.inf, z_max=Z_MAX, sigma=DELTA)
+    assert P == 1.0
