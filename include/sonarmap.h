@@ -169,7 +169,7 @@ typedef struct sm_rig {
 /* Fills `rig` with the default ring `paper12`: 12 sensors every 30 degrees
  * on a 0.25 m circle facing outwards, 90 degree cones, 0.1-3 m, as the
  * paper's experiments (its Fig. 3 is not in the text; this is our reading);
- * p_hit: p_max 0.6, sigma_phi 0.22 rad, no falloff.
+ * p_hit: p_max 0.9, sigma_phi 0.35 rad, no falloff.
  * Returns SM_OK or SM_ERR_NULL. */
 int sm_rig_paper12(sm_rig *rig);
 
@@ -260,6 +260,21 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
                         float z_max_m, float sigma_m, float *dP_da,
                         float *likelihood);
 
+/* The update direction of gradient ascent on log P for the same cone:
+ * ratio[i] = (1/P) dP/da_i, and *log_likelihood = log P, computed without
+ * underflow when P is far below FLT_MIN (a no-echo reading through a long
+ * unexplored cone has P = prod(1 - q_i), easily 1e-40). The linear passes
+ * above serve when P >= 1e-30; below that a log-domain pass gives
+ *     ratio_i = s_i w_i - p_i r_i s_i W_{>i} / (1 - q_i)
+ * with s = 1 - r, w_i the share of P explained by cell i and W_{>i} the
+ * share explained beyond it. If nothing can explain z (P = 0 exactly, e.g.
+ * every p_hit 0), *log_likelihood is -inf and ratio[] is all 0.
+ * Same arguments and returns as sm_fm_cone_gradient. */
+int sm_fm_cone_ratio(const float *logit, const float *p_hit,
+                     const float *dist_m, int32_t n, float z_m,
+                     float z_max_m, float sigma_m, float *ratio,
+                     float *log_likelihood);
+
 /* ---- Mapper ----------------------------------------------------------- */
 
 typedef enum sm_method {
@@ -273,8 +288,7 @@ typedef struct sm_fm_params {
     float sigma_m;         /* range noise delta of the model (paper: 0.05) */
     float learning_rate;   /* alpha (paper: 30) */
     float grad_max;        /* clip of (1/P) dP/da, > 0 */
-    float logit_max;       /* logit clamp, > 0; 9 keeps sigmoid off 0 and 1 */
-    float p_min;           /* readings with P below this are skipped, > 0 */
+    float logit_max;       /* logit clamp, in (0, 80]; 9 keeps sigmoid off 0 and 1 */
 } sm_fm_params;
 
 /* Inverse-model update on the same cone: cells nearer than z - width/2 get
@@ -311,7 +325,8 @@ typedef struct sm_stats {
     uint64_t readings;     /* sensor readings applied */
     uint64_t no_echo;      /* readings >= z_max or +inf */
     uint64_t short_reads;  /* readings below z_min, raised to z_min */
-    uint64_t underflow;    /* forward-model readings skipped, P < p_min */
+    uint64_t underflow;    /* forward-model readings skipped: no cell of the
+                              cone can explain them (P = 0 even in logs) */
     uint64_t empty_cones;  /* readings whose cone lies wholly off the grid */
 } sm_stats;
 

@@ -58,15 +58,88 @@ static float cone_passes(const float *logit, const float *p_hit,
     return t;
 }
 
-int sm_fm_cone_gradient(const float *logit, const float *p_hit,
+/* Below this the linear passes lose P to underflow: use logs. */
+#define SM_P_LINEAR_MIN 1.0e-30f
+
+/* r_i and 1 - r_i from the buffers of the linear passes, or afresh. */
+static void cell_rs(const float *logit, const float *r_buf, const float *s_buf,
+                    int32_t i, float *r, float *s)
+{
+    if (r_buf != NULL) {
+        *r = r_buf[i];
+        *s = s_buf[i];
+    } else {
+        sigmoid2(logit[i], r, s);
+    }
+}
+
+/* The log-domain pass of sm_fm_cone_ratio (see the header). ratio[]
+ * first holds the log of each cell's term of P, then the result.
+ * Returns log P. */
+static float ratio_in_logs(const float *logit, const float *p_hit,
+                           const float *dist_m, int32_t n, float z_m,
+                           int free_end, float sigma_m, const float *r_buf,
+                           const float *s_buf, float *ratio)
+{
+    const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
+    const float k = 1.0f / (2.0f * sigma_m * sigma_m);
+    const int echo = sm_finite(z_m);
+    float log_u = 0.0f, top = -INFINITY, l_free, total = 0.0f, tail;
+    int32_t i;
+    for (i = 0; i < n; i++) {
+        float p = p_hit[i], r, s, q, dz = z_m - dist_m[i];
+        cell_rs(logit, r_buf, s_buf, i, &r, &s);
+        q = p * r;
+        ratio[i] = (echo && q > 0.0f) ? log_u + logf(q) + log_eta - dz * dz * k
+                                      : -INFINITY;
+        top = fmaxf(top, ratio[i]);
+        log_u += logf((1.0f - p) + p * s);
+    }
+    l_free = free_end ? log_u : -INFINITY;
+    top = fmaxf(top, l_free);
+    if (top == -INFINITY) {
+        for (i = 0; i < n; i++)
+            ratio[i] = 0.0f;
+        return -INFINITY;
+    }
+    for (i = 0; i < n; i++)
+        total += expf(ratio[i] - top);
+    total += expf(l_free - top);
+    tail = expf(l_free - top) / total;
+    for (i = n - 1; i >= 0; i--) {
+        float p = p_hit[i], r, s, w = expf(ratio[i] - top) / total, keep;
+        cell_rs(logit, r_buf, s_buf, i, &r, &s);
+        keep = (1.0f - p) + p * s;
+        ratio[i] = s * w - (keep > 0.0f ? p * r * s / keep : 0.0f) * tail;
+        tail += w;
+    }
+    return top + logf(total);
+}
+
+/* (1/P) dP/da into ratio[], log P returned; r_buf, s_buf, ratio: n floats. */
+static float cone_ratio(const float *logit, const float *p_hit,
                         const float *dist_m, int32_t n, float z_m,
-                        float z_max_m, float sigma_m, float *dP_da,
-                        float *likelihood)
+                        int free_end, float sigma_m, float *ratio,
+                        float *r_buf, float *s_buf)
+{
+    float p = cone_passes(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
+                          ratio, r_buf, s_buf);
+    int32_t i;
+    if (p >= SM_P_LINEAR_MIN && sm_finite(p)) {
+        float inv_p = 1.0f / p;
+        for (i = 0; i < n; i++)
+            ratio[i] *= inv_p;
+        return logf(p);
+    }
+    return ratio_in_logs(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
+                         r_buf, s_buf, ratio);
+}
+
+static int check_cone(const float *logit, const float *p_hit,
+                      const float *dist_m, int32_t n, float z_m,
+                      float z_max_m, float sigma_m)
 {
     int32_t i;
-    if (logit == NULL || p_hit == NULL || dist_m == NULL ||
-        dP_da == NULL || likelihood == NULL)
-        return SM_ERR_NULL;
     if (n < 0 || n > SM_MAX_CONE_CELLS)
         return SM_ERR_BUFFER;
     if (isnan(z_m) || z_m < 0.0f)
@@ -78,8 +151,38 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
         if (!sm_finite(logit[i]) || !sm_finite(dist_m[i]) ||
             !(p_hit[i] >= 0.0f && p_hit[i] <= 1.0f))
             return SM_ERR_ARG;
+    return SM_OK;
+}
+
+int sm_fm_cone_gradient(const float *logit, const float *p_hit,
+                        const float *dist_m, int32_t n, float z_m,
+                        float z_max_m, float sigma_m, float *dP_da,
+                        float *likelihood)
+{
+    int rc;
+    if (logit == NULL || p_hit == NULL || dist_m == NULL ||
+        dP_da == NULL || likelihood == NULL)
+        return SM_ERR_NULL;
+    if ((rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m)) != SM_OK)
+        return rc;
     *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
                               sigma_m, dP_da, NULL, NULL);
+    return SM_OK;
+}
+
+int sm_fm_cone_ratio(const float *logit, const float *p_hit,
+                     const float *dist_m, int32_t n, float z_m,
+                     float z_max_m, float sigma_m, float *ratio,
+                     float *log_likelihood)
+{
+    int rc;
+    if (logit == NULL || p_hit == NULL || dist_m == NULL || ratio == NULL ||
+        log_likelihood == NULL)
+        return SM_ERR_NULL;
+    if ((rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m)) != SM_OK)
+        return rc;
+    *log_likelihood = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
+                                 sigma_m, ratio, NULL, NULL);
     return SM_OK;
 }
 
@@ -88,21 +191,20 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float z_m,
 {
     const int32_t n = ws->n_cells;
     const float lim = fm->logit_max;
-    float p, inv_p;
+    float log_p;
     int32_t i;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
     /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
-    p = cone_passes(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
-                    fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad);
-    if (!(p >= fm->p_min) || !sm_finite(p)) {
-        /* All evidence shadowed: 1/P would blow up; skip the reading. */
+    log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
+                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad);
+    if (log_p == -INFINITY) {
+        /* Nothing in the cone can explain the reading. */
         stats->underflow++;
         return;
     }
-    inv_p = 1.0f / p;
     for (i = 0; i < n; i++) {
-        float step = sm_clampf(ws->grad[i] * inv_p, -fm->grad_max, fm->grad_max);
+        float step = sm_clampf(ws->grad[i], -fm->grad_max, fm->grad_max);
         grid->cells[ws->cell[i]] =
             sm_clampf(ws->logit[i] + fm->learning_rate * step, -lim, lim);
     }

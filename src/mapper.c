@@ -10,15 +10,14 @@ int sm_params_default(sm_params *params, int32_t method)
         return SM_ERR_METHOD;
     params->method = method;
     params->prior_logit = 0.0f;
-    /* The paper's mapper uses 0.05; 0.08 holds walls better against the
-     * simulator's 0.1 (provisional, until the tuning of experiments/). */
-    params->fm.sigma_m = 0.08f;
+    /* The paper's mapper uses 0.05 against a simulator at 0.1; a model
+     * narrower than the sensor's noise erodes walls, so we default to 0.1. */
+    params->fm.sigma_m = 0.1f;
     params->fm.learning_rate = 30.0f;
     params->fm.grad_max = 0.05f;
     params->fm.logit_max = 9.0f;
-    params->fm.p_min = 1.0e-30f;
     /* OctoMap's clamp (0.12 .. 0.97) and miss (0.4); a hit of 0.62
-     * instead of 0.7 keeps the wide cone's arcs out of free space. */
+     * instead of OctoMap's 0.7 keeps a wide cone's arcs out of free space. */
     params->ism.l_occ = 0.5f;
     params->ism.l_free = -0.4f;
     params->ism.hit_width_m = 0.1f;
@@ -44,7 +43,7 @@ int sm_params_check(const sm_params *params)
         return SM_ERR_PARAM;
     if (!(fm->sigma_m >= SM_SIGMA_MIN_M) || !pos(fm->sigma_m) ||
         !pos(fm->learning_rate) || !pos(fm->grad_max) ||
-        !pos(fm->logit_max) || fm->logit_max > 80.0f || !pos(fm->p_min))
+        !pos(fm->logit_max) || fm->logit_max > 80.0f)
         return SM_ERR_PARAM;
     if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
         !pos(-ism->logit_min) || !pos(ism->logit_max) ||

@@ -21,11 +21,11 @@ int sm_rig_paper12(sm_rig *rig)
         s->cone_rad = SM_PI_F / 2.0f;
         s->z_min_m = 0.1f;
         s->z_max_m = 3.0f;
-        /* p_hit provisional, chosen on the sanity room of the tests:
-         * a narrow model lobe keeps edge-of-cone misses from eroding
-         * walls (see experiments/ for the tuning). */
-        s->p_max = 0.6f;
-        s->sigma_phi_rad = 0.22f;
+        /* A lobe of about 20 degrees: narrower models blame echoes from
+         * a doorway's jambs on the doorway itself, wider ones let
+         * edge-of-cone misses erode walls (tests/python/test_mapping.py). */
+        s->p_max = 0.9f;
+        s->sigma_phi_rad = 0.35f;
         s->falloff_per_m = 0.0f;
     }
     return SM_OK;

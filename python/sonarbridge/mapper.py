@@ -21,7 +21,6 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "learning_rate": ("fm", "learning_rate"),
     "grad_max": ("fm", "grad_max"),
     "logit_max": ("fm", "logit_max"),
-    "p_min": ("fm", "p_min"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
@@ -183,18 +182,30 @@ class Mapper:
                         occupied_thresh=occupied_thresh, free_thresh=free_thresh)
 
 
-def cone_gradient(logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float = 3.0,
-                  sigma: float = 0.05) -> tuple[float, np.ndarray]:
-    """Likelihood P(z | cone) and dP/da for one cone given in beam order
-    (``sm_fm_cone_gradient``). Inputs become float32; returns (P, grad)."""
+def _cone_call(fn: Any, logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float,
+               sigma: float) -> tuple[float, np.ndarray]:
     a = np.ascontiguousarray(logits, dtype=np.float32)
     p = np.ascontiguousarray(p_hit, dtype=np.float32)
     d = np.ascontiguousarray(dist_m, dtype=np.float32)
     if not (a.ndim == p.ndim == d.ndim == 1 and a.size == p.size == d.size):
         raise ValueError("logits, p_hit and dist_m must be 1-D and of one length")
-    grad = np.empty_like(a)
-    lik = ffi.new("float *")
-    check(lib.sm_fm_cone_gradient(ffi.from_buffer("float[]", a), ffi.from_buffer("float[]", p),
-                                  ffi.from_buffer("float[]", d), a.size, z, z_max, sigma,
-                                  ffi.from_buffer("float[]", grad, require_writable=True), lik))
-    return float(lik[0]), grad
+    out = np.empty_like(a)
+    scalar = ffi.new("float *")
+    check(fn(ffi.from_buffer("float[]", a), ffi.from_buffer("float[]", p),
+             ffi.from_buffer("float[]", d), a.size, z, z_max, sigma,
+             ffi.from_buffer("float[]", out, require_writable=True), scalar))
+    return float(scalar[0]), out
+
+
+def cone_gradient(logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float = 3.0,
+                  sigma: float = 0.05) -> tuple[float, np.ndarray]:
+    """Likelihood P(z | cone) and dP/da for one cone given in beam order
+    (``sm_fm_cone_gradient``). Inputs become float32; returns (P, grad)."""
+    return _cone_call(lib.sm_fm_cone_gradient, logits, p_hit, dist_m, z, z_max, sigma)
+
+
+def cone_ratio(logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float = 3.0,
+               sigma: float = 0.05) -> tuple[float, np.ndarray]:
+    """log P and (1/P) dP/da for one cone, safe where P underflows float32
+    (``sm_fm_cone_ratio``); returns (log P, ratio)."""
+    return _cone_call(lib.sm_fm_cone_ratio, logits, p_hit, dist_m, z, z_max, sigma)

@@ -275,6 +275,29 @@ static void test_rig_validation(void)
     CHECK(sm_rig_check(&rig, 0.1f, &bad) == SM_ERR_SENSOR_COUNT, "count");
 }
 
+/* A no-echo reading on a fresh map has P = prod(1 - q) ~ 1e-100: it must
+ * still clear the cone (through the log-domain pass), not be skipped. */
+static void test_no_echo_on_fresh_map(void)
+{
+    sm_mapper m;
+    sm_rig rig;
+    sm_params prm;
+    float ranges[12];
+    sm_pose pose = {10.0f, 7.5f, 0.0f};
+    int k, n, lowered = 0;
+    sm_rig_paper12(&rig);
+    sm_params_default(&prm, SM_METHOD_FM);
+    CHECK(sm_mapper_init(&m, cells, 200 * 150, 200, 150, 0.1f, 0.0f, 0.0f, &rig, &prm, &ws) == SM_OK, "init");
+    for (k = 0; k < 12; k++)
+        ranges[k] = INFINITY;
+    CHECK(sm_mapper_update(&m, &pose, ranges, 12) == SM_OK, "update");
+    CHECK(m.stats.underflow == 0, "underflow %llu", (unsigned long long)m.stats.underflow);
+    n = ws.n_cells; /* the last cone */
+    for (k = 0; k < n; k++)
+        lowered += cells[ws.cell[k]] < -0.1f;
+    CHECK(n > 500 && lowered == n, "%d of %d cells of the last cone lowered", lowered, n);
+}
+
 int main(void)
 {
     test_gradient_vs_alg1();
@@ -282,6 +305,7 @@ int main(void)
     test_rasteriser();
     test_bad_input();
     test_rig_validation();
+    test_no_echo_on_fresh_map();
     printf("%d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;
 }

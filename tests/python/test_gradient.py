@@ -35,8 +35,10 @@ def cones(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
 def rel_err(x: np.ndarray, ref: np.ndarray, P: float) -> float:
     """Worst error relative to the gradient's largest entry, or to 1e-3 P
     when every entry is smaller: float32 resolves dP/da only to about
-    1e-7 P, since it comes from differences (g_i - T_i+1) of terms of P."""
-    scale = max(float(np.max(np.abs(ref))), 1e-3 * P)
+    1e-7 P, since it comes from differences (g_i - T_i+1) of terms of P.
+    Below 1e-30 float32 has no digits left (denormals): that range is
+    sm_fm_cone_ratio's, tested below."""
+    scale = max(float(np.max(np.abs(ref))), 1e-3 * P, 1e-30)
     err = float(np.max(np.abs(x - ref)))
     return err / scale if scale > 0 else err
 
@@ -111,3 +113,48 @@ def test_empty_cone():
     assert P == 0.0 and g.size == 0
     P, g = sb.cone_gradient([], [], [], math.inf, z_max=Z_MAX, sigma=DELTA)
     assert P == 1.0
+
+
+@st.composite
+def long_cones(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Cones long and opaque enough that P drops far below FLT_MIN."""
+    n = draw(st.integers(150, 700))
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    a = rng.uniform(-1.0, 4.0, n).astype(np.float32)
+    p = rng.uniform(0.3, 1.0, n).astype(np.float32)
+    d = np.sort(rng.uniform(0.0, Z_MAX, n)).astype(np.float32)
+    z = draw(st.sampled_from([math.inf, Z_MAX, float(d[-1]) - 0.01, float(d[n // 2])]))
+    return a, p, d, z
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.one_of(cones(), long_cones()))
+def test_ratio_matches_reference_even_when_P_underflows(cone):
+    """(1/P) dP/da and log P from sm_fm_cone_ratio against Algorithm 1 in
+    float64 (which holds P down to 1e-308), including cones where float32's
+    P is 0."""
+    a, p, d, z = cone
+    log_p, ratio = sb.cone_ratio(a, p, d, z, z_max=Z_MAX, sigma=DELTA)
+    P_ref, g_ref = algorithm1(a.astype(np.float64), p.astype(np.float64),
+                              d.astype(np.float64), z, Z_MAX, DELTA)
+    if P_ref == 0.0:
+        assert log_p == -math.inf and not ratio.any()
+        return
+    assert P_ref > 1e-300
+    assert log_p == pytest.approx(math.log(P_ref), abs=1e-3 + 1e-4 * abs(math.log(P_ref)))
+    ref = g_ref / P_ref
+    scale = max(float(np.max(np.abs(ref))), 1e-3)
+    assert float(np.max(np.abs(ratio - ref))) / scale <= 1e-3
+
+
+def test_no_echo_through_an_unexplored_cone_is_not_lost():
+    """700 cells at p 0.5 and p_hit 0.9: P = 0.55^700 = 1e-182, zero in
+    float32; the update direction is still exact: -p r s / (1 - q)."""
+    n = 700
+    a, p = np.zeros(n, np.float32), np.full(n, 0.9, np.float32)
+    d = np.linspace(0.05, 2.95, n).astype(np.float32)
+    P, _ = sb.cone_gradient(a, p, d, math.inf, z_max=Z_MAX, sigma=DELTA)
+    assert P < 1e-40  # underflowed: 0 or a denormal
+    log_p, ratio = sb.cone_ratio(a, p, d, math.inf, z_max=Z_MAX, sigma=DELTA)
+    assert log_p == pytest.approx(n * math.log(1 - 0.45), rel=1e-4)
+    assert np.allclose(ratio, -0.9 * 0.25 / 0.55, rtol=1e-4)

@@ -1,0 +1,149 @@
+"""What users rely on: bad input is refused with a clear error and loses
+nothing; no input poisons the map; the grid's layout and units."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import sonarbridge as sb
+
+any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
+range_like = st.one_of(st.floats(-1, 8, width=32), any_float,
+                       st.sampled_from([math.inf, math.nan, 0.0, 3.0, -0.0, 1e30]))
+pose_like = st.tuples(st.one_of(st.floats(-3, 13), any_float),
+                      st.one_of(st.floats(-3, 13), any_float),
+                      st.one_of(st.floats(-10, 10), any_float))
+
+
+@pytest.mark.parametrize("method", ["fm", "ism"])
+@settings(max_examples=60, deadline=None)
+@given(frames=st.lists(st.tuples(pose_like, st.lists(range_like, min_size=10, max_size=13)),
+                       min_size=1, max_size=12))
+def test_no_input_poisons_the_map(method, frames):
+    m = sb.Mapper(10.0, 10.0, 0.1, (0.0, 0.0), sb.Rig.paper12(), method=method)
+    p = m.params
+    lo, hi = ((-p["logit_max"], p["logit_max"]) if method == "fm"
+              else (p["ism_logit_min"], p["ism_logit_max"]))
+    for pose, ranges in frames:
+        before = m.logits().copy()
+        rejected = m.stats.rejected
+        try:
+            m.update(pose, ranges)
+        except sb.SonarmapError:
+            assert m.stats.rejected == rejected + 1
+            assert np.array_equal(m.logits(), before), "a refused frame changed the map"
+            bad_pose = not all(math.isfinite(v) for v in pose)
+            bad_range = any(math.isnan(r) or r < 0 for r in ranges)
+            assert bad_pose or bad_range or len(ranges) != 12
+        else:
+            assert all(math.isfinite(v) for v in pose) and len(ranges) == 12
+        cells = m.logits()
+        assert np.isfinite(cells).all()
+        assert cells.min() >= lo and cells.max() <= hi
+
+
+def test_errors_name_the_problem():
+    m = sb.Mapper(5.0, 5.0, 0.1)
+    with pytest.raises(sb.BadPoseError, match="pose is not finite"):
+        m.update((1.0, math.nan, 0.0), [1.0] * 12)
+    with pytest.raises(sb.BadReadingError, match="NaN or negative"):
+        m.update((1.0, 1.0, 0.0), [1.0] * 11 + [-0.2])
+    with pytest.raises(sb.SensorCountError):
+        m.update((1.0, 1.0, 0.0), [1.0] * 5)
+    with pytest.raises(sb.SensorCountError):
+        m.update_subset((1.0, 1.0, 0.0), [12], [1.0])
+    with pytest.raises(TypeError, match="unknown mapper parameter"):
+        sb.Mapper(5.0, 5.0, 0.1, learning_rat=3.0)
+    with pytest.raises(sb.ParameterError):
+        sb.Mapper(5.0, 5.0, 0.1, learning_rate=-1.0)
+    with pytest.raises(sb.ParameterError):
+        sb.Mapper(5.0, 5.0, 0.1, method="laser")
+    assert isinstance(sb.BadPoseError(-12), ValueError)
+
+
+def test_rig_validation_names_the_sensor():
+    rig = sb.Rig.paper12()
+    bad = sb.Rig(rig.sensors[:3] + (sb.Sensor(0.0, 0.0, 0.0, cone_rad=4.0),), "bad")
+    with pytest.raises(sb.RigError, match="sensor 3.*cone angle"):
+        bad.check(0.1)
+    with pytest.raises(sb.RigError, match="z_min < z_max"):
+        sb.Mapper(5.0, 5.0, 0.1, rig=rig.with_sensors(z_min_m=3.0))
+    with pytest.raises(sb.RigError, match="SM_MAX_CONE_CELLS"):
+        sb.Mapper(5.0, 5.0, 0.01, rig=rig)
+
+
+def test_rows_start_at_the_lowest_y():
+    """One sensor pointing up (+y) from near the bottom: the free cells it
+    reports appear in low rows, and world_to_cell agrees."""
+    rig = sb.Rig((sb.Sensor(0.0, 0.0, math.pi / 2, cone_rad=0.3),), "up")
+    m = sb.Mapper(4.0, 6.0, 0.1, (-2.0, -1.0), rig=rig)
+    assert m.shape == (60, 40)
+    for _ in range(5):
+        m.update((0.0, -0.5, 0.0), [math.inf])
+    P = m.probability()
+    assert m.world_to_cell(0.0, -0.5) == (5, 20)
+    # Column 20's centre is 0.05 m off the axis: inside the cone from 0.33 m.
+    assert P[8:30, 20].max() < 0.3          # rows 8.. (0.35 m) up to 2.5 m
+    assert np.allclose(P[5:8, 20], 0.5)     # 0.05 .. 0.25 m: beside the cone
+    assert np.allclose(P[40:, :], 0.5)      # far above: untouched
+    assert np.allclose(P[:4, :], 0.5)       # below the sensor: untouched
+
+
+def test_logits_view_is_zero_copy_and_read_only():
+    m = sb.Mapper(3.0, 3.0, 0.1)
+    view = m.logits()
+    assert not view.flags.writeable
+    m.update((1.5, 1.5, 0.0), [0.5] * 12)
+    assert np.array_equal(view, m.logits())  # follows updates: same buffer
+    assert view.min() < 0.0
+    p = m.probability()
+    assert p.dtype == np.float32
+    assert np.allclose(p, 1 / (1 + np.exp(-view.astype(np.float64))), atol=1e-6)
+
+
+def test_short_and_no_echo_readings_are_counted():
+    m = sb.Mapper(6.0, 6.0, 0.1)
+    m.update((3.0, 3.0, 0.0), [0.01, math.inf, 3.0, 9.0] + [1.0] * 8)
+    s = m.stats
+    assert (s.frames, s.short_reads, s.no_echo, s.readings) == (1, 1, 3, 12)
+
+
+def test_save_writes_a_map_server_pair_and_png(tmp_path):
+    m = sb.Mapper(4.0, 2.0, 0.05, (-1.0, 3.0))
+    m.update((0.0, 4.0, 0.0), [1.0] * 12)
+    written = m.save(tmp_path / "map.pgm")
+    assert sorted(p.name for p in written) == ["map.pgm", "map.png", "map.yaml"]
+    yaml = (tmp_path / "map.yaml").read_text()
+    assert "image: map.pgm" in yaml and "resolution: 0.05" in yaml
+    assert "origin: [-1, 3, 0.0]" in yaml and "negate: 0" in yaml
+    back = sb.load_map(tmp_path / "map.yaml")
+    assert back.probability.shape == (40, 80)
+    assert back.resolution == 0.05 and back.origin == (-1.0, 3.0)
+    assert np.max(np.abs(back.probability - m.probability())) <= 0.5 / 255 + 1e-6
+    assert (tmp_path / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporaries left
+
+
+def test_rig_from_toml(tmp_path):
+    path = tmp_path / "ring.toml"
+    path.write_text('name = "ring8"\n[defaults]\ncone_deg = 60\nz_max_m = 4.0\n'
+                    "[ring]\ncount = 8\nradius_m = 0.2\n")
+    rig = sb.Rig.from_toml(path)
+    assert rig.name == "ring8" and len(rig) == 8
+    assert rig.sensors[2].yaw_rad == pytest.approx(math.pi / 2)
+    assert rig.sensors[2].y_m == pytest.approx(0.2)
+    assert rig.sensors[0].cone_rad == pytest.approx(math.radians(60))
+    assert rig.sensors[0].z_max_m == 4.0
+    p3dx = sb.Rig.named("pioneer-p3dx")
+    assert len(p3dx) == 16 and p3dx.sensors[3].yaw_rad == pytest.approx(math.radians(10))
+    p3dx.check(0.1)
+    path.write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nbogus = 1\n")
+    with pytest.raises(sb.RigError, match="unknown key 'bogus'"):
+        sb.Rig.from_toml(path)
+    path.write_text("[[sensor]\n")
+    with pytest.raises(sb.RigError):
+        sb.Rig.from_toml(path)
