@@ -135,11 +135,16 @@ static float cone_ratio(const float *logit, const float *p_hit,
                          r_buf, s_buf, ratio);
 }
 
+/* Validation shared by the two public cone functions. */
 static int check_cone(const float *logit, const float *p_hit,
                       const float *dist_m, int32_t n, float z_m,
-                      float z_max_m, float sigma_m)
+                      float z_max_m, float sigma_m, const float *out,
+                      const float *scalar_out)
 {
     int32_t i;
+    if (logit == NULL || p_hit == NULL || dist_m == NULL || out == NULL ||
+        scalar_out == NULL)
+        return SM_ERR_NULL;
     if (n < 0 || n > SM_MAX_CONE_CELLS)
         return SM_ERR_BUFFER;
     if (isnan(z_m) || z_m < 0.0f)
@@ -159,15 +164,12 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
                         float z_max_m, float sigma_m, float *dP_da,
                         float *likelihood)
 {
-    int rc;
-    if (logit == NULL || p_hit == NULL || dist_m == NULL ||
-        dP_da == NULL || likelihood == NULL)
-        return SM_ERR_NULL;
-    if ((rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m)) != SM_OK)
-        return rc;
-    *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                              sigma_m, dP_da, NULL, NULL);
-    return SM_OK;
+    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
+                        dP_da, likelihood);
+    if (rc == SM_OK)
+        *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
+                                  sigma_m, dP_da, NULL, NULL);
+    return rc;
 }
 
 int sm_fm_cone_ratio(const float *logit, const float *p_hit,
@@ -175,15 +177,12 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
                      float z_max_m, float sigma_m, float *ratio,
                      float *log_likelihood)
 {
-    int rc;
-    if (logit == NULL || p_hit == NULL || dist_m == NULL || ratio == NULL ||
-        log_likelihood == NULL)
-        return SM_ERR_NULL;
-    if ((rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m)) != SM_OK)
-        return rc;
-    *log_likelihood = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                                 sigma_m, ratio, NULL, NULL);
-    return SM_OK;
+    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
+                        ratio, log_likelihood);
+    if (rc == SM_OK)
+        *log_likelihood = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
+                                     sigma_m, ratio, NULL, NULL);
+    return rc;
 }
 
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float z_m,
