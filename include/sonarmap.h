@@ -372,6 +372,99 @@ int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
                             const int32_t *sensor_index,
                             const float *ranges_m, int32_t n);
 
+/* ---- Native wire frames ----------------------------------------------- */
+/* One frame per ring firing, little-endian, CRC-16/CCITT-FALSE; layout,
+ * resynchronisation rule and test vectors in docs/protocol.md. The codec
+ * is heap-free and keeps its state in the caller's sm_decoder, so
+ * firmware can link it without the mapper. */
+
+#define SM_FRAME_VERSION 1
+#define SM_FRAME_MAX_SENSORS 32
+#define SM_FRAME_HEADER_BYTES 30
+#define SM_FRAME_MAX_BYTES 96       /* header + 2 * 32 ranges + CRC */
+#define SM_FRAME_SYNC0 0xAA
+#define SM_FRAME_SYNC1 0x55
+
+/* Flag bits; the others are sent as 0 and ignored by readers. */
+#define SM_FRAME_FLAG_POSE_VALID 0x01 /* pose fields hold odometry */
+#define SM_FRAME_FLAG_SIMULATED  0x02 /* sent by firmware_sim */
+#define SM_FRAME_FLAG_ODOM_RESET 0x04 /* odometry restarted since last frame */
+
+typedef struct sm_frame {
+    uint32_t seq;            /* +1 per frame sent, wraps */
+    uint64_t timestamp_us;   /* sender's clock, microseconds */
+    int32_t x_mm;            /* robot pose in the odometry frame */
+    int32_t y_mm;
+    int32_t theta_urad;      /* heading, microradians */
+    uint8_t flags;           /* SM_FRAME_FLAG_* */
+    uint8_t n_sensors;       /* 1 .. SM_FRAME_MAX_SENSORS */
+    uint16_t range_mm[SM_FRAME_MAX_SENSORS]; /* SM_FRAME_NO_ECHO_MM: none */
+} sm_frame;
+
+/* Total bytes of a frame with n_sensors ranges (32 + 2 n), or
+ * SM_ERR_SENSOR_COUNT for n outside 1 .. SM_FRAME_MAX_SENSORS. */
+int sm_frame_size(int32_t n_sensors);
+
+/* CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection) of n
+ * bytes; "123456789" gives 0x29B1. */
+uint16_t sm_crc16(const uint8_t *data, size_t n);
+
+/* Writes one frame into buf. Returns the bytes written, or SM_ERR_NULL,
+ * SM_ERR_SENSOR_COUNT, SM_ERR_BUFFER (cap < sm_frame_size). */
+int sm_frame_encode(const sm_frame *frame, uint8_t *buf, size_t cap);
+
+/* Decodes the frame that starts at buf[0] (no scanning). Returns the
+ * frame's size in bytes, or SM_ERR_FRAME_SHORT (len too short to tell or
+ * to hold it), SM_ERR_FRAME_SYNC, SM_ERR_FRAME_VERSION,
+ * SM_ERR_FRAME_LENGTH (length byte and sensor count disagree),
+ * SM_ERR_FRAME_CRC or SM_ERR_NULL; *frame untouched on failure. */
+int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame);
+
+/* Frame -> mapper inputs: pose in metres and radians, ranges in metres
+ * with SM_FRAME_NO_ECHO_MM as +inf. Returns n_sensors, or SM_ERR_NULL,
+ * SM_ERR_SENSOR_COUNT or SM_ERR_BUFFER (cap < n_sensors). */
+int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
+                        float *ranges_m, int32_t cap);
+
+/* Mapper-style inputs -> frame fields (pose, ranges; rounds to mm and
+ * microradians; ranges of 65.535 m and more, and +inf, become no echo).
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_POSE (NaN, inf
+ * or beyond +-2147 km) or SM_ERR_READING (NaN or negative range); the
+ * frame's seq, timestamp and flags are left to the caller. */
+int sm_frame_from_reading(sm_frame *frame, const sm_pose *pose,
+                          const float *ranges_m, int32_t n_sensors);
+
+/* A streaming decoder: bytes in any chunking in, frames out. After a bad
+ * frame it rescans from the byte after the false start, so a frame
+ * hidden behind garbage or a corrupted frame is still found. */
+typedef struct sm_decoder {
+    uint8_t buf[SM_FRAME_MAX_BYTES];
+    uint32_t len;            /* bytes held in buf */
+    uint32_t last_seq;
+    int32_t have_seq;
+    uint64_t frames_ok;      /* frames delivered */
+    uint64_t crc_errors;     /* candidate frames with a wrong CRC */
+    uint64_t bad_headers;    /* sync found but version or length wrong */
+    uint64_t bytes_discarded;/* bytes that belonged to no good frame */
+    uint64_t seq_gaps;       /* times seq did not follow the last one */
+    uint64_t seq_lost;       /* frames missing by seq (forward jumps) */
+} sm_decoder;
+
+/* Empties the decoder and zeroes its counters. Returns SM_OK or SM_ERR_NULL. */
+int sm_decoder_init(sm_decoder *dec);
+
+/* Takes bytes from in[0..n) until a frame is complete. Returns 1 with the
+ * frame in *frame, or 0 when all n bytes were taken without completing
+ * one; *consumed says how many were taken either way. After a 1, call
+ * again with the rest of the input (even none: bytes already buffered may
+ * hold another frame) until it returns 0. Returns SM_ERR_NULL if a
+ * pointer is NULL.
+ *     while ((rc = sm_decoder_feed(&dec, p, n, &used, &f)) == 1) {
+ *         use(&f); p += used; n -= used;
+ *     }                                   -- then read more bytes */
+int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
+                    size_t *consumed, sm_frame *frame);
+
 /* --- cdef end --- */
 
 #ifdef __cplusplus

@@ -1,0 +1,156 @@
+"""Wire protocols: bytes from a serial line in, frames out.
+
+``NativeDecoder`` reads sonarmap's own frames (docs/protocol.md), in pure
+Python with ``struct`` and ``binascii.crc_hqx`` (which is CRC-16/CCITT-FALSE
+with init 0xFFFF), so the host needs no compiled code to read the wire.
+Other protocols (Pioneer ARCOS) plug in as further ``Decoder`` classes.
+"""
+from __future__ import annotations
+
+import binascii
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import ClassVar, Protocol
+
+from ._sonarmap import lib
+
+VERSION: int = lib.SM_FRAME_VERSION
+MAX_SENSORS: int = lib.SM_FRAME_MAX_SENSORS
+HEADER_BYTES: int = lib.SM_FRAME_HEADER_BYTES
+MAX_BYTES: int = lib.SM_FRAME_MAX_BYTES
+NO_ECHO_MM: int = lib.SM_FRAME_NO_ECHO_MM
+FLAG_POSE_VALID: int = lib.SM_FRAME_FLAG_POSE_VALID
+FLAG_SIMULATED: int = lib.SM_FRAME_FLAG_SIMULATED
+FLAG_ODOM_RESET: int = lib.SM_FRAME_FLAG_ODOM_RESET
+SYNC = bytes((lib.SM_FRAME_SYNC0, lib.SM_FRAME_SYNC1))
+
+_HEAD = struct.Struct("<BBBBIQiii")  # version, length, n, flags, seq, t, x, y, theta
+_RANGES = [struct.Struct(f"<{n}H") for n in range(MAX_SENSORS + 1)]
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """One ring firing as sent on the wire (integers, as in ``sm_frame``)."""
+
+    seq: int
+    timestamp_us: int
+    x_mm: int
+    y_mm: int
+    theta_urad: int
+    flags: int
+    range_mm: tuple[int, ...]
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x_m, y_m, theta_rad)."""
+        return self.x_mm * 1e-3, self.y_mm * 1e-3, self.theta_urad * 1e-6
+
+    @property
+    def ranges_m(self) -> list[float]:
+        """Metres; no echo is +inf."""
+        return [math.inf if r == NO_ECHO_MM else r * 1e-3 for r in self.range_mm]
+
+    @property
+    def pose_valid(self) -> bool:
+        return bool(self.flags & FLAG_POSE_VALID)
+
+
+def encode(frame: Frame) -> bytes:
+    """The frame's bytes, sync to CRC."""
+    n = len(frame.range_mm)
+    if not 1 <= n <= MAX_SENSORS:
+        raise ValueError(f"a frame carries 1..{MAX_SENSORS} ranges, not {n}")
+    size = HEADER_BYTES + 2 * n + 2
+    body = _HEAD.pack(VERSION, size, n, frame.flags, frame.seq & 0xFFFFFFFF,
+                      frame.timestamp_us, frame.x_mm, frame.y_mm, frame.theta_urad)
+    body += _RANGES[n].pack(*frame.range_mm)
+    return SYNC + body + struct.pack("<H", binascii.crc_hqx(body, 0xFFFF))
+
+
+@dataclass
+class DecoderStats:
+    frames_ok: int = 0
+    crc_errors: int = 0
+    bad_headers: int = 0
+    bytes_discarded: int = 0
+    seq_gaps: int = 0
+    seq_lost: int = 0
+
+
+class Decoder(Protocol):
+    """What the bridge needs of a protocol: bytes in, frames out, counters."""
+
+    name: ClassVar[str]
+    stats: DecoderStats
+
+    def feed(self, data: bytes) -> list[Frame]: ...
+
+
+@dataclass
+class NativeDecoder:
+    """Incremental decoder of native frames: any chunking in, frames out.
+    After a bad frame it rescans from the byte after the false start."""
+
+    name: ClassVar[str] = "native"
+    stats: DecoderStats = field(default_factory=DecoderStats)
+    _buf: bytearray = field(default_factory=bytearray, repr=False)
+    _last_seq: int | None = field(default=None, repr=False)
+
+    def feed(self, data: bytes) -> list[Frame]:
+        buf = self._buf
+        buf += data
+        out: list[Frame] = []
+        stats = self.stats
+        pos = 0
+        end = len(buf)
+        while True:
+            start = buf.find(SYNC, pos)
+            if start < 0:
+                # Keep a trailing first sync byte: its partner may follow.
+                keep = end - 1 if end > pos and buf[end - 1] == SYNC[0] else end
+                stats.bytes_discarded += keep - pos
+                pos = keep
+                break
+            stats.bytes_discarded += start - pos
+            pos = start
+            if end - pos < 5:
+                break
+            version, size, n = buf[pos + 2], buf[pos + 3], buf[pos + 4]
+            if version != VERSION or not 1 <= n <= MAX_SENSORS or size != HEADER_BYTES + 2 * n + 2:
+                stats.bad_headers += 1
+                stats.bytes_discarded += 1
+                pos += 1
+                continue
+            if end - pos < size:
+                break
+            crc = buf[pos + size - 2] | (buf[pos + size - 1] << 8)
+            if binascii.crc_hqx(buf[pos + 2:pos + size - 2], 0xFFFF) != crc:
+                stats.crc_errors += 1
+                stats.bytes_discarded += 1
+                pos += 1
+                continue
+            _, _, _, flags, seq, t, x, y, th = _HEAD.unpack_from(buf, pos + 2)
+            ranges = _RANGES[n].unpack_from(buf, pos + HEADER_BYTES)
+            out.append(Frame(seq, t, x, y, th, flags, ranges))
+            if self._last_seq is not None and seq != (self._last_seq + 1) & 0xFFFFFFFF:
+                stats.seq_gaps += 1
+                jump = (seq - self._last_seq - 1) & 0xFFFFFFFF
+                if jump < 0x80000000:
+                    stats.seq_lost += jump
+            self._last_seq = seq
+            stats.frames_ok += 1
+            pos += size
+        del buf[:pos]
+        return out
+
+
+DECODERS: dict[str, type] = {"native": NativeDecoder}
+
+
+def decoder_for(name: str) -> Decoder:
+    """A fresh decoder for a protocol name (``native``; ``arcos`` to come)."""
+    try:
+        return DECODERS[name]()
+    except KeyError:
+        raise ValueError(f"unknown protocol {name!r}; known: {', '.join(sorted(DECODERS))}") from None
