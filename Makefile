@@ -26,9 +26,15 @@ PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/
 
 .PHONY: all lib test test-c test-py demo help clean
 
-all: lib ## build build/libsonarmap.so and build/libsonarmap.a
+all: lib $(BUILD)/firmware_sim ## build the libraries and build/firmware_sim
 
 lib: $(BUILD)/libsonarmap.so $(BUILD)/libsonarmap.a
+
+# firmware_sim is a host tool: POSIX (pseudo-terminals, termios, inotify).
+FWSIM_SRC = $(wildcard firmware_sim/*.c)
+$(BUILD)/firmware_sim: $(FWSIM_SRC) firmware_sim/fwsim.h $(BUILD)/libsonarmap.a
+	$(CC) $(CPPFLAGS) $(WARN) $(CFLAGS) -D_POSIX_C_SOURCE=200809L $(FWSIM_SRC) \
+	    $(BUILD)/libsonarmap.a -lm -o $@
 
 $(BUILD)/obj/%.o: src/%.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
@@ -78,8 +84,8 @@ test: all test-c test-py ## build everything and run every test
 
 # ---- demo ------------------------------------------------------------------
 
-demo: all $(STAMP) ## map a simulated room and write map.pgm/.yaml/.png
-	$(VPY) -m sonarbridge.demo --out map.pgm
+demo: all $(STAMP) ## firmware_sim on a pty -> pyserial -> mapper: writes map.pgm/.yaml/.png
+	$(VPY) -m sonarbridge --simulate --out map.pgm --stats-json map_stats.json
 
 # ---- misc ------------------------------------------------------------------
 

@@ -1,0 +1,84 @@
+/* firmware_sim: a stand-in for robot firmware. Private to the tool; the
+ * library's API is include/sonarmap.h. Unlike the library this is a host
+ * program: it may allocate (worlds are large) and use doubles. */
+#ifndef FWSIM_H
+#define FWSIM_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "sonarmap.h"
+
+/* ---- rng.c: the simulator's own deterministic generator ---- */
+typedef struct { uint64_t s; } fw_rng;
+void fw_rng_seed(fw_rng *r, uint64_t seed);
+uint64_t fw_rng_u64(fw_rng *r);
+double fw_rng_uniform(fw_rng *r);           /* [0, 1) */
+double fw_rng_normal(fw_rng *r);            /* N(0, 1) */
+
+/* ---- world.c: a ROS map_server PGM + YAML, dark = occupied ---- */
+typedef struct {
+    int32_t width, height;          /* cells */
+    float resolution_m;
+    float origin_x_m, origin_y_m;
+    uint8_t *occupied;              /* width*height, row 0 at the lowest y */
+    float *cells;                   /* geometry for the rasteriser only */
+    sm_grid grid;
+} fw_world;
+/* Loads the YAML, or a PGM with its YAML beside it. 0 or -1 with a
+ * message in err. */
+int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len);
+void fw_world_free(fw_world *w);
+
+/* ---- route.c: CSV waypoints x,y in metres, driven at constant speed ---- */
+typedef struct {
+    double *x, *y;
+    int n;
+    double length_m;
+} fw_route;
+int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len);
+/* Pose at distance s along the route, heading along the segment. */
+sm_pose fw_route_pose(const fw_route *r, double s_m);
+void fw_route_free(fw_route *r);
+
+/* ---- rigfile.c: "paper12" or a rig TOML (the subset sonarbridge writes) ---- */
+int fw_rig_load(sm_rig *rig, const char *name_or_path, char *err, size_t err_len);
+
+/* ---- sonar.c: readings sampled from the forward model on the world ---- */
+typedef struct {
+    float sigma_m;                  /* range noise */
+    float p_max, sigma_phi_rad;     /* the simulator's p_hit, not the mapper's */
+} fw_sonar_model;
+/* One frame of ranges (metres, +inf for no echo) for a robot at `pose`. */
+void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
+                     const fw_sonar_model *model, fw_rng *rng, sm_workspace *ws,
+                     float *ranges_m);
+
+/* ---- link.c: the wire, with faults ---- */
+typedef struct {
+    double flip, drop, garbage, truncate;   /* probabilities */
+} fw_faults;
+typedef struct {
+    int fd;                 /* pty master or serial device, -1 if none */
+    int pty_slave_fd;       /* kept open so readers never see EIO */
+    FILE *out;              /* --out log: the bytes as sent */
+    FILE *truth;            /* --truth: the clean frames */
+    fw_faults faults;
+    fw_rng rng;             /* faults have their own stream: same readings with or without */
+    uint64_t bytes_sent, frames_sent, frames_damaged;
+} fw_link;
+int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t err_len);
+int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t err_len);
+/* An inotify watch for opens of the pty slave, set up before its path is
+ * published so no reader can slip in unseen; -1 if inotify fails. */
+int fw_link_watch_reader(const char *slave_path);
+/* Blocks until some process opens the slave; closes the watch. 0, or -1
+ * on timeout. */
+int fw_link_wait_for_reader(int watch_fd, double timeout_s);
+/* Sends one encoded frame through the faults; writes the truth copy. */
+int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
+/* Waits until the reader has drained the pty (or timeout), then closes. */
+void fw_link_close(fw_link *l, double drain_timeout_s);
+
+#endif

@@ -1,0 +1,207 @@
+/* The wire: a pseudo-terminal, a serial device or nothing, a log of what
+ * was sent, and the fault injection between the encoder and the wire. */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/inotify.h>
+#include <sys/ioctl.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+#include "fwsim.h"
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t err_len)
+{
+    struct termios tio;
+    int m = posix_openpt(O_RDWR | O_NOCTTY);
+    const char *name;
+    if (m < 0 || grantpt(m) != 0 || unlockpt(m) != 0 || (name = ptsname(m)) == NULL) {
+        snprintf(err, err_len, "cannot open a pseudo-terminal: %s", strerror(errno));
+        if (m >= 0)
+            close(m);
+        return -1;
+    }
+    snprintf(slave_path, len, "%s", name);
+    /* Our own slave descriptor: the line stays up between readers, and raw
+     * mode set on it holds for whoever opens the slave next. */
+    l->pty_slave_fd = open(slave_path, O_RDWR | O_NOCTTY);
+    if (l->pty_slave_fd < 0 || tcgetattr(l->pty_slave_fd, &tio) != 0) {
+        snprintf(err, err_len, "cannot open %s: %s", slave_path, strerror(errno));
+        close(m);
+        return -1;
+    }
+    cfmakeraw(&tio);
+    tcsetattr(l->pty_slave_fd, TCSANOW, &tio);
+    l->fd = m;
+    return 0;
+}
+
+static speed_t baud_constant(long baud)
+{
+    switch (baud) {
+    case 9600: return B9600;
+    case 19200: return B19200;
+    case 38400: return B38400;
+    case 57600: return B57600;
+    case 115200: return B115200;
+    case 230400: return B230400;
+    case 460800: return B460800;
+    case 921600: return B921600;
+    default: return 0;
+    }
+}
+
+int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t err_len)
+{
+    struct termios tio;
+    speed_t sp = baud_constant(baud);
+    int fd;
+    if (sp == 0) {
+        snprintf(err, err_len, "unsupported baud rate %ld", baud);
+        return -1;
+    }
+    fd = open(dev, O_RDWR | O_NOCTTY);
+    if (fd < 0) {
+        snprintf(err, err_len, "cannot open %s: %s%s", dev, strerror(errno),
+                 errno == EACCES ? " (add yourself to the dialout group)" : "");
+        return -1;
+    }
+    if (tcgetattr(fd, &tio) == 0) {
+        cfmakeraw(&tio);
+        cfsetispeed(&tio, sp);
+        cfsetospeed(&tio, sp);
+        tcsetattr(fd, TCSANOW, &tio);
+    }
+    l->fd = fd;
+    return 0;
+}
+
+int fw_link_watch_reader(const char *slave_path)
+{
+    int in = inotify_init1(IN_CLOEXEC);
+    if (in >= 0 && inotify_add_watch(in, slave_path, IN_OPEN) < 0) {
+        close(in);
+        in = -1;
+    }
+    return in;
+}
+
+int fw_link_wait_for_reader(int watch_fd, double timeout_s)
+{
+    char buf[4096];
+    double deadline = now_s() + timeout_s;
+    int rc = -1;
+    for (;;) {
+        struct pollfd p = {watch_fd, POLLIN, 0};
+        double left = deadline - now_s();
+        int n;
+        if (left <= 0)
+            break;
+        n = poll(&p, 1, (int)(left * 1000) + 1);
+        if (n > 0 && read(watch_fd, buf, sizeof buf) > 0) {
+            rc = 0;
+            break;
+        }
+        if (n < 0 && errno != EINTR)
+            break;
+    }
+    close(watch_fd);
+    return rc;
+}
+
+static int write_all(int fd, const uint8_t *p, size_t n)
+{
+    while (n > 0) {
+        ssize_t w = write(fd, p, n);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            return -1;
+        }
+        p += w;
+        n -= (size_t)w;
+    }
+    return 0;
+}
+
+static int emit(fw_link *l, const uint8_t *p, size_t n)
+{
+    if (n == 0)
+        return 0;
+    if (l->out && fwrite(p, 1, n, l->out) != n)
+        return -1;
+    if (l->fd >= 0 && write_all(l->fd, p, n) != 0)
+        return -1;
+    l->bytes_sent += n;
+    return 0;
+}
+
+int fw_link_send(fw_link *l, const uint8_t *frame, size_t n)
+{
+    uint8_t wire[2 * SM_FRAME_MAX_BYTES + 64];
+    size_t len = 0, i, keep = n;
+    const fw_faults *f = &l->faults;
+    int damaged = 0;
+    if (l->truth && fwrite(frame, 1, n, l->truth) != n)
+        return -1;
+    if (f->garbage > 0 && fw_rng_uniform(&l->rng) < f->garbage) {
+        size_t g = 1 + fw_rng_u64(&l->rng) % 40;
+        for (i = 0; i < g; i++)
+            wire[len++] = (uint8_t)fw_rng_u64(&l->rng);
+    }
+    if (f->truncate > 0 && fw_rng_uniform(&l->rng) < f->truncate) {
+        keep = (size_t)(fw_rng_u64(&l->rng) % n);
+        damaged = 1;
+    }
+    for (i = 0; i < keep; i++) {
+        uint8_t b = frame[i];
+        if (f->drop > 0 && fw_rng_uniform(&l->rng) < f->drop) {
+            damaged = 1;
+            continue;
+        }
+        if (f->flip > 0 && fw_rng_uniform(&l->rng) < f->flip) {
+            b ^= (uint8_t)(1u << (fw_rng_u64(&l->rng) % 8));
+            damaged = 1;
+        }
+        wire[len++] = b;
+    }
+    l->frames_sent++;
+    l->frames_damaged += (uint64_t)damaged;
+    return emit(l, wire, len);
+}
+
+void fw_link_close(fw_link *l, double drain_timeout_s)
+{
+    if (l->out)
+        fflush(l->out);
+    if (l->truth)
+        fflush(l->truth);
+    if (l->pty_slave_fd >= 0) {
+        /* The reader shares the slave's input queue with our descriptor:
+         * wait until it has taken everything before hanging up. */
+        double deadline = now_s() + drain_timeout_s;
+        int pending = 0;
+        while (ioctl(l->pty_slave_fd, FIONREAD, &pending) == 0 && pending > 0 &&
+               now_s() < deadline) {
+            struct timespec ts = {0, 10 * 1000 * 1000};
+            nanosleep(&ts, NULL);
+        }
+        close(l->pty_slave_fd);
+        l->pty_slave_fd = -1;
+    } else if (l->fd >= 0) {
+        tcdrain(l->fd);
+    }
+    if (l->fd >= 0)
+        close(l->fd);
+    l->fd = -1;
+}

@@ -1,0 +1,92 @@
+/* Routes: CSV waypoints "x,y" in metres, one per line; '#' comments and
+ * non-numeric header lines before the first waypoint are skipped. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fwsim.h"
+
+int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
+{
+    FILE *fp = fopen(path, "r");
+    char line[256];
+    int cap = 64, lineno = 0;
+    memset(r, 0, sizeof *r);
+    if (fp == NULL) {
+        snprintf(err, err_len, "route %s: cannot open", path);
+        return -1;
+    }
+    r->x = malloc(sizeof(double) * (size_t)cap);
+    r->y = malloc(sizeof(double) * (size_t)cap);
+    while (r->x && r->y && fgets(line, sizeof line, fp)) {
+        double x, y;
+        lineno++;
+        if (line[0] == '#' || strspn(line, " \t\r\n") == strlen(line))
+            continue;
+        if (sscanf(line, " %lf , %lf", &x, &y) != 2 || !isfinite(x) || !isfinite(y)) {
+            if (r->n == 0)
+                continue; /* a header such as "x,y" */
+            snprintf(err, err_len, "route %s:%d: expected x,y in metres", path, lineno);
+            fclose(fp);
+            fw_route_free(r);
+            return -1;
+        }
+        if (r->n == cap) {
+            cap *= 2;
+            r->x = realloc(r->x, sizeof(double) * (size_t)cap);
+            r->y = realloc(r->y, sizeof(double) * (size_t)cap);
+            if (!r->x || !r->y)
+                break;
+        }
+        r->x[r->n] = x;
+        r->y[r->n] = y;
+        if (r->n > 0)
+            r->length_m += hypot(x - r->x[r->n - 1], y - r->y[r->n - 1]);
+        r->n++;
+    }
+    fclose(fp);
+    if (!r->x || !r->y) {
+        snprintf(err, err_len, "route %s: out of memory", path);
+        fw_route_free(r);
+        return -1;
+    }
+    if (r->n < 2) {
+        snprintf(err, err_len, "route %s: needs at least two waypoints", path);
+        fw_route_free(r);
+        return -1;
+    }
+    return 0;
+}
+
+sm_pose fw_route_pose(const fw_route *r, double s_m)
+{
+    sm_pose p;
+    int k;
+    for (k = 1; k < r->n; k++) {
+        double dx = r->x[k] - r->x[k - 1], dy = r->y[k] - r->y[k - 1];
+        double seg = hypot(dx, dy);
+        if (seg <= 0.0)
+            continue;
+        if (s_m <= seg || k == r->n - 1) {
+            double f = s_m / seg;
+            if (f > 1.0)
+                f = 1.0;
+            p.x_m = (float)(r->x[k - 1] + f * dx);
+            p.y_m = (float)(r->y[k - 1] + f * dy);
+            p.theta_rad = (float)atan2(dy, dx);
+            return p;
+        }
+        s_m -= seg;
+    }
+    p.x_m = (float)r->x[0];
+    p.y_m = (float)r->y[0];
+    p.theta_rad = 0.0f;
+    return p;
+}
+
+void fw_route_free(fw_route *r)
+{
+    free(r->x);
+    free(r->y);
+    r->x = r->y = NULL;
+    r->n = 0;
+}

@@ -1,0 +1,190 @@
+/* Worlds: a ROS map_server pair (YAML + PGM, negate 0: dark = occupied). */
+#include <ctype.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fwsim.h"
+
+typedef struct {
+    char image[512];
+    double resolution, origin_x, origin_y, occupied_thresh;
+    int negate;
+} yaml_meta;
+
+static char *trim(char *s)
+{
+    char *e;
+    while (isspace((unsigned char)*s))
+        s++;
+    e = s + strlen(s);
+    while (e > s && isspace((unsigned char)e[-1]))
+        *--e = 0;
+    if ((*s == '"' || *s == '\'') && e > s + 1 && e[-1] == *s) {
+        e[-1] = 0;
+        s++;
+    }
+    return s;
+}
+
+static int read_yaml(const char *path, yaml_meta *m, char *err, size_t err_len)
+{
+    FILE *fp = fopen(path, "r");
+    char line[1024];
+    int have_image = 0, have_res = 0, have_origin = 0;
+    m->occupied_thresh = 0.65;
+    m->negate = 0;
+    if (fp == NULL) {
+        snprintf(err, err_len, "world %s: cannot open", path);
+        return -1;
+    }
+    while (fgets(line, sizeof line, fp)) {
+        char *colon, *key, *val, *hash = strchr(line, '#');
+        if (hash)
+            *hash = 0;
+        if ((colon = strchr(line, ':')) == NULL)
+            continue;
+        *colon = 0;
+        key = trim(line);
+        val = trim(colon + 1);
+        if (!strcmp(key, "image")) {
+            snprintf(m->image, sizeof m->image, "%s", val);
+            have_image = 1;
+        } else if (!strcmp(key, "resolution")) {
+            have_res = sscanf(val, "%lf", &m->resolution) == 1 && m->resolution > 0;
+        } else if (!strcmp(key, "origin")) {
+            have_origin = sscanf(val, " [ %lf , %lf", &m->origin_x, &m->origin_y) == 2;
+        } else if (!strcmp(key, "negate")) {
+            m->negate = atoi(val);
+        } else if (!strcmp(key, "occupied_thresh")) {
+            sscanf(val, "%lf", &m->occupied_thresh);
+        }
+    }
+    fclose(fp);
+    if (!have_image || !have_res || !have_origin) {
+        snprintf(err, err_len, "world %s: needs image, resolution and origin", path);
+        return -1;
+    }
+    return 0;
+}
+
+/* Next header token of a PGM, skipping whitespace and comments. */
+static int pgm_token(FILE *fp, long *v)
+{
+    int c;
+    for (;;) {
+        c = fgetc(fp);
+        if (c == '#')
+            while (c != '\n' && c != EOF)
+                c = fgetc(fp);
+        if (c == EOF)
+            return 0;
+        if (!isspace(c))
+            break;
+    }
+    ungetc(c, fp);
+    return fscanf(fp, "%ld", v) == 1;
+}
+
+static uint8_t *read_pgm(const char *path, long *cols, long *rows, long *maxval,
+                         char *err, size_t err_len)
+{
+    FILE *fp = fopen(path, "rb");
+    char magic[3] = {0};
+    uint8_t *px = NULL;
+    long i;
+    if (fp == NULL) {
+        snprintf(err, err_len, "world image %s: cannot open", path);
+        return NULL;
+    }
+    if (fread(magic, 1, 2, fp) != 2 || magic[0] != 'P' || (magic[1] != '5' && magic[1] != '2') ||
+        !pgm_token(fp, cols) || !pgm_token(fp, rows) || !pgm_token(fp, maxval) ||
+        *cols < 1 || *rows < 1 || *maxval < 1 || *maxval > 255 || *cols * *rows > (1L << 28)) {
+        snprintf(err, err_len, "world image %s: not an 8-bit PGM (P5 or P2)", path);
+        fclose(fp);
+        return NULL;
+    }
+    px = malloc((size_t)(*cols * *rows));
+    if (px == NULL) {
+        snprintf(err, err_len, "world image %s: out of memory", path);
+        fclose(fp);
+        return NULL;
+    }
+    if (magic[1] == '5') {
+        fgetc(fp); /* the single whitespace after maxval */
+        if (fread(px, 1, (size_t)(*cols * *rows), fp) != (size_t)(*cols * *rows))
+            goto truncated;
+    } else {
+        for (i = 0; i < *cols * *rows; i++) {
+            long v;
+            if (!pgm_token(fp, &v))
+                goto truncated;
+            px[i] = (uint8_t)v;
+        }
+    }
+    fclose(fp);
+    return px;
+truncated:
+    snprintf(err, err_len, "world image %s: truncated", path);
+    free(px);
+    fclose(fp);
+    return NULL;
+}
+
+int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len)
+{
+    char yaml_path[1024], image_path[1200];
+    const char *dot = strrchr(path, '.');
+    yaml_meta m;
+    long cols, rows, maxval, r, c;
+    uint8_t *px;
+    memset(w, 0, sizeof *w);
+    if (dot && (!strcmp(dot, ".yaml") || !strcmp(dot, ".yml")))
+        snprintf(yaml_path, sizeof yaml_path, "%s", path);
+    else
+        snprintf(yaml_path, sizeof yaml_path, "%.*s.yaml", (int)(dot ? dot - path : (long)strlen(path)), path);
+    if (read_yaml(yaml_path, &m, err, err_len) != 0)
+        return -1;
+    if (m.image[0] == '/') {
+        snprintf(image_path, sizeof image_path, "%s", m.image);
+    } else {
+        const char *slash = strrchr(yaml_path, '/');
+        snprintf(image_path, sizeof image_path, "%.*s%s",
+                 slash ? (int)(slash - yaml_path + 1) : 0, yaml_path, m.image);
+    }
+    if ((px = read_pgm(image_path, &cols, &rows, &maxval, err, err_len)) == NULL)
+        return -1;
+    w->width = (int32_t)cols;
+    w->height = (int32_t)rows;
+    w->resolution_m = (float)m.resolution;
+    w->origin_x_m = (float)m.origin_x;
+    w->origin_y_m = (float)m.origin_y;
+    w->occupied = malloc((size_t)(cols * rows));
+    w->cells = malloc(sizeof(float) * (size_t)(cols * rows));
+    if (!w->occupied || !w->cells) {
+        snprintf(err, err_len, "world %s: out of memory", path);
+        free(px);
+        fw_world_free(w);
+        return -1;
+    }
+    for (r = 0; r < rows; r++)
+        for (c = 0; c < cols; c++) {
+            double grey = (double)px[(rows - 1 - r) * cols + c] / (double)maxval;
+            double occ = m.negate ? grey : 1.0 - grey;
+            w->occupied[r * cols + c] = occ > m.occupied_thresh;
+        }
+    free(px);
+    if (sm_grid_init(&w->grid, w->cells, (size_t)(cols * rows), w->width, w->height,
+                     w->resolution_m, w->origin_x_m, w->origin_y_m, 0.0f) != SM_OK) {
+        snprintf(err, err_len, "world %s: impossible geometry", path);
+        fw_world_free(w);
+        return -1;
+    }
+    return 0;
+}
+
+void fw_world_free(fw_world *w)
+{
+    free(w->occupied);
+    free(w->cells);
+    w->occupied = NULL;
+    w->cells = NULL;
+}

@@ -1,0 +1,79 @@
+"""The bridge: bytes from a frame source in, a map out. No I/O of its own
+(sources.py reads, mapio.py writes), so tests can drive it directly."""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, BinaryIO
+
+import numpy as np
+
+from .errors import SonarmapError
+from .mapper import Mapper
+from .protocol import Decoder, Frame
+
+
+@dataclass
+class BridgeStats:
+    updates: int = 0              # frames applied to the map
+    rejected_inputs: int = 0      # frames the mapper refused (bad pose/range/count)
+    skipped_no_pose: int = 0      # frames without POSE_VALID
+    bytes_read: int = 0
+    update_ns: list[int] = field(default_factory=list, repr=False)
+
+    def summary(self) -> dict[str, Any]:
+        t = np.asarray(self.update_ns, dtype=np.float64) / 1e3
+        out = {k: v for k, v in asdict(self).items() if k != "update_ns"}
+        out["mean_update_us"] = float(t.mean()) if t.size else None
+        out["p99_update_us"] = float(np.percentile(t, 99)) if t.size else None
+        return out
+
+
+class Bridge:
+    """Decodes bytes with a protocol decoder and applies each frame to a
+    mapper. ``record`` (a binary file) receives every byte read, so that a
+    replay of it rebuilds the same map bit for bit."""
+
+    def __init__(self, mapper: Mapper, decoder: Decoder, record: BinaryIO | None = None) -> None:
+        self.mapper = mapper
+        self.decoder = decoder
+        self.record = record
+        self.stats = BridgeStats()
+        self.last_frame: Frame | None = None
+
+    def feed(self, data: bytes) -> int:
+        """Takes bytes as they came off the wire; returns frames applied."""
+        if not data:
+            return 0
+        self.stats.bytes_read += len(data)
+        if self.record is not None:
+            self.record.write(data)
+        applied = 0
+        for frame in self.decoder.feed(data):
+            self.last_frame = frame
+            if not frame.pose_valid:
+                self.stats.skipped_no_pose += 1
+                continue
+            t0 = time.perf_counter_ns()
+            try:
+                self.mapper.update(frame.pose, frame.ranges_m)
+            except SonarmapError:
+                self.stats.rejected_inputs += 1
+                continue
+            self.stats.update_ns.append(time.perf_counter_ns() - t0)
+            self.stats.updates += 1
+            applied += 1
+        return applied
+
+    def summary(self) -> dict[str, Any]:
+        """Decoder, bridge and mapper counters, as --stats-json writes them."""
+        out: dict[str, Any] = dict(asdict(self.decoder.stats))
+        out.update(self.stats.summary())
+        out["mapper"] = asdict(self.mapper.stats)
+        out["protocol"] = self.decoder.name
+        return out
+
+    def coverage(self) -> float:
+        """Share of cells no longer at the prior."""
+        cells = self.mapper.logits()
+        return float(np.count_nonzero(cells != self.mapper.params["prior_logit"])) / cells.size

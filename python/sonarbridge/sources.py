@@ -1,0 +1,143 @@
+"""Where frames come from: a serial port (anything pyserial's
+serial_for_url opens), firmware_sim on a pseudo-terminal read through
+pyserial, or a recorded log file."""
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Protocol
+
+import serial
+
+# How long one read waits for bytes; the main loop's tick.
+READ_TIMEOUT_S = 0.05
+READ_CHUNK = 4096
+
+
+class SourceError(Exception):
+    """A source could not be opened or used; the message is for people."""
+
+
+class PortGone(Exception):
+    """A port that was open has vanished (unplugged, reset)."""
+
+
+class Source(Protocol):
+    def read(self) -> bytes: ...
+    def finished(self) -> bool: ...
+    def close(self) -> None: ...
+
+
+def _open_error(port: str, exc: Exception) -> SourceError:
+    err = getattr(exc, "errno", None)
+    text = str(exc)
+    if err == errno.EACCES or "Permission denied" in text:
+        return SourceError(f"permission denied on {port}: add yourself to the dialout group "
+                           f"(sudo usermod -aG dialout $USER, then log in again)")
+    if err == errno.ENOENT or "No such file" in text or "could not open port" in text:
+        return SourceError(f"no such port {port}: is the robot connected? (ls /dev/ttyUSB* /dev/ttyACM*)")
+    return SourceError(f"cannot open {port}: {text}")
+
+
+class SerialSource:
+    """Any pyserial URL: /dev/ttyUSB0, loop://, socket://host:port, rfc2217://, spy://."""
+
+    def __init__(self, port: str, baud: int = 115200) -> None:
+        self.port = port
+        try:
+            self.ser = serial.serial_for_url(port, baudrate=baud, timeout=READ_TIMEOUT_S)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise _open_error(port, exc) from None
+
+    def read(self) -> bytes:
+        try:
+            return self.ser.read(max(1, min(self.ser.in_waiting, READ_CHUNK)))
+        except (serial.SerialException, OSError) as exc:
+            raise PortGone(f"{self.port}: {exc}") from None
+
+    def finished(self) -> bool:
+        return False
+
+    def close(self) -> None:
+        self.ser.close()
+
+
+def find_firmware_sim() -> str:
+    """$SONARMAP_FIRMWARE_SIM, ./build/firmware_sim, or firmware_sim on PATH."""
+    env = os.environ.get("SONARMAP_FIRMWARE_SIM")
+    for candidate in (env, "build/firmware_sim", shutil.which("firmware_sim")):
+        if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    raise SourceError("firmware_sim not found: run `make`, or set SONARMAP_FIRMWARE_SIM")
+
+
+class SimulatorSource:
+    """Starts firmware_sim --pty and reads its slave through pyserial, the
+    same serial stack a robot's USB adapter uses."""
+
+    def __init__(self, args: list[str], executable: str | None = None) -> None:
+        exe = executable or find_firmware_sim()
+        self.proc = subprocess.Popen([exe, "--pty", *args], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        assert self.proc.stdout is not None
+        line = self.proc.stdout.readline().strip()
+        if not line.startswith("/dev/"):
+            self.proc.wait(timeout=10)
+            msg = (self.proc.stderr.read() if self.proc.stderr else "").strip()
+            raise SourceError(msg or f"firmware_sim did not start (exit {self.proc.returncode})")
+        self.slave = line
+        self.serial = SerialSource(line)
+        self._drained = False
+
+    def read(self) -> bytes:
+        try:
+            data = self.serial.read()
+        except PortGone:
+            # The simulator hung up after its last frame: nothing more comes.
+            if self.proc.poll() is not None:
+                self._drained = True
+                return b""
+            raise
+        if not data and self.proc.poll() is not None:
+            self._drained = True
+        return data
+
+    def finished(self) -> bool:
+        return self._drained
+
+    def close(self) -> None:
+        self.serial.close()
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+
+    def stderr_text(self) -> str:
+        return (self.proc.stderr.read() if self.proc.stderr and self.proc.poll() is not None else "")
+
+
+class ReplaySource:
+    """A recorded byte stream (firmware_sim --out, or the bridge's --record)."""
+
+    def __init__(self, path: str) -> None:
+        try:
+            self.f = open(path, "rb")
+        except OSError as exc:
+            raise SourceError(f"cannot read log {path}: {exc.strerror}") from None
+        self._done = False
+
+    def read(self) -> bytes:
+        data = self.f.read(READ_CHUNK)
+        self._done = not data
+        return data
+
+    def finished(self) -> bool:
+        return self._done
+
+    def close(self) -> None:
+        self.f.close()
