@@ -10,6 +10,10 @@
 
 #include "sonarmap.h"
 
+/* Set by SIGINT/SIGTERM (main.c): stop sending, tidy up, exit. */
+#include <signal.h>
+extern volatile sig_atomic_t fw_stop_requested;
+
 /* ---- rng.c: the simulator's own deterministic generator ---- */
 typedef struct { uint64_t s; } fw_rng;
 void fw_rng_seed(fw_rng *r, uint64_t seed);
@@ -70,12 +74,12 @@ typedef struct {
 } fw_link;
 int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t err_len);
 int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t err_len);
-/* An inotify watch for opens of the pty slave, set up before its path is
- * published so no reader can slip in unseen; -1 if inotify fails. */
-int fw_link_watch_reader(const char *slave_path);
-/* Blocks until some process opens the slave; closes the watch. 0, or -1
- * on timeout. */
-int fw_link_wait_for_reader(int watch_fd, double timeout_s);
+/* An inotify watch on the pty slave for `events` (IN_OPEN: a reader
+ * arrives; IN_CLOSE_*: it leaves), set up before the event can happen so
+ * none slips by unseen; -1 if inotify fails. */
+int fw_link_watch_reader(const char *slave_path, uint32_t events);
+/* Blocks until the watched event; closes the watch. 0, or -1 on timeout. */
+int fw_link_wait_event(int watch_fd, double timeout_s);
 /* Sends one encoded frame through the faults; writes the truth copy. */
 int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
 /* Waits until the reader has drained the pty (or timeout), then closes. */

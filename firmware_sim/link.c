@@ -86,17 +86,17 @@ int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t 
     return 0;
 }
 
-int fw_link_watch_reader(const char *slave_path)
+int fw_link_watch_reader(const char *slave_path, uint32_t events)
 {
     int in = inotify_init1(IN_CLOEXEC);
-    if (in >= 0 && inotify_add_watch(in, slave_path, IN_OPEN) < 0) {
+    if (in >= 0 && inotify_add_watch(in, slave_path, events) < 0) {
         close(in);
         in = -1;
     }
     return in;
 }
 
-int fw_link_wait_for_reader(int watch_fd, double timeout_s)
+int fw_link_wait_event(int watch_fd, double timeout_s)
 {
     char buf[4096];
     double deadline = now_s() + timeout_s;
@@ -124,7 +124,7 @@ static int write_all(int fd, const uint8_t *p, size_t n)
     while (n > 0) {
         ssize_t w = write(fd, p, n);
         if (w < 0) {
-            if (errno == EINTR)
+            if (errno == EINTR && !fw_stop_requested)
                 continue;
             return -1;
         }
@@ -188,12 +188,17 @@ void fw_link_close(fw_link *l, double drain_timeout_s)
         fflush(l->truth);
     if (l->pty_slave_fd >= 0) {
         /* The reader shares the slave's input queue with our descriptor:
-         * wait until it has taken everything before hanging up. */
+         * wait until it has taken everything before hanging up, or the
+         * last frames die with the line. The kernel moves bytes from the
+         * master to that queue asynchronously, so an empty queue must stay
+         * empty for a while (20 looks, 10 ms apart) to count. */
         double deadline = now_s() + drain_timeout_s;
-        int pending = 0;
-        while (ioctl(l->pty_slave_fd, FIONREAD, &pending) == 0 && pending > 0 &&
-               now_s() < deadline) {
+        int pending = 0, quiet = 0;
+        tcdrain(l->fd);
+        while (quiet < 20 && now_s() < deadline &&
+               ioctl(l->pty_slave_fd, FIONREAD, &pending) == 0) {
             struct timespec ts = {0, 10 * 1000 * 1000};
+            quiet = pending > 0 ? 0 : quiet + 1;
             nanosleep(&ts, NULL);
         }
         close(l->pty_slave_fd);

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/inotify.h>
 #include <unistd.h>
 #include "fwsim.h"
 
@@ -17,16 +18,17 @@ static const char usage[] =
     "                    [--rate HZ | --fast] [--frames N] [--loop] [--seed N]\n"
     "                    [--speed M_S] [--dt S] [--sigma M] [--p-max P] [--sigma-phi RAD]\n"
     "                    [--flip P] [--drop P] [--garbage P] [--truncate P] [--truth FILE]\n"
-    "                    [--no-wait] [--wait-timeout S] [--protocol native]\n"
+    "                    [--no-wait] [--wait-timeout S] [--linger S] [--protocol native]\n"
     "Drives the route (default: <world stem>_route.csv) at --speed (0.5 m/s), one ring\n"
     "firing every --dt (0.1 s), each reading sampled from the forward model on the world\n"
     "with the simulator's own p_hit (--p-max 0.8, --sigma-phi 0.5 rad) and range noise\n"
     "(--sigma 0.1 m). --pty prints the slave device as its first line of stdout and waits\n"
-    "for a reader to open it. Faults (per byte: --flip, --drop; per frame: --garbage,\n"
+    "for a reader to open it; after the last frame it prints \"sent F frames B bytes\"\n"
+    "and keeps the line up until the reader closes it (at most --linger, 30 s). Faults (per byte: --flip, --drop; per frame: --garbage,\n"
     "--truncate) come from their own random stream; --truth gets the clean frames.\n";
 
-static volatile sig_atomic_t stop_requested;
-static void on_signal(int sig) { (void)sig; stop_requested = 1; }
+volatile sig_atomic_t fw_stop_requested;
+static void on_signal(int sig) { (void)sig; fw_stop_requested = 1; }
 
 static int die(const char *msg)
 {
@@ -73,7 +75,7 @@ int main(int argc, char **argv)
 {
     enum { O_WORLD = 256, O_ROUTE, O_RIG, O_PTY, O_PORT, O_BAUD, O_OUT, O_RATE, O_FAST,
            O_FRAMES, O_LOOP, O_SEED, O_SPEED, O_DT, O_SIGMA, O_PMAX, O_SIGPHI, O_FLIP,
-           O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_PROTO, O_HELP };
+           O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_PROTO, O_HELP };
     static const struct option opts[] = {
         {"world", 1, 0, O_WORLD}, {"route", 1, 0, O_ROUTE}, {"rig", 1, 0, O_RIG},
         {"pty", 0, 0, O_PTY}, {"port", 1, 0, O_PORT}, {"baud", 1, 0, O_BAUD},
@@ -82,13 +84,13 @@ int main(int argc, char **argv)
         {"speed", 1, 0, O_SPEED}, {"dt", 1, 0, O_DT}, {"sigma", 1, 0, O_SIGMA},
         {"p-max", 1, 0, O_PMAX}, {"sigma-phi", 1, 0, O_SIGPHI}, {"flip", 1, 0, O_FLIP},
         {"drop", 1, 0, O_DROP}, {"garbage", 1, 0, O_GARBAGE}, {"truncate", 1, 0, O_TRUNC},
-        {"truth", 1, 0, O_TRUTH}, {"no-wait", 0, 0, O_NOWAIT}, {"wait-timeout", 1, 0, O_WAITTO},
+        {"truth", 1, 0, O_TRUTH}, {"no-wait", 0, 0, O_NOWAIT}, {"wait-timeout", 1, 0, O_WAITTO}, {"linger", 1, 0, O_LINGER},
         {"protocol", 1, 0, O_PROTO}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     const char *world_path = NULL, *route_path = NULL, *rig_name = "paper12", *port = NULL;
     const char *out_path = NULL, *truth_path = NULL;
     int use_pty = 0, fast = 0, loop = 0, wait_reader = 1, bad = 0, c;
     long baud = 115200, max_frames = -1;
-    double rate_hz = 0, speed = 0.5, dt = 0.1, wait_timeout = 30.0;
+    double rate_hz = 0, speed = 0.5, dt = 0.1, wait_timeout = 30.0, linger_s = 30.0;
     unsigned long long seed = 1;
     fw_sonar_model model = {0.1f, 0.8f, 0.5f};
     fw_link link;
@@ -128,6 +130,7 @@ int main(int argc, char **argv)
         case O_TRUTH: truth_path = optarg; break;
         case O_NOWAIT: wait_reader = 0; break;
         case O_WAITTO: wait_timeout = parse_pos(optarg, "--wait-timeout", &bad); break;
+        case O_LINGER: linger_s = parse_pos(optarg, "--linger", &bad); break;
         case O_PROTO:
             if (strcmp(optarg, "native") != 0) {
                 fprintf(stderr, "firmware_sim: protocol '%s' is not implemented (native only)\n", optarg);
@@ -178,18 +181,24 @@ int main(int argc, char **argv)
         int watch = -1;
         if (fw_link_open_pty(&link, slave, sizeof slave, err, sizeof err) != 0)
             return die(err);
-        if (wait_reader && (watch = fw_link_watch_reader(slave)) < 0)
+        if (wait_reader && (watch = fw_link_watch_reader(slave, IN_OPEN)) < 0)
             return die("cannot watch the pseudo-terminal for a reader (inotify); use --no-wait");
         printf("%s\n", slave);
         fflush(stdout);
-        if (wait_reader && fw_link_wait_for_reader(watch, wait_timeout) != 0)
+        if (wait_reader && fw_link_wait_event(watch, wait_timeout) != 0)
             return die("no reader opened the pseudo-terminal in time");
     } else if (port && fw_link_open_port(&link, port, baud, err, sizeof err) != 0) {
         return die(err);
     }
-    signal(SIGINT, on_signal);
-    signal(SIGTERM, on_signal);
-    signal(SIGPIPE, SIG_IGN);
+    {
+        /* No SA_RESTART: a write blocked on a full, unread line returns. */
+        struct sigaction sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sa_handler = on_signal;
+        sigaction(SIGINT, &sa, NULL);
+        sigaction(SIGTERM, &sa, NULL);
+        signal(SIGPIPE, SIG_IGN);
+    }
 
     {
         fw_rng rng;
@@ -198,7 +207,7 @@ int main(int argc, char **argv)
         fw_rng_seed(&rng, seed);
         clock_gettime(CLOCK_MONOTONIC, &ts);
         t0 = (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-        for (k = 0; (max_frames < 0 || k < max_frames) && !stop_requested; k++) {
+        for (k = 0; (max_frames < 0 || k < max_frames) && !fw_stop_requested; k++) {
             double s = speed * dt * (double)k;
             float ranges[SM_MAX_SENSORS];
             sm_frame frame;
@@ -225,6 +234,17 @@ int main(int argc, char **argv)
                 break;
             }
         }
+    }
+    if (use_pty) {
+        /* Tell the parent how many bytes are on the line, then keep the
+         * line up until the reader has taken them and closed its end:
+         * closing the master first would throw away what is in flight. */
+        int watch = fw_link_watch_reader(slave, IN_CLOSE_WRITE | IN_CLOSE_NOWRITE);
+        printf("sent %llu frames %llu bytes\n", (unsigned long long)link.frames_sent,
+               (unsigned long long)link.bytes_sent);
+        fflush(stdout);
+        if (watch >= 0 && !fw_stop_requested)
+            fw_link_wait_event(watch, linger_s);
     }
     fw_link_close(&link, 10.0);
     if (link.out)

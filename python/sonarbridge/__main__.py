@@ -84,7 +84,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def map_geometry(args: argparse.Namespace) -> tuple[float, float, tuple[float, float]]:
     """Width, height and origin from the options, the world, or 70 m centred."""
     if args.map_size is None and args.simulate:
-        world = load_map(args.world or DEFAULT_WORLD)
+        path = args.world or DEFAULT_WORLD
+        if not Path(path).is_file():
+            raise SourceError(f"world {path} not found (run from the repository, or pass --world)")
+        world = load_map(path)
         rows, cols = world.probability.shape
         width, height = cols * world.resolution, rows * world.resolution
         origin = world.origin

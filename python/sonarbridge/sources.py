@@ -7,6 +7,7 @@ import errno
 import os
 import shutil
 import subprocess
+import threading
 from pathlib import Path
 from typing import Protocol
 
@@ -76,7 +77,9 @@ def find_firmware_sim() -> str:
 
 class SimulatorSource:
     """Starts firmware_sim --pty and reads its slave through pyserial, the
-    same serial stack a robot's USB adapter uses."""
+    same serial stack a robot's USB adapter uses. After its last frame the
+    simulator reports the bytes it put on the line; the source is finished
+    once it has read that many (exact, no timing), or the simulator died."""
 
     def __init__(self, args: list[str], executable: str | None = None) -> None:
         exe = executable or find_firmware_sim()
@@ -87,38 +90,47 @@ class SimulatorSource:
         if not line.startswith("/dev/"):
             self.proc.wait(timeout=10)
             msg = (self.proc.stderr.read() if self.proc.stderr else "").strip()
-            raise SourceError(msg or f"firmware_sim did not start (exit {self.proc.returncode})")
+            raise SourceError(msg.removeprefix("firmware_sim: ") or
+                              f"firmware_sim did not start (exit {self.proc.returncode})")
         self.slave = line
         self.serial = SerialSource(line)
-        self._drained = False
+        self.bytes_read = 0
+        self.bytes_sent: int | None = None
+        self._reporter = threading.Thread(target=self._read_report, daemon=True)
+        self._reporter.start()
+
+    def _read_report(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            words = line.split()
+            if len(words) == 5 and words[0] == "sent" and words[4] == "bytes":
+                self.bytes_sent = int(words[3])
 
     def read(self) -> bytes:
         try:
             data = self.serial.read()
         except PortGone:
-            # The simulator hung up after its last frame: nothing more comes.
-            if self.proc.poll() is not None:
-                self._drained = True
-                return b""
-            raise
-        if not data and self.proc.poll() is not None:
-            self._drained = True
+            if self.proc.poll() is None:
+                raise
+            data = b""
+        self.bytes_read += len(data)
         return data
 
     def finished(self) -> bool:
-        return self._drained
+        if self.bytes_sent is not None:
+            return self.bytes_read >= self.bytes_sent
+        return self.proc.poll() is not None and not self._reporter.is_alive() and \
+            self.bytes_sent is None
 
     def close(self) -> None:
+        if not self.finished():
+            self.proc.terminate()  # stopped early: the simulator stops too
         self.serial.close()
-        if self.proc.poll() is None:
-            self.proc.terminate()
         try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-
-    def stderr_text(self) -> str:
-        return (self.proc.stderr.read() if self.proc.stderr and self.proc.poll() is not None else "")
+            self.proc.wait()
 
 
 class ReplaySource:
