@@ -86,3 +86,5 @@ help: ## list the targets
 
 clean: ## remove build outputs (keeps .venv)
 	rm -rf $(BUILD) python/build python/*.egg-info
+
+include mk/bench.mk
