@@ -57,15 +57,6 @@ static int by_value(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* One frame, the unit that is timed and that callgrind counts
- * (--toggle-collect=bench_frame). */
-int bench_frame(sm_mapper *m, int alg1, const sm_pose *pose, const float *z);
-int bench_frame(sm_mapper *m, int alg1, const sm_pose *pose, const float *z)
-{
-    return alg1 ? alg1_map_frame(m, pose, z)
-                : sm_mapper_update(m, pose, z, N_SENSORS);
-}
-
 static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
                     int32_t frames, FILE *dump, double *median_us)
 {
@@ -100,7 +91,10 @@ static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
         }
     for (f = 0; f < total; f++) {
         double t0 = now_us();
-        rc = bench_frame(&m, alg1, &poses[f], ranges[f]);
+        /* The timed unit; callgrind counts it with --toggle-collect=
+         * sm_mapper_update --toggle-collect=alg1_map_frame. */
+        rc = alg1 ? alg1_map_frame(&m, &poses[f], ranges[f])
+                  : sm_mapper_update(&m, &poses[f], ranges[f], N_SENSORS);
         if (f >= warmup)
             frame_us[f - warmup] = now_us() - t0;
         if (rc != SM_OK) {

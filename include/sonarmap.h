@@ -264,7 +264,7 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
  * ratio[i] = (1/P) dP/da_i, and *log_likelihood = log P, computed without
  * underflow when P is far below FLT_MIN (a no-echo reading through a long
  * unexplored cone has P = prod(1 - q_i), easily 1e-40). The linear passes
- * above serve when P >= 1e-30; below that a log-domain pass gives
+ * above serve when P >= 1e-20; below that a log-domain pass gives
  *     ratio_i = s_i w_i - p_i r_i s_i W_{>i} / (1 - q_i)
  * with s = 1 - r, w_i the share of P explained by cell i and W_{>i} the
  * share explained beyond it. If nothing can explain z (P = 0 exactly, e.g.

@@ -23,38 +23,31 @@ static int before(float d_a, float b_a, int32_t c_a,
     return c_a < c_b;
 }
 
-/* Counting sort by distance bin from the tmp_ arrays into the output
- * arrays, then an insertion pass that only moves cells within a bin. */
-static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m,
-                      float resolution_m)
+/* Distance bin of d for the counting sort. */
+static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 {
-    int32_t nbins, i, b, total;
-    float bin_m = resolution_m * 0.125f;
-    float inv_bin;
-    nbins = (int32_t)(z_max_m / bin_m) + 1;
-    if (nbins > SM_MAX_DIST_BINS) {
-        nbins = SM_MAX_DIST_BINS;
-        bin_m = z_max_m / (float)(nbins - 1);
-    }
-    inv_bin = 1.0f / bin_m;
+    int32_t b = (int32_t)(d * inv_bin);
+    return b < nbins ? b : nbins - 1;
+}
+
+/* Counting sort by distance bin from the tmp_ arrays into the output
+ * arrays, then an insertion pass that only moves cells within a bin. About
+ * one bin per cell keeps that pass short and the sort O(n). */
+static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
+{
+    int32_t nbins = n < 16 ? 16 : (n > SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : n);
+    float inv_bin = (float)nbins / z_max_m;
+    int32_t i, b, total;
     for (b = 0; b <= nbins; b++)
         ws->bin_count[b] = 0;
-    for (i = 0; i < n; i++) {
-        b = (int32_t)(ws->tmp_dist_m[i] * inv_bin);
-        if (b >= nbins)
-            b = nbins - 1;
-        ws->bin_count[b + 1]++;
-    }
+    for (i = 0; i < n; i++)
+        ws->bin_count[dist_bin(ws->tmp_dist_m[i], inv_bin, nbins) + 1]++;
     for (b = 0, total = 0; b < nbins; b++) {
         total += ws->bin_count[b + 1];
         ws->bin_count[b + 1] = (uint16_t)total;
     }
     for (i = 0; i < n; i++) {
-        int32_t at;
-        b = (int32_t)(ws->tmp_dist_m[i] * inv_bin);
-        if (b >= nbins)
-            b = nbins - 1;
-        at = ws->bin_count[b]++;
+        int32_t at = ws->bin_count[dist_bin(ws->tmp_dist_m[i], inv_bin, nbins)]++;
         ws->cell[at] = ws->tmp_cell[i];
         ws->dist_m[at] = ws->tmp_dist_m[i];
         ws->bearing_rad[at] = ws->tmp_bearing_rad[i];
@@ -75,10 +68,26 @@ static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m,
     }
 }
 
+/* Narrows the offsets [*lo, *hi] along x (metres from the sensor) of one
+ * row, vy from the sensor, to n . v >= -margin: the half-plane inside one
+ * cone edge, n its inward normal. */
+static void cut_half_plane(float nx, float ny, float vy, float margin,
+                           float *lo, float *hi)
+{
+    float rhs = -margin - ny * vy;   /* need nx * vx >= rhs */
+    if (nx > 0.0f)
+        *lo = fmaxf(*lo, rhs / nx);
+    else if (nx < 0.0f)
+        *hi = fminf(*hi, rhs / nx);
+    else if (rhs > 0.0f)
+        *hi = *lo - 1.0f;            /* the edge runs along the row, outside it */
+}
+
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
     float sx, sy, ax, ay, z, cos_half, half, res, min_x, max_x, min_y, max_y;
+    float margin, n1x, n1y, n2x, n2y, k_phi;
     float ex[2], ey[2];
     int32_t c0, c1, r0, r1, r, c, n = 0, e;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
@@ -127,9 +136,34 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
     if (c1 > grid->width - 1) c1 = grid->width - 1;
     if (r1 > grid->height - 1) r1 = grid->height - 1;
 
+    /* Row by row, only the columns between the arc and the two edges
+     * (grown by a millimetre-scale margin and a column each way, so
+     * rounding never loses a cell); the exact test below decides. */
+    margin = 0.01f * res;
+    n1x = -ey[0];                    /* inward normals of the two edges */
+    n1y = ex[0];
+    n2x = ey[1];
+    n2y = -ex[1];
     for (r = r0; r <= r1; r++) {
         float vy = grid->origin_y_m + ((float)r + 0.5f) * res - sy;
-        for (c = c0; c <= c1; c++) {
+        float w2 = (z + margin) * (z + margin) - vy * vy, lo, hi;
+        int32_t ca, cb;
+        if (w2 < 0.0f)
+            continue;
+        hi = sqrtf(w2);
+        lo = -hi;
+        if (half <= 0.5f * SM_PI_F) {
+            /* A wedge of at most pi is the meet of its edges' half-planes. */
+            cut_half_plane(n1x, n1y, vy, margin, &lo, &hi);
+            cut_half_plane(n2x, n2y, vy, margin, &lo, &hi);
+        }
+        if (lo > hi)
+            continue;
+        ca = to_index((sx + lo - grid->origin_x_m) / res - 0.5f);
+        cb = to_index((sx + hi - grid->origin_x_m) / res - 0.5f) + 1;
+        if (ca < c0) ca = c0;
+        if (cb > c1) cb = c1;
+        for (c = ca; c <= cb; c++) {
             float vx = grid->origin_x_m + ((float)c + 0.5f) * res - sx;
             float d2 = vx * vx + vy * vy, d, along;
             if (d2 > z * z)
@@ -142,13 +176,20 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                 return SM_ERR_CONE_TOO_BIG;
             ws->tmp_cell[n] = r * grid->width + c;
             ws->tmp_dist_m[n] = d;
-            ws->tmp_bearing_rad[n] = fabsf(atan2f(vy * ax - vx * ay, along));
+            ws->tmp_bearing_rad[n] = sm_atan2_pos(fabsf(vy * ax - vx * ay), along);
             n++;
         }
     }
-    sort_cone(ws, n, z, res);
-    for (c = 0; c < n; c++)
-        ws->p_hit[c] = sm_sensor_p_hit(sensor, ws->dist_m[c], ws->bearing_rad[c]);
+    sort_cone(ws, n, z);
+    /* sm_sensor_p_hit's formula, with the kernels' exp. */
+    k_phi = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
+    for (c = 0; c < n; c++) {
+        float b = ws->bearing_rad[c];
+        ws->p_hit[c] = sensor->p_max * sm_exp_neg(-b * b * k_phi);
+    }
+    if (sensor->falloff_per_m > 0.0f)
+        for (c = 0; c < n; c++)
+            ws->p_hit[c] *= sm_exp_neg(-sensor->falloff_per_m * ws->dist_m[c]);
     ws->n_cells = n;
     return n;
 }

@@ -8,32 +8,43 @@
  * free-space term is a product of (1 - p r) = (1 - p) + p s. */
 static void sigmoid2(float a, float *r, float *s)
 {
-    if (a >= 0.0f) {
-        float e = expf(-a);
-        *r = 1.0f / (1.0f + e);
-        *s = e * *r;
-    } else {
-        float e = expf(a);
-        *s = 1.0f / (1.0f + e);
-        *r = e * *s;
-    }
+    float e = sm_exp_neg(-fabsf(a)), big = 1.0f / (1.0f + e), small = e * big;
+    *r = a >= 0.0f ? big : small;
+    *s = a >= 0.0f ? small : big;
 }
 
 /* Forward pass first (U_i into dP_da[i]; r_i, s_i into the buffers if
  * given), then a backward pass that builds T_{i+1} and finishes
  * dP/da_i = p_i U_i (g_i - T_{i+1}) r_i s_i. No division by (1 - q_i),
- * so q_i = 1 is harmless. */
+ * so q_i = 1 is harmless.
+ *
+ * U, T and exp(-(z - d)^2 / 2 sigma^2) below `tiny` (0: none) are flushed
+ * to 0, or float32 would crawl through subnormals (ten to a hundred times
+ * slower per operation on x86); that moves P and each dP/da by under
+ * n eta tiny. The passes stop early where the rest of the cone cannot
+ * move P or the gradient: past the cell where U reaches 0, or, for an
+ * echo, past the distance where g does (every later g and T is 0). Those
+ * cells get dP/da = 0; *n_live (may be NULL) gets the cells before the
+ * stop, the only ones whose r_buf, s_buf are set. */
 static float cone_passes(const float *logit, const float *p_hit,
                          const float *dist_m, int32_t n, float z_m,
-                         int free_end, float sigma_m, float *dP_da,
-                         float *r_buf, float *s_buf)
+                         int free_end, float sigma_m, float tiny, float *dP_da,
+                         float *r_buf, float *s_buf, int32_t *n_live)
 {
     const float eta = 1.0f / sqrtf(2.0f * SM_PI_F * sigma_m * sigma_m);
     const float k = 1.0f / (2.0f * sigma_m * sigma_m);
+    const int echo = sm_finite(z_m);
+    /* sm_exp_neg is 0 below -87.34 anyway. */
+    const float g_arg_max = tiny > 0.0f ? -sm_log(tiny) : 87.4f;
+    const float far_m = echo && !free_end ? z_m + sqrtf(g_arg_max / k) : INFINITY;
     float u = 1.0f, t = free_end ? 1.0f : 0.0f;
-    int32_t i;
+    int32_t i, live = n;
     for (i = 0; i < n; i++) {
         float r, s;
+        if (dist_m[i] > far_m) {
+            live = i;
+            break;
+        }
         sigmoid2(logit[i], &r, &s);
         if (r_buf != NULL) {
             r_buf[i] = r;
@@ -41,8 +52,17 @@ static float cone_passes(const float *logit, const float *p_hit,
         }
         dP_da[i] = u;
         u *= (1.0f - p_hit[i]) + p_hit[i] * s;
+        if (u < tiny) {
+            live = i + 1;
+            t = 0.0f;   /* weighted by U = 0 in P */
+            break;
+        }
     }
-    for (i = n - 1; i >= 0; i--) {
+    if (n_live != NULL)
+        *n_live = live;
+    for (i = live; i < n; i++)
+        dP_da[i] = 0.0f;
+    for (i = live - 1; i >= 0; i--) {
         float r, s, dz, g, p = p_hit[i];
         if (r_buf != NULL) {
             r = r_buf[i];
@@ -51,15 +71,21 @@ static float cone_passes(const float *logit, const float *p_hit,
             sigmoid2(logit[i], &r, &s);
         }
         dz = z_m - dist_m[i];
-        g = eta * expf(-dz * dz * k); /* 0 for z = +inf */
+        g = echo && dz * dz * k < g_arg_max ? eta * sm_exp_neg(-dz * dz * k) : 0.0f;
         dP_da[i] = p * dP_da[i] * (g - t) * r * s;
         t = p * r * g + ((1.0f - p) + p * s) * t;
+        if (t < tiny)
+            t = 0.0f;
     }
     return t;
 }
 
 /* Below this the linear passes lose P to underflow: use logs. */
-#define SM_P_LINEAR_MIN 1.0e-30f
+#define SM_P_LINEAR_MIN 1.0e-20f
+
+/* cone_ratio's flush level (see cone_passes): what it drops moves the
+ * ratio (1/P) dP/da by under n eta 1e-30 / P <= n eta 1e-10. */
+#define SM_RATIO_TINY 1.0e-30f
 
 /* r_i and 1 - r_i from the buffers of the linear passes, or afresh. */
 static void cell_rs(const float *logit, const float *r_buf, const float *s_buf,
@@ -90,10 +116,10 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
         float p = p_hit[i], r, s, q, dz = z_m - dist_m[i];
         cell_rs(logit, r_buf, s_buf, i, &r, &s);
         q = p * r;
-        ratio[i] = (echo && q > 0.0f) ? log_u + logf(q) + log_eta - dz * dz * k
+        ratio[i] = (echo && q > 0.0f) ? log_u + sm_log(q) + log_eta - dz * dz * k
                                       : -INFINITY;
         top = fmaxf(top, ratio[i]);
-        log_u += logf((1.0f - p) + p * s);
+        log_u += sm_log((1.0f - p) + p * s);
     }
     l_free = free_end ? log_u : -INFINITY;
     top = fmaxf(top, l_free);
@@ -102,12 +128,14 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
             ratio[i] = 0.0f;
         return -INFINITY;
     }
-    for (i = 0; i < n; i++)
-        total += expf(ratio[i] - top);
-    total += expf(l_free - top);
-    tail = expf(l_free - top) / total;
+    for (i = 0; i < n; i++) {
+        ratio[i] = sm_exp_neg(ratio[i] - top);  /* now the unscaled share */
+        total += ratio[i];
+    }
+    total += sm_exp_neg(l_free - top);
+    tail = sm_exp_neg(l_free - top) / total;
     for (i = n - 1; i >= 0; i--) {
-        float p = p_hit[i], r, s, w = expf(ratio[i] - top) / total, keep;
+        float p = p_hit[i], r, s, w = ratio[i] / total, keep;
         cell_rs(logit, r_buf, s_buf, i, &r, &s);
         keep = (1.0f - p) + p * s;
         ratio[i] = s * w - (keep > 0.0f ? p * r * s / keep : 0.0f) * tail;
@@ -116,23 +144,29 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
     return top + logf(total);
 }
 
-/* (1/P) dP/da into ratio[], log P returned; r_buf, s_buf, ratio: n floats. */
+/* (1/P) dP/da into ratio[], log P returned; r_buf, s_buf, ratio: n floats.
+ * *n_live (may be NULL): ratio[i] is 0 from there on. */
 static float cone_ratio(const float *logit, const float *p_hit,
                         const float *dist_m, int32_t n, float z_m,
                         int free_end, float sigma_m, float *ratio,
-                        float *r_buf, float *s_buf)
+                        float *r_buf, float *s_buf, int32_t *n_live)
 {
+    int32_t i, live;
     float p = cone_passes(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
-                          ratio, r_buf, s_buf);
-    int32_t i;
+                          SM_RATIO_TINY, ratio, r_buf, s_buf, &live);
     if (p >= SM_P_LINEAR_MIN && sm_finite(p)) {
         float inv_p = 1.0f / p;
-        for (i = 0; i < n; i++)
+        for (i = 0; i < live; i++)
             ratio[i] *= inv_p;
+        if (n_live != NULL)
+            *n_live = live;
         return logf(p);
     }
+    if (n_live != NULL)
+        *n_live = n;
+    /* The buffers hold only the live cells: sigmoids afresh. */
     return ratio_in_logs(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
-                         r_buf, s_buf, ratio);
+                         NULL, NULL, ratio);
 }
 
 /* Validation shared by the two public cone functions. */
@@ -168,7 +202,7 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
                         dP_da, likelihood);
     if (rc == SM_OK)
         *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                                  sigma_m, dP_da, NULL, NULL);
+                                  sigma_m, 0.0f, dP_da, NULL, NULL, NULL);
     return rc;
 }
 
@@ -181,7 +215,7 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
                         ratio, log_likelihood);
     if (rc == SM_OK)
         *log_likelihood = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                                     sigma_m, ratio, NULL, NULL);
+                                     sigma_m, ratio, NULL, NULL, NULL);
     return rc;
 }
 
@@ -191,18 +225,20 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float z_m,
     const int32_t n = ws->n_cells;
     const float lim = fm->logit_max;
     float log_p;
-    int32_t i;
+    int32_t i, live;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
     /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
     log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
-                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad);
+                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
+                       &live);
     if (log_p == -INFINITY) {
         /* Nothing in the cone can explain the reading. */
         stats->underflow++;
         return;
     }
-    for (i = 0; i < n; i++) {
+    /* Cells past `live` have ratio 0: they keep their logits. */
+    for (i = 0; i < live; i++) {
         float step = sm_clampf(ws->grad[i], -fm->grad_max, fm->grad_max);
         grid->cells[ws->cell[i]] =
             sm_clampf(ws->logit[i] + fm->learning_rate * step, -lim, lim);

@@ -21,6 +21,6 @@ void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
             l = ism->l_occ;
         else
             break; /* beam order: every later cell is farther still */
-        *a = sm_clampf(*a + l * expf(-b * b * k), ism->logit_min, ism->logit_max);
+        *a = sm_clampf(*a + l * sm_exp_neg(-b * b * k), ism->logit_min, ism->logit_max);
     }
 }

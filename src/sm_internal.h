@@ -3,6 +3,7 @@
 #define SM_INTERNAL_H
 
 #include <math.h>
+#include <string.h>
 #include "sonarmap.h"
 
 /* Written by the _init functions; anything else in the field means the
@@ -22,6 +23,92 @@ static inline int sm_grid_ready(const sm_grid *g)
 static inline float sm_clampf(float v, float lo, float hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
+}
+
+/* ---- float32 kernels for the per-cell loops ----
+ * glibc's expf, logf and atan2f cost a call and a double-precision core
+ * each; these inline ones stay in float and within about 2 ulp, which is
+ * far inside every tolerance the tests hold the library to. */
+
+/* exp(x) for x <= 0 (x = -inf gives 0; never NaN): Cody-Waite reduction to
+ * |r| <= ln2/2 and Cephes' expf polynomial. Results below FLT_MIN (x <
+ * -87.34) are flushed to 0 rather than made subnormal. */
+static inline float sm_exp_neg(float x)
+{
+    float k, r, p, scale;
+    int32_t bits;
+    if (!(x >= -87.33654f))
+        return 0.0f;
+    k = (float)(int32_t)(x * 1.44269504f - 0.5f); /* round(x / ln2), x <= 0 */
+    r = x - k * 0.693359375f;
+    r = r - k * -2.12194440e-4f;
+    p = 1.9875691500e-4f;
+    p = p * r + 1.3981999507e-3f;
+    p = p * r + 8.3334519073e-3f;
+    p = p * r + 4.1665795894e-2f;
+    p = p * r + 1.6666665459e-1f;
+    p = p * r + 5.0000001201e-1f;
+    p = p * r * r + r + 1.0f;
+    bits = ((int32_t)k + 127) * (1 << 23);
+    memcpy(&scale, &bits, sizeof scale);
+    return p * scale;
+}
+
+/* log(x): Cephes' logf on the float's own exponent and mantissa for
+ * normal positive x; anything else (0, subnormal, inf, NaN) goes to logf. */
+static inline float sm_log(float x)
+{
+    int32_t bits, e;
+    float m, z, y;
+    if (!(x >= 1.17549435e-38f && x <= 3.40282347e+38f))
+        return logf(x);
+    memcpy(&bits, &x, sizeof bits);
+    e = ((bits >> 23) & 0xff) - 126;
+    bits = (bits & 0x007fffff) | 0x3f000000;   /* mantissa in [0.5, 1) */
+    memcpy(&m, &bits, sizeof m);
+    if (m < 0.707106781f) {
+        e -= 1;
+        m = m + m - 1.0f;
+    } else {
+        m = m - 1.0f;
+    }
+    z = m * m;
+    y = 7.0376836292e-2f;
+    y = y * m - 1.1514610310e-1f;
+    y = y * m + 1.1676998740e-1f;
+    y = y * m - 1.2420140846e-1f;
+    y = y * m + 1.4249322787e-1f;
+    y = y * m - 1.6668057665e-1f;
+    y = y * m + 2.0000714765e-1f;
+    y = y * m - 2.4999993993e-1f;
+    y = y * m + 3.3333331174e-1f;
+    y = y * m * z;
+    y += -2.12194440e-4f * (float)e;
+    y += -0.5f * z;
+    return m + y + 0.693359375f * (float)e;
+}
+
+/* atan2(y, x) for y >= 0, in [0, pi]: one division to [0, 1] and an odd
+ * degree-15 fit of atan there (error 1.4e-7 rad in float). */
+static inline float sm_atan2_pos(float y, float x)
+{
+    float ax = fabsf(x), lo = ax < y ? ax : y, hi = ax < y ? y : ax, t, z, p;
+    if (!(hi > 0.0f))
+        return 0.0f;
+    t = lo / hi;
+    z = t * t;
+    p = -4.054564051e-03f;
+    p = p * z + 2.186294645e-02f;
+    p = p * z - 5.591231212e-02f;
+    p = p * z + 9.642196447e-02f;
+    p = p * z - 1.390862912e-01f;
+    p = p * z + 1.994656622e-01f;
+    p = p * z - 3.332985938e-01f;
+    p = p * z + 9.999993443e-01f;
+    p *= t;
+    if (y > ax)
+        p = 0.5f * SM_PI_F - p;
+    return x < 0.0f ? SM_PI_F - p : p;
 }
 
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
