@@ -5,8 +5,8 @@
  *
  *   build/bench [--case NAME] [--frames N] [--warmup N] [--dump FILE]
  *
- * --case runs one case only; --dump writes the frames of each case run
- * (per frame: x_m, y_m, theta_rad, then 12 ranges, float32) for
+ * --case runs one case only; --dump writes the frames of each case run,
+ * warm-up first (per frame: x_m, y_m, theta_rad, then 12 ranges, float32), for
  * bench/python_overhead.py. Readings are sampled before the clock starts,
  * so only the mapper is timed. */
 #define _POSIX_C_SOURCE 199309L
@@ -85,7 +85,7 @@ static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
         world_readings(world, &rig, &poses[f], &world_ws, &rng, ranges[f], &cells);
     }
     if (dump != NULL)
-        for (f = warmup; f < total; f++) {
+        for (f = 0; f < total; f++) {
             fwrite(&poses[f], sizeof(float), 3, dump);
             fwrite(ranges[f], sizeof(float), N_SENSORS, dump);
         }
