@@ -113,11 +113,12 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
     float log_u = 0.0f, top = -INFINITY, l_free, total = 0.0f, tail;
     int32_t i;
     for (i = 0; i < n; i++) {
-        float p = p_hit[i], r, s, q, dz = z_m - dist_m[i];
+        float p = p_hit[i], r, s, dz = z_m - dist_m[i];
         cell_rs(logit, r_buf, s_buf, i, &r, &s);
-        q = p * r;
-        ratio[i] = (echo && q > 0.0f) ? log_u + sm_log(q) + log_eta - dz * dz * k
-                                      : -INFINITY;
+        /* log p + log r, not log q: p r underflows to 0 for a subnormal p. */
+        ratio[i] = (echo && p > 0.0f && r > 0.0f)
+                       ? log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k
+                       : -INFINITY;
         top = fmaxf(top, ratio[i]);
         log_u += sm_log((1.0f - p) + p * s);
     }
