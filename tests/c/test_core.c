@@ -7,21 +7,9 @@
 #include <string.h>
 
 #include "sonarmap.h"
+#include "check.h"
 #include "alg1.h"
 
-static int n_pass, n_fail;
-
-#define CHECK(cond, ...)                                                   \
-    do {                                                                   \
-        if (cond) {                                                        \
-            n_pass++;                                                      \
-        } else {                                                           \
-            n_fail++;                                                      \
-            printf("FAIL %s:%d: %s: ", __FILE__, __LINE__, #cond);         \
-            printf(__VA_ARGS__);                                           \
-            printf("\n");                                                  \
-        }                                                                  \
-    } while (0)
 
 /* xorshift64*: the tests' own generator, independent of the library. */
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
