@@ -217,7 +217,9 @@ typedef struct sm_workspace {
 
 /* ---- Poses and the cone rasteriser ----------------------------------- */
 
-/* World pose of `sensor` mounted on a robot at `robot`. Returns SM_OK,
+/* World pose of `sensor` mounted on a robot at `robot`; out->theta_rad
+ * is wrapped to [-pi, pi] (so the trig of an update never needs long
+ * argument reduction, see mcu/budget.py). Returns SM_OK,
  * SM_ERR_NULL or SM_ERR_POSE (robot pose not finite); `out` is untouched
  * on failure. */
 int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,

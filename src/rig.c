@@ -90,20 +90,38 @@ int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor)
     return SM_OK;
 }
 
+/* An angle in [-pi, pi], exactly itself when it already is. cosf and
+ * sinf beyond about 201 rad switch to newlib's long argument reduction,
+ * which needs 416 bytes of stack on a Cortex-M4: the headings of every
+ * update are wrapped here first (unwrapped odometry reaches that in 32
+ * turns). fmodf is exact, so the wrap costs only 2 pi's float rounding. */
+static float wrap_angle(float a)
+{
+    if (a >= -SM_PI_F && a <= SM_PI_F)
+        return a;
+    a = fmodf(a, 2.0f * SM_PI_F);
+    if (a > SM_PI_F)
+        a -= 2.0f * SM_PI_F;
+    else if (a < -SM_PI_F)
+        a += 2.0f * SM_PI_F;
+    return a;
+}
+
 int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
                          sm_pose *out)
 {
-    float c, s;
+    float c, s, theta;
     if (sensor == NULL || robot == NULL || out == NULL)
         return SM_ERR_NULL;
     if (!sm_finite(robot->x_m) || !sm_finite(robot->y_m) ||
         !sm_finite(robot->theta_rad))
         return SM_ERR_POSE;
-    c = cosf(robot->theta_rad);
-    s = sinf(robot->theta_rad);
+    theta = wrap_angle(robot->theta_rad);
+    c = cosf(theta);
+    s = sinf(theta);
     out->x_m = robot->x_m + c * sensor->x_m - s * sensor->y_m;
     out->y_m = robot->y_m + s * sensor->x_m + c * sensor->y_m;
-    out->theta_rad = robot->theta_rad + sensor->yaw_rad;
+    out->theta_rad = wrap_angle(theta + sensor->yaw_rad);
     return SM_OK;
 }
 
