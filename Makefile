@@ -81,10 +81,14 @@ test: all test-c test-py ## build everything and run every test
 demo: all $(STAMP) ## map a simulated room and write map.pgm/.yaml/.png
 	$(VPY) -m sonarbridge.demo --out map.pgm
 
+# ---- Cortex-M4F: make mcu, mcu-report, mcu-test ----------------------------
+
+include mk/mcu.mk
+
 # ---- misc ------------------------------------------------------------------
 
 help: ## list the targets
-	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
+	@grep -hE '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
 	    awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
 
 clean: ## remove build outputs (keeps .venv)

@@ -467,6 +467,64 @@ int sm_decoder_init(sm_decoder *dec);
 int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
                     size_t *consumed, sm_frame *frame);
 
+/* ---- Window: a map that follows the robot --------------------------- */
+/* A microcontroller cannot hold a 70 m x 70 m map, but it can hold a
+ * 128 x 128 window at 0.1 m (64 KiB) centred on the robot. The window
+ * scrolls by whole cells; what scrolls out can be handed to the caller,
+ * what scrolls in starts at the prior. The grid stays row-major with
+ * row 0 at the lowest y, so every other function works on it unchanged.
+ *
+ * The trick: the grid's cells are a width*height view into a larger
+ * caller buffer. Shifting by (d_col, d_row) moves the view's start by
+ * d_row*width + d_col floats: every surviving cell is already at its new
+ * address, and only the cells that scroll in are written. When the view
+ * would run off the buffer it is copied back to the middle of the buffer
+ * once (W*H floats). With s spare rows (n_buffer = (height + s) * width)
+ * that copy happens at most every s/2 rows of travel, so a shift costs
+ * O(|d_col| * height + |d_row| * width) -- the cells moved in and out --
+ * plus an amortised (2 * height / s) times that for the copies. With
+ * s = height (a buffer of twice the window) the total is at most three
+ * times the cells moved; with no spare rows every shift is one in-place
+ * memmove of the window, O(width * height). */
+
+/* Called with each run of cells about to scroll out, before they are
+ * overwritten: logits[0..n) are cells (col .. col+n-1, row) of `grid`,
+ * which still has its old origin (sm_grid_cell_to_world works). Must not
+ * modify the grid. `user` is the pointer given to sm_grid_recenter. */
+typedef void (*sm_scroll_out_fn)(void *user, const sm_grid *grid,
+                                 int32_t col, int32_t row, int32_t n,
+                                 const float *logits);
+
+/* Scrolls the window by whole cells: afterwards cell (c, r) holds what
+ * cell (c + d_col, r + d_row) held, and the origin moves by d_col and
+ * d_row cells (origin_x_m += d_col * resolution_m). An origin within
+ * 0.01 cell of a whole number of cells from the world origin (0, -6.4 at
+ * 0.1 m, ...) is recomputed from that number, so it does not drift over
+ * any number of shifts; other origins accumulate float rounding.
+ * Cells with no source start at prior_logit. `buffer` (n_buffer floats)
+ * is the memory the grid was initialised on: grid->cells must lie in it
+ * with room for width*height cells; grid->cells may change, so re-read
+ * it (and re-take numpy views) after a call. on_scroll_out may be NULL.
+ * A mapper's grid is recentred with sm_grid_recenter(&mapper.grid, ...).
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_BUFFER (grid not
+ * inside buffer) or SM_ERR_ARG (prior not finite, |d| >= 2^30); on
+ * failure nothing changes. */
+int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
+                     int32_t d_col, int32_t d_row, float prior_logit,
+                     sm_scroll_out_fn on_scroll_out, void *user);
+
+/* Recentres the window on the world point (x_m, y_m) (the robot) once it
+ * is more than margin_cells from the centre cell (width/2, height/2) in
+ * either axis; margin_cells >= 0, and a margin of a few cells makes the
+ * copies of sm_grid_recenter rarer. Keep the window at least two sensor
+ * ranges plus the margin wide and cones are never clipped. Same buffer,
+ * prior and callback rules and returns as sm_grid_recenter, plus SM_ERR_ARG
+ * for a non-finite point or a negative margin. */
+int sm_grid_follow(sm_grid *grid, float *buffer, size_t n_buffer,
+                   float x_m, float y_m, int32_t margin_cells,
+                   float prior_logit, sm_scroll_out_fn on_scroll_out,
+                   void *user);
+
 /* --- cdef end --- */
 
 #ifdef __cplusplus
