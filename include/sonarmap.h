@@ -198,7 +198,8 @@ typedef struct sm_pose {
 
 /* Scratch memory for one update, owned by the caller: declare one
  * `static sm_workspace ws;` per mapper (36 * SM_MAX_CONE_CELLS +
- * 2 * SM_MAX_DIST_BINS bytes, about 146 KiB by default). Its contents after a call are those of the last cone, for
+ * 2 * (SM_MAX_DIST_BINS + 1), rounded up to 4, + 12 * SM_MAX_SENSORS + 4
+ * bytes, checked by make mcu-report: about 146 KiB by default). Its contents after a call are those of the last cone, for
  * inspection; nothing carries over between calls. */
 typedef struct sm_workspace {
     int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */
