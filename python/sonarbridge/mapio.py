@@ -52,6 +52,16 @@ def to_pixels(probability: np.ndarray) -> np.ndarray:
     return np.flipud(np.rint(255.0 * (1.0 - p)).astype(np.uint8))
 
 
+PNG_MIN_WIDTH_PX = 480
+
+
+def for_people(pixels: np.ndarray) -> np.ndarray:
+    """The PNG copy, cells blown up to whole pixels so that small maps are
+    at least PNG_MIN_WIDTH_PX wide (the PGM keeps one pixel per cell)."""
+    scale = max(1, -(-PNG_MIN_WIDTH_PX // pixels.shape[1]))
+    return np.kron(pixels, np.ones((scale, scale), np.uint8)) if scale > 1 else pixels
+
+
 def _write_atomically(files: dict[Path, bytes]) -> list[Path]:
     """Writes every file to a temporary beside it, then renames them all:
     a reader sees the old set or the new one, never a half-written file."""
@@ -92,7 +102,7 @@ def save_map(path: str | Path, probability: np.ndarray, resolution: float,
     yaml = map_yaml(stem.with_suffix(".pgm").name, resolution, origin, occupied_thresh, free_thresh)
     return _write_atomically({stem.with_suffix(".pgm"): pgm,
                               stem.with_suffix(".yaml"): yaml.encode(),
-                              stem.with_suffix(".png"): png_bytes(pixels)})
+                              stem.with_suffix(".png"): png_bytes(for_people(pixels))})
 
 
 def _parse_yaml(text: str, where: Path) -> dict[str, str]:
