@@ -18,12 +18,13 @@ static const char usage[] =
     "                    [--rate HZ | --fast] [--frames N] [--loop] [--seed N]\n"
     "                    [--speed M_S] [--dt S] [--sigma M] [--p-max P] [--sigma-phi RAD]\n"
     "                    [--flip P] [--drop P] [--garbage P] [--truncate P] [--truth FILE]\n"
-    "                    [--no-wait] [--wait-timeout S] [--linger S] [--protocol native]\n"
+    "                    [--no-wait | --go-on-stdin] [--wait-timeout S] [--linger S]\n"
+    "                    [--protocol native]\n"
     "Drives the route (default: <world stem>_route.csv) at --speed (0.5 m/s), one ring\n"
     "firing every --dt (0.1 s), each reading sampled from the forward model on the world\n"
     "with the simulator's own p_hit (--p-max 0.8, --sigma-phi 0.5 rad) and range noise\n"
     "(--sigma 0.1 m). --pty prints the slave device as its first line of stdout and waits\n"
-    "for a reader to open it; after the last frame it prints \"sent F frames B bytes\"\n"
+    "for a reader to open it (or, with --go-on-stdin, for a line on stdin); after the last frame it prints \"sent F frames B bytes\"\n"
     "and keeps the line up until the reader closes it (at most --linger, 30 s). Faults (per byte: --flip, --drop; per frame: --garbage,\n"
     "--truncate) come from their own random stream; --truth gets the clean frames.\n";
 
@@ -75,7 +76,7 @@ int main(int argc, char **argv)
 {
     enum { O_WORLD = 256, O_ROUTE, O_RIG, O_PTY, O_PORT, O_BAUD, O_OUT, O_RATE, O_FAST,
            O_FRAMES, O_LOOP, O_SEED, O_SPEED, O_DT, O_SIGMA, O_PMAX, O_SIGPHI, O_FLIP,
-           O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_PROTO, O_HELP };
+           O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_GOSTDIN, O_PROTO, O_HELP };
     static const struct option opts[] = {
         {"world", 1, 0, O_WORLD}, {"route", 1, 0, O_ROUTE}, {"rig", 1, 0, O_RIG},
         {"pty", 0, 0, O_PTY}, {"port", 1, 0, O_PORT}, {"baud", 1, 0, O_BAUD},
@@ -84,11 +85,11 @@ int main(int argc, char **argv)
         {"speed", 1, 0, O_SPEED}, {"dt", 1, 0, O_DT}, {"sigma", 1, 0, O_SIGMA},
         {"p-max", 1, 0, O_PMAX}, {"sigma-phi", 1, 0, O_SIGPHI}, {"flip", 1, 0, O_FLIP},
         {"drop", 1, 0, O_DROP}, {"garbage", 1, 0, O_GARBAGE}, {"truncate", 1, 0, O_TRUNC},
-        {"truth", 1, 0, O_TRUTH}, {"no-wait", 0, 0, O_NOWAIT}, {"wait-timeout", 1, 0, O_WAITTO}, {"linger", 1, 0, O_LINGER},
+        {"truth", 1, 0, O_TRUTH}, {"no-wait", 0, 0, O_NOWAIT}, {"wait-timeout", 1, 0, O_WAITTO}, {"linger", 1, 0, O_LINGER}, {"go-on-stdin", 0, 0, O_GOSTDIN},
         {"protocol", 1, 0, O_PROTO}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     const char *world_path = NULL, *route_path = NULL, *rig_name = "paper12", *port = NULL;
     const char *out_path = NULL, *truth_path = NULL;
-    int use_pty = 0, fast = 0, loop = 0, wait_reader = 1, bad = 0, c;
+    int use_pty = 0, fast = 0, loop = 0, wait_reader = 1, go_on_stdin = 0, bad = 0, c;
     long baud = 115200, max_frames = -1;
     double rate_hz = 0, speed = 0.5, dt = 0.1, wait_timeout = 30.0, linger_s = 30.0;
     unsigned long long seed = 1;
@@ -131,6 +132,7 @@ int main(int argc, char **argv)
         case O_NOWAIT: wait_reader = 0; break;
         case O_WAITTO: wait_timeout = parse_pos(optarg, "--wait-timeout", &bad); break;
         case O_LINGER: linger_s = parse_pos(optarg, "--linger", &bad); break;
+        case O_GOSTDIN: go_on_stdin = 1; wait_reader = 0; break;
         case O_PROTO:
             if (strcmp(optarg, "native") != 0) {
                 fprintf(stderr, "firmware_sim: protocol '%s' is not implemented (native only)\n", optarg);
@@ -187,6 +189,13 @@ int main(int argc, char **argv)
         fflush(stdout);
         if (wait_reader && fw_link_wait_event(watch, wait_timeout) != 0)
             return die("no reader opened the pseudo-terminal in time");
+        if (go_on_stdin) {
+            /* The parent opens the slave, lets pyserial flush its input,
+             * then says go: no frame can fall into that flush. */
+            char go[16];
+            if (fgets(go, sizeof go, stdin) == NULL)
+                return die("stdin closed before go");
+        }
     } else if (port && fw_link_open_port(&link, port, baud, err, sizeof err) != 0) {
         return die(err);
     }

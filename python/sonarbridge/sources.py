@@ -83,8 +83,10 @@ class SimulatorSource:
 
     def __init__(self, args: list[str], executable: str | None = None) -> None:
         exe = executable or find_firmware_sim()
-        self.proc = subprocess.Popen([exe, "--pty", *args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+        # --go-on-stdin: pyserial flushes the input queue as it opens the
+        # port, so the simulator must not send before we say so.
+        self.proc = subprocess.Popen([exe, "--pty", "--go-on-stdin", *args], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert self.proc.stdout is not None
         line = self.proc.stdout.readline().strip()
         if not line.startswith("/dev/"):
@@ -94,6 +96,9 @@ class SimulatorSource:
                               f"firmware_sim did not start (exit {self.proc.returncode})")
         self.slave = line
         self.serial = SerialSource(line)
+        assert self.proc.stdin is not None
+        self.proc.stdin.write("go\n")
+        self.proc.stdin.close()
         self.bytes_read = 0
         self.bytes_sent: int | None = None
         self._reporter = threading.Thread(target=self._read_report, daemon=True)
