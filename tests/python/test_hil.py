@@ -248,3 +248,31 @@ def test_bad_rig_file_for_the_simulator_is_reported(tmp_path):
     rig.write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_deg = 200\n")
     res = bridge_cli("--simulate", "--rig", str(rig), "--out", str(tmp_path / "m.pgm"), timeout=30)
     assert res.returncode == 1 and "cone angle" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_reconnect_after_the_link_drops(tmp_path):
+    """--reconnect: the TCP peer drops the link after 20 frames and takes
+    the next connection; the bridge saves, retries, and carries on."""
+    srv = socket.create_server(("127.0.0.1", 0))
+    port = srv.getsockname()[1]
+
+    def batch(first: int) -> bytes:
+        return b"".join(proto.encode(proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1500,) * 12))
+                        for k in range(first, first + 20))
+
+    def serve() -> None:
+        for first in (0, 20):
+            conn, _ = srv.accept()
+            time.sleep(1.0)  # pyserial's socket:// flushes its input on open
+            conn.sendall(batch(first))
+            time.sleep(0.5)
+            conn.close()
+    threading.Thread(target=serve, daemon=True).start()
+    res = bridge_cli("--port", f"socket://127.0.0.1:{port}", "--reconnect", "--map-size", "10x10",
+                     "--frames", "40", "--out", str(tmp_path / "m.pgm"),
+                     "--stats-json", str(tmp_path / "s.json"), timeout=60)
+    srv.close()
+    assert res.returncode == 0, res.stderr
+    assert "retrying" in res.stderr
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["updates"] == 40 and stats["crc_errors"] == 0
