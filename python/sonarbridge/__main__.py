@@ -8,6 +8,7 @@ log, streamed into the mapper; the map saved atomically as it grows.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import logging
 import math
@@ -148,7 +149,7 @@ class StatusLine:
             return
         b = self.bridge
         rate = (b.stats.updates - self.n_last) / max(now - self.t_last, 1e-9)
-        recent = b.stats.update_ns[-200:]
+        recent = list(itertools.islice(reversed(b.stats.update_ns), 200))
         us = sum(recent) / len(recent) / 1e3 if recent else 0.0
         d = b.decoder.stats
         sys.stderr.write(f"\r{b.stats.updates} frames {rate:6.0f}/s | crc {d.crc_errors} "
@@ -221,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
 
 def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> SerialSource:
     old.close()
-    for attempt in range(10 ** 9):
+    for attempt in itertools.count():
         delay = RECONNECT_BACKOFF_S[min(attempt, len(RECONNECT_BACKOFF_S) - 1)]
         print(f"sonarbridge: {why}; retrying in {delay:.1f} s", file=sys.stderr)
         time.sleep(delay)
@@ -229,7 +230,7 @@ def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> Se
             return SerialSource(args.port, args.baud)
         except SourceError as exc:
             why = exc
-    raise AssertionError("unreachable")
+    raise AssertionError("itertools.count() never ends")
 
 
 def main(argv: list[str] | None = None) -> int:

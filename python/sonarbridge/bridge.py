@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field
 from typing import Any, BinaryIO
 
@@ -13,18 +14,24 @@ from .mapper import Mapper
 from .protocol import Decoder, Frame
 
 
+# Update times kept for the p99: the most recent ones, so a robot mapping
+# for hours holds a bounded history.
+TIMING_WINDOW = 100_000
+
+
 @dataclass
 class BridgeStats:
     updates: int = 0              # frames applied to the map
     rejected_inputs: int = 0      # frames the mapper refused (bad pose/range/count)
     skipped_no_pose: int = 0      # frames without POSE_VALID
     bytes_read: int = 0
-    update_ns: list[int] = field(default_factory=list, repr=False)
+    update_ns_total: int = 0
+    update_ns: deque[int] = field(default_factory=lambda: deque(maxlen=TIMING_WINDOW), repr=False)
 
     def summary(self) -> dict[str, Any]:
         t = np.asarray(self.update_ns, dtype=np.float64) / 1e3
-        out = {k: v for k, v in asdict(self).items() if k != "update_ns"}
-        out["mean_update_us"] = float(t.mean()) if t.size else None
+        out = {k: v for k, v in asdict(self).items() if k not in ("update_ns", "update_ns_total")}
+        out["mean_update_us"] = self.update_ns_total / self.updates / 1e3 if self.updates else None
         out["p99_update_us"] = float(np.percentile(t, 99)) if t.size else None
         return out
 
@@ -60,7 +67,9 @@ class Bridge:
             except SonarmapError:
                 self.stats.rejected_inputs += 1
                 continue
-            self.stats.update_ns.append(time.perf_counter_ns() - t0)
+            dt_ns = time.perf_counter_ns() - t0
+            self.stats.update_ns.append(dt_ns)
+            self.stats.update_ns_total += dt_ns
             self.stats.updates += 1
             applied += 1
         return applied

@@ -6,7 +6,7 @@ import tomllib
 from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from ._sonarmap import ffi, lib
 from .errors import RigError, SensorCountError, check
@@ -150,7 +150,3 @@ class Rig:
         status = lib.sm_rig_check(self.to_c(), resolution_m, bad)
         if status < 0:
             check(status, f"rig {self.name!r} sensor {bad[0]}" if bad[0] >= 0 else f"rig {self.name!r}")
-
-    def iter_dicts(self) -> Iterable[dict[str, float]]:
-        for s in self.sensors:
-            yield {f.name: getattr(s, f.name) for f in fields(Sensor)}
