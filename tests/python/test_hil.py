@@ -276,3 +276,33 @@ def test_reconnect_after_the_link_drops(tmp_path):
     assert "retrying" in res.stderr
     stats = json.loads((tmp_path / "s.json").read_text())
     assert stats["updates"] == 40 and stats["crc_errors"] == 0
+
+
+def test_status_line_on_a_terminal_only(tmp_path):
+    import pty
+    log = tmp_path / "sim.log"
+    subprocess.run([FWSIM, "--world", DOORWAY, "--fast", "--out", str(log)], check=True,
+                   capture_output=True, timeout=60)
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([PY, "-m", "sonarbridge", "--replay", str(log), "--map-size", "12x7",
+                             "--origin", "0,0", "--out", str(tmp_path / "m.pgm")],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    proc.wait(timeout=60)
+    os.close(master)
+    text = out.decode()
+    assert proc.returncode == 0
+    assert "\r" in text and "frames" in text and "coverage" in text
+    assert text.rstrip().endswith("%") and text.count("\n") <= 2  # one line, redrawn
+    quiet = bridge_cli("--replay", str(log), "--map-size", "12x7", "--origin", "0,0",
+                       "--out", str(tmp_path / "q.pgm"))
+    assert quiet.returncode == 0 and quiet.stderr == ""
