@@ -36,13 +36,29 @@ class Canvas:
     def outline(self) -> None:
         self.occ[0, :] = self.occ[-1, :] = self.occ[:, 0] = self.occ[:, -1] = 1.0
 
+    def line(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        """A one-cell wall from (x0, y0) to (x1, y1), at any angle."""
+        n = int(np.ceil(max(abs(x1 - x0), abs(y1 - y0)) / RES * 2)) + 1
+        for t in np.linspace(0.0, 1.0, n):
+            self.occ[int((y0 + t * (y1 - y0)) / RES), int((x0 + t * (x1 - x0)) / RES)] = 1.0
 
-def write(name: str, canvas: Canvas, route: list[tuple[float, float]], note: str) -> None:
+
+def write(name: str, canvas: Canvas, route: list[tuple[float, float]], note: str,
+          doors: list[tuple[float, float, float, float]] = ()) -> None:
+    """Writes the world pair, its route and, for the experiments, its
+    doorways as boxes x0,y0,x1,y1 in metres (the cells canvas.door cleared)."""
     save_map(HERE / f"{name}.pgm", canvas.occ, RES, (0.0, 0.0),
              occupied_thresh=0.65, free_thresh=0.196)
     (HERE / f"{name}.png").unlink()  # worlds need no preview copy
     lines = [f"# {note}", "x,y"] + [f"{x:.2f},{y:.2f}" for x, y in route]
     (HERE / f"{name}_route.csv").write_text("\n".join(lines) + "\n")
+    if doors:
+        for box in doors:
+            canvas.door(*box)
+            assert not canvas.occ[round(box[1] / RES):round(box[3] / RES),
+                                  round(box[0] / RES):round(box[2] / RES)].any()
+        rows = ["# doorway boxes, metres", "x0,y0,x1,y1"] + [",".join(f"{v:.2f}" for v in b) for b in doors]
+        (HERE / f"{name}_doors.csv").write_text("\n".join(rows) + "\n")
 
 
 def doorway() -> None:
@@ -54,7 +70,52 @@ def doorway() -> None:
     c.wall_x(3.0, 0.0, 12.0)
     c.door(5.6, 3.0, 6.4, 3.1)
     route = [(1.0, 2.0), (11.0, 2.0), (11.0, 1.75), (1.0, 1.75), (1.0, 1.5), (11.0, 1.5)]
-    write("doorway", c, route, "passes the doorway 1.0, 1.25 and 1.5 m from the wall")
+    write("doorway", c, route, "passes the doorway 1.0, 1.25 and 1.5 m from the wall",
+          doors=[(5.6, 3.0, 6.4, 3.1)])
+
+
+def tune_a() -> None:
+    """Tuning world A (the paper's first map): two rooms joined by a 0.9 m
+    doorway, a table, a pillar and a cupboard; the route goes round each
+    room twice, so every wall is seen from several places."""
+    c = Canvas(16.0, 10.0)
+    c.outline()
+    c.wall_y(8.0, 0.0, 10.0)
+    c.door(8.0, 4.5, 8.1, 5.4)                     # the doorway between the rooms
+    c.box(3.0, 3.0, 4.2, 3.8)                      # a table
+    c.box(5.5, 7.0, 5.9, 7.4)                      # a pillar
+    c.box(12.5, 0.0, 14.0, 1.2)                    # a cupboard against the wall
+    c.wall_x(6.5, 11.0, 16.0)                      # a half partition in room 2
+    loop1 = [(1.5, 1.5), (6.5, 1.5), (6.5, 8.5), (1.5, 8.5), (1.5, 1.5)]
+    loop2 = [(9.5, 5.0), (9.5, 2.5), (15.0, 2.5), (15.0, 5.2), (9.5, 5.2), (9.5, 8.5),
+             (15.0, 8.5), (15.0, 7.7), (9.5, 7.7)]
+    route = loop1 + loop1[1:] + [(6.5, 5.0)] + loop2 + loop2[::-1][1:] + [(6.5, 5.0), (1.5, 5.0)]
+    write("tune_a", c, route, "world A (tuning): each room twice, through the doorway both ways",
+          doors=[(8.0, 4.5, 8.1, 5.4)])
+
+
+def test_b() -> None:
+    """Test world B (the paper's harder second map): a slanted wall, a
+    narrow corridor, alcoves and a corner room seen from one pass only, a
+    doorway driven past once at 1.2 m, and pillars that shadow each other."""
+    c = Canvas(18.0, 12.0)
+    c.outline()
+    c.line(0.1, 8.0, 5.0, 11.9)                    # slanted wall across the top-left corner
+    c.wall_x(4.0, 0.0, 12.0)                       # corridor y = 4.1 .. 6.0
+    c.wall_x(6.0, 3.0, 18.0)
+    c.door(7.0, 6.0, 7.8, 6.1)                     # doorway to the room above
+    c.door(1.0, 4.0, 2.0, 4.1)                     # wide opening to the room below
+    for x in (4.0, 7.5, 10.5):                     # alcoves below the corridor, seen once
+        c.wall_y(x, 2.5, 4.0)
+    c.wall_y(12.0, 0.0, 4.1)
+    c.box(14.5, 2.0, 14.9, 2.4)                    # pillars in the corner room
+    c.box(15.5, 3.0, 15.9, 3.4)
+    c.line(12.0, 6.1, 17.9, 11.0)                  # a second slanted wall, right room
+    c.box(9.0, 9.0, 10.5, 9.6)                     # a bench in the upper room
+    route = [(1.5, 2.0), (1.5, 4.8), (13.5, 4.8), (13.5, 1.5), (16.5, 1.5), (16.5, 4.5),
+             (13.5, 4.5), (13.5, 4.8), (2.8, 4.8), (2.8, 7.5), (6.0, 9.5), (11.0, 8.0)]
+    write("test_b", c, route, "world B (test): mostly one pass; the doorway driven past twice at 1.2 m",
+          doors=[(7.0, 6.0, 7.8, 6.1)])
 
 
 def office() -> None:
@@ -83,4 +144,6 @@ def office() -> None:
 if __name__ == "__main__":
     doorway()
     office()
+    tune_a()
+    test_b()
     print("wrote", ", ".join(sorted(p.name for p in HERE.glob("*.yaml"))))
