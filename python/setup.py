@@ -2,7 +2,7 @@
 from setuptools import setup
 
 setup(
-    packages=["sonarbridge"],
+    packages=["sonarbridge", "sonarbridge.experiments"],
     package_data={"sonarbridge": ["rigs/*.toml"]},
     cffi_modules=["sonarbridge/_build_ffi.py:ffibuilder"],
 )

@@ -93,6 +93,7 @@ class Mapper:
             raise ParameterError(lib.SM_ERR_GRID, f"map {width} x {height} m at {resolution} m")
         self._cells = np.zeros((rows, cols), dtype=np.float32)
         self._ws = ffi.new("sm_workspace *")
+        self._cone_ws: Any = None
         self._c_params = _c_params(method, params)
         self._c_rig = self.rig.to_c()
         self._m = ffi.new("sm_mapper *")
@@ -139,6 +140,25 @@ class Mapper:
         self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
         check(lib.sm_mapper_update_subset(self._m, self._pose, ffi.from_buffer("int32_t[]", idx),
                                           ffi.from_buffer("float[]", arr), idx.size))
+
+    def cone_cells(self, pose: Sequence[float], sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The cone of rig sensor ``sensor`` with the robot at ``pose``, as
+        the mapper sees it (``sm_cone_rasterize``): flat cell indices into
+        the (rows, cols) grid, distances in metres and the rig's p_hit of
+        each cell, nearest first. New arrays."""
+        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
+        if not 0 <= sensor < len(self.rig):
+            raise IndexError(f"sensor {sensor} of a {len(self.rig)}-sensor rig")
+        sp = ffi.new("sm_pose *")
+        check(lib.sm_sensor_world_pose(ffi.addressof(self._c_rig.sensor, sensor), self._pose, sp))
+        if self._cone_ws is None:  # its own scratch: the mapper's holds the last update
+            self._cone_ws = ffi.new("sm_workspace *")
+        cone_ws = self._cone_ws
+        n = check(lib.sm_cone_rasterize(ffi.addressof(self._m, "grid"),
+                                        ffi.addressof(self._c_rig.sensor, sensor), sp, cone_ws))
+        return (np.frombuffer(ffi.buffer(cone_ws.cell, 4 * n), np.int32).copy(),
+                np.frombuffer(ffi.buffer(cone_ws.dist_m, 4 * n), np.float32).copy(),
+                np.frombuffer(ffi.buffer(cone_ws.p_hit, 4 * n), np.float32).copy())
 
     def logits(self) -> np.ndarray:
         """The grid's logits, (rows, cols), row 0 at the lowest y. A

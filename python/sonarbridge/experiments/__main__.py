@@ -1,0 +1,144 @@
+"""python -m sonarbridge.experiments: the paper's experiment, regenerated.
+
+Records logs with firmware_sim for each world x seed x sonar condition,
+tunes both methods on world A only (random search, same budget, whole-map
+MSE), freezes them, scores every method on every log and writes
+RESULTS.md, results.json and one Fig. 4-style PNG per world to --out.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..sources import find_firmware_sim
+from .configs import VARIANTS, Config, defaults, search_samples, variant
+from .figure import write_figure
+from .jobs import HELD_OUT_EVERY, eval_job, tune_job
+from .logs import SONAR_CONDITIONS, record
+from .report import write_results
+from .truth import load_truth
+
+WORLDS = {"A": "tune_a", "B": "test_b", "doorway": "doorway"}
+TUNE_WORLD = "A"
+TUNE_SEEDS = (101, 102)           # never used for testing
+QUICK_FRAMES = 300
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m sonarbridge.experiments", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="experiments", help="folder for RESULTS.md, results.json, figures")
+    ap.add_argument("--worlds", default="worlds", help="folder of tune_a, test_b, doorway (.yaml)")
+    ap.add_argument("--seeds", type=int, default=5, help="test seeds 1..N per world and condition")
+    ap.add_argument("--budget", type=int, default=24, help="random-search samples per method")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--params", help="tuned.json to use instead of tuning")
+    ap.add_argument("--quick", action="store_true",
+                    help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning or variants"
+                         " (uses --params or <out>/tuned.json or the library defaults)")
+    return ap.parse_args(argv)
+
+
+def tune(pool: Any, logs: list[str], yaml_path: str, budget: int) -> tuple[dict[str, Config], dict[str, Any]]:
+    """Random search per method with one budget; returns the frozen
+    configs and a record of the search for the report."""
+    best: dict[str, Config] = {}
+    record_: dict[str, Any] = {}
+    for k, method in enumerate(("fm", "ism")):
+        samples = search_samples(method, budget, seed=1000 + k)
+        mse = pool.map(tune_job, [(log, yaml_path, c.to_json()) for c in samples for log in logs])
+        per_sample = [{f: float(np.mean([m[f] for m in mse[i * len(logs):(i + 1) * len(logs)]]))
+                       for f in mse[0]} for i in range(len(samples))]
+        scored = [(min(d.values()), min(d, key=d.get), c) for d, c in zip(per_sample, samples)]
+        score, filt, cfg = min(scored, key=lambda t: t[0])
+        cfg.filt, cfg.label = filt, f"{method} (tuned on A)"
+        best[method] = cfg
+        record_[method] = {"best_mse": score, "default_mse": scored[0][0], "budget": budget,
+                           "config": cfg.to_json()}
+    return best, record_
+
+
+def tune_variants(pool: Any, logs: list[str], yaml_path: str, fm: Config) -> tuple[list[Config], dict[str, Any]]:
+    """Each improvement's own knob on world A, the rest frozen at fm's."""
+    chosen, record_ = [], {}
+    for label, (key, values) in VARIANTS.items():
+        cfgs = [variant(fm, label, v) for v in values]
+        mse = pool.map(tune_job, [(log, yaml_path, c.to_json()) for c in cfgs for log in logs])
+        means = [float(np.mean([m[fm.filt] for m in mse[i * len(logs):(i + 1) * len(logs)]]))
+                 for i in range(len(cfgs))]
+        i = int(np.argmin(means))
+        chosen.append(cfgs[i])
+        record_[label] = {"knob": key, "tried": values, "mse_on_A": means, "chosen": values[i]}
+    return chosen, record_
+
+
+def load_tuned(path: Path | None) -> tuple[dict[str, Config], dict[str, Any]]:
+    if path is not None and path.is_file():
+        d = json.loads(path.read_text())
+        return {m: Config.from_json(d["tuning"][m]["config"]) for m in ("fm", "ism")}, d
+    return {m: defaults(m) for m in ("fm", "ism")}, {}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    t0 = time.monotonic()
+    out, worlds_dir = Path(args.out), Path(args.worlds)
+    out.mkdir(parents=True, exist_ok=True)
+    fwsim = find_firmware_sim()
+    yamls = {w: str(worlds_dir / f"{stem}.yaml") for w, stem in WORLDS.items()}
+    seeds = [1] if args.quick else list(range(1, args.seeds + 1))
+    conditions = ["paper"] if args.quick else list(SONAR_CONDITIONS)
+    frames = QUICK_FRAMES if args.quick else None
+    with tempfile.TemporaryDirectory() as tmp, multiprocessing.get_context("fork").Pool(args.jobs) as pool:
+        def log_path(world: str, seed: int, cond: str) -> str:
+            return str(record(fwsim, Path(yamls[world]), seed, cond,
+                              Path(tmp) / f"{world}_{cond}_{seed}.log", frames))
+        logs = {(w, s, c): log_path(w, s, c) for w in WORLDS for s in seeds for c in conditions}
+        if args.quick or args.params:
+            tuned, saved = load_tuned(Path(args.params) if args.params else out / "tuned.json")
+            tuning, variant_cfgs = saved.get("tuning", {}), []
+            variants_record = saved.get("variants", {})
+        else:
+            tune_logs = [log_path(TUNE_WORLD, s, "paper") for s in TUNE_SEEDS]
+            tuned, tuning = tune(pool, tune_logs, yamls[TUNE_WORLD], args.budget)
+            variant_cfgs, variants_record = tune_variants(pool, tune_logs, yamls[TUNE_WORLD], tuned["fm"])
+            (out / "tuned.json").write_text(json.dumps(
+                {"tuning": tuning, "variants": variants_record}, indent=1) + "\n")
+        configs = [tuned["fm"], tuned["ism"], *variant_cfgs]
+        scorer = Config("scorer", "fm", {"sigma_m": tuned["fm"].params.get("sigma_m", 0.1)},
+                        tuned["fm"].p_max, tuned["fm"].sigma_phi_rad)
+        keys = [(w, s, c, cfg) for (w, s, c) in logs for cfg in configs]
+        runs = pool.map(eval_job, [(logs[w, s, c], yamls[w], cfg.to_json(), scorer.to_json(),
+                                    s == seeds[0] and c == "paper" and cfg in configs[:2])
+                                   for (w, s, c, cfg) in keys])
+    scores: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = {}
+    maps: dict[str, dict[str, Any]] = {}
+    for (w, s, c, cfg), r in zip(keys, runs):
+        if "probability" in r:
+            maps.setdefault(w, {})[cfg.method] = r.pop("probability")
+            maps[w]["route"] = r.pop("route")
+        scores.setdefault(c, {}).setdefault(w, {}).setdefault(cfg.label, []).append(r)
+    figures = {w: write_figure(out / f"fig4_{WORLDS[w]}.png", load_truth(yamls[w]), m["route"],
+                               m["fm"], m["ism"]) for w, m in maps.items()}
+    elapsed = time.monotonic() - t0
+    (out / "results.json").write_text(json.dumps(
+        {"scores": scores, "tuning": tuning, "variants": variants_record, "seeds": seeds,
+         "held_out_every": HELD_OUT_EVERY, "elapsed_s": elapsed,
+         "configs": [c.to_json() for c in configs]}, indent=1) + "\n")
+    if not args.quick:
+        write_results(out / "RESULTS.md", scores, tuning, variants_record, configs, seeds,
+                      figures, elapsed, " ".join(["python -m sonarbridge.experiments", *(argv or sys.argv[1:])]))
+    print(f"sonarbridge.experiments: {len(runs)} maps in {elapsed:.0f} s; wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

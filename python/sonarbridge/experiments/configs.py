@@ -1,0 +1,93 @@
+"""A mapper configuration under test: method, library parameters, the
+mapper rig's p_hit and the map filter; and the tuning search spaces."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..mapper import Mapper
+from ..rig import Rig
+from .truth import Truth
+
+
+@dataclass
+class Config:
+    label: str
+    method: str                                     # "fm" or "ism"
+    params: dict[str, float] = field(default_factory=dict)   # Mapper keywords
+    p_max: float = Rig.paper12().sensors[0].p_max             # the mapper's p_hit model
+    sigma_phi_rad: float = Rig.paper12().sensors[0].sigma_phi_rad
+    filt: str = "none"
+
+    def rig(self) -> Rig:
+        return Rig.paper12().with_sensors(p_max=self.p_max, sigma_phi_rad=self.sigma_phi_rad)
+
+    def mapper(self, truth: Truth) -> Mapper:
+        width, height = truth.size_m
+        return Mapper(width, height, truth.resolution_m, truth.origin_m, self.rig(),
+                      method=self.method, **self.params)
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "Config":
+        return cls(**d)
+
+
+def defaults(method: str) -> Config:
+    """The library's defaults for a method: sample 0 of every search."""
+    return Config(f"{method} (library defaults)", method)
+
+
+def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def _fm_sample(rng: np.random.Generator) -> Config:
+    return Config("fm", "fm", {"learning_rate": _log_uniform(rng, 3.0, 100.0),
+                               "grad_max": _log_uniform(rng, 0.01, 1.0),
+                               "sigma_m": float(rng.uniform(0.05, 0.2))},
+                  p_max=float(rng.uniform(0.5, 0.95)),
+                  sigma_phi_rad=float(rng.uniform(0.2, 0.7)))
+
+
+def _ism_sample(rng: np.random.Generator) -> Config:
+    # p_max plays no part in the inverse model: sigma_phi weights its cone.
+    return Config("ism", "ism", {"l_occ": _log_uniform(rng, 0.1, 2.0),
+                                 "l_free": -_log_uniform(rng, 0.05, 1.5),
+                                 "hit_width_m": float(rng.uniform(0.05, 0.4)),
+                                 "ism_logit_min": float(rng.uniform(-5.0, -0.5)),
+                                 "ism_logit_max": float(rng.uniform(1.0, 5.0)),
+                                 "clear_on_no_echo": int(rng.integers(0, 2))},
+                  sigma_phi_rad=float(rng.uniform(0.2, 0.7)))
+
+
+SPACES: dict[str, Callable[[np.random.Generator], Config]] = {"fm": _fm_sample, "ism": _ism_sample}
+
+
+def search_samples(method: str, budget: int, seed: int) -> list[Config]:
+    """Random search: the defaults, then budget - 1 draws from the space."""
+    rng = np.random.default_rng(seed)
+    return [defaults(method)] + [SPACES[method](rng) for _ in range(budget - 1)]
+
+
+# Improvements over plain Algorithm 1: an sm_fm_params option each, with
+# the values of its knob tried on world A (the best one is frozen).
+VARIANTS: dict[str, tuple[str, list[float]]] = {
+    "fm + several steps per reading": ("steps_per_reading", [2, 3, 5]),
+    "fm + prior pull": ("prior_weight", [0.003, 0.01, 0.03]),
+    "fm + joint frame step": ("joint_frame", [1]),
+}
+
+
+def variant(base: Config, label: str, value: float) -> Config:
+    key = VARIANTS[label][0]
+    return Config(label, base.method, {**base.params, key: value}, base.p_max,
+                  base.sigma_phi_rad, base.filt)
+
+
+__all__ = ["Config", "SPACES", "VARIANTS", "defaults", "search_samples", "variant"]

@@ -1,0 +1,61 @@
+"""One map per job: replay a log into a configured mapper and score it.
+Jobs are plain tuples so a process pool can run them; each worker keeps
+its decoded logs, truths and reachable masks."""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..mapper import default_params
+from ..protocol import Frame
+from .configs import Config
+from .heldout import held_out, prediction_scores
+from .logs import decode, replay
+from .metrics import FILTERS, map_scores
+from .truth import Truth, load_truth, reachable_cells
+
+HELD_OUT_EVERY = 10     # every 10th frame is predicted, never mapped
+
+
+@lru_cache(maxsize=None)
+def _truth(yaml_path: str) -> Truth:
+    return load_truth(yaml_path)
+
+
+@lru_cache(maxsize=8)
+def _frames(log: str) -> tuple[Frame, ...]:
+    return tuple(decode(Path(log)))
+
+
+@lru_cache(maxsize=8)
+def _reachable(log: str, yaml_path: str) -> np.ndarray:
+    return reachable_cells(_truth(yaml_path), [f.pose for f in _frames(log)])
+
+
+def tune_job(job: tuple[str, str, dict[str, Any]]) -> dict[str, float]:
+    """Whole-map MSE of each filter (the tuning objective)."""
+    log, yaml_path, cfg_json = job
+    cfg, truth = Config.from_json(cfg_json), _truth(yaml_path)
+    p = replay(cfg.mapper(truth), _frames(log)).probability()
+    reach = _reachable(log, yaml_path)
+    return {f: map_scores(p, truth, reach, f)["mse"] for f in FILTERS}
+
+
+def eval_job(job: tuple[str, str, dict[str, Any], dict[str, Any], bool]) -> dict[str, Any]:
+    """Every score of one configuration on one log; the scorer config's
+    rig and sigma_m define the forward model of the held-out prediction."""
+    log, yaml_path, cfg_json, scorer_json, keep_map = job
+    cfg, scorer, truth = Config.from_json(cfg_json), Config.from_json(scorer_json), _truth(yaml_path)
+    frames = _frames(log)
+    mapped = replay(cfg.mapper(truth), frames)
+    out: dict[str, Any] = map_scores(mapped.probability(), truth, _reachable(log, yaml_path), cfg.filt)
+    blind = replay(cfg.mapper(truth), frames, HELD_OUT_EVERY)
+    out.update(prediction_scores(scorer.mapper(truth), blind, held_out(frames, HELD_OUT_EVERY),
+                                 scorer.params.get("sigma_m", default_params("fm")["sigma_m"]), cfg.filt))
+    if keep_map:
+        out["probability"] = mapped.probability()
+        out["route"] = np.array([f.pose[:2] for f in frames], np.float32)
+    return out
