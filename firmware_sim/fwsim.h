@@ -53,11 +53,17 @@ int fw_rig_load(sm_rig *rig, const char *name_or_path, char *err, size_t err_len
 typedef struct {
     float sigma_m;                  /* range noise */
     float p_max, sigma_phi_rad;     /* the simulator's p_hit, not the mapper's */
+    /* Harder than the paper's simulator (0: off). */
+    float specular_rad;             /* a wall seen further than this off its normal sends no echo back */
+    double crosstalk;               /* chance a reading is a spike, uniform in [z_min, true range) */
+    double dropout;                 /* chance a sensor reports no echo */
 } fw_sonar_model;
-/* One frame of ranges (metres, +inf for no echo) for a robot at `pose`. */
+/* One frame of ranges (metres, +inf for no echo) for a robot at `pose`.
+ * The harder-sonar draws come from fault_rng, so the same seed gives the
+ * same clean readings with or without them. */
 void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
-                     const fw_sonar_model *model, fw_rng *rng, sm_workspace *ws,
-                     float *ranges_m);
+                     const fw_sonar_model *model, fw_rng *rng, fw_rng *fault_rng,
+                     sm_workspace *ws, float *ranges_m);
 
 /* ---- link.c: the wire, with faults ---- */
 typedef struct {

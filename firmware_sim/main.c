@@ -17,12 +17,16 @@ static const char usage[] =
     "                    (--pty | --port DEV [--baud 115200] | --out FILE) [--out FILE]\n"
     "                    [--rate HZ | --fast] [--frames N] [--loop] [--seed N]\n"
     "                    [--speed M_S] [--dt S] [--sigma M] [--p-max P] [--sigma-phi RAD]\n"
+    "                    [--specular-deg DEG] [--crosstalk P] [--dropout P]\n"
     "                    [--flip P] [--drop P] [--garbage P] [--truncate P] [--truth FILE]\n"
     "                    [--no-wait] [--wait-timeout S] [--linger S] [--protocol native]\n"
     "Drives the route (default: <world stem>_route.csv) at --speed (0.5 m/s), one ring\n"
     "firing every --dt (0.1 s), each reading sampled from the forward model on the world\n"
     "with the simulator's own p_hit (--p-max 0.8, --sigma-phi 0.5 rad) and range noise\n"
-    "(--sigma 0.1 m). --pty prints the slave device as its first line of stdout and waits\n"
+    "(--sigma 0.1 m). Harder sonar (off by default): --specular-deg, walls met further than\n"
+    "DEG from their normal (estimated from the occupancy gradient) echo nothing back;\n"
+    "--crosstalk, a reading becomes a spike uniform in [z_min, true range); --dropout, a\n"
+    "sensor reports no echo. --pty prints the slave device as its first line of stdout and waits\n"
     "for a reader to open it; after the last frame it prints \"sent F frames B bytes\"\n"
     "and keeps the line up until the reader closes it (at most --linger, 30 s). Faults (per byte: --flip, --drop; per frame: --garbage,\n"
     "--truncate) come from their own random stream; --truth gets the clean frames.\n";
@@ -75,7 +79,8 @@ int main(int argc, char **argv)
 {
     enum { O_WORLD = 256, O_ROUTE, O_RIG, O_PTY, O_PORT, O_BAUD, O_OUT, O_RATE, O_FAST,
            O_FRAMES, O_LOOP, O_SEED, O_SPEED, O_DT, O_SIGMA, O_PMAX, O_SIGPHI, O_FLIP,
-           O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_PROTO, O_HELP };
+           O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_PROTO, O_HELP,
+           O_SPECULAR, O_CROSSTALK, O_DROPOUT };
     static const struct option opts[] = {
         {"world", 1, 0, O_WORLD}, {"route", 1, 0, O_ROUTE}, {"rig", 1, 0, O_RIG},
         {"pty", 0, 0, O_PTY}, {"port", 1, 0, O_PORT}, {"baud", 1, 0, O_BAUD},
@@ -85,14 +90,15 @@ int main(int argc, char **argv)
         {"p-max", 1, 0, O_PMAX}, {"sigma-phi", 1, 0, O_SIGPHI}, {"flip", 1, 0, O_FLIP},
         {"drop", 1, 0, O_DROP}, {"garbage", 1, 0, O_GARBAGE}, {"truncate", 1, 0, O_TRUNC},
         {"truth", 1, 0, O_TRUTH}, {"no-wait", 0, 0, O_NOWAIT}, {"wait-timeout", 1, 0, O_WAITTO}, {"linger", 1, 0, O_LINGER},
-        {"protocol", 1, 0, O_PROTO}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+        {"specular-deg", 1, 0, O_SPECULAR}, {"crosstalk", 1, 0, O_CROSSTALK},
+        {"dropout", 1, 0, O_DROPOUT}, {"protocol", 1, 0, O_PROTO}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
     const char *world_path = NULL, *route_path = NULL, *rig_name = "paper12", *port = NULL;
     const char *out_path = NULL, *truth_path = NULL;
     int use_pty = 0, fast = 0, loop = 0, wait_reader = 1, bad = 0, c;
     long baud = 115200, max_frames = -1;
     double rate_hz = 0, speed = 0.5, dt = 0.1, wait_timeout = 30.0, linger_s = 30.0;
     unsigned long long seed = 1;
-    fw_sonar_model model = {0.1f, 0.8f, 0.5f};
+    fw_sonar_model model = {0.1f, 0.8f, 0.5f, 0.0f, 0.0, 0.0};
     fw_link link;
     fw_world world;
     fw_route route;
@@ -123,6 +129,17 @@ int main(int argc, char **argv)
         case O_SIGMA: model.sigma_m = (float)parse_pos(optarg, "--sigma", &bad); break;
         case O_PMAX: model.p_max = (float)parse_prob(optarg, "--p-max", &bad); break;
         case O_SIGPHI: model.sigma_phi_rad = (float)parse_pos(optarg, "--sigma-phi", &bad); break;
+        case O_SPECULAR: {
+            double deg = parse_pos(optarg, "--specular-deg", &bad);
+            if (deg >= 90.0) {
+                fprintf(stderr, "firmware_sim: --specular-deg needs an angle below 90, not '%s'\n", optarg);
+                bad = 1;
+            }
+            model.specular_rad = (float)(deg * M_PI / 180.0);
+            break;
+        }
+        case O_CROSSTALK: model.crosstalk = parse_prob(optarg, "--crosstalk", &bad); break;
+        case O_DROPOUT: model.dropout = parse_prob(optarg, "--dropout", &bad); break;
         case O_FLIP: link.faults.flip = parse_prob(optarg, "--flip", &bad); break;
         case O_DROP: link.faults.drop = parse_prob(optarg, "--drop", &bad); break;
         case O_GARBAGE: link.faults.garbage = parse_prob(optarg, "--garbage", &bad); break;
@@ -201,10 +218,11 @@ int main(int argc, char **argv)
     }
 
     {
-        fw_rng rng;
+        fw_rng rng, fault_rng;
         double period = rate_hz > 0 ? 1.0 / rate_hz : dt;
         struct timespec ts;
         fw_rng_seed(&rng, seed);
+        fw_rng_seed(&fault_rng, seed * 0xD1B54A32D192ED03ull + 7u);
         clock_gettime(CLOCK_MONOTONIC, &ts);
         t0 = (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
         for (k = 0; (max_frames < 0 || k < max_frames) && !fw_stop_requested; k++) {
@@ -220,7 +238,7 @@ int main(int argc, char **argv)
                 s = fmod(s, route.length_m);
             }
             pose = fw_route_pose(&route, s);
-            fw_sonar_sample(&world, &rig, &pose, &model, &rng, &ws, ranges);
+            fw_sonar_sample(&world, &rig, &pose, &model, &rng, &fault_rng, &ws, ranges);
             if (sm_frame_from_reading(&frame, &pose, ranges, rig.n_sensors) != SM_OK)
                 return die("a reading does not fit the frame format");
             frame.seq = (uint32_t)k;
