@@ -220,28 +220,71 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
     return rc;
 }
 
-void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float z_m,
-                 float z_max_m, sm_workspace *ws, sm_stats *stats)
+/* One gradient step on a cell: Algorithm 1's clipped ratio, plus the
+ * optional prior's pull, then the clamp. */
+static float fm_step(const sm_fm_params *fm, float prior_logit, float a, float ratio)
+{
+    float step = sm_clampf(ratio, -fm->grad_max, fm->grad_max);
+    if (fm->prior_weight > 0.0f)
+        step -= fm->prior_weight * (a - prior_logit);
+    return sm_clampf(a + fm->learning_rate * step, -fm->logit_max, fm->logit_max);
+}
+
+void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                 float z_m, float z_max_m, sm_workspace *ws, sm_stats *stats)
 {
     const int32_t n = ws->n_cells;
-    const float lim = fm->logit_max;
-    float log_p;
+    int32_t i, live, step;
+    for (step = 0; step < fm->steps_per_reading; step++) {
+        float log_p;
+        for (i = 0; i < n; i++)
+            ws->logit[i] = grid->cells[ws->cell[i]];
+        /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
+        log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
+                           fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
+                           &live);
+        if (log_p == -INFINITY) {
+            /* Nothing in the cone can explain the reading. */
+            stats->underflow++;
+            return;
+        }
+        /* Cells past `live` have ratio 0: they keep their logits. */
+        for (i = 0; i < live; i++)
+            grid->cells[ws->cell[i]] = fm_step(fm, prior_logit, ws->logit[i], ws->grad[i]);
+    }
+}
+
+void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float z_m,
+                      float z_max_m, sm_workspace *ws, sm_stats *stats,
+                      int32_t *lo, int32_t *hi)
+{
+    const int32_t n = ws->n_cells;
     int32_t i, live;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
-    /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
-    log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
-                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
-                       &live);
-    if (log_p == -INFINITY) {
-        /* Nothing in the cone can explain the reading. */
+    if (cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
+                   fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
+                   &live) == -INFINITY) {
         stats->underflow++;
         return;
     }
-    /* Cells past `live` have ratio 0: they keep their logits. */
     for (i = 0; i < live; i++) {
-        float step = sm_clampf(ws->grad[i], -fm->grad_max, fm->grad_max);
-        grid->cells[ws->cell[i]] =
-            sm_clampf(ws->logit[i] + fm->learning_rate * step, -lim, lim);
+        int32_t c = ws->cell[i];
+        fm->frame_step[c] += ws->grad[i];
+        *lo = c < *lo ? c : *lo;
+        *hi = c > *hi ? c : *hi;
+    }
+}
+
+void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                       int32_t lo, int32_t hi)
+{
+    int32_t c;
+    for (c = lo; c <= hi; c++) {
+        /* A cell no cone reached holds exactly 0: skip it (and its prior pull). */
+        if (fm->frame_step[c] != 0.0f) {
+            grid->cells[c] = fm_step(fm, prior_logit, grid->cells[c], fm->frame_step[c]);
+            fm->frame_step[c] = 0.0f;
+        }
     }
 }

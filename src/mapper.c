@@ -16,6 +16,11 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.learning_rate = 30.0f;
     params->fm.grad_max = 0.05f;
     params->fm.logit_max = 9.0f;
+    params->fm.steps_per_reading = 1;
+    params->fm.prior_weight = 0.0f;
+    params->fm.joint_frame = 0;
+    params->fm.frame_step = NULL;
+    params->fm.n_frame_step = 0;
     /* OctoMap's clamp (0.12 .. 0.97) and miss (0.4); a hit of 0.62
      * instead of OctoMap's 0.7 keeps a wide cone's arcs out of free space. */
     params->ism.l_occ = 0.5f;
@@ -44,6 +49,13 @@ int sm_params_check(const sm_params *params)
     if (!(fm->sigma_m >= SM_SIGMA_MIN_M) || !pos(fm->sigma_m) ||
         !pos(fm->learning_rate) || !pos(fm->grad_max) ||
         !pos(fm->logit_max) || fm->logit_max > 80.0f)
+        return SM_ERR_PARAM;
+    if (fm->steps_per_reading < 1 || fm->steps_per_reading > 16 ||
+        !sm_finite(fm->prior_weight) || fm->prior_weight < 0.0f ||
+        (fm->joint_frame != 0 && fm->joint_frame != 1))
+        return SM_ERR_PARAM;
+    if (fm->joint_frame &&
+        (fm->frame_step == NULL || fm->n_frame_step == 0 || fm->steps_per_reading != 1))
         return SM_ERR_PARAM;
     if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
         !pos(-ism->logit_min) || !pos(ism->logit_max) ||
@@ -74,6 +86,9 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
         return SM_ERR_GRID;
     if ((rc = sm_rig_check(rig, resolution_m, NULL)) != SM_OK)
         return rc;
+    if (params->method == SM_METHOD_FM && params->fm.joint_frame &&
+        (width < 1 || height < 1 || params->fm.n_frame_step / (size_t)width < (size_t)height))
+        return width < 1 || height < 1 ? SM_ERR_GRID : SM_ERR_BUFFER;
     if ((rc = sm_grid_init(&grid, cells, n_cells, width, height, resolution_m,
                            origin_x_m, origin_y_m, params->prior_logit)) != SM_OK)
         return rc;
@@ -84,6 +99,8 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
     mapper->stats = (sm_stats){0};
     mapper->magic = SM_MAPPER_MAGIC;
     ws->n_cells = 0;
+    if (params->method == SM_METHOD_FM && params->fm.joint_frame)
+        memset(params->fm.frame_step, 0, sizeof(float) * (size_t)width * (size_t)height);
     return SM_OK;
 }
 
@@ -114,7 +131,8 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
 static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
-    int32_t k;
+    int32_t k, lo = INT32_MAX, hi = -1;
+    int joint;
     int rc;
     if (m == NULL)
         return SM_ERR_NULL;
@@ -133,6 +151,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         m->stats.rejected++;
         return rc;
     }
+    joint = m->params.method == SM_METHOD_FM && m->params.fm.joint_frame;
     for (k = 0; k < n; k++) {
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k];
@@ -151,11 +170,16 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             m->stats.empty_cones++;
             continue;
         }
-        if (m->params.method == SM_METHOD_FM)
-            sm_fm_apply(&m->grid, &m->params.fm, z, s->z_max_m, m->ws, &m->stats);
+        if (joint)
+            sm_fm_accumulate(&m->grid, &m->params.fm, z, s->z_max_m, m->ws, &m->stats, &lo, &hi);
+        else if (m->params.method == SM_METHOD_FM)
+            sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, z, s->z_max_m,
+                        m->ws, &m->stats);
         else
             sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);
     }
+    if (joint && hi >= 0)
+        sm_fm_apply_frame(&m->grid, &m->params.fm, m->params.prior_logit, lo, hi);
     m->stats.frames++;
     return SM_OK;
 }

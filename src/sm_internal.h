@@ -117,8 +117,16 @@ static inline float sm_atan2_pos(float y, float x)
 
 /* One reading of one sensor into the grid, cone already in ws (fm.c,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
-void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float z_m,
-                 float z_max_m, sm_workspace *ws, sm_stats *stats);
+void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                 float z_m, float z_max_m, sm_workspace *ws, sm_stats *stats);
+/* joint_frame: adds the cone's (1/P) dP/da to fm->frame_step and grows
+ * the box [*lo, *hi] (grid indices, first and last touched cell) ... */
+void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float z_m,
+                      float z_max_m, sm_workspace *ws, sm_stats *stats,
+                      int32_t *lo, int32_t *hi);
+/* ... then one clipped step per cell of the box, zeroing the sums. */
+void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                       int32_t lo, int32_t hi);
 void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
                   const sm_sensor *sensor, float z_m, sm_workspace *ws);
 

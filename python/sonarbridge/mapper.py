@@ -21,6 +21,9 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "learning_rate": ("fm", "learning_rate"),
     "grad_max": ("fm", "grad_max"),
     "logit_max": ("fm", "logit_max"),
+    "steps_per_reading": ("fm", "steps_per_reading"),
+    "prior_weight": ("fm", "prior_weight"),
+    "joint_frame": ("fm", "joint_frame"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
@@ -28,6 +31,9 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "ism_logit_max": ("ism", "logit_max"),
     "clear_on_no_echo": ("ism", "clear_on_no_echo"),
 }
+
+
+_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame")
 
 
 def default_params(method: str = "fm") -> dict[str, float]:
@@ -40,10 +46,11 @@ def _get(c: Any, key: str) -> float:
     sub, field = PARAMS[key]
     v = getattr(getattr(c, sub) if sub else c, field)
     # float32 fields read back as their shortest decimal (0.05, not 0.0500000007).
-    return int(v) if field == "clear_on_no_echo" else float(f"{v:.7g}")
+    return int(v) if field in _INT_FIELDS else float(f"{v:.7g}")
 
 
-def _c_params(method: str, params: dict[str, float]) -> Any:
+def _c_params(method: str, params: dict[str, float], frame_step: np.ndarray | None = None) -> Any:
+    """A checked sm_params; frame_step is joint_frame's buffer (kept alive by the caller)."""
     if method not in METHODS:
         raise ParameterError(lib.SM_ERR_METHOD, f"method must be one of {sorted(METHODS)}, not {method!r}")
     c = ffi.new("sm_params *")
@@ -53,6 +60,9 @@ def _c_params(method: str, params: dict[str, float]) -> Any:
             raise TypeError(f"unknown mapper parameter {key!r}; known: {', '.join(PARAMS)}")
         sub, field = PARAMS[key]
         setattr(getattr(c, sub) if sub else c, field, value)
+    if frame_step is not None:
+        c.fm.frame_step = ffi.from_buffer("float[]", frame_step, require_writable=True)
+        c.fm.n_frame_step = frame_step.size
     check(lib.sm_params_check(c), "mapper parameters")
     return c
 
@@ -94,7 +104,9 @@ class Mapper:
         self._cells = np.zeros((rows, cols), dtype=np.float32)
         self._ws = ffi.new("sm_workspace *")
         self._cone_ws: Any = None
-        self._c_params = _c_params(method, params)
+        # joint_frame sums a frame's steps in a caller-owned buffer: ours.
+        self._frame_step = np.zeros(rows * cols, np.float32) if params.get("joint_frame") else None
+        self._c_params = _c_params(method, params, self._frame_step)
         self._c_rig = self.rig.to_c()
         self._m = ffi.new("sm_mapper *")
         self._pose = ffi.new("sm_pose *")

@@ -79,7 +79,7 @@ def search_samples(method: str, budget: int, seed: int) -> list[Config]:
 # the values of its knob tried on world A (the best one is frozen).
 VARIANTS: dict[str, tuple[str, list[float]]] = {
     "fm + several steps per reading": ("steps_per_reading", [2, 3, 5]),
-    "fm + prior pull": ("prior_weight", [0.003, 0.01, 0.03]),
+    "fm + prior pull": ("prior_weight", [0.0003, 0.001, 0.003]),
     "fm + joint frame step": ("joint_frame", [1]),
 }
 
