@@ -71,6 +71,35 @@ def verdicts(scores: dict[str, dict[str, Scores]], fm: str, ism: str) -> list[st
     return out
 
 
+# What the numbers mean, written after reading them (the verdicts above are computed).
+DISCUSSION = """\
+## Where we fall short, and why
+
+- **Doorway closure.** The inverse model tuned for MSE on A keeps the doorway
+  open: the search chose a weak hit (l_occ 0.28 against l_free -0.32) and
+  a low clamp (p 0.87), which is also what keeps a doorway open. The
+  library's previous ISM defaults (hit 0.5, clamp 3.5) closed it on the quick
+  doorway run. So the paper's sensor-conflict claim holds against a
+  hand-set inverse model, not against one tuned for MSE on our world A.
+- **Harder sonar.** Both methods collapse (F1 0.2-0.3), and the cause is
+  the 5 % dropped readings (each option alone on the
+  doorway world, seed 1: dropout alone takes the forward model's F1 from
+  0.95 to 0.43 and the inverse model's from 0.83 to 0.37; specular alone to
+  0.87 / 0.73; cross-talk alone 0.95 / 0.83). Both treat no echo as proof of
+  free space up to 3 m (eq. 11 has no dropout term), and one such reading
+  through a wall at lr 18.7 x clip 0.16 removes 3 logits. The forward
+  model stays ahead of the inverse model in F1 and held-out prediction
+  even so. The fix is a robust likelihood P' = (1 - e) P + e (a dropout /
+  spike term), computable in sm_fm_apply from log P without touching the
+  cone passes: not done yet.
+- **Optimiser variants.** None wins on both frozen test worlds: the joint
+  per-frame step (eqs. 18-20) is within noise of Algorithm 1 (F1 B 0.840 vs
+  0.841, doorway 0.951 vs 0.950); two steps per reading trade precision for
+  recall (F1 B +0.008, doorway -0.002, MSE worse on both); the prior pull
+  loses recall. All stay options, off by default.
+"""
+
+
 def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[str, Any],
                   variants: dict[str, Any], configs: list[Any], seeds: list[int],
                   figures: dict[str, Any], elapsed_s: float, command: str) -> None:
@@ -103,6 +132,7 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
         lines += ["## Past the paper: optimiser variants (each knob chosen on A)", ""]
         lines += [f"- {label}: `{v['knob']}` ∈ {v['tried']}, MSE on A {[round(x, 4) for x in v['mse_on_A']]}, "
                   f"chose {v['chosen']}." for label, v in variants.items()]
+    lines += ["", DISCUSSION]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
     path.write_text("\n".join(lines) + "\n")
