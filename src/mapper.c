@@ -10,24 +10,25 @@ int sm_params_default(sm_params *params, int32_t method)
         return SM_ERR_METHOD;
     params->method = method;
     params->prior_logit = 0.0f;
-    /* The paper's mapper uses 0.05 against a simulator at 0.1; a model
-     * narrower than the sensor's noise erodes walls, so we default to 0.1. */
-    params->fm.sigma_m = 0.1f;
-    params->fm.learning_rate = 30.0f;
-    params->fm.grad_max = 0.05f;
+    /* Tuned on world A (experiments/RESULTS.md: random search, whole-map
+     * MSE, frozen, then tested on worlds B and doorway). The paper's 0.05
+     * erodes walls against a simulator at 0.1. */
+    params->fm.sigma_m = 0.12f;
+    params->fm.learning_rate = 18.7f;
+    params->fm.grad_max = 0.16f;
     params->fm.logit_max = 9.0f;
     params->fm.steps_per_reading = 1;
     params->fm.prior_weight = 0.0f;
     params->fm.joint_frame = 0;
     params->fm.frame_step = NULL;
     params->fm.n_frame_step = 0;
-    /* OctoMap's clamp (0.12 .. 0.97) and miss (0.4); a hit of 0.62
-     * instead of OctoMap's 0.7 keeps a wide cone's arcs out of free space. */
-    params->ism.l_occ = 0.5f;
-    params->ism.l_free = -0.4f;
-    params->ism.hit_width_m = 0.1f;
-    params->ism.logit_min = -2.0f;
-    params->ism.logit_max = 3.5f;
+    /* Tuned on world A by the same search and budget as the forward model
+     * (experiments/RESULTS.md); OctoMap's would be 0.85 / -0.4 / -2 / 3.5. */
+    params->ism.l_occ = 0.275f;
+    params->ism.l_free = -0.32f;
+    params->ism.hit_width_m = 0.123f;
+    params->ism.logit_min = -4.7f;
+    params->ism.logit_max = 1.94f;
     params->ism.clear_on_no_echo = 1;
     return SM_OK;
 }

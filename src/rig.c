@@ -21,11 +21,10 @@ int sm_rig_paper12(sm_rig *rig)
         s->cone_rad = SM_PI_F / 2.0f;
         s->z_min_m = 0.1f;
         s->z_max_m = 3.0f;
-        /* A lobe of about 20 degrees: narrower models blame echoes from
-         * a doorway's jambs on the doorway itself, wider ones let
-         * edge-of-cone misses erode walls (tests/python/test_mapping.py). */
-        s->p_max = 0.9f;
-        s->sigma_phi_rad = 0.35f;
+        /* The forward model's p_hit tuned on world A
+         * (experiments/RESULTS.md); the simulator's is 0.8 and 0.5 rad. */
+        s->p_max = 0.59f;
+        s->sigma_phi_rad = 0.464f;
         s->falloff_per_m = 0.0f;
     }
     return SM_OK;
