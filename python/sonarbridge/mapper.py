@@ -21,6 +21,9 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "learning_rate": ("fm", "learning_rate"),
     "grad_max": ("fm", "grad_max"),
     "logit_max": ("fm", "logit_max"),
+    "steps_per_reading": ("fm", "steps_per_reading"),
+    "prior_weight": ("fm", "prior_weight"),
+    "joint_frame": ("fm", "joint_frame"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
@@ -28,6 +31,9 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "ism_logit_max": ("ism", "logit_max"),
     "clear_on_no_echo": ("ism", "clear_on_no_echo"),
 }
+
+
+_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame")
 
 
 def default_params(method: str = "fm") -> dict[str, float]:
@@ -40,10 +46,11 @@ def _get(c: Any, key: str) -> float:
     sub, field = PARAMS[key]
     v = getattr(getattr(c, sub) if sub else c, field)
     # float32 fields read back as their shortest decimal (0.05, not 0.0500000007).
-    return int(v) if field == "clear_on_no_echo" else float(f"{v:.7g}")
+    return int(v) if field in _INT_FIELDS else float(f"{v:.7g}")
 
 
-def _c_params(method: str, params: dict[str, float]) -> Any:
+def _c_params(method: str, params: dict[str, float], frame_step: np.ndarray | None = None) -> Any:
+    """A checked sm_params; frame_step is joint_frame's buffer (kept alive by the caller)."""
     if method not in METHODS:
         raise ParameterError(lib.SM_ERR_METHOD, f"method must be one of {sorted(METHODS)}, not {method!r}")
     c = ffi.new("sm_params *")
@@ -53,6 +60,9 @@ def _c_params(method: str, params: dict[str, float]) -> Any:
             raise TypeError(f"unknown mapper parameter {key!r}; known: {', '.join(PARAMS)}")
         sub, field = PARAMS[key]
         setattr(getattr(c, sub) if sub else c, field, value)
+    if frame_step is not None:
+        c.fm.frame_step = ffi.from_buffer("float[]", frame_step, require_writable=True)
+        c.fm.n_frame_step = frame_step.size
     check(lib.sm_params_check(c), "mapper parameters")
     return c
 
@@ -93,7 +103,10 @@ class Mapper:
             raise ParameterError(lib.SM_ERR_GRID, f"map {width} x {height} m at {resolution} m")
         self._cells = np.zeros((rows, cols), dtype=np.float32)
         self._ws = ffi.new("sm_workspace *")
-        self._c_params = _c_params(method, params)
+        self._cone_ws: Any = None
+        # joint_frame sums a frame's steps in a caller-owned buffer: ours.
+        self._frame_step = np.zeros(rows * cols, np.float32) if params.get("joint_frame") else None
+        self._c_params = _c_params(method, params, self._frame_step)
         self._c_rig = self.rig.to_c()
         self._m = ffi.new("sm_mapper *")
         self._pose = ffi.new("sm_pose *")
@@ -139,6 +152,25 @@ class Mapper:
         self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
         check(lib.sm_mapper_update_subset(self._m, self._pose, ffi.from_buffer("int32_t[]", idx),
                                           ffi.from_buffer("float[]", arr), idx.size))
+
+    def cone_cells(self, pose: Sequence[float], sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The cone of rig sensor ``sensor`` with the robot at ``pose``, as
+        the mapper sees it (``sm_cone_rasterize``): flat cell indices into
+        the (rows, cols) grid, distances in metres and the rig's p_hit of
+        each cell, nearest first. New arrays."""
+        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
+        if not 0 <= sensor < len(self.rig):
+            raise IndexError(f"sensor {sensor} of a {len(self.rig)}-sensor rig")
+        sp = ffi.new("sm_pose *")
+        check(lib.sm_sensor_world_pose(ffi.addressof(self._c_rig.sensor, sensor), self._pose, sp))
+        if self._cone_ws is None:  # its own scratch: the mapper's holds the last update
+            self._cone_ws = ffi.new("sm_workspace *")
+        cone_ws = self._cone_ws
+        n = check(lib.sm_cone_rasterize(ffi.addressof(self._m, "grid"),
+                                        ffi.addressof(self._c_rig.sensor, sensor), sp, cone_ws))
+        return (np.frombuffer(ffi.buffer(cone_ws.cell, 4 * n), np.int32).copy(),
+                np.frombuffer(ffi.buffer(cone_ws.dist_m, 4 * n), np.float32).copy(),
+                np.frombuffer(ffi.buffer(cone_ws.p_hit, 4 * n), np.float32).copy())
 
     def logits(self) -> np.ndarray:
         """The grid's logits, (rows, cols), row 0 at the lowest y. A
