@@ -169,7 +169,7 @@ typedef struct sm_rig {
 /* Fills `rig` with the default ring `paper12`: 12 sensors every 30 degrees
  * on a 0.25 m circle facing outwards, 90 degree cones, 0.1-3 m, as the
  * paper's experiments (its Fig. 3 is not in the text; this is our reading);
- * p_hit: p_max 0.9, sigma_phi 0.35 rad, no falloff.
+ * p_hit (tuned, experiments/RESULTS.md): p_max 0.59, sigma_phi 0.464 rad, no falloff.
  * Returns SM_OK or SM_ERR_NULL. */
 int sm_rig_paper12(sm_rig *rig);
 

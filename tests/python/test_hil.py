@@ -139,8 +139,9 @@ def reached_cells(world: gt.World, poses: list[tuple[float, float, float]]) -> n
 
 def test_doorway_mapped_live_over_the_pty(capsys):
     """The shipped doorway world, live: occupied cells found on the cells a
-    beam could reach (F1 floor 0.85; measured 0.934 for the forward model at
-    seed 1: precision 0.946, recall 0.923) and the doorway's passage open."""
+    beam could reach (F1 floor 0.85; measured 0.954 for the forward model at
+    seed 1 with the tuned defaults: precision 0.983, recall 0.927) and the
+    doorway's passage open."""
     bridge, src = run_in_process(["--seed", "1"])
     truth = sb.load_map(DOORWAY)
     world = gt.World(truth.probability > 0.5, truth.resolution, truth.origin)
