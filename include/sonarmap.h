@@ -50,7 +50,7 @@ extern "C" {
 #endif
 
 /* Most grid cells inside one sensor cone. Sets the workspace size
- * (sm_workspace, 36 bytes per cell). A 90 degree cone of 3 m at 0.1 m
+ * (sm_workspace, 40 bytes per cell). A 90 degree cone of 3 m at 0.1 m
  * has about 710 cells; at 6 m about 2830. Lower it on small targets:
  * sm_rig_check() rejects cones that could exceed it. */
 #ifndef SM_MAX_CONE_CELLS
@@ -197,9 +197,9 @@ typedef struct sm_pose {
 /* ---- Workspace -------------------------------------------------------- */
 
 /* Scratch memory for one update, owned by the caller: declare one
- * `static sm_workspace ws;` per mapper (36 * SM_MAX_CONE_CELLS +
+ * `static sm_workspace ws;` per mapper (40 * SM_MAX_CONE_CELLS +
  * 2 * (SM_MAX_DIST_BINS + 1), rounded up to 4, + 12 * SM_MAX_SENSORS + 4
- * bytes, checked by make mcu-report: about 146 KiB by default). Its contents after a call are those of the last cone, for
+ * bytes, checked by make mcu-report: about 162 KiB by default). Its contents after a call are those of the last cone, for
  * inspection; nothing carries over between calls. */
 typedef struct sm_workspace {
     int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */
@@ -210,7 +210,8 @@ typedef struct sm_workspace {
     float grad[SM_MAX_CONE_CELLS];        /* dP/da of the last cone */
     int32_t tmp_cell[SM_MAX_CONE_CELLS];  /* counting-sort staging */
     float tmp_dist_m[SM_MAX_CONE_CELLS];
-    float tmp_bearing_rad[SM_MAX_CONE_CELLS];
+    float tmp_bearing_rad[SM_MAX_CONE_CELLS]; /* (holds |cross| while sorting) */
+    float tmp_along_m[SM_MAX_CONE_CELLS]; /* along the axis, while sorting */
     uint16_t bin_count[SM_MAX_DIST_BINS + 1];
     sm_pose sensor_pose[SM_MAX_SENSORS];  /* world pose of each sensor, last frame */
     int32_t n_cells;                      /* cells of the last cone */

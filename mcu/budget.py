@@ -196,9 +196,9 @@ def symbol_sizes(nm: str, obj: str) -> dict[str, int]:
 
 def workspace_formula(c: int, b: int, s: int) -> int:
     # cell, dist, bearing, p_hit, logit, grad, tmp_cell, tmp_dist,
-    # tmp_bearing: 9 arrays of 4-byte values; bin_count: uint16[B + 1],
+    # tmp_bearing, tmp_along: 10 arrays of 4-byte values; bin_count: uint16[B + 1],
     # padded to 4; sensor_pose: 3 floats a sensor; n_cells: 4.
-    return 36 * c + (2 * (b + 1) + 3) // 4 * 4 + 12 * s + 4
+    return 40 * c + (2 * (b + 1) + 3) // 4 * 4 + 12 * s + 4
 
 
 def report(a: argparse.Namespace) -> int:
@@ -227,7 +227,7 @@ def report(a: argparse.Namespace) -> int:
     if update > STACK_MAX:
         bad.append(f"update path needs {update} bytes of stack > {STACK_MAX}")
     print("\nworkspace (caller-owned scratch, one per mapper):")
-    print("  sizeof(sm_workspace) = 36*SM_MAX_CONE_CELLS + 2*(SM_MAX_DIST_BINS + 1) "
+    print("  sizeof(sm_workspace) = 40*SM_MAX_CONE_CELLS + 2*(SM_MAX_DIST_BINS + 1) "
           "rounded up to 4 + 12*SM_MAX_SENSORS + 4 bytes")
     for obj in a.sizes:
         sz = symbol_sizes(a.nm, obj)

@@ -12,12 +12,18 @@ static int32_t to_index(float v)
     return (int32_t)sm_clampf(floorf(v), -1.0e9f, 1.0e9f);
 }
 
-/* Strict beam order: distance, then |bearing|, then cell index. */
-static int before(float d_a, float b_a, int32_t c_a,
-                  float d_b, float b_b, int32_t c_b)
+/* Strict beam order: distance, then |bearing|, then cell index. While
+ * sorting, the bearing is not yet known: cells carry |cross| and along
+ * (the sine and cosine sides), and the rare exact distance ties work the
+ * bearing out with the same function that fills bearing_rad afterwards. */
+static int before(float d_a, float y_a, float x_a, int32_t c_a,
+                  float d_b, float y_b, float x_b, int32_t c_b)
 {
+    float b_a, b_b;
     if (d_a != d_b)
         return d_a < d_b;
+    b_a = sm_atan2_pos(y_a, x_a);
+    b_b = sm_atan2_pos(y_b, x_b);
     if (b_a != b_b)
         return b_a < b_b;
     return c_a < c_b;
@@ -31,8 +37,9 @@ static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 }
 
 /* Counting sort by distance bin from the tmp_ arrays into the output
- * arrays, then an insertion pass that only moves cells within a bin. About
- * one bin per cell keeps that pass short and the sort O(n). */
+ * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
+ * pass that only moves cells within a bin. About one bin per cell keeps
+ * that pass short and the sort O(n). */
 static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
 {
     int32_t nbins = n < 16 ? 16 : (n > SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : n);
@@ -51,22 +58,72 @@ static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
         ws->cell[at] = ws->tmp_cell[i];
         ws->dist_m[at] = ws->tmp_dist_m[i];
         ws->bearing_rad[at] = ws->tmp_bearing_rad[i];
+        ws->p_hit[at] = ws->tmp_along_m[i];
     }
     for (i = 1; i < n; i++) {
         int32_t c = ws->cell[i], j = i;
-        float d = ws->dist_m[i], br = ws->bearing_rad[i];
-        while (j > 0 && before(d, br, c, ws->dist_m[j - 1],
-                               ws->bearing_rad[j - 1], ws->cell[j - 1])) {
+        float d = ws->dist_m[i], y = ws->bearing_rad[i], x = ws->p_hit[i];
+        if (!(d <= ws->dist_m[i - 1]))
+            continue;   /* already in place: the usual case */
+        while (j > 0 && before(d, y, x, c, ws->dist_m[j - 1], ws->bearing_rad[j - 1],
+                               ws->p_hit[j - 1], ws->cell[j - 1])) {
             ws->cell[j] = ws->cell[j - 1];
             ws->dist_m[j] = ws->dist_m[j - 1];
             ws->bearing_rad[j] = ws->bearing_rad[j - 1];
+            ws->p_hit[j] = ws->p_hit[j - 1];
             j--;
         }
         ws->cell[j] = c;
         ws->dist_m[j] = d;
-        ws->bearing_rad[j] = br;
+        ws->bearing_rad[j] = y;
+        ws->p_hit[j] = x;
     }
 }
+
+/* Bearing (from |cross| in *br and along in *ph) and p_hit (sm_sensor_p_hit's
+ * formula with the kernels' exp, into *ph) of one cell, in place. */
+static void bearing_p_hit1(float *br, float *ph, float p_max, float k_phi)
+{
+    float b = sm_atan2_pos(*br, *ph);
+    *br = b;
+    *ph = p_max * sm_exp_neg(-b * b * k_phi);
+}
+
+/* Both kernels on m cells; the _block forms on SM_BLOCK cells, loops gcc
+ * vectorises. Falloff: ph[] *= exp(-falloff d). */
+static void bearing_p_hit(float *restrict br, float *restrict ph, int32_t m,
+                          float p_max, float k_phi)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
+}
+
+static void falloff(float *restrict ph, const float *restrict d, int32_t m,
+                    float falloff_per_m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
+}
+
+#if SM_USE_BLOCKS
+static void bearing_p_hit_block(float *restrict br, float *restrict ph,
+                                float p_max, float k_phi)
+{
+    int32_t j;
+    for (j = 0; j < SM_BLOCK; j++)
+        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
+}
+
+static void falloff_block(float *restrict ph, const float *restrict d,
+                          float falloff_per_m)
+{
+    int32_t j;
+    for (j = 0; j < SM_BLOCK; j++)
+        ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
+}
+#endif
 
 /* Narrows the offsets [*lo, *hi] along x (metres from the sensor) of one
  * row, vy from the sensor, to n . v >= -margin: the half-plane inside one
@@ -176,20 +233,28 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                 return SM_ERR_CONE_TOO_BIG;
             ws->tmp_cell[n] = r * grid->width + c;
             ws->tmp_dist_m[n] = d;
-            ws->tmp_bearing_rad[n] = sm_atan2_pos(fabsf(vy * ax - vx * ay), along);
+            ws->tmp_bearing_rad[n] = fabsf(vy * ax - vx * ay);
+            ws->tmp_along_m[n] = along;
             n++;
         }
     }
     sort_cone(ws, n, z);
-    /* sm_sensor_p_hit's formula, with the kernels' exp. */
+    /* Bearings and p_hit in whole blocks (vectorised), then the rest. */
     k_phi = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
-    for (c = 0; c < n; c++) {
-        float b = ws->bearing_rad[c];
-        ws->p_hit[c] = sensor->p_max * sm_exp_neg(-b * b * k_phi);
+    c = 0;
+#if SM_USE_BLOCKS
+    for (; c + SM_BLOCK <= n; c += SM_BLOCK)
+        bearing_p_hit_block(&ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
+#endif
+    bearing_p_hit(&ws->bearing_rad[c], &ws->p_hit[c], n - c, sensor->p_max, k_phi);
+    if (sensor->falloff_per_m > 0.0f) {
+        c = 0;
+#if SM_USE_BLOCKS
+        for (; c + SM_BLOCK <= n; c += SM_BLOCK)
+            falloff_block(&ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
+#endif
+        falloff(&ws->p_hit[c], &ws->dist_m[c], n - c, sensor->falloff_per_m);
     }
-    if (sensor->falloff_per_m > 0.0f)
-        for (c = 0; c < n; c++)
-            ws->p_hit[c] *= sm_exp_neg(-sensor->falloff_per_m * ws->dist_m[c]);
     ws->n_cells = n;
     return n;
 }

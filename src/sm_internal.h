@@ -33,13 +33,29 @@ static inline float sm_clampf(float v, float lo, float hi)
 /* exp(x) for x <= 0 (x = -inf gives 0; never NaN): Cody-Waite reduction to
  * |r| <= ln2/2 and Cephes' expf polynomial. Results below FLT_MIN (x <
  * -87.34) are flushed to 0 rather than made subnormal. */
+/* c ? v : 0 by masking the bits, so no compiler turns it into a branch
+ * (gcc will not vectorise a loop whose float arithmetic sits in one). */
+static inline float sm_keep_if(int c, float v)
+{
+    uint32_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    bits &= 0u - (uint32_t)(c != 0);
+    memcpy(&v, &bits, sizeof v);
+    return v;
+}
+
 static inline float sm_exp_neg(float x)
 {
-    float k, r, p, scale;
-    int32_t bits;
-    if (!(x >= -87.33654f))
-        return 0.0f;
-    k = (float)(int32_t)(x * 1.44269504f - 0.5f); /* round(x / ln2), x <= 0 */
+    /* Branch-free, so gcc can vectorise the loops that call it: round(x /
+     * ln2) by the 1.5 * 2^23 trick (no float-to-int conversion, so no
+     * range to guard), the exponent built in unsigned arithmetic, and the
+     * out-of-range case (where those hold garbage) a select at the end. */
+    float k, r, p, scale, t = x * 1.44269504f + 12582912.0f;
+    uint32_t bits;
+    memcpy(&bits, &t, sizeof bits);
+    k = t - 12582912.0f;
+    bits = (bits - 0x4b400000u + 127u) << 23;
+    memcpy(&scale, &bits, sizeof scale);
     r = x - k * 0.693359375f;
     r = r - k * -2.12194440e-4f;
     p = 1.9875691500e-4f;
@@ -49,9 +65,7 @@ static inline float sm_exp_neg(float x)
     p = p * r + 1.6666665459e-1f;
     p = p * r + 5.0000001201e-1f;
     p = p * r * r + r + 1.0f;
-    bits = ((int32_t)k + 127) * (1 << 23);
-    memcpy(&scale, &bits, sizeof scale);
-    return p * scale;
+    return sm_keep_if(x >= -87.33654f, p * scale);
 }
 
 /* log(x): Cephes' logf on the float's own exponent and mantissa for
@@ -92,10 +106,10 @@ static inline float sm_log(float x)
  * degree-15 fit of atan there (error 1.4e-7 rad in float). */
 static inline float sm_atan2_pos(float y, float x)
 {
+    /* Branch-free like sm_exp_neg. hi = 0 (the apex) gives 0 / 1e-30 = 0;
+     * any hi above 1e-22 is unchanged by the 1e-30. */
     float ax = fabsf(x), lo = ax < y ? ax : y, hi = ax < y ? y : ax, t, z, p;
-    if (!(hi > 0.0f))
-        return 0.0f;
-    t = lo / hi;
+    t = lo / (hi + 1.0e-30f);
     z = t * t;
     p = -4.054564051e-03f;
     p = p * z + 2.186294645e-02f;
@@ -106,10 +120,22 @@ static inline float sm_atan2_pos(float y, float x)
     p = p * z - 3.332985938e-01f;
     p = p * z + 9.999993443e-01f;
     p *= t;
-    if (y > ax)
-        p = 0.5f * SM_PI_F - p;
-    return x < 0.0f ? SM_PI_F - p : p;
+    /* y > ax ? pi/2 - p : p, then x < 0 ? pi - p : p; exact (0 + p = p,
+     * -1 * p = -p) and free of branches. */
+    p = (float)(y > ax) * (0.5f * SM_PI_F) + (1.0f - 2.0f * (float)(y > ax)) * p;
+    return (float)(x < 0.0f) * SM_PI_F + (1.0f - 2.0f * (float)(x < 0.0f)) * p;
 }
+
+/* Cells per block of the kernels' loops: a constant trip count that gcc
+ * -O2 (the very-cheap cost model) vectorises without an epilogue. Under
+ * -Os (a microcontroller: no vectors, flash is dear) the blocks are left
+ * out and the plain loops do all the cells. */
+#define SM_BLOCK 8
+#ifdef __OPTIMIZE_SIZE__
+#define SM_USE_BLOCKS 0
+#else
+#define SM_USE_BLOCKS 1
+#endif
 
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
  * overflows float32. */
