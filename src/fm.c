@@ -13,10 +13,55 @@ static void sigmoid2(float a, float *r, float *s)
     *s = a >= 0.0f ? small : big;
 }
 
+/* The per-cell kernels of cone_passes on m <= SM_BLOCK cells of local
+ * arrays (nothing can alias them, so with m == SM_BLOCK gcc -O2 vectorises
+ * the loops; see cells()). */
+static void sigmoid_cells(const float *a, float *r, float *s, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        sigmoid2(a[j], &r[j], &s[j]);
+}
+
+/* In place: p -> p r g, r -> p r s, s -> (1 - p) + p s (the cell's factor
+ * of U), d -> g = eta exp(-(z - d)^2 k), 0 where the exponent reaches
+ * g_arg_max and for z = +inf (no echo). */
+static void terms_cells(float *p, float *r, float *s, float *d, float z_m,
+                        float k, float eta, float g_arg_max, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++) {
+        float dz = z_m - d[j], e = dz * dz * k;
+        float g = sm_keep_if(e < g_arg_max, eta * sm_exp_neg(-e)), pr = p[j] * r[j];
+        d[j] = g;
+        r[j] = pr * s[j];
+        s[j] = (1.0f - p[j]) + p[j] * s[j];
+        p[j] = pr * g;
+    }
+}
+
+static void copy_cells(float *to, const float *from, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        to[j] = from[j];
+}
+
+/* A kernel on a block: the constant trip count where the block is whole,
+ * so gcc compiles the vectorised loop there. */
+#if SM_USE_BLOCKS
+#define cells(fn, m, ...) \
+    ((m) == SM_BLOCK ? fn(__VA_ARGS__, SM_BLOCK) : fn(__VA_ARGS__, (m)))
+#else
+#define cells(fn, m, ...) fn(__VA_ARGS__, (m))
+#endif
+
 /* Forward pass first (U_i into dP_da[i]; r_i, s_i into the buffers if
  * given), then a backward pass that builds T_{i+1} and finishes
- * dP/da_i = p_i U_i (g_i - T_{i+1}) r_i s_i. No division by (1 - q_i),
- * so q_i = 1 is harmless.
+ * dP/da_i = U_i (g_i - T_{i+1}) p_i r_i s_i. No division by (1 - q_i),
+ * so q_i = 1 is harmless. Both go SM_BLOCK cells at a time: the
+ * sigmoids, Gaussians and per-cell products of a block first (vectorised),
+ * then the serial recurrence over it.
  *
  * U, T and exp(-(z - d)^2 / 2 sigma^2) below `tiny` (0: none) are flushed
  * to 0, or float32 would crawl through subnormals (ten to a hundred times
@@ -25,7 +70,7 @@ static void sigmoid2(float a, float *r, float *s)
  * move P or the gradient: past the cell where U reaches 0, or, for an
  * echo, past the distance where g does (every later g and T is 0). Those
  * cells get dP/da = 0; *n_live (may be NULL) gets the cells before the
- * stop, the only ones whose r_buf, s_buf are set. */
+ * stop, the only ones whose r_buf, s_buf are sure to be set. */
 static float cone_passes(const float *logit, const float *p_hit,
                          const float *dist_m, int32_t n, float z_m,
                          int free_end, float sigma_m, float tiny, float *dP_da,
@@ -38,46 +83,65 @@ static float cone_passes(const float *logit, const float *p_hit,
     const float g_arg_max = tiny > 0.0f ? -sm_log(tiny) : 87.4f;
     const float far_m = echo && !free_end ? z_m + sqrtf(g_arg_max / k) : INFINITY;
     float u = 1.0f, t = free_end ? 1.0f : 0.0f;
-    int32_t i, live = n;
-    for (i = 0; i < n; i++) {
-        float r, s;
-        if (dist_m[i] > far_m) {
-            live = i;
-            break;
-        }
-        sigmoid2(logit[i], &r, &s);
+    float b_p[SM_BLOCK], b_r[SM_BLOCK], b_s[SM_BLOCK], b_d[SM_BLOCK];
+    int32_t i, j, m, b, live = n;
+    for (b = 0; b < live; b += SM_BLOCK) {
+        m = n - b < SM_BLOCK ? n - b : SM_BLOCK;
+        cells(copy_cells, m, b_d, logit + b);
+        cells(sigmoid_cells, m, b_d, b_r, b_s);
         if (r_buf != NULL) {
-            r_buf[i] = r;
-            s_buf[i] = s;
+            cells(copy_cells, m, r_buf + b, b_r);
+            cells(copy_cells, m, s_buf + b, b_s);
         }
-        dP_da[i] = u;
-        u *= (1.0f - p_hit[i]) + p_hit[i] * s;
-        if (u < tiny) {
-            live = i + 1;
-            t = 0.0f;   /* weighted by U = 0 in P */
-            break;
+        for (j = 0; j < m; j++) {
+            i = b + j;
+            if (dist_m[i] > far_m) {
+                live = i;
+                break;
+            }
+            dP_da[i] = u;
+            u *= (1.0f - p_hit[i]) + p_hit[i] * b_s[j];
+            if (u < tiny) {
+                live = i + 1;
+                t = 0.0f;   /* weighted by U = 0 in P */
+                break;
+            }
         }
     }
     if (n_live != NULL)
         *n_live = live;
     for (i = live; i < n; i++)
         dP_da[i] = 0.0f;
-    for (i = live - 1; i >= 0; i--) {
-        float r, s, dz, g, p = p_hit[i];
+    for (b = (live - 1) / SM_BLOCK * SM_BLOCK; live > 0 && b >= 0; b -= SM_BLOCK) {
+        m = live - b < SM_BLOCK ? live - b : SM_BLOCK;
         if (r_buf != NULL) {
-            r = r_buf[i];
-            s = s_buf[i];
+            cells(copy_cells, m, b_r, r_buf + b);
+            cells(copy_cells, m, b_s, s_buf + b);
         } else {
-            sigmoid2(logit[i], &r, &s);
+            cells(copy_cells, m, b_d, logit + b);
+            cells(sigmoid_cells, m, b_d, b_r, b_s);
         }
-        dz = z_m - dist_m[i];
-        g = echo && dz * dz * k < g_arg_max ? eta * sm_exp_neg(-dz * dz * k) : 0.0f;
-        dP_da[i] = p * dP_da[i] * (g - t) * r * s;
-        t = p * r * g + ((1.0f - p) + p * s) * t;
-        if (t < tiny)
-            t = 0.0f;
+        cells(copy_cells, m, b_p, p_hit + b);
+        cells(copy_cells, m, b_d, dist_m + b);
+        cells(terms_cells, m, b_p, b_r, b_s, b_d, echo ? z_m : INFINITY, k, eta,
+              g_arg_max);
+        for (j = m - 1; j >= 0; j--) {
+            i = b + j;
+            dP_da[i] = dP_da[i] * (b_d[j] - t) * b_r[j];
+            t = b_p[j] + b_s[j] * t;
+            if (t < tiny)
+                t = 0.0f;
+        }
     }
     return t;
+}
+
+/* ratio[0 .. n) *= f, whole blocks vectorised. */
+static void scale_block(float *restrict ratio, float f)
+{
+    int32_t j;
+    for (j = 0; j < SM_BLOCK; j++)
+        ratio[j] *= f;
 }
 
 /* Below this the linear passes lose P to underflow: use logs. */
@@ -157,7 +221,9 @@ static float cone_ratio(const float *logit, const float *p_hit,
                           SM_RATIO_TINY, ratio, r_buf, s_buf, &live);
     if (p >= SM_P_LINEAR_MIN && sm_finite(p)) {
         float inv_p = 1.0f / p;
-        for (i = 0; i < live; i++)
+        for (i = 0; i + SM_BLOCK <= live; i += SM_BLOCK)
+            scale_block(ratio + i, inv_p);
+        for (; i < live; i++)
             ratio[i] *= inv_p;
         if (n_live != NULL)
             *n_live = live;

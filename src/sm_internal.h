@@ -130,11 +130,12 @@ static inline float sm_atan2_pos(float y, float x)
  * -O2 (the very-cheap cost model) vectorises without an epilogue. Under
  * -Os (a microcontroller: no vectors, flash is dear) the blocks are left
  * out and the plain loops do all the cells. */
-#define SM_BLOCK 8
 #ifdef __OPTIMIZE_SIZE__
 #define SM_USE_BLOCKS 0
+#define SM_BLOCK 4       /* the forward model's block buffers live on the stack */
 #else
 #define SM_USE_BLOCKS 1
+#define SM_BLOCK 8
 #endif
 
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
