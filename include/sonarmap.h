@@ -57,10 +57,11 @@ extern "C" {
 #define SM_MAX_CONE_CELLS 4096
 #endif
 
-/* Distance bins of the rasteriser's counting sort. More bins make the final
- * insertion pass shorter; each costs 2 bytes of workspace. */
+/* Distance bins of the rasteriser's counting sort (a cone of n cells uses
+ * up to 2n). More bins make the final insertion pass shorter; each costs
+ * 2 bytes of workspace. By default one per cone cell. */
 #ifndef SM_MAX_DIST_BINS
-#define SM_MAX_DIST_BINS 1024
+#define SM_MAX_DIST_BINS SM_MAX_CONE_CELLS
 #endif
 
 /* Largest range the native frame format can carry, in millimetres; the
@@ -199,7 +200,7 @@ typedef struct sm_pose {
 /* Scratch memory for one update, owned by the caller: declare one
  * `static sm_workspace ws;` per mapper (40 * SM_MAX_CONE_CELLS +
  * 2 * (SM_MAX_DIST_BINS + 1), rounded up to 4, + 12 * SM_MAX_SENSORS + 4
- * bytes, checked by make mcu-report: about 162 KiB by default). Its contents after a call are those of the last cone, for
+ * bytes, checked by make mcu-report: about 168 KiB by default). Its contents after a call are those of the last cone, for
  * inspection; nothing carries over between calls. */
 typedef struct sm_workspace {
     int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */

@@ -29,10 +29,13 @@ static int before(float d_a, float y_a, float x_a, int32_t c_a,
     return c_a < c_b;
 }
 
-/* Distance bin of d for the counting sort. */
+/* Bin of a cell at distance d for the counting sort: by d^2, as a
+ * sector holds the same number of cells per unit of d^2 at every range,
+ * so the bins fill evenly (by d, the far ones would hold twice the
+ * average and the near ones none). Monotone in d, as the sort needs. */
 static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 {
-    int32_t b = (int32_t)(d * inv_bin);
+    int32_t b = (int32_t)(d * d * inv_bin);
     return b < nbins ? b : nbins - 1;
 }
 
@@ -42,8 +45,8 @@ static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
  * that pass short and the sort O(n). */
 static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
 {
-    int32_t nbins = n < 16 ? 16 : (n > SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : n);
-    float inv_bin = (float)nbins / z_max_m;
+    int32_t nbins = n < 11 ? 16 : (n > SM_MAX_DIST_BINS / 3 * 2 ? SM_MAX_DIST_BINS : n + n / 2);
+    float inv_bin = (float)nbins / (z_max_m * z_max_m);
     int32_t i, b, total;
     for (b = 0; b <= nbins; b++)
         ws->bin_count[b] = 0;
