@@ -23,20 +23,28 @@ static void sigmoid_cells(const float *a, float *r, float *s, int32_t m)
         sigmoid2(a[j], &r[j], &s[j]);
 }
 
-/* In place: p -> p r g, r -> p r s, s -> (1 - p) + p s (the cell's factor
- * of U), d -> g = eta exp(-(z - d)^2 k), 0 where the exponent reaches
- * g_arg_max and for z = +inf (no echo). */
-static void terms_cells(float *p, float *r, float *s, float *d, float z_m,
-                        float k, float eta, float g_arg_max, int32_t m)
+/* In place: d -> g = eta exp(-(z - d)^2 k), 0 where the exponent
+ * reaches g_arg_max. */
+static void gauss_cells(float *d, float z_m, float k, float eta,
+                        float g_arg_max, int32_t m)
 {
     int32_t j;
     for (j = 0; j < m; j++) {
         float dz = z_m - d[j], e = dz * dz * k;
-        float g = sm_keep_if(e < g_arg_max, eta * sm_exp_neg(-e)), pr = p[j] * r[j];
-        d[j] = g;
+        d[j] = sm_keep_if(e < g_arg_max, eta * sm_exp_neg(-e));
+    }
+}
+
+/* In place, g[] given: p -> p r g, r -> p r s, s -> (1 - p) + p s (the
+ * cell's factor of U). */
+static void terms_cells(float *p, float *r, float *s, const float *g, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++) {
+        float pr = p[j] * r[j];
         r[j] = pr * s[j];
         s[j] = (1.0f - p[j]) + p[j] * s[j];
-        p[j] = pr * g;
+        p[j] = pr * g[j];
     }
 }
 
@@ -122,9 +130,13 @@ static float cone_passes(const float *logit, const float *p_hit,
             cells(sigmoid_cells, m, b_d, b_r, b_s);
         }
         cells(copy_cells, m, b_p, p_hit + b);
-        cells(copy_cells, m, b_d, dist_m + b);
-        cells(terms_cells, m, b_p, b_r, b_s, b_d, echo ? z_m : INFINITY, k, eta,
-              g_arg_max);
+        if (echo) {
+            cells(copy_cells, m, b_d, dist_m + b);
+            cells(gauss_cells, m, b_d, z_m, k, eta, g_arg_max);
+        } else {
+            memset(b_d, 0, sizeof b_d);
+        }
+        cells(terms_cells, m, b_p, b_r, b_s, b_d);
         for (j = m - 1; j >= 0; j--) {
             i = b + j;
             dP_da[i] = dP_da[i] * (b_d[j] - t) * b_r[j];
