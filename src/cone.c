@@ -42,16 +42,11 @@ static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 /* Counting sort by distance bin from the tmp_ arrays into the output
  * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
  * pass that only moves cells within a bin. About one bin per cell keeps
- * that pass short and the sort O(n). */
-static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
+ * that pass short and the sort O(n). The scan has counted the cells of
+ * each bin b into bin_count[b + 1]. */
+static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
 {
-    int32_t nbins = n < 11 ? 16 : (n > SM_MAX_DIST_BINS / 3 * 2 ? SM_MAX_DIST_BINS : n + n / 2);
-    float inv_bin = (float)nbins / (z_max_m * z_max_m);
     int32_t i, b, total;
-    for (b = 0; b <= nbins; b++)
-        ws->bin_count[b] = 0;
-    for (i = 0; i < n; i++)
-        ws->bin_count[dist_bin(ws->tmp_dist_m[i], inv_bin, nbins) + 1]++;
     for (b = 0, total = 0; b < nbins; b++) {
         total += ws->bin_count[b + 1];
         ws->bin_count[b + 1] = (uint16_t)total;
@@ -147,9 +142,9 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
     float sx, sy, ax, ay, z, cos_half, half, res, min_x, max_x, min_y, max_y;
-    float margin, n1x, n1y, n2x, n2y, k_phi;
+    float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
     float ex[2], ey[2];
-    int32_t c0, c1, r0, r1, r, c, n = 0, e;
+    int32_t c0, c1, r0, r1, r, c, n = 0, e, nbins;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
         return SM_ERR_NULL;
     ws->n_cells = 0;
@@ -199,6 +194,15 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
     /* Row by row, only the columns between the arc and the two edges
      * (grown by a millimetre-scale margin and a column each way, so
      * rounding never loses a cell); the exact test below decides. */
+    /* Bins for the sort, counted during the scan: about 1.5 per cell of
+     * the whole sector (half z^2 / res^2 cells; fewer if it is clipped). */
+    bins_f = 1.5f * half * z * z / (res * res);
+    nbins = !(bins_f >= 16.0f) ? 16
+            : (bins_f >= (float)SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : (int32_t)bins_f);
+    inv_bin = (float)nbins / (z * z);
+    for (c = 0; c <= nbins; c++)
+        ws->bin_count[c] = 0;
+
     margin = 0.01f * res;
     n1x = -ey[0];                    /* inward normals of the two edges */
     n1y = ex[0];
@@ -238,10 +242,11 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
             ws->tmp_dist_m[n] = d;
             ws->tmp_bearing_rad[n] = fabsf(vy * ax - vx * ay);
             ws->tmp_along_m[n] = along;
+            ws->bin_count[dist_bin(d, inv_bin, nbins) + 1]++;
             n++;
         }
     }
-    sort_cone(ws, n, z);
+    sort_cone(ws, n, inv_bin, nbins);
     /* Bearings and p_hit in whole blocks (vectorised), then the rest. */
     k_phi = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
     c = 0;
