@@ -194,9 +194,10 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
     /* Row by row, only the columns between the arc and the two edges
      * (grown by a millimetre-scale margin and a column each way, so
      * rounding never loses a cell); the exact test below decides. */
-    /* Bins for the sort, counted during the scan: about 1.5 per cell of
-     * the whole sector (half z^2 / res^2 cells; fewer if it is clipped). */
-    bins_f = 1.5f * half * z * z / (res * res);
+    /* Bins for the sort, counted during the scan: about one per cell of
+     * the whole sector (half z^2 / res^2 cells; fewer if it is clipped).
+     * 1.5 per cell moved fewer cells but cost as much in the prefix sum. */
+    bins_f = half * z * z / (res * res);
     nbins = !(bins_f >= 16.0f) ? 16
             : (bins_f >= (float)SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : (int32_t)bins_f);
     inv_bin = (float)nbins / (z * z);
