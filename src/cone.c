@@ -5,6 +5,9 @@
 #if SM_MAX_CONE_CELLS > 65535
 #error "SM_MAX_CONE_CELLS must fit the uint16_t bin counters"
 #endif
+#if SM_MAX_DIST_BINS < 1
+#error "SM_MAX_DIST_BINS must be at least 1"
+#endif
 
 /* Grid coordinate of a world coordinate, saturated so it converts to int. */
 static int32_t to_index(float v)
@@ -198,9 +201,12 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
      * the whole sector (half z^2 / res^2 cells; fewer if it is clipped).
      * 1.5 per cell moved fewer cells but cost as much in the prefix sum. */
     bins_f = half * z * z / (res * res);
-    nbins = !(bins_f >= 16.0f) ? 16
-            : (bins_f >= (float)SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : (int32_t)bins_f);
-    inv_bin = (float)nbins / (z * z);
+    nbins = bins_f >= (float)SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS
+            : (bins_f >= 16.0f ? (int32_t)bins_f
+               : (SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16));
+    /* z^2 floored so that a (degenerate) z near 0 cannot make 0 * inf. */
+    /* z^2 floored so that a (degenerate) z of 0 cannot make 0 * inf. */
+    inv_bin = (float)nbins / (z * z > 1.0e-30f ? z * z : 1.0e-30f);
     for (c = 0; c <= nbins; c++)
         ws->bin_count[c] = 0;
 

@@ -188,6 +188,18 @@ static void test_rasteriser(void)
         CHECK(ok_in, "trial %d: a cell outside the cone", trial);
         CHECK(ok_sorted, "trial %d: not in beam order", trial);
     }
+    /* A degenerate z_max of 0 with the sensor on a cell centre: that one
+     * cell, and no 0 * inf in the sort's bin arithmetic (round 1 wrote
+     * outside bin_count here). */
+    {
+        sm_pose sp = {-3.0f + 10.5f * 0.1f, -2.0f + 7.5f * 0.1f, 0.3f};
+        int n;
+        s = rig.sensor[0];
+        s.z_max_m = 0.0f;
+        n = sm_cone_rasterize(&g, &s, &sp, &ws);
+        CHECK(n == 1 && ws.cell[0] == 7 * 200 + 10 && ws.dist_m[0] == 0.0f,
+              "z_max 0 on a cell centre: n %d", n);
+    }
 }
 
 /* ---- bad input leaves the map bit for bit unchanged ---- */
