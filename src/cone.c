@@ -5,6 +5,9 @@
 #if SM_MAX_CONE_CELLS > 65535
 #error "SM_MAX_CONE_CELLS must fit the uint16_t bin counters"
 #endif
+#if SM_MAX_DIST_BINS < 1
+#error "SM_MAX_DIST_BINS must be at least 1"
+#endif
 
 /* Grid coordinate of a world coordinate, saturated so it converts to int. */
 static int32_t to_index(float v)
@@ -12,36 +15,41 @@ static int32_t to_index(float v)
     return (int32_t)sm_clampf(floorf(v), -1.0e9f, 1.0e9f);
 }
 
-/* Strict beam order: distance, then |bearing|, then cell index. */
-static int before(float d_a, float b_a, int32_t c_a,
-                  float d_b, float b_b, int32_t c_b)
+/* Strict beam order: distance, then |bearing|, then cell index. While
+ * sorting, the bearing is not yet known: cells carry |cross| and along
+ * (the sine and cosine sides), and the rare exact distance ties work the
+ * bearing out with the same function that fills bearing_rad afterwards. */
+static int before(float d_a, float y_a, float x_a, int32_t c_a,
+                  float d_b, float y_b, float x_b, int32_t c_b)
 {
+    float b_a, b_b;
     if (d_a != d_b)
         return d_a < d_b;
+    b_a = sm_atan2_pos(y_a, x_a);
+    b_b = sm_atan2_pos(y_b, x_b);
     if (b_a != b_b)
         return b_a < b_b;
     return c_a < c_b;
 }
 
-/* Distance bin of d for the counting sort. */
+/* Bin of a cell at distance d for the counting sort: by d^2, as a
+ * sector holds the same number of cells per unit of d^2 at every range,
+ * so the bins fill evenly (by d, the far ones would hold twice the
+ * average and the near ones none). Monotone in d, as the sort needs. */
 static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 {
-    int32_t b = (int32_t)(d * inv_bin);
+    int32_t b = (int32_t)(d * d * inv_bin);
     return b < nbins ? b : nbins - 1;
 }
 
 /* Counting sort by distance bin from the tmp_ arrays into the output
- * arrays, then an insertion pass that only moves cells within a bin. About
- * one bin per cell keeps that pass short and the sort O(n). */
-static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
+ * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
+ * pass that only moves cells within a bin. About one bin per cell keeps
+ * that pass short and the sort O(n). The scan has counted the cells of
+ * each bin b into bin_count[b + 1]. */
+static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
 {
-    int32_t nbins = n < 16 ? 16 : (n > SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS : n);
-    float inv_bin = (float)nbins / z_max_m;
     int32_t i, b, total;
-    for (b = 0; b <= nbins; b++)
-        ws->bin_count[b] = 0;
-    for (i = 0; i < n; i++)
-        ws->bin_count[dist_bin(ws->tmp_dist_m[i], inv_bin, nbins) + 1]++;
     for (b = 0, total = 0; b < nbins; b++) {
         total += ws->bin_count[b + 1];
         ws->bin_count[b + 1] = (uint16_t)total;
@@ -51,22 +59,72 @@ static void sort_cone(sm_workspace *ws, int32_t n, float z_max_m)
         ws->cell[at] = ws->tmp_cell[i];
         ws->dist_m[at] = ws->tmp_dist_m[i];
         ws->bearing_rad[at] = ws->tmp_bearing_rad[i];
+        ws->p_hit[at] = ws->tmp_along_m[i];
     }
     for (i = 1; i < n; i++) {
         int32_t c = ws->cell[i], j = i;
-        float d = ws->dist_m[i], br = ws->bearing_rad[i];
-        while (j > 0 && before(d, br, c, ws->dist_m[j - 1],
-                               ws->bearing_rad[j - 1], ws->cell[j - 1])) {
+        float d = ws->dist_m[i], y = ws->bearing_rad[i], x = ws->p_hit[i];
+        if (!(d <= ws->dist_m[i - 1]))
+            continue;   /* already in place: the usual case */
+        while (j > 0 && before(d, y, x, c, ws->dist_m[j - 1], ws->bearing_rad[j - 1],
+                               ws->p_hit[j - 1], ws->cell[j - 1])) {
             ws->cell[j] = ws->cell[j - 1];
             ws->dist_m[j] = ws->dist_m[j - 1];
             ws->bearing_rad[j] = ws->bearing_rad[j - 1];
+            ws->p_hit[j] = ws->p_hit[j - 1];
             j--;
         }
         ws->cell[j] = c;
         ws->dist_m[j] = d;
-        ws->bearing_rad[j] = br;
+        ws->bearing_rad[j] = y;
+        ws->p_hit[j] = x;
     }
 }
+
+/* Bearing (from |cross| in *br and along in *ph) and p_hit (sm_sensor_p_hit's
+ * formula with the kernels' exp, into *ph) of one cell, in place. */
+static void bearing_p_hit1(float *br, float *ph, float p_max, float k_phi)
+{
+    float b = sm_atan2_pos(*br, *ph);
+    *br = b;
+    *ph = p_max * sm_exp_neg(-b * b * k_phi);
+}
+
+/* Both kernels on m cells; the _block forms on SM_BLOCK cells, loops gcc
+ * vectorises. Falloff: ph[] *= exp(-falloff d). */
+static void bearing_p_hit(float *restrict br, float *restrict ph, int32_t m,
+                          float p_max, float k_phi)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
+}
+
+static void falloff(float *restrict ph, const float *restrict d, int32_t m,
+                    float falloff_per_m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
+}
+
+#if SM_USE_BLOCKS
+static void bearing_p_hit_block(float *restrict br, float *restrict ph,
+                                float p_max, float k_phi)
+{
+    int32_t j;
+    for (j = 0; j < SM_BLOCK; j++)
+        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
+}
+
+static void falloff_block(float *restrict ph, const float *restrict d,
+                          float falloff_per_m)
+{
+    int32_t j;
+    for (j = 0; j < SM_BLOCK; j++)
+        ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
+}
+#endif
 
 /* Narrows the offsets [*lo, *hi] along x (metres from the sensor) of one
  * row, vy from the sensor, to n . v >= -margin: the half-plane inside one
@@ -87,9 +145,9 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
     float sx, sy, ax, ay, z, cos_half, half, res, min_x, max_x, min_y, max_y;
-    float margin, n1x, n1y, n2x, n2y, k_phi;
+    float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
     float ex[2], ey[2];
-    int32_t c0, c1, r0, r1, r, c, n = 0, e;
+    int32_t c0, c1, r0, r1, r, c, n = 0, e, nbins;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
         return SM_ERR_NULL;
     ws->n_cells = 0;
@@ -139,6 +197,19 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
     /* Row by row, only the columns between the arc and the two edges
      * (grown by a millimetre-scale margin and a column each way, so
      * rounding never loses a cell); the exact test below decides. */
+    /* Bins for the sort, counted during the scan: about one per cell of
+     * the whole sector (half z^2 / res^2 cells; fewer if it is clipped).
+     * 1.5 per cell moved fewer cells but cost as much in the prefix sum. */
+    bins_f = half * z * z / (res * res);
+    nbins = bins_f >= (float)SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS
+            : (bins_f >= 16.0f ? (int32_t)bins_f
+               : (SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16));
+    /* z^2 floored so that a (degenerate) z near 0 cannot make 0 * inf. */
+    /* z^2 floored so that a (degenerate) z of 0 cannot make 0 * inf. */
+    inv_bin = (float)nbins / (z * z > 1.0e-30f ? z * z : 1.0e-30f);
+    for (c = 0; c <= nbins; c++)
+        ws->bin_count[c] = 0;
+
     margin = 0.01f * res;
     n1x = -ey[0];                    /* inward normals of the two edges */
     n1y = ex[0];
@@ -176,20 +247,29 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                 return SM_ERR_CONE_TOO_BIG;
             ws->tmp_cell[n] = r * grid->width + c;
             ws->tmp_dist_m[n] = d;
-            ws->tmp_bearing_rad[n] = sm_atan2_pos(fabsf(vy * ax - vx * ay), along);
+            ws->tmp_bearing_rad[n] = fabsf(vy * ax - vx * ay);
+            ws->tmp_along_m[n] = along;
+            ws->bin_count[dist_bin(d, inv_bin, nbins) + 1]++;
             n++;
         }
     }
-    sort_cone(ws, n, z);
-    /* sm_sensor_p_hit's formula, with the kernels' exp. */
+    sort_cone(ws, n, inv_bin, nbins);
+    /* Bearings and p_hit in whole blocks (vectorised), then the rest. */
     k_phi = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
-    for (c = 0; c < n; c++) {
-        float b = ws->bearing_rad[c];
-        ws->p_hit[c] = sensor->p_max * sm_exp_neg(-b * b * k_phi);
+    c = 0;
+#if SM_USE_BLOCKS
+    for (; c + SM_BLOCK <= n; c += SM_BLOCK)
+        bearing_p_hit_block(&ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
+#endif
+    bearing_p_hit(&ws->bearing_rad[c], &ws->p_hit[c], n - c, sensor->p_max, k_phi);
+    if (sensor->falloff_per_m > 0.0f) {
+        c = 0;
+#if SM_USE_BLOCKS
+        for (; c + SM_BLOCK <= n; c += SM_BLOCK)
+            falloff_block(&ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
+#endif
+        falloff(&ws->p_hit[c], &ws->dist_m[c], n - c, sensor->falloff_per_m);
     }
-    if (sensor->falloff_per_m > 0.0f)
-        for (c = 0; c < n; c++)
-            ws->p_hit[c] *= sm_exp_neg(-sensor->falloff_per_m * ws->dist_m[c]);
     ws->n_cells = n;
     return n;
 }
