@@ -144,6 +144,14 @@ static void cut_half_plane(float nx, float ny, float vy, float margin,
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
+    if (sensor == NULL)
+        return SM_ERR_NULL;
+    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, ws);
+}
+
+int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
+                   const sm_pose *sensor_pose, float reach_m, sm_workspace *ws)
+{
     float sx, sy, ax, ay, z, cos_half, half, res, min_x, max_x, min_y, max_y;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
     float ex[2], ey[2];
@@ -157,7 +165,9 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
     sy = sensor_pose->y_m;
     if (!sm_finite(sx) || !sm_finite(sy) || !sm_finite(sensor_pose->theta_rad))
         return SM_ERR_POSE;
-    z = sensor->z_max_m;
+    /* Cells are kept by distance alone, so a shorter reach is a prefix of
+     * the full cone in beam order. */
+    z = reach_m < sensor->z_max_m ? reach_m : sensor->z_max_m;
     half = 0.5f * sensor->cone_rad;
     ax = cosf(sensor_pose->theta_rad);
     ay = sinf(sensor_pose->theta_rad);

@@ -308,6 +308,19 @@ static float fm_step(const sm_fm_params *fm, float prior_logit, float a, float r
     return sm_clampf(a + fm->learning_rate * step, -fm->logit_max, fm->logit_max);
 }
 
+float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
+{
+    /* cone_passes stops at z + sqrt(-log(tiny) / k): past it every g and T
+     * is flushed to 0, so cells there get no step; rasterising them would
+     * be wasted. No echo: the free term reaches the whole cone. */
+    const float k = 1.0f / (2.0f * fm->sigma_m * fm->sigma_m);
+    float reach;
+    if (!sm_finite(z_m) || z_m >= z_max_m)
+        return z_max_m;
+    reach = z_m + sqrtf(-sm_log(SM_RATIO_TINY) / k);
+    return reach < z_max_m ? reach : z_max_m;
+}
+
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  float z_m, float z_max_m, sm_workspace *ws, sm_stats *stats)
 {

@@ -24,3 +24,11 @@ void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
         *a = sm_clampf(*a + l * sm_exp_neg(-b * b * k), ism->logit_min, ism->logit_max);
     }
 }
+
+float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m)
+{
+    if (z_m >= z_max_m)
+        return ism->clear_on_no_echo ? z_max_m : -1.0f;
+    /* sm_ism_apply stops at the far edge of the echo arc. */
+    return z_m + 0.5f * ism->hit_width_m < z_max_m ? z_m + 0.5f * ism->hit_width_m : z_max_m;
+}

@@ -155,7 +155,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
     joint = m->params.method == SM_METHOD_FM && m->params.fm.joint_frame;
     for (k = 0; k < n; k++) {
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
-        float z = ranges_m[k];
+        float z = ranges_m[k], reach;
         if (z >= s->z_max_m) {
             /* No echo. +inf drops the Gaussian term, leaving eq. 11's
              * free case alone. */
@@ -166,8 +166,15 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             m->stats.short_reads++;
         }
         m->stats.readings++;
+        /* Only as far along the beam as the update can move a cell: for a
+         * wall at 1 m that is a quarter of a 3 m cone. */
+        reach = m->params.method == SM_METHOD_FM
+                    ? sm_fm_reach_m(&m->params.fm, z, s->z_max_m)
+                    : sm_ism_reach_m(&m->params.ism, z, s->z_max_m);
+        if (reach < 0.0f)
+            continue; /* this reading moves nothing */
         /* rig_check bounded every cone, so this cannot fail here. */
-        if (sm_cone_rasterize(&m->grid, s, &m->ws->sensor_pose[k], m->ws) <= 0) {
+        if (sm_cone_within(&m->grid, s, &m->ws->sensor_pose[k], reach, m->ws) <= 0) {
             m->stats.empty_cones++;
             continue;
         }

@@ -145,6 +145,17 @@ static inline float sm_atan2_pos(float y, float x)
  * overflows float32. */
 #define SM_SIGMA_MIN_M 1.0e-6f
 
+/* How far along the beam a reading can move any cell: sm_cone_within()
+ * needs no cells beyond it (fm.c, ism.c). The ISM's returns a negative
+ * reach when the reading moves nothing (no echo without clearing). */
+float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m);
+float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
+
+/* sm_cone_rasterize() cut at reach_m (<= z_max): the same cells in the same
+ * order, without those farther than reach_m (cone.c). */
+int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
+                   const sm_pose *sensor_pose, float reach_m, sm_workspace *ws);
+
 /* One reading of one sensor into the grid, cone already in ws (fm.c,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
