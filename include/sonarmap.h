@@ -83,7 +83,7 @@ typedef enum sm_status {
     SM_ERR_CONE_ANGLE   =  -7, /* cone angle <= 0 or > pi, or not finite */
     SM_ERR_Z_RANGE      =  -8, /* z_min < 0, or z_max <= z_min, or not finite */
     SM_ERR_CONE_TOO_BIG =  -9, /* cone may hold more than SM_MAX_CONE_CELLS */
-    SM_ERR_P_HIT        = -10, /* p_hit model outside (0, 1], sigma <= 0 */
+    SM_ERR_P_HIT        = -10, /* p_hit model outside (0, 1], sigma < 1e-6 */
     SM_ERR_PARAM        = -11, /* mapper parameter invalid */
     SM_ERR_POSE         = -12, /* pose has a NaN or an infinity */
     SM_ERR_READING      = -13, /* range is NaN or negative */
@@ -158,7 +158,7 @@ typedef struct sm_sensor {
     float z_min_m;         /* shortest reading; shorter ones are raised to it */
     float z_max_m;         /* longest reading; >= z_max means no echo */
     float p_max;           /* p_hit on the axis, in (0, 1] */
-    float sigma_phi_rad;   /* angular width of p_hit, > 0 */
+    float sigma_phi_rad;   /* angular width of p_hit, >= 1e-6 */
     float falloff_per_m;   /* range falloff rate of p_hit, >= 0 (0 = none) */
 } sm_sensor;
 
@@ -238,9 +238,11 @@ float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad);
  * cell index. Fills ws->cell, dist_m, bearing_rad, p_hit and n_cells.
  * A cone that leaves the grid is clipped, not rejected.
  * Returns the number of cells (>= 0), or SM_ERR_NULL, SM_ERR_NOT_INIT,
- * SM_ERR_POSE (sensor pose not finite) or SM_ERR_CONE_TOO_BIG (more than
+ * SM_ERR_POSE (sensor pose not finite), SM_ERR_ARG (z_max negative, cone
+ * angle not positive, either not finite) or SM_ERR_CONE_TOO_BIG (more than
  * SM_MAX_CONE_CELLS cells; sm_rig_check() rules this out in advance);
- * on failure ws->n_cells is 0. The sensor is not validated here. */
+ * on failure ws->n_cells is 0. Check the rest of the sensor with
+ * sm_rig_check(). */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws);
 
@@ -451,8 +453,9 @@ int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
 
 /* Mapper-style inputs -> frame fields (pose, ranges; rounds to mm and
  * microradians; ranges of 65.535 m and more, and +inf, become no echo).
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_POSE (NaN, inf
- * or beyond +-2147 km) or SM_ERR_READING (NaN or negative range); the
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_POSE (NaN, inf,
+ * a position beyond +-2147 km or a heading beyond +-2147 rad: wrap
+ * odometry headings first) or SM_ERR_READING (NaN or negative range); the
  * frame's seq, timestamp and flags are left to the caller. */
 int sm_frame_from_reading(sm_frame *frame, const sm_pose *pose,
                           const float *ranges_m, int32_t n_sensors);

@@ -165,6 +165,11 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     sy = sensor_pose->y_m;
     if (!sm_finite(sx) || !sm_finite(sy) || !sm_finite(sensor_pose->theta_rad))
         return SM_ERR_POSE;
+    /* The sensor is the caller's to validate (sm_rig_check), but nothing
+     * here may turn a NaN into an index. */
+    if (!sm_finite(sensor->z_max_m) || !(sensor->z_max_m >= 0.0f) || !(reach_m >= 0.0f) ||
+        !sm_finite(sensor->cone_rad) || !(sensor->cone_rad > 0.0f))
+        return SM_ERR_ARG;
     /* Cells are kept by distance alone, so a shorter reach is a prefix of
      * the full cone in beam order. */
     z = reach_m < sensor->z_max_m ? reach_m : sensor->z_max_m;

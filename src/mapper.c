@@ -202,7 +202,11 @@ int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
                             const int32_t *sensor_index,
                             const float *ranges_m, int32_t n)
 {
-    if (sensor_index == NULL && mapper != NULL)
+    if (sensor_index == NULL && mapper != NULL) {
+        if (mapper->magic != SM_MAPPER_MAGIC)
+            return SM_ERR_NOT_INIT;
+        mapper->stats.rejected++; /* refused calls are counted, as in update() */
         return SM_ERR_NULL;
+    }
     return update(mapper, robot_pose, sensor_index, ranges_m, n);
 }

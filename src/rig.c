@@ -58,7 +58,8 @@ static int check_sensor(const sm_sensor *s, float resolution_m)
         !(s->z_min_m >= 0.0f) || !(s->z_max_m > s->z_min_m))
         return SM_ERR_Z_RANGE;
     if (!sm_finite(s->p_max) || !(s->p_max > 0.0f) || s->p_max > 1.0f ||
-        !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad > 0.0f) ||
+        /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
+        !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad >= 1.0e-6f) ||
         !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f))
         return SM_ERR_P_HIT;
     if (sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) >

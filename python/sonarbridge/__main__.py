@@ -170,12 +170,32 @@ def save(bridge: Bridge, out: str) -> None:
     log.info("saved %s", ", ".join(str(p) for p in paths))
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Fail at start, not after an hour of mapping, if a result cannot be
+    written, and never record over the log being replayed."""
+    for name, path in (("--out", args.out), ("--record", args.record),
+                       ("--stats-json", args.stats_json)):
+        if path is None:
+            continue
+        folder = Path(path).absolute().parent
+        if not folder.is_dir() or not os.access(folder, os.W_OK):
+            raise SourceError(f"{name} {path}: folder {folder} is missing or not writable")
+    if args.record and args.replay and Path(args.record).exists() and \
+            os.path.samefile(args.record, args.replay):
+        raise SourceError(f"--record {args.record} is the log being replayed")
+
+
 def run(args: argparse.Namespace) -> int:
     width, height, origin = map_geometry(args)
     rig = Rig.named(args.rig)
     mapper = Mapper(width, height, args.resolution, origin, rig, method=args.method)
-    record: BinaryIO | None = open(args.record, "wb") if args.record else None
+    check_outputs(args)
     source = open_source(args)
+    try:
+        record: BinaryIO | None = open(args.record, "wb") if args.record else None
+    except OSError:
+        source.close()
+        raise
     bridge = Bridge(mapper, decoder_for(args.protocol), record)
     status = StatusLine(bridge)
     t_start = t_saved = time.monotonic()
@@ -207,7 +227,9 @@ def run(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, Stop):
         log.info("interrupted: saving the map")
     finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        # A second Ctrl-C or SIGTERM must not cut the last save short.
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         status.close()
         source.close()
         if record is not None:
@@ -217,6 +239,8 @@ def run(args: argparse.Namespace) -> int:
             summary = bridge.summary()
             summary["duration_s"] = time.monotonic() - t_start
             Path(args.stats_json).write_text(json.dumps(summary, indent=2) + "\n")
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     return exit_code
 
 

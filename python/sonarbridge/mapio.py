@@ -62,10 +62,19 @@ def for_people(pixels: np.ndarray) -> np.ndarray:
     return np.kron(pixels, np.ones((scale, scale), np.uint8)) if scale > 1 else pixels
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _write_atomically(files: dict[Path, bytes]) -> list[Path]:
-    """Writes every file to a temporary beside it, then renames them all:
-    a reader sees the old set or the new one, never a half-written file."""
+    """Writes every file to a temporary beside it, then renames them one
+    after another: each file is the old one or the new one, never half
+    written. (The renames are not one transaction: a crash between them can
+    leave a new PGM beside the previous YAML, which still describes it.)"""
     temps: list[tuple[str, Path]] = []
+    mode = 0o666 & ~_umask()  # mkstemp makes 0600; maps are for others to read
     try:
         for path, data in files.items():
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -73,6 +82,7 @@ def _write_atomically(files: dict[Path, bytes]) -> list[Path]:
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
                 f.flush()
+                os.fchmod(f.fileno(), mode)
                 os.fsync(f.fileno())
         for tmp, path in temps:
             os.replace(tmp, path)

@@ -87,15 +87,28 @@ class SimulatorSource:
         # port, so the simulator must not send before we say so.
         self.proc = subprocess.Popen([exe, "--pty", "--go-on-stdin", *args], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert self.proc.stdout is not None
+        assert self.proc.stdout is not None and self.proc.stderr is not None
         line = self.proc.stdout.readline().strip()
         if not line.startswith("/dev/"):
-            self.proc.wait(timeout=10)
-            msg = (self.proc.stderr.read() if self.proc.stderr else "").strip()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+            msg = self.proc.stderr.read().strip()
             raise SourceError(msg.removeprefix("firmware_sim: ") or
                               f"firmware_sim did not start (exit {self.proc.returncode})")
+        # Its stderr is read all along, or a chatty simulator would fill the
+        # pipe and block; the last lines are kept for the logs.
+        self.stderr_lines: list[str] = []
+        self._stderr_reader = threading.Thread(target=self._read_stderr, daemon=True)
+        self._stderr_reader.start()
         self.slave = line
-        self.serial = SerialSource(line)
+        try:
+            self.serial = SerialSource(line)
+        except SourceError:
+            self.proc.kill()
+            self.proc.wait()
+            raise
         assert self.proc.stdin is not None
         self.proc.stdin.write("go\n")
         self.proc.stdin.close()
@@ -103,6 +116,11 @@ class SimulatorSource:
         self.bytes_sent: int | None = None
         self._reporter = threading.Thread(target=self._read_report, daemon=True)
         self._reporter.start()
+
+    def _read_stderr(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            self.stderr_lines = (self.stderr_lines + [line])[-20:]
 
     def _read_report(self) -> None:
         assert self.proc.stdout is not None
@@ -136,6 +154,7 @@ class SimulatorSource:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        self._stderr_reader.join(timeout=5)
 
 
 class ReplaySource:

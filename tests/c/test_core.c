@@ -241,6 +241,14 @@ static void test_bad_input(void)
     CHECK(sm_mapper_update(NULL, &pose, ranges, 12) == SM_ERR_NULL, "null mapper");
     CHECK(memcmp(before_cells, cells, sizeof cells) == 0, "map changed by rejected input");
     CHECK(m.stats.rejected == 7, "rejected %llu", (unsigned long long)m.stats.rejected);
+    CHECK(sm_mapper_update_subset(&m, &pose, NULL, ranges, 1) == SM_ERR_NULL &&
+          m.stats.rejected == 8, "a NULL index list is refused and counted");
+    {
+        sm_sensor nan_sensor = rig.sensor[0];
+        nan_sensor.z_max_m = NAN;
+        CHECK(sm_cone_rasterize(&m.grid, &nan_sensor, &pose, &ws) == SM_ERR_ARG && ws.n_cells == 0,
+              "a NaN z_max is refused, not turned into an index");
+    }
     {
         sm_mapper blank;
         memset(&blank, 0, sizeof blank);
@@ -270,6 +278,9 @@ static void test_rig_validation(void)
     rig.sensor[0].z_max_m = 30.0f;
     CHECK(sm_rig_check(&rig, 0.1f, &bad) == SM_ERR_CONE_TOO_BIG, "too big");
     CHECK(sm_rig_check(&rig, 1.0f, &bad) == SM_OK, "coarser grid fits");
+    sm_rig_paper12(&rig);
+    rig.sensor[2].sigma_phi_rad = 1e-20f; /* 1 / (2 sigma^2) would overflow */
+    CHECK(sm_rig_check(&rig, 0.1f, &bad) == SM_ERR_P_HIT && bad == 2, "tiny sigma_phi");
     sm_rig_paper12(&rig);
     rig.n_sensors = SM_MAX_SENSORS + 1;
     CHECK(sm_rig_check(&rig, 0.1f, &bad) == SM_ERR_SENSOR_COUNT, "count");

@@ -3,6 +3,7 @@ nothing; no input poisons the map; the grid's layout and units."""
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -41,6 +42,7 @@ def test_no_input_poisons_the_map(method, frames):
             assert bad_pose or bad_range or len(ranges) != 12
         else:
             assert all(math.isfinite(v) for v in pose) and len(ranges) == 12
+            assert not any(math.isnan(r) or r < 0 for r in ranges), "a bad range was accepted"
         cells = m.logits()
         assert np.isfinite(cells).all()
         assert cells.min() >= lo and cells.max() <= hi
@@ -147,3 +149,13 @@ def test_rig_from_toml(tmp_path):
     path.write_text("[[sensor]\n")
     with pytest.raises(sb.RigError):
         sb.Rig.from_toml(path)
+
+
+def test_saved_maps_are_readable_by_others(tmp_path):
+    old = os.umask(0o022)
+    try:
+        sb.Mapper(2.0, 2.0, 0.1).save(tmp_path / "m.pgm")
+    finally:
+        os.umask(old)
+    for name in ("m.pgm", "m.yaml", "m.png"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name

@@ -80,7 +80,7 @@ def test_subprocess_bridge_matches_replay_bit_for_bit(tmp_path):
 def test_in_process_bridge_over_pty_equals_replay_logits(tmp_path):
     log = tmp_path / "sim.log"
     bridge, src = run_in_process(["--seed", "4", "--out", str(log)])
-    sent, damaged = frames_sent(src.proc.stderr.read())
+    sent, damaged = frames_sent("".join(src.stderr_lines))
     assert damaged == 0 and bridge.decoder.stats.frames_ok == sent == bridge.stats.updates
     replay = Bridge(doorway_mapper(), proto.NativeDecoder())
     rs = ReplaySource(str(log))
@@ -94,7 +94,7 @@ def test_in_process_bridge_over_pty_equals_replay_logits(tmp_path):
 def test_faults_let_no_bad_frame_through(tmp_path, fault):
     truth = tmp_path / "truth.log"
     bridge, src = run_in_process(["--seed", "9", fault, "--truth", str(truth)])
-    sent, damaged = frames_sent(src.proc.stderr.read())
+    sent, damaged = frames_sent("".join(src.stderr_lines))
     clean = proto.NativeDecoder()
     truth_frames = clean.feed(truth.read_bytes())
     assert len(truth_frames) == sent and clean.stats.bytes_discarded == 0
@@ -307,3 +307,15 @@ def test_status_line_on_a_terminal_only(tmp_path):
     quiet = bridge_cli("--replay", str(log), "--map-size", "12x7", "--origin", "0,0",
                        "--out", str(tmp_path / "q.pgm"))
     assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_record_never_overwrites_the_replayed_log(tmp_path):
+    log = tmp_path / "sim.log"
+    subprocess.run([FWSIM, "--world", DOORWAY, "--fast", "--frames", "50", "--out", str(log)],
+                   check=True, capture_output=True, timeout=60)
+    size = log.stat().st_size
+    res = bridge_cli("--replay", str(log), "--record", str(log), "--out", str(tmp_path / "m.pgm"))
+    assert res.returncode == 1 and "is the log being replayed" in res.stderr
+    assert log.stat().st_size == size
+    res = bridge_cli("--replay", str(log), "--out", str(tmp_path / "nowhere" / "m.pgm"))
+    assert res.returncode == 1 and "missing or not writable" in res.stderr
