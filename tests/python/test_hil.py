@@ -196,9 +196,15 @@ def test_port_vanishing_saves_the_map_and_exits_2(tmp_path):
     os.close(slave)
     frames = b"".join(proto.encode(proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 12))
                       for k in range(20))
-    time.sleep(1.0)
-    os.write(master, frames)
-    time.sleep(1.0)
+    # The bridge's start-up time is unknown and pyserial flushes what came
+    # before its open: keep sending for a while, as a robot would.
+    os.set_blocking(master, False)
+    for _ in range(15):
+        try:
+            os.write(master, frames)
+        except BlockingIOError:
+            pass  # nobody reading yet and the line's buffer is full
+        time.sleep(0.2)
     os.close(master)  # the adapter is unplugged
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2, err
