@@ -82,13 +82,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+def world_path(args: argparse.Namespace) -> str:
+    """The simulator's world, which must exist."""
+    path = args.world or DEFAULT_WORLD
+    if not Path(path).is_file():
+        raise SourceError(f"world {path} not found (run from the repository, or pass --world)")
+    return path
+
+
 def map_geometry(args: argparse.Namespace) -> tuple[float, float, tuple[float, float]]:
     """Width, height and origin from the options, the world, or 70 m centred."""
     if args.map_size is None and args.simulate:
-        path = args.world or DEFAULT_WORLD
-        if not Path(path).is_file():
-            raise SourceError(f"world {path} not found (run from the repository, or pass --world)")
-        world = load_map(path)
+        world = load_map(world_path(args))
         rows, cols = world.probability.shape
         width, height = cols * world.resolution, rows * world.resolution
         origin = world.origin
@@ -123,9 +128,7 @@ def open_source(args: argparse.Namespace) -> Source:
     if args.replay:
         return ReplaySource(args.replay)
     if args.simulate:
-        world = args.world or DEFAULT_WORLD
-        if not Path(world).is_file():
-            raise SourceError(f"world {world} not found (run from the repository, or pass --world)")
+        world = world_path(args)
         sim = ["--world", world, "--seed", str(args.seed), "--rig", rig_for_sim(args.rig)]
         if args.route:
             sim += ["--route", args.route]

@@ -142,8 +142,8 @@ class SimulatorSource:
     def finished(self) -> bool:
         if self.bytes_sent is not None:
             return self.bytes_read >= self.bytes_sent
-        return self.proc.poll() is not None and not self._reporter.is_alive() and \
-            self.bytes_sent is None
+        # No report: the simulator died before its last frame.
+        return self.proc.poll() is not None and not self._reporter.is_alive()
 
     def close(self) -> None:
         if not self.finished():
