@@ -48,13 +48,16 @@ $(BUILD)/libsonarmap.so: $(LIB_OBJ)
 
 # ---- tests -----------------------------------------------------------------
 
-C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/example_minimal
+C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/test_safety $(BUILD)/example_minimal
 
 $(BUILD)/test_core: tests/c/test_core.c tests/c/alg1.c tests/c/alg1.h $(BUILD)/libsonarmap.a
 	$(CC) $(CPPFLAGS) -Itests/c $(WARN_TEST) $(CFLAGS) tests/c/test_core.c tests/c/alg1.c \
 	    $(BUILD)/libsonarmap.a -lm -o $@
 
 $(BUILD)/test_frame: tests/c/test_frame.c $(BUILD)/libsonarmap.a
+	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
+
+$(BUILD)/test_safety: tests/c/test_safety.c tests/c/check.h $(BUILD)/libsonarmap.a
 	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
 
 $(BUILD)/example_minimal: examples/minimal.c $(BUILD)/libsonarmap.a

@@ -64,6 +64,20 @@ extern "C" {
 #define SM_MAX_DIST_BINS SM_MAX_CONE_CELLS
 #endif
 
+/* Accepted ranges of the geometry inputs. Values outside are refused with
+ * an error code, never clamped, so that every float32 quantity the library
+ * derives (squares, areas, cone bounds, cell indices) is finite and exact
+ * enough; docs/limits.md derives each bound. World coordinates (a grid's
+ * corners, robot and sensor poses) must lie within SM_WORLD_MAX_CELLS cells
+ * of the world origin, |v| <= SM_WORLD_MAX_CELLS * resolution_m: there
+ * float32 places a point to better than 1/32 cell (0.1 m cells: +-26.2 km,
+ * to 3 mm). Beyond it, whole cells would be lost to rounding. */
+#define SM_RESOLUTION_MIN_M 1.0e-3f  /* smallest cell side, metres */
+#define SM_RESOLUTION_MAX_M 100.0f   /* largest cell side, metres */
+#define SM_RANGE_MAX_M      100.0f   /* largest sensor z_max, metres */
+#define SM_MOUNT_MAX_M      10.0f    /* largest |x|, |y| of a sensor mount */
+#define SM_WORLD_MAX_CELLS  262144   /* 2^18 cells each way of the origin */
+
 /* Largest range the native frame format can carry, in millimetres; the
  * value SM_FRAME_NO_ECHO_MM itself means "no echo" (REP-117's +inf). */
 #define SM_FRAME_NO_ECHO_MM 0xFFFF
@@ -117,7 +131,8 @@ typedef struct sm_grid {
 
 /* Binds `cells` (capacity n_cells floats) to `grid` and sets every cell to
  * prior_logit. width, height >= 1 and width*height <= n_cells and < 2^31;
- * resolution > 0; origin and prior finite.
+ * resolution in [SM_RESOLUTION_MIN_M, SM_RESOLUTION_MAX_M]; both corners
+ * within the world range (SM_WORLD_MAX_CELLS); prior finite.
  * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n_cells too small) or
  * SM_ERR_GRID (geometry); on failure `grid` and `cells` are untouched. */
 int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
@@ -130,8 +145,8 @@ int sm_grid_fill(sm_grid *grid, float prior_logit);
 
 /* World point -> cell. Writes col/row of the cell containing (x, y), even
  * when it lies outside the grid. Returns SM_OK if the cell is inside,
- * SM_ERR_ARG if outside or (x, y) not finite (col/row untouched when not
- * finite), SM_ERR_NULL or SM_ERR_NOT_INIT. */
+ * SM_ERR_ARG if outside, or if (x, y) is not finite or more than 2^30
+ * cells away (col/row then untouched), SM_ERR_NULL or SM_ERR_NOT_INIT. */
 int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
                           int32_t *col, int32_t *row);
 
@@ -151,12 +166,12 @@ int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out);
  * off the axis and distance d reflects the beam is
  *     p_hit = p_max * exp(-phi^2 / (2 sigma_phi^2)) * exp(-falloff * d). */
 typedef struct sm_sensor {
-    float x_m;             /* mount position in the robot frame (x forward) */
-    float y_m;             /* mount position in the robot frame (y left) */
+    float x_m;             /* mount in the robot frame (x forward), |x| <= SM_MOUNT_MAX_M */
+    float y_m;             /* mount in the robot frame (y left), |y| <= SM_MOUNT_MAX_M */
     float yaw_rad;         /* beam axis in the robot frame */
     float cone_rad;        /* full opening angle, in (0, pi] */
     float z_min_m;         /* shortest reading; shorter ones are raised to it */
-    float z_max_m;         /* longest reading; >= z_max means no echo */
+    float z_max_m;         /* longest reading, <= SM_RANGE_MAX_M; >= z_max: no echo */
     float p_max;           /* p_hit on the axis, in (0, 1] */
     float sigma_phi_rad;   /* angular width of p_hit, >= 1e-6 */
     float falloff_per_m;   /* range falloff rate of p_hit, >= 0 (0 = none) */
@@ -179,13 +194,16 @@ int sm_rig_paper12(sm_rig *rig);
  * SM_MAX_CONE_CELLS cells at that resolution. Returns SM_OK or the first
  * failing code (SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_CONE_ANGLE,
  * SM_ERR_Z_RANGE, SM_ERR_P_HIT, SM_ERR_CONE_TOO_BIG, SM_ERR_ARG for a
- * bad resolution or mount pose); *bad_sensor (may be NULL) gets the index of the
+ * resolution or mount outside its range); z_max above SM_RANGE_MAX_M is
+ * SM_ERR_Z_RANGE; *bad_sensor (may be NULL) gets the index of the
  * offending sensor, or -1. */
 int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor);
 
 /* Upper bound on the cells of one cone at a resolution: the sector grown
  * by half a cell diagonal (Steiner's formula), divided by a cell's area.
- * Returns the bound (>= 0) or SM_ERR_ARG for a non-finite or non-positive input. */
+ * Returns the bound (>= 0; INT32_MAX if larger) or SM_ERR_ARG for a cone
+ * outside (0, pi], z_max outside (0, SM_RANGE_MAX_M] or a resolution
+ * outside [SM_RESOLUTION_MIN_M, SM_RESOLUTION_MAX_M]. */
 int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m);
 
 /* A pose in the world (robot or sensor): position and heading. */
@@ -238,9 +256,10 @@ float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad);
  * cell index. Fills ws->cell, dist_m, bearing_rad, p_hit and n_cells.
  * A cone that leaves the grid is clipped, not rejected.
  * Returns the number of cells (>= 0), or SM_ERR_NULL, SM_ERR_NOT_INIT,
- * SM_ERR_POSE (sensor pose not finite), SM_ERR_ARG (z_max negative, cone
- * angle not positive, either not finite) or SM_ERR_CONE_TOO_BIG (more than
- * SM_MAX_CONE_CELLS cells; sm_rig_check() rules this out in advance);
+ * SM_ERR_POSE (sensor pose not finite or outside the world range),
+ * SM_ERR_ARG (z_max outside [0, SM_RANGE_MAX_M], cone angle outside
+ * (0, pi]) or SM_ERR_CONE_TOO_BIG (more than SM_MAX_CONE_CELLS cells;
+ * sm_rig_check() rules this out in advance);
  * on failure ws->n_cells is 0. Check the rest of the sensor with
  * sm_rig_check(). */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
@@ -384,7 +403,8 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
  * Everything is validated first: on failure the map is bit for bit as it
  * was and only stats.rejected changes.
  * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_SENSOR_COUNT
- * (n_ranges != rig size), SM_ERR_POSE (pose not finite) or SM_ERR_READING
+ * (n_ranges != rig size), SM_ERR_POSE (robot or sensor pose not finite or
+ * outside the world range, SM_WORLD_MAX_CELLS) or SM_ERR_READING
  * (a range NaN or negative). */
 int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
                      const float *ranges_m, int32_t n_ranges);
@@ -531,7 +551,8 @@ typedef void (*sm_scroll_out_fn)(void *user, const sm_grid *grid,
  * it (and re-take numpy views) after a call. on_scroll_out may be NULL.
  * A mapper's grid is recentred with sm_grid_recenter(&mapper.grid, ...).
  * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_BUFFER (grid not
- * inside buffer) or SM_ERR_ARG (prior not finite, |d| >= 2^30); on
+ * inside buffer) or SM_ERR_ARG (prior not finite, |d| >= 2^30, or a corner of the
+ * shifted grid outside the world range, SM_WORLD_MAX_CELLS); on
  * failure nothing changes. */
 int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
                      int32_t d_col, int32_t d_row, float prior_logit,

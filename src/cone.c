@@ -5,14 +5,14 @@
 #if SM_MAX_CONE_CELLS > 65535
 #error "SM_MAX_CONE_CELLS must fit the uint16_t bin counters"
 #endif
-#if SM_MAX_DIST_BINS < 1
-#error "SM_MAX_DIST_BINS must be at least 1"
+#if SM_MAX_DIST_BINS < 1 || SM_MAX_DIST_BINS > 1073741824
+#error "SM_MAX_DIST_BINS must be in 1 .. 2^30"
 #endif
 
-/* Grid coordinate of a world coordinate, saturated so it converts to int. */
-static int32_t to_index(float v)
+/* floor(v) into *out; 0 if it is not finite or beyond 2^30. */
+static int to_index(float v, int32_t *out)
 {
-    return (int32_t)sm_clampf(floorf(v), -1.0e9f, 1.0e9f);
+    return sm_to_i32(floorf(v), -SM_I32_SAFE, SM_I32_SAFE, out);
 }
 
 /* Strict beam order: distance, then |bearing|, then cell index. While
@@ -36,10 +36,13 @@ static int before(float d_a, float y_a, float x_a, int32_t c_a,
  * sector holds the same number of cells per unit of d^2 at every range,
  * so the bins fill evenly (by d, the far ones would hold twice the
  * average and the near ones none). Monotone in d, as the sort needs. */
-static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
+static int dist_bin(float d, float inv_bin, int32_t nbins, int32_t *bin)
 {
-    int32_t b = (int32_t)(d * d * inv_bin);
-    return b < nbins ? b : nbins - 1;
+    int32_t b;
+    if (!sm_to_i32(d * d * inv_bin, 0, SM_I32_SAFE, &b))
+        return 0;
+    *bin = b < nbins ? b : nbins - 1;
+    return 1;
 }
 
 /* Counting sort by distance bin from the tmp_ arrays into the output
@@ -55,7 +58,11 @@ static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
         ws->bin_count[b + 1] = (uint16_t)total;
     }
     for (i = 0; i < n; i++) {
-        int32_t at = ws->bin_count[dist_bin(ws->tmp_dist_m[i], inv_bin, nbins)]++;
+        int32_t at;
+        /* The scan binned every one of these distances, so this succeeds. */
+        b = 0;
+        (void)dist_bin(ws->tmp_dist_m[i], inv_bin, nbins, &b);
+        at = ws->bin_count[b]++;
         ws->cell[at] = ws->tmp_cell[i];
         ws->dist_m[at] = ws->tmp_dist_m[i];
         ws->bearing_rad[at] = ws->tmp_bearing_rad[i];
@@ -165,10 +172,14 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     sy = sensor_pose->y_m;
     if (!sm_finite(sx) || !sm_finite(sy) || !sm_finite(sensor_pose->theta_rad))
         return SM_ERR_POSE;
-    /* The sensor is the caller's to validate (sm_rig_check), but nothing
-     * here may turn a NaN into an index. */
-    if (!sm_finite(sensor->z_max_m) || !(sensor->z_max_m >= 0.0f) || !(reach_m >= 0.0f) ||
-        !sm_finite(sensor->cone_rad) || !(sensor->cone_rad > 0.0f))
+    if (!sm_in_world(sx, grid->resolution_m) || !sm_in_world(sy, grid->resolution_m))
+        return SM_ERR_POSE;
+    /* The rest of the sensor is the caller's to validate (sm_rig_check);
+     * these ranges keep every quantity below finite, and to_index would
+     * refuse a NaN all the same. */
+    if (!(sensor->z_max_m >= 0.0f && sensor->z_max_m <= SM_RANGE_MAX_M) ||
+        !(reach_m >= 0.0f) ||
+        !(sensor->cone_rad > 0.0f && sensor->cone_rad <= SM_PI_F))
         return SM_ERR_ARG;
     /* Cells are kept by distance alone, so a shorter reach is a prefix of
      * the full cone in beam order. */
@@ -200,10 +211,13 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
 
     /* Cells whose centres may lie in the box, one cell of slack each way
      * (the exact test below decides), clipped to the grid. */
-    c0 = to_index((min_x - grid->origin_x_m) / res - 0.5f);
-    c1 = to_index((max_x - grid->origin_x_m) / res - 0.5f) + 1;
-    r0 = to_index((min_y - grid->origin_y_m) / res - 0.5f);
-    r1 = to_index((max_y - grid->origin_y_m) / res - 0.5f) + 1;
+    if (!to_index((min_x - grid->origin_x_m) / res - 0.5f, &c0) ||
+        !to_index((max_x - grid->origin_x_m) / res - 0.5f, &c1) ||
+        !to_index((min_y - grid->origin_y_m) / res - 0.5f, &r0) ||
+        !to_index((max_y - grid->origin_y_m) / res - 0.5f, &r1))
+        return SM_ERR_ARG;
+    c1++;
+    r1++;
     if (c0 < 0) c0 = 0;
     if (r0 < 0) r0 = 0;
     if (c1 > grid->width - 1) c1 = grid->width - 1;
@@ -216,10 +230,13 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
      * the whole sector (half z^2 / res^2 cells; fewer if it is clipped).
      * 1.5 per cell moved fewer cells but cost as much in the prefix sum. */
     bins_f = half * z * z / (res * res);
-    nbins = bins_f >= (float)SM_MAX_DIST_BINS ? SM_MAX_DIST_BINS
-            : (bins_f >= 16.0f ? (int32_t)bins_f
-               : (SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16));
-    /* z^2 floored so that a (degenerate) z near 0 cannot make 0 * inf. */
+    if (!sm_to_i32(bins_f, 0, SM_MAX_DIST_BINS, &nbins)) {
+        if (isnan(bins_f))
+            return SM_ERR_ARG;
+        nbins = SM_MAX_DIST_BINS;
+    }
+    if (nbins < 16)
+        nbins = SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16;
     /* z^2 floored so that a (degenerate) z of 0 cannot make 0 * inf. */
     inv_bin = (float)nbins / (z * z > 1.0e-30f ? z * z : 1.0e-30f);
     for (c = 0; c <= nbins; c++)
@@ -245,8 +262,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
         }
         if (lo > hi)
             continue;
-        ca = to_index((sx + lo - grid->origin_x_m) / res - 0.5f);
-        cb = to_index((sx + hi - grid->origin_x_m) / res - 0.5f) + 1;
+        if (!to_index((sx + lo - grid->origin_x_m) / res - 0.5f, &ca) ||
+            !to_index((sx + hi - grid->origin_x_m) / res - 0.5f, &cb))
+            return SM_ERR_ARG;
+        cb++;
         if (ca < c0) ca = c0;
         if (cb > c1) cb = c1;
         for (c = ca; c <= cb; c++) {
@@ -264,7 +283,9 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
             ws->tmp_dist_m[n] = d;
             ws->tmp_bearing_rad[n] = fabsf(vy * ax - vx * ay);
             ws->tmp_along_m[n] = along;
-            ws->bin_count[dist_bin(d, inv_bin, nbins) + 1]++;
+            if (!dist_bin(d, inv_bin, nbins, &e))
+                return SM_ERR_ARG;
+            ws->bin_count[e + 1]++;
             n++;
         }
     }

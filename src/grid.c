@@ -1,6 +1,18 @@
 /* The grid: caller-owned logits and world <-> cell conversion. */
 #include "sm_internal.h"
 
+int sm_grid_corners_ok(float origin_x_m, float origin_y_m, int32_t width,
+                       int32_t height, float resolution_m)
+{
+    /* Both sides at most 2 * SM_WORLD_MAX_CELLS, so the far corner's
+     * float arithmetic stays small and finite. */
+    if (width > 2 * SM_WORLD_MAX_CELLS || height > 2 * SM_WORLD_MAX_CELLS)
+        return 0;
+    return sm_in_world(origin_x_m, resolution_m) && sm_in_world(origin_y_m, resolution_m) &&
+           sm_in_world(origin_x_m + (float)width * resolution_m, resolution_m) &&
+           sm_in_world(origin_y_m + (float)height * resolution_m, resolution_m);
+}
+
 int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
                  int32_t width, int32_t height, float resolution_m,
                  float origin_x_m, float origin_y_m, float prior_logit)
@@ -8,10 +20,9 @@ int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
     size_t i, n;
     if (grid == NULL || cells == NULL)
         return SM_ERR_NULL;
-    if (width < 1 || height < 1 || !(resolution_m > 0.0f) ||
-        !sm_finite(resolution_m) || !sm_finite(origin_x_m) ||
-        !sm_finite(origin_y_m) || !sm_finite(prior_logit) ||
-        (int64_t)width * height > INT32_MAX)
+    if (width < 1 || height < 1 || !sm_resolution_ok(resolution_m) ||
+        !sm_finite(prior_logit) || (int64_t)width * height > INT32_MAX ||
+        !sm_grid_corners_ok(origin_x_m, origin_y_m, width, height, resolution_m))
         return SM_ERR_GRID;
     n = (size_t)width * (size_t)height;
     if (n > n_cells)
@@ -47,6 +58,7 @@ int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
                           int32_t *col, int32_t *row)
 {
     float fx, fy;
+    int32_t c, r;
     if (grid == NULL || col == NULL || row == NULL)
         return SM_ERR_NULL;
     if (!sm_grid_ready(grid))
@@ -55,10 +67,12 @@ int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
         return SM_ERR_ARG;
     fx = floorf((x_m - grid->origin_x_m) / grid->resolution_m);
     fy = floorf((y_m - grid->origin_y_m) / grid->resolution_m);
-    /* Saturate far-away points so the int conversion stays defined. */
-    *col = (int32_t)sm_clampf(fx, -2147483520.0f, 2147483520.0f);
-    *row = (int32_t)sm_clampf(fy, -2147483520.0f, 2147483520.0f);
-    if (*col < 0 || *col >= grid->width || *row < 0 || *row >= grid->height)
+    if (!sm_to_i32(fx, -SM_I32_SAFE, SM_I32_SAFE, &c) ||
+        !sm_to_i32(fy, -SM_I32_SAFE, SM_I32_SAFE, &r))
+        return SM_ERR_ARG;
+    *col = c;
+    *row = r;
+    if (c < 0 || c >= grid->width || r < 0 || r >= grid->height)
         return SM_ERR_ARG;
     return SM_OK;
 }

@@ -83,7 +83,7 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
         return SM_ERR_NULL;
     if ((rc = sm_params_check(params)) != SM_OK)
         return rc;
-    if (!pos(resolution_m))
+    if (!sm_resolution_ok(resolution_m))
         return SM_ERR_GRID;
     if ((rc = sm_rig_check(rig, resolution_m, NULL)) != SM_OK)
         return rc;
@@ -122,7 +122,8 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
         rc = sm_sensor_world_pose(&m->rig.sensor[s], robot, &sp[k]);
         if (rc != SM_OK)
             return rc;
-        if (!sm_finite(sp[k].x_m) || !sm_finite(sp[k].y_m) ||
+        if (!sm_in_world(sp[k].x_m, m->grid.resolution_m) ||
+            !sm_in_world(sp[k].y_m, m->grid.resolution_m) ||
             !sm_finite(sp[k].theta_rad))
             return SM_ERR_POSE;
     }
@@ -141,8 +142,9 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         return SM_ERR_NOT_INIT;
     if (robot == NULL || (n > 0 && ranges_m == NULL))
         rc = SM_ERR_NULL;
-    else if (!sm_finite(robot->x_m) || !sm_finite(robot->y_m) ||
-        !sm_finite(robot->theta_rad))
+    else if (!sm_in_world(robot->x_m, m->grid.resolution_m) ||
+             !sm_in_world(robot->y_m, m->grid.resolution_m) ||
+             !sm_finite(robot->theta_rad))
         rc = SM_ERR_POSE;
     else if (index == NULL ? n != m->rig.n_sensors : (n < 0 || n > SM_MAX_SENSORS))
         rc = SM_ERR_SENSOR_COUNT;

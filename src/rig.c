@@ -33,9 +33,12 @@ int sm_rig_paper12(sm_rig *rig)
 int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
 {
     float rho, area;
-    if (!sm_finite(cone_rad) || !sm_finite(z_max_m) ||
-        !sm_finite(resolution_m) || !(cone_rad > 0.0f) ||
-        !(z_max_m > 0.0f) || !(resolution_m > 0.0f))
+    int32_t n;
+    /* The ranges keep every term below finite: area <= 1.6e4 m^2 over a
+     * cell of at least 1e-6 m^2. */
+    if (!(cone_rad > 0.0f && cone_rad <= SM_PI_F) ||
+        !(z_max_m > 0.0f && z_max_m <= SM_RANGE_MAX_M) ||
+        !sm_resolution_ok(resolution_m))
         return SM_ERR_ARG;
     /* A cell whose centre is in the sector S lies inside S grown by half
      * a cell diagonal rho; cells do not overlap, so the count is at most
@@ -44,28 +47,34 @@ int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
     area = 0.5f * cone_rad * z_max_m * z_max_m +
            (2.0f + cone_rad) * z_max_m * rho + SM_PI_F * rho * rho;
     area = area / (resolution_m * resolution_m) + 1.0f;
-    return area > 2.0e9f ? INT32_MAX : (int32_t)area;
+    if (isnan(area))
+        return SM_ERR_ARG;
+    /* Over 2^30 cells no workspace holds it: report the most there is. */
+    return sm_to_i32(area, 0, SM_I32_SAFE, &n) ? n : INT32_MAX;
 }
 
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
-    if (!sm_finite(s->x_m) || !sm_finite(s->y_m) || !sm_finite(s->yaw_rad))
+    int32_t bound;
+    if (!(fabsf(s->x_m) <= SM_MOUNT_MAX_M) || !(fabsf(s->y_m) <= SM_MOUNT_MAX_M) ||
+        !sm_finite(s->yaw_rad))
         return SM_ERR_ARG;
     if (!sm_finite(s->cone_rad) || !(s->cone_rad > 0.0f) ||
         s->cone_rad > SM_PI_F)
         return SM_ERR_CONE_ANGLE;
     if (!sm_finite(s->z_min_m) || !sm_finite(s->z_max_m) ||
-        !(s->z_min_m >= 0.0f) || !(s->z_max_m > s->z_min_m))
+        !(s->z_min_m >= 0.0f) || !(s->z_max_m > s->z_min_m) ||
+        s->z_max_m > SM_RANGE_MAX_M)
         return SM_ERR_Z_RANGE;
     if (!sm_finite(s->p_max) || !(s->p_max > 0.0f) || s->p_max > 1.0f ||
         /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
         !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad >= 1.0e-6f) ||
         !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f))
         return SM_ERR_P_HIT;
-    if (sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) >
-        SM_MAX_CONE_CELLS)
-        return SM_ERR_CONE_TOO_BIG;
-    return SM_OK;
+    bound = sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m);
+    if (bound < 0)
+        return SM_ERR_ARG;
+    return bound > SM_MAX_CONE_CELLS ? SM_ERR_CONE_TOO_BIG : SM_OK;
 }
 
 int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor)
@@ -75,7 +84,7 @@ int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor)
         *bad_sensor = -1;
     if (rig == NULL)
         return SM_ERR_NULL;
-    if (!sm_finite(resolution_m) || !(resolution_m > 0.0f))
+    if (!sm_resolution_ok(resolution_m))
         return SM_ERR_ARG;
     if (rig->n_sensors < 1 || rig->n_sensors > SM_MAX_SENSORS)
         return SM_ERR_SENSOR_COUNT;

@@ -25,6 +25,40 @@ static inline float sm_clampf(float v, float lo, float hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
+/* Largest |bound| sm_to_i32 takes: 2^30 is exact in float32, so a float
+ * at or below it converts to int32 without overflow. */
+#define SM_I32_SAFE 1073741824
+
+/* The one float -> int32 conversion for values derived from input: truncates
+ * v into *out and returns 1 if v lies in [lo, hi] (|lo|, |hi| <= SM_I32_SAFE),
+ * else returns 0 and leaves *out alone. NaN fails both comparisons, so no
+ * NaN or infinity can ever become an index. */
+static inline int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out)
+{
+    if (!(v >= (float)lo && v <= (float)hi))
+        return 0;
+    *out = (int32_t)v;
+    return 1;
+}
+
+/* |v| within the world range of a grid at res_m (SM_WORLD_MAX_CELLS), and
+ * finite. */
+static inline int sm_in_world(float v, float res_m)
+{
+    return sm_finite(v) && fabsf(v) <= (float)SM_WORLD_MAX_CELLS * res_m;
+}
+
+/* A resolution the library accepts. */
+static inline int sm_resolution_ok(float res_m)
+{
+    return res_m >= SM_RESOLUTION_MIN_M && res_m <= SM_RESOLUTION_MAX_M;
+}
+
+/* 1 if a width x height grid at origin (x, y) has both corners in the
+ * world range (grid.c); sm_grid_init and sm_grid_recenter hold to it. */
+int sm_grid_corners_ok(float origin_x_m, float origin_y_m, int32_t width,
+                       int32_t height, float resolution_m);
+
 /* ---- float32 kernels for the per-cell loops ----
  * glibc's expf, logf and atan2f cost a call and a double-precision core
  * each; these inline ones stay in float and within about 2 ulp, which is

@@ -80,6 +80,7 @@ int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
 {
     size_t n;
     int64_t off, moved, slack;
+    float new_x, new_y;
     if (grid == NULL || buffer == NULL)
         return SM_ERR_NULL;
     if (!sm_grid_ready(grid))
@@ -92,6 +93,10 @@ int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
         return SM_ERR_ARG;
     if (d_col == 0 && d_row == 0)
         return SM_OK;
+    new_x = shifted_origin(grid->origin_x_m, grid->resolution_m, d_col);
+    new_y = shifted_origin(grid->origin_y_m, grid->resolution_m, d_row);
+    if (!sm_grid_corners_ok(new_x, new_y, grid->width, grid->height, grid->resolution_m))
+        return SM_ERR_ARG;
     /* Beyond a whole window everything scrolls; the shift is then the same
      * as by one window, which keeps the view arithmetic small. */
     if (d_col >= grid->width || d_col <= -grid->width ||
@@ -126,8 +131,8 @@ int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
         grid->cells = buffer + moved;
         scroll_in(grid, d_col, d_row, prior_logit);
     }
-    grid->origin_x_m = shifted_origin(grid->origin_x_m, grid->resolution_m, d_col);
-    grid->origin_y_m = shifted_origin(grid->origin_y_m, grid->resolution_m, d_row);
+    grid->origin_x_m = new_x;
+    grid->origin_y_m = new_y;
     return SM_OK;
 }
 
@@ -151,9 +156,12 @@ int sm_grid_follow(sm_grid *grid, float *buffer, size_t n_buffer,
         return SM_ERR_NOT_INIT;
     if (!sm_finite(x_m) || !sm_finite(y_m) || margin_cells < 0)
         return SM_ERR_ARG;
-    /* SM_ERR_ARG here only says the point is off the window: col and row
-     * are written all the same. */
+    /* SM_ERR_ARG for a point off the window still writes col and row;
+     * only a point beyond 2^30 cells leaves them unwritten. */
+    col = row = INT32_MIN;
     (void)sm_grid_world_to_cell(grid, x_m, y_m, &col, &row);
+    if (col == INT32_MIN || row == INT32_MIN)
+        return SM_ERR_ARG;
     return sm_grid_recenter(grid, buffer, n_buffer,
                             follow_shift(col, grid->width / 2, margin_cells),
                             follow_shift(row, grid->height / 2, margin_cells),
