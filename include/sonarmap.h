@@ -71,7 +71,7 @@ extern "C" {
  * corners, robot and sensor poses) must lie within SM_WORLD_MAX_CELLS cells
  * of the world origin, |v| <= SM_WORLD_MAX_CELLS * resolution_m: there
  * float32 places a point to better than 1/32 cell (0.1 m cells: +-26.2 km,
- * to 3 mm). Beyond it, whole cells would be lost to rounding. */
+ * to 2 mm). Beyond it, whole cells would be lost to rounding. */
 #define SM_RESOLUTION_MIN_M 1.0e-3f  /* smallest cell side, metres */
 #define SM_RESOLUTION_MAX_M 100.0f   /* largest cell side, metres */
 #define SM_RANGE_MAX_M      100.0f   /* largest sensor z_max, metres */
