@@ -34,6 +34,15 @@ typedef struct {
  * message in err. */
 int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len);
 void fw_world_free(fw_world *w);
+/* The occupancy gradient (Sobel, 3 x 3) at a cell: along a wall's normal,
+ * pointing into the wall; (0, 0) for an isolated cell. */
+void fw_world_normal(const fw_world *w, int32_t cell, double *gx, double *gy);
+void fw_world_cell_centre(const fw_world *w, int32_t cell, double *x_m, double *y_m);
+/* Distance from (x, y) along (dx, dy) to the first occupied cell after
+ * leaving the occupied cells the march starts in (within two cells), or
+ * +inf past max_m, past the world's edge or if it never leaves. */
+double fw_world_march(const fw_world *w, double x_m, double y_m, double dx, double dy,
+                      double max_m);
 
 /* ---- route.c: CSV waypoints x,y in metres, driven at constant speed ---- */
 typedef struct {
@@ -58,12 +67,53 @@ typedef struct {
     double crosstalk;               /* chance a reading is a spike, uniform in [z_min, true range) */
     double dropout;                 /* chance a sensor reports no echo */
 } fw_sonar_model;
+/* --sonar realistic (realsonar.c, docs/sonar.md): failure modes of a real
+ * ring on top of the forward-model ping. 0 turns an effect off. */
+typedef struct {
+    double escape_mid_rad;          /* incidence at which half the pings mirror away */
+    double escape_width_rad;        /* logistic scale of that rise */
+    double multipath;               /* chance a mirrored ping returns via a second surface */
+    double crosstalk;               /* chance a sensor reports a neighbour's ping */
+    double dropout;                 /* chance of an independent no-echo */
+    double streak_fraction;         /* share of readings lost in streaks (Markov chain) */
+    double streak_frames;           /* mean streak length, frames (>= 1) */
+    double quantum_m;               /* range quantisation step */
+    double bias_sd_m;               /* per-sensor range bias, drawn once per seed */
+} fw_real_params;
+/* The preset of --sonar realistic. */
+void fw_real_preset(fw_real_params *p);
+
+/* The realistic layer's own stream and per-sensor state (streaks, biases,
+ * neighbours), so a seed fixes a run and the paper ping is the same with
+ * or without it. */
+typedef struct {
+    fw_real_params p;
+    fw_rng rng;
+    double p_enter, p_stay;         /* the streak chain's transitions */
+    uint8_t in_streak[SM_MAX_SENSORS];
+    float bias_m[SM_MAX_SENSORS];
+    int32_t neighbour[SM_MAX_SENSORS][2];   /* nearest yaw either side, -1 if none */
+} fw_real_state;
+/* 0, or -1 with a message for parameters out of range. */
+int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
+                 uint64_t seed, char *err, size_t err_len);
+/* A ping met cell `cell` at d_m (noise_m is its range noise): the
+ * reading after specular escape and multipath, +inf for no echo. */
+float fw_real_echo(fw_real_state *st, const fw_world *w, const sm_pose *sensor_pose,
+                   int32_t cell, double d_m, double noise_m, float z_max_m,
+                   double u_escape, double u_multipath);
+/* The frame's own pings in, the readings out: streaks, dropouts,
+ * cross-talk, bias and quantisation. */
+void fw_real_frame(fw_real_state *st, const sm_rig *rig, const float *own_m,
+                   const double (*u)[4], float *ranges_m);
+
 /* One frame of ranges (metres, +inf for no echo) for a robot at `pose`.
  * The harder-sonar draws come from fault_rng, so the same seed gives the
- * same clean readings with or without them. */
+ * same clean readings with or without them; real (NULL: the paper's
+ * sonar) adds the realistic layer from its own stream. */
 void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
                      const fw_sonar_model *model, fw_rng *rng, fw_rng *fault_rng,
-                     sm_workspace *ws, float *ranges_m);
+                     fw_real_state *real, sm_workspace *ws, float *ranges_m);
 
 /* ---- link.c: the wire, with faults ---- */
 typedef struct {

@@ -20,7 +20,7 @@ static const char usage[] =
     "                    [--specular-deg DEG] [--crosstalk P] [--dropout P]\n"
     "                    [--flip P] [--drop P] [--garbage P] [--truncate P] [--truth FILE]\n"
     "                    [--no-wait | --go-on-stdin] [--wait-timeout S] [--linger S]\n"
-    "                    [--protocol native]\n"
+    "                    [--protocol native] [--sonar paper|realistic [realistic options]]\n"
     "Drives the route (default: <world stem>_route.csv) at --speed (0.5 m/s), one ring\n"
     "firing every --dt (0.1 s), each reading sampled from the forward model on the world\n"
     "with the simulator's own p_hit (--p-max 0.8, --sigma-phi 0.5 rad) and range noise\n"
@@ -31,7 +31,23 @@ static const char usage[] =
     "for a reader to open it (or, with --go-on-stdin, for a line on stdin); after the last\n"
     "frame it prints \"sent F frames B bytes\"\n"
     "and keeps the line up until the reader closes it (at most --linger, 30 s). Faults (per byte: --flip, --drop; per frame: --garbage,\n"
-    "--truncate) come from their own random stream; --truth gets the clean frames.\n";
+    "--truncate) come from their own random stream; --truth gets the clean frames.\n"
+    "\n"
+    "--sonar paper (default): the forward-model ping above, the paper's simulator.\n"
+    "--sonar realistic: how a real ring fails, on top of that ping (docs/sonar.md says\n"
+    "where each default comes from; 0 turns an effect off; these options need it, and it\n"
+    "replaces --specular-deg, --crosstalk and --dropout):\n"
+    "  --escape-deg DEG        incidence at which half the pings mirror away (50)\n"
+    "  --escape-width-deg DEG  logistic width of that rise (6; 0: a step at --escape-deg)\n"
+    "  --multipath P           a mirrored ping returns via the surface its mirror ray\n"
+    "                          meets, as a reading longer than the wall (0.2)\n"
+    "  --neighbour-crosstalk P a sensor reports a neighbour's ping (0.003)\n"
+    "  --random-dropout P      an independent no-echo (0.002)\n"
+    "  --streak-fraction F     share of readings lost in per-sensor streaks, a two-state\n"
+    "                          Markov chain (0.03)\n"
+    "  --streak-frames N       mean streak length in frames (6)\n"
+    "  --quantum-m M           range step of the readings (0.01)\n"
+    "  --bias-sd-m M           per-sensor range bias, drawn once per seed (0.01)\n";
 
 volatile sig_atomic_t fw_stop_requested;
 static void on_signal(int sig) { (void)sig; fw_stop_requested = 1; }
@@ -64,6 +80,28 @@ static double parse_pos(const char *s, const char *name, int *bad)
     return v;
 }
 
+static double parse_nonneg(const char *s, const char *name, int *bad)
+{
+    char *end;
+    double v = strtod(s, &end);
+    if (end == s || *end || !(v >= 0.0) || !isfinite(v)) {
+        fprintf(stderr, "firmware_sim: %s needs a number >= 0, not '%s'\n", name, s);
+        *bad = 1;
+    }
+    return v;
+}
+
+/* Degrees in [0, 90] to radians. */
+static double parse_angle(const char *s, const char *name, int *bad)
+{
+    double v = parse_nonneg(s, name, bad);
+    if (!*bad && v > 90.0) {
+        fprintf(stderr, "firmware_sim: %s needs an angle in [0, 90] degrees, not '%s'\n", name, s);
+        *bad = 1;
+    }
+    return v * M_PI / 180.0;
+}
+
 static void sleep_until(double t)
 {
     struct timespec now, ts;
@@ -82,7 +120,8 @@ int main(int argc, char **argv)
     enum { O_WORLD = 256, O_ROUTE, O_RIG, O_PTY, O_PORT, O_BAUD, O_OUT, O_RATE, O_FAST,
            O_FRAMES, O_LOOP, O_SEED, O_SPEED, O_DT, O_SIGMA, O_PMAX, O_SIGPHI, O_FLIP,
            O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_GOSTDIN, O_PROTO,
-           O_HELP, O_SPECULAR, O_CROSSTALK, O_DROPOUT };
+           O_HELP, O_SPECULAR, O_CROSSTALK, O_DROPOUT, O_SONAR, O_ESCAPE, O_ESCWIDTH,
+           O_MULTIPATH, O_NBXTALK, O_RDROP, O_STREAKF, O_STREAKN, O_QUANTUM, O_BIAS };
     static const struct option opts[] = {
         {"world", 1, 0, O_WORLD}, {"route", 1, 0, O_ROUTE}, {"rig", 1, 0, O_RIG},
         {"pty", 0, 0, O_PTY}, {"port", 1, 0, O_PORT}, {"baud", 1, 0, O_BAUD},
@@ -94,7 +133,12 @@ int main(int argc, char **argv)
         {"truth", 1, 0, O_TRUTH}, {"no-wait", 0, 0, O_NOWAIT}, {"wait-timeout", 1, 0, O_WAITTO},
         {"linger", 1, 0, O_LINGER}, {"go-on-stdin", 0, 0, O_GOSTDIN},
         {"specular-deg", 1, 0, O_SPECULAR}, {"crosstalk", 1, 0, O_CROSSTALK},
-        {"dropout", 1, 0, O_DROPOUT}, {"protocol", 1, 0, O_PROTO}, {"help", 0, 0, O_HELP}, {0, 0, 0, 0}};
+        {"dropout", 1, 0, O_DROPOUT}, {"protocol", 1, 0, O_PROTO}, {"help", 0, 0, O_HELP},
+        {"sonar", 1, 0, O_SONAR}, {"escape-deg", 1, 0, O_ESCAPE}, {"escape-width-deg", 1, 0, O_ESCWIDTH},
+        {"multipath", 1, 0, O_MULTIPATH}, {"neighbour-crosstalk", 1, 0, O_NBXTALK},
+        {"random-dropout", 1, 0, O_RDROP}, {"streak-fraction", 1, 0, O_STREAKF},
+        {"streak-frames", 1, 0, O_STREAKN}, {"quantum-m", 1, 0, O_QUANTUM},
+        {"bias-sd-m", 1, 0, O_BIAS}, {0, 0, 0, 0}};
     const char *world_path = NULL, *route_path = NULL, *rig_name = "paper12", *port = NULL;
     const char *out_path = NULL, *truth_path = NULL;
     int use_pty = 0, fast = 0, loop = 0, wait_reader = 1, go_on_stdin = 0, bad = 0, c;
@@ -102,6 +146,9 @@ int main(int argc, char **argv)
     double rate_hz = 0, speed = 0.5, dt = 0.1, wait_timeout = 30.0, linger_s = 30.0;
     unsigned long long seed = 1;
     fw_sonar_model model = {0.1f, 0.8f, 0.5f, 0.0f, 0.0, 0.0};
+    fw_real_params real_p;
+    static fw_real_state real;
+    int realistic = 0, real_opts = 0, hard_opts = 0;
     fw_link link;
     fw_world world;
     fw_route route;
@@ -111,6 +158,7 @@ int main(int argc, char **argv)
     double t0;
     long k;
 
+    fw_real_preset(&real_p);
     memset(&link, 0, sizeof link);
     link.fd = link.pty_slave_fd = -1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -139,10 +187,30 @@ int main(int argc, char **argv)
                 bad = 1;
             }
             model.specular_rad = (float)(deg * M_PI / 180.0);
+            hard_opts = 1;
             break;
         }
-        case O_CROSSTALK: model.crosstalk = parse_prob(optarg, "--crosstalk", &bad); break;
-        case O_DROPOUT: model.dropout = parse_prob(optarg, "--dropout", &bad); break;
+        case O_CROSSTALK: model.crosstalk = parse_prob(optarg, "--crosstalk", &bad); hard_opts = 1; break;
+        case O_DROPOUT: model.dropout = parse_prob(optarg, "--dropout", &bad); hard_opts = 1; break;
+        case O_SONAR:
+            if (!strcmp(optarg, "realistic"))
+                realistic = 1;
+            else if (!strcmp(optarg, "paper"))
+                realistic = 0;
+            else {
+                fprintf(stderr, "firmware_sim: --sonar takes paper or realistic, not '%s'\n", optarg);
+                bad = 1;
+            }
+            break;
+        case O_ESCAPE: real_p.escape_mid_rad = parse_angle(optarg, "--escape-deg", &bad); real_opts = 1; break;
+        case O_ESCWIDTH: real_p.escape_width_rad = parse_angle(optarg, "--escape-width-deg", &bad); real_opts = 1; break;
+        case O_MULTIPATH: real_p.multipath = parse_prob(optarg, "--multipath", &bad); real_opts = 1; break;
+        case O_NBXTALK: real_p.crosstalk = parse_prob(optarg, "--neighbour-crosstalk", &bad); real_opts = 1; break;
+        case O_RDROP: real_p.dropout = parse_prob(optarg, "--random-dropout", &bad); real_opts = 1; break;
+        case O_STREAKF: real_p.streak_fraction = parse_prob(optarg, "--streak-fraction", &bad); real_opts = 1; break;
+        case O_STREAKN: real_p.streak_frames = parse_pos(optarg, "--streak-frames", &bad); real_opts = 1; break;
+        case O_QUANTUM: real_p.quantum_m = parse_nonneg(optarg, "--quantum-m", &bad); real_opts = 1; break;
+        case O_BIAS: real_p.bias_sd_m = parse_nonneg(optarg, "--bias-sd-m", &bad); real_opts = 1; break;
         case O_FLIP: link.faults.flip = parse_prob(optarg, "--flip", &bad); break;
         case O_DROP: link.faults.drop = parse_prob(optarg, "--drop", &bad); break;
         case O_GARBAGE: link.faults.garbage = parse_prob(optarg, "--garbage", &bad); break;
@@ -168,6 +236,11 @@ int main(int argc, char **argv)
     }
     if (world_path == NULL)
         return die("--world is required");
+    if (real_opts && !realistic)
+        return die("the realistic sonar's options need --sonar realistic");
+    if (hard_opts && realistic)
+        return die("--specular-deg, --crosstalk and --dropout belong to --sonar paper; "
+                   "realistic has its own (see --help)");
     if (use_pty + (port != NULL) > 1)
         return die("choose one of --pty and --port");
     if (!use_pty && port == NULL && out_path == NULL)
@@ -193,6 +266,8 @@ int main(int argc, char **argv)
             return die(err);
         }
     }
+    if (realistic && fw_real_init(&real, &real_p, &rig, seed, err, sizeof err) != 0)
+        return die(err);
     if (out_path && (link.out = fopen(out_path, "wb")) == NULL)
         return die("cannot open the --out file");
     if (truth_path && (link.truth = fopen(truth_path, "wb")) == NULL)
@@ -249,7 +324,8 @@ int main(int argc, char **argv)
                 s = fmod(s, route.length_m);
             }
             pose = fw_route_pose(&route, s);
-            fw_sonar_sample(&world, &rig, &pose, &model, &rng, &fault_rng, &ws, ranges);
+            fw_sonar_sample(&world, &rig, &pose, &model, &rng, &fault_rng,
+                            realistic ? &real : NULL, &ws, ranges);
             if (sm_frame_from_reading(&frame, &pose, ranges, rig.n_sensors) != SM_OK)
                 return die("a reading does not fit the frame format");
             frame.seq = (uint32_t)k;

@@ -1,5 +1,6 @@
 /* Worlds: a ROS map_server pair (YAML + PGM, negate 0: dark = occupied). */
 #include <ctype.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fwsim.h"
@@ -187,4 +188,50 @@ void fw_world_free(fw_world *w)
     free(w->cells);
     w->occupied = NULL;
     w->cells = NULL;
+}
+
+static int occ_at(const fw_world *w, int32_t c, int32_t r)
+{
+    return c >= 0 && r >= 0 && c < w->width && r < w->height && w->occupied[r * w->width + c];
+}
+
+void fw_world_normal(const fw_world *w, int32_t cell, double *gx, double *gy)
+{
+    int32_t c = cell % w->width, r = cell / w->width;
+    *gx = (occ_at(w, c + 1, r - 1) + 2 * occ_at(w, c + 1, r) + occ_at(w, c + 1, r + 1)) -
+          (occ_at(w, c - 1, r - 1) + 2 * occ_at(w, c - 1, r) + occ_at(w, c - 1, r + 1));
+    *gy = (occ_at(w, c - 1, r + 1) + 2 * occ_at(w, c, r + 1) + occ_at(w, c + 1, r + 1)) -
+          (occ_at(w, c - 1, r - 1) + 2 * occ_at(w, c, r - 1) + occ_at(w, c + 1, r - 1));
+}
+
+void fw_world_cell_centre(const fw_world *w, int32_t cell, double *x_m, double *y_m)
+{
+    *x_m = (double)w->origin_x_m + (cell % w->width + 0.5) * (double)w->resolution_m;
+    *y_m = (double)w->origin_y_m + (cell / w->width + 0.5) * (double)w->resolution_m;
+}
+
+double fw_world_march(const fw_world *w, double x_m, double y_m, double dx, double dy,
+                      double max_m)
+{
+    double step = 0.25 * (double)w->resolution_m, s, n = hypot(dx, dy);
+    int left = 0;
+    if (!(n > 0.0))
+        return INFINITY;
+    dx /= n;
+    dy /= n;
+    for (s = step; s <= max_m; s += step) {
+        double c = floor((x_m + s * dx - (double)w->origin_x_m) / (double)w->resolution_m);
+        double r = floor((y_m + s * dy - (double)w->origin_y_m) / (double)w->resolution_m);
+        int occ = c >= 0 && r >= 0 && c < w->width && r < w->height &&
+                  w->occupied[(int32_t)r * w->width + (int32_t)c];
+        if (c < 0 || r < 0 || c >= w->width || r >= w->height)
+            return INFINITY;        /* left the world: nothing to echo */
+        if (!occ)
+            left = 1;
+        else if (left)
+            return s;
+        else if (s > 2.0 * (double)w->resolution_m)
+            return INFINITY;        /* still inside the wall: the mirror points into it */
+    }
+    return INFINITY;
 }

@@ -1,0 +1,135 @@
+/* --sonar realistic: how a real sonar ring fails, on top of the forward
+ * model's ping (docs/sonar.md has the why and where each number comes
+ * from). Every draw comes from the layer's own seeded stream. */
+#include <math.h>
+#include <string.h>
+#include "fwsim.h"
+
+static const double PI = 3.14159265358979323846;
+
+void fw_real_preset(fw_real_params *p)
+{
+    const double deg = PI / 180.0;
+    p->escape_mid_rad = 50.0 * deg;
+    p->escape_width_rad = 6.0 * deg;
+    p->multipath = 0.2;
+    p->crosstalk = 0.003;
+    p->dropout = 0.002;
+    p->streak_fraction = 0.03;
+    p->streak_frames = 6.0;
+    p->quantum_m = 0.01;
+    p->bias_sd_m = 0.01;
+}
+
+static double wrap_pi(double a)
+{
+    return atan2(sin(a), cos(a));
+}
+
+int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
+                 uint64_t seed, char *err, size_t err_len)
+{
+    int32_t k, j;
+    memset(st, 0, sizeof *st);
+    if (!(p->escape_mid_rad >= 0.0 && p->escape_mid_rad <= PI / 2) ||
+        !(p->escape_width_rad >= 0.0 && p->escape_width_rad <= PI / 2)) {
+        snprintf(err, err_len, "specular escape angles must lie in [0, 90] degrees");
+        return -1;
+    }
+    if (!(p->streak_fraction >= 0.0 && p->streak_fraction < 1.0) || !(p->streak_frames >= 1.0) ||
+        !isfinite(p->streak_frames)) {
+        snprintf(err, err_len, "streaks need a fraction in [0, 1) and a mean length >= 1 frame");
+        return -1;
+    }
+    if (!(p->quantum_m >= 0.0 && p->quantum_m <= 1.0) || !(p->bias_sd_m >= 0.0 && p->bias_sd_m <= 1.0)) {
+        snprintf(err, err_len, "quantum and bias must lie in [0, 1] m");
+        return -1;
+    }
+    st->p = *p;
+    fw_rng_seed(&st->rng, seed * 0x94D049BB133111EBull + 13u);
+    /* The two-state chain: leave a streak with 1/L per frame, enter one so
+     * that the stationary share of streak frames is f. */
+    st->p_stay = 1.0 - 1.0 / p->streak_frames;
+    st->p_enter = p->streak_fraction / (1.0 - p->streak_fraction) / p->streak_frames;
+    for (k = 0; k < rig->n_sensors; k++) {
+        double best[2] = {INFINITY, INFINITY};
+        st->in_streak[k] = fw_rng_uniform(&st->rng) < p->streak_fraction;
+        st->bias_m[k] = (float)(p->bias_sd_m * fw_rng_normal(&st->rng));
+        /* Neighbours: the nearest yaw on either side, within 90 degrees
+         * (a sensor facing away hears nothing of the other's echo). */
+        st->neighbour[k][0] = st->neighbour[k][1] = -1;
+        for (j = 0; j < rig->n_sensors; j++) {
+            double d = wrap_pi((double)rig->sensor[j].yaw_rad - (double)rig->sensor[k].yaw_rad);
+            int side = d > 0.0;
+            if (j == k || fabs(d) > PI / 2 || fabs(d) == 0.0)
+                continue;
+            if (fabs(d) < best[side]) {
+                best[side] = fabs(d);
+                st->neighbour[k][side] = j;
+            }
+        }
+    }
+    return 0;
+}
+
+float fw_real_echo(fw_real_state *st, const fw_world *w, const sm_pose *sp,
+                   int32_t cell, double d_m, double noise_m, float z_max_m,
+                   double u_escape, double u_multipath)
+{
+    const fw_real_params *p = &st->p;
+    double gx, gy, cx, cy, dx, dy, g, d, z = d_m + noise_m;
+    fw_world_normal(w, cell, &gx, &gy);
+    fw_world_cell_centre(w, cell, &cx, &cy);
+    dx = cx - (double)sp->x_m;
+    dy = cy - (double)sp->y_m;
+    g = hypot(gx, gy);
+    d = hypot(dx, dy);
+    if (g > 0.0 && d > 0.0) {
+        double c = fabs(gx * dx + gy * dy) / (g * d);
+        double incidence = acos(c < 1.0 ? c : 1.0);
+        double p_escape = p->escape_width_rad > 0.0
+            ? 1.0 / (1.0 + exp(-(incidence - p->escape_mid_rad) / p->escape_width_rad))
+            : (double)(incidence > p->escape_mid_rad);
+        if (u_escape < p_escape) {
+            /* Mirrored: it comes back only via a second surface, along
+             * the reflected ray, as a reading longer than the wall. */
+            double ux = dx / d, uy = dy / d, nx = gx / g, ny = gy / g, un = ux * nx + uy * ny;
+            double d2 = fw_world_march(w, cx, cy, ux - 2.0 * un * nx, uy - 2.0 * un * ny,
+                                       (double)z_max_m - d_m);
+            if (!(u_multipath < p->multipath) || !isfinite(d2))
+                return INFINITY;
+            z += d2;
+        }
+    }
+    if (z < 0.0)
+        z = 0.0;
+    return z < (double)z_max_m ? (float)z : INFINITY;
+}
+
+void fw_real_frame(fw_real_state *st, const sm_rig *rig, const float *own_m,
+                   const double (*u)[4], float *ranges_m)
+{
+    const fw_real_params *p = &st->p;
+    int32_t k;
+    for (k = 0; k < rig->n_sensors; k++) {
+        double z = own_m[k];
+        int32_t nb = st->neighbour[k][u[k][3] < 0.5];
+        if (nb < 0)
+            nb = st->neighbour[k][u[k][3] >= 0.5];
+        st->in_streak[k] = u[k][0] < (st->in_streak[k] ? st->p_stay : st->p_enter);
+        if (st->in_streak[k] || u[k][1] < p->dropout)
+            z = INFINITY;
+        else if (u[k][2] < p->crosstalk && nb >= 0 && isfinite(own_m[nb]))
+            z = own_m[nb];      /* the neighbour's echo, heard first */
+        if (isfinite(z)) {
+            z += (double)st->bias_m[k];
+            if (p->quantum_m > 0.0)
+                z = p->quantum_m * floor(z / p->quantum_m + 0.5);
+            if (z < 0.0)
+                z = 0.0;
+            if (z >= (double)rig->sensor[k].z_max_m)
+                z = INFINITY;
+        }
+        ranges_m[k] = (float)z;
+    }
+}
