@@ -46,17 +46,17 @@ class Canvas:
 def write(name: str, canvas: Canvas, route: list[tuple[float, float]], note: str,
           doors: list[tuple[float, float, float, float]] = ()) -> None:
     """Writes the world pair, its route and, for the experiments, its
-    doorways as boxes x0,y0,x1,y1 in metres (the cells canvas.door cleared)."""
+    doorways as boxes x0,y0,x1,y1 in metres (cleared here, before saving)."""
+    for box in doors:
+        canvas.door(*box)
+        assert not canvas.occ[round(box[1] / RES):round(box[3] / RES),
+                              round(box[0] / RES):round(box[2] / RES)].any()
     save_map(HERE / f"{name}.pgm", canvas.occ, RES, (0.0, 0.0),
              occupied_thresh=0.65, free_thresh=0.196)
     (HERE / f"{name}.png").unlink()  # worlds need no preview copy
     lines = [f"# {note}", "x,y"] + [f"{x:.2f},{y:.2f}" for x, y in route]
     (HERE / f"{name}_route.csv").write_text("\n".join(lines) + "\n")
     if doors:
-        for box in doors:
-            canvas.door(*box)
-            assert not canvas.occ[round(box[1] / RES):round(box[3] / RES),
-                                  round(box[0] / RES):round(box[2] / RES)].any()
         rows = ["# doorway boxes, metres", "x0,y0,x1,y1"] + [",".join(f"{v:.2f}" for v in b) for b in doors]
         (HERE / f"{name}_doors.csv").write_text("\n".join(rows) + "\n")
 
@@ -89,7 +89,8 @@ def tune_a() -> None:
     loop1 = [(1.5, 1.5), (6.5, 1.5), (6.5, 8.5), (1.5, 8.5), (1.5, 1.5)]
     loop2 = [(9.5, 5.0), (9.5, 2.5), (15.0, 2.5), (15.0, 5.2), (9.5, 5.2), (9.5, 8.5),
              (15.0, 8.5), (15.0, 7.7), (9.5, 7.7)]
-    route = loop1 + loop1[1:] + [(6.5, 5.0)] + loop2 + loop2[::-1][1:] + [(6.5, 5.0), (1.5, 5.0)]
+    # Round the table, not across it, to the doorway's line.
+    route = loop1 + loop1[1:] + [(1.5, 5.0), (6.5, 5.0)] + loop2 + loop2[::-1][1:] + [(6.5, 5.0), (1.5, 5.0)]
     write("tune_a", c, route, "world A (tuning): each room twice, through the doorway both ways",
           doors=[(8.0, 4.5, 8.1, 5.4)])
 
@@ -113,14 +114,15 @@ def test_b() -> None:
     c.line(12.0, 6.1, 17.9, 11.0)                  # a second slanted wall, right room
     c.box(9.0, 9.0, 10.5, 9.6)                     # a bench in the upper room
     route = [(1.5, 2.0), (1.5, 4.8), (13.5, 4.8), (13.5, 1.5), (16.5, 1.5), (16.5, 4.5),
-             (13.5, 4.5), (13.5, 4.8), (2.8, 4.8), (2.8, 7.5), (6.0, 9.5), (11.0, 8.0)]
+             (13.5, 4.5), (13.5, 4.8), (2.7, 4.8), (2.7, 7.5), (6.0, 9.5), (11.0, 8.0)]
     write("test_b", c, route, "world B (test): mostly one pass; the doorway driven past twice at 1.2 m",
           doors=[(7.0, 6.0, 7.8, 6.1)])
 
 
 def office() -> None:
     """A 20 m x 14 m floor: a corridor, six rooms with 0.9 m doors, desks
-    and a pillar; the route visits the corridor and three rooms."""
+    and a pillar; the route visits the corridor and three rooms, through
+    the middle of each door, and passes the pillar on its far side."""
     c = Canvas(20.0, 14.0)
     c.outline()
     c.wall_x(5.0, 0.0, 20.0)                       # corridor, y = 5.1 .. 8.0
@@ -135,10 +137,62 @@ def office() -> None:
     c.box(8.0, 2.5, 9.0, 4.0)
     c.box(15.0, 10.5, 18.5, 11.3)
     c.box(9.8, 6.3, 10.2, 6.7)                     # a pillar in the corridor
-    route = [(1.0, 6.5), (3.0, 6.5), (3.0, 3.0), (4.5, 3.0), (4.5, 6.5), (12.0, 6.5),
-             (12.0, 6.0), (16.5, 6.0), (16.5, 10.0), (12.0, 10.0), (12.0, 12.5), (16.5, 12.5),
-             (16.5, 6.5), (19.0, 6.5)]
-    write("office", c, route, "corridor, a room below, two rooms above")
+    doors = [(x0, y, x0 + 0.9, y + 0.1) for x0 in (2.5, 9.5, 16.0) for y in (5.0, 8.0)]
+    route = [(1.0, 6.5), (2.95, 6.5), (2.95, 3.0), (5.0, 3.0), (5.0, 1.2), (3.3, 1.2), (2.95, 3.0),
+             (2.95, 7.3), (9.95, 7.3), (9.95, 10.0), (12.5, 10.0), (12.5, 12.5), (7.5, 12.5),
+             (7.5, 10.0), (9.95, 10.0), (9.95, 7.3), (16.45, 7.3), (16.45, 9.8), (19.2, 9.8),
+             (19.2, 12.5), (14.3, 12.5), (14.3, 9.8), (16.45, 9.8), (16.45, 7.3), (19.0, 6.5)]
+    write("office", c, route, "corridor, a room below, two rooms above", doors=doors)
+
+
+def eval_corridor() -> None:
+    """Evaluation only (never tuned on): a corridor like the real robot's
+    (data/robond-corridor1): straight walls 0.9 m and 1.2 m either side of
+    the drive, 15 m long, four 0.9 m doors into rooms 1.9-2.6 m deep, a
+    recessed door and an end wall; driven out and back."""
+    c = Canvas(18.0, 7.0)
+    c.outline()
+    c.wall_x(2.0, 0.0, 18.0)                       # corridor y = 2.1 .. 4.2
+    c.wall_x(4.2, 0.0, 18.0)
+    c.wall_y(17.0, 2.1, 4.2)                       # the corridor's end
+    for x in (8.0, 13.0):                          # room partitions below
+        c.wall_y(x, 0.0, 2.0)
+    for x in (6.0, 11.5):                          # and above
+        c.wall_y(x, 4.3, 7.0)
+    c.box(15.5, 4.3, 15.6, 4.8)                    # a recess for the last door above
+    c.box(16.5, 4.3, 16.6, 4.8)
+    c.wall_x(4.8, 15.5, 16.6)
+    doors = [(4.0, 2.0, 4.9, 2.1), (10.5, 2.0, 11.4, 2.1), (8.3, 4.2, 9.2, 4.3),
+             (15.6, 4.8, 16.5, 4.9)]
+    c.door(15.6, 4.2, 16.5, 4.8)                   # the recess itself is open
+    route = [(1.0, 3.0), (16.0, 3.0), (16.0, 3.3), (1.0, 3.3)]
+    write("eval_corridor", c, route, "evaluation only: out and back along a 2.1 m corridor",
+          doors=doors)
+
+
+def eval_office() -> None:
+    """Evaluation only (never tuned on): an office with slanted walls at
+    45 degrees and steeper, doors off a corridor and between rooms, a
+    pillar and a table; every door driven through."""
+    c = Canvas(20.0, 14.0)
+    c.outline()
+    c.wall_x(5.5, 0.0, 20.0)                       # corridor y = 5.6 .. 7.6
+    c.wall_x(7.6, 0.0, 20.0)
+    c.wall_y(7.0, 0.0, 5.5)                        # lower rooms
+    c.wall_y(12.0, 7.7, 14.0)                      # upper rooms
+    c.line(0.1, 3.0, 3.0, 0.1)                     # slanted corner, lower left
+    c.line(13.0, 0.1, 15.5, 4.0)                   # a slanted screen, lower right
+    c.line(0.1, 11.0, 3.0, 13.9)                   # slanted corner, upper left
+    c.line(17.0, 7.7, 19.9, 9.8)                   # slanted corner, upper right
+    c.box(15.8, 10.8, 16.2, 11.2)                  # a pillar
+    c.box(17.0, 11.0, 18.0, 11.6)                  # a table
+    doors = [(3.0, 5.5, 3.9, 5.6), (9.0, 5.5, 9.9, 5.6), (5.0, 7.6, 5.9, 7.7),
+             (14.5, 7.6, 15.4, 7.7), (7.0, 2.0, 7.1, 2.9), (12.0, 11.0, 12.1, 11.9)]
+    route = [(1.0, 6.55), (3.45, 6.55), (3.45, 2.45), (9.0, 2.45), (11.5, 2.45), (11.5, 4.5),
+             (9.45, 4.5), (9.45, 6.55), (14.95, 6.55), (14.95, 9.5), (18.5, 9.5), (18.5, 12.5),
+             (13.5, 12.5), (13.5, 11.45), (5.45, 11.45), (5.45, 6.55), (1.0, 6.55)]
+    write("eval_office", c, route, "evaluation only: every room, every door, the slanted walls seen",
+          doors=doors)
 
 
 if __name__ == "__main__":
@@ -146,4 +200,6 @@ if __name__ == "__main__":
     office()
     tune_a()
     test_b()
+    eval_corridor()
+    eval_office()
     print("wrote", ", ".join(sorted(p.name for p in HERE.glob("*.yaml"))))
