@@ -37,6 +37,10 @@ void fw_world_free(fw_world *w);
 /* The occupancy gradient (Sobel, 3 x 3) at a cell: along a wall's normal,
  * pointing into the wall; (0, 0) for an isolated cell. */
 void fw_world_normal(const fw_world *w, int32_t cell, double *gx, double *gy);
+/* A wall's unit normal at a cell, from the principal axes of the occupied
+ * cells within two cells of it (a one-cell wall has no Sobel gradient);
+ * 0 where there is no one direction: a corner, a post, a blob. */
+int fw_world_wall_normal(const fw_world *w, int32_t cell, double *nx, double *ny);
 void fw_world_cell_centre(const fw_world *w, int32_t cell, double *x_m, double *y_m);
 /* Distance from (x, y) along (dx, dy) to the first occupied cell after
  * leaving the occupied cells the march starts in (within two cells), or
@@ -88,7 +92,8 @@ void fw_real_preset(fw_real_params *p);
  * or without it. */
 typedef struct {
     fw_real_params p;
-    fw_rng rng;
+    fw_rng rng;                     /* a fixed number of draws per sensor and frame */
+    fw_rng escape_rng;              /* one draw per reflecting cell of a ping */
     double p_enter, p_stay;         /* the streak chain's transitions */
     uint8_t in_streak[SM_MAX_SENSORS];
     float bias_m[SM_MAX_SENSORS];
@@ -97,11 +102,13 @@ typedef struct {
 /* 0, or -1 with a message for parameters out of range. */
 int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
                  uint64_t seed, char *err, size_t err_len);
-/* A ping met cell `cell` at d_m (noise_m is its range noise): the
- * reading after specular escape and multipath, +inf for no echo. */
-float fw_real_echo(fw_real_state *st, const fw_world *w, const sm_pose *sensor_pose,
-                   int32_t cell, double d_m, double noise_m, float z_max_m,
-                   double u_escape, double u_multipath);
+/* 1 if a ping reflected by `cell` mirrors away instead of echoing: more
+ * likely the further the beam is off the wall's normal. u is uniform. */
+int fw_real_escapes(const fw_real_state *st, const fw_world *w, const sm_pose *sensor_pose,
+                    int32_t cell, double u);
+/* The extra path of a ping mirrored by `cell` to the surface its mirror
+ * ray meets within max_m, and back the same way; +inf if none. */
+double fw_real_mirror_m(const fw_world *w, const sm_pose *sensor_pose, int32_t cell, double max_m);
 /* The frame's own pings in, the readings out: streaks, dropouts,
  * cross-talk, bias and quantisation. */
 void fw_real_frame(fw_real_state *st, const sm_rig *rig, const float *own_m,

@@ -10,8 +10,8 @@ static const double PI = 3.14159265358979323846;
 void fw_real_preset(fw_real_params *p)
 {
     const double deg = PI / 180.0;
-    p->escape_mid_rad = 50.0 * deg;
-    p->escape_width_rad = 6.0 * deg;
+    p->escape_mid_rad = 20.0 * deg;
+    p->escape_width_rad = 3.0 * deg;
     p->multipath = 0.2;
     p->crosstalk = 0.003;
     p->dropout = 0.002;
@@ -47,6 +47,7 @@ int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
     }
     st->p = *p;
     fw_rng_seed(&st->rng, seed * 0x94D049BB133111EBull + 13u);
+    fw_rng_seed(&st->escape_rng, seed * 0xBF58476D1CE4E5B9ull + 29u);
     /* The two-state chain: leave a streak with 1/L per frame, enter one so
      * that the stationary share of streak frames is f. */
     st->p_stay = 1.0 - 1.0 / p->streak_frames;
@@ -72,38 +73,46 @@ int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
     return 0;
 }
 
-float fw_real_echo(fw_real_state *st, const fw_world *w, const sm_pose *sp,
-                   int32_t cell, double d_m, double noise_m, float z_max_m,
-                   double u_escape, double u_multipath)
+/* Beam direction and wall normal at a cell, both unit; 0 if either is
+ * undefined (an isolated cell, or the sensor inside it). */
+static int geometry(const fw_world *w, const sm_pose *sp, int32_t cell, double u[2], double n[2],
+                    double *cx, double *cy)
+{
+    double dx, dy, d;
+    if (!fw_world_wall_normal(w, cell, &n[0], &n[1]))
+        return 0;
+    fw_world_cell_centre(w, cell, cx, cy);
+    dx = *cx - (double)sp->x_m;
+    dy = *cy - (double)sp->y_m;
+    d = hypot(dx, dy);
+    if (d == 0.0)
+        return 0;
+    u[0] = dx / d;
+    u[1] = dy / d;
+    return 1;
+}
+
+int fw_real_escapes(const fw_real_state *st, const fw_world *w, const sm_pose *sp,
+                    int32_t cell, double u_draw)
 {
     const fw_real_params *p = &st->p;
-    double gx, gy, cx, cy, dx, dy, g, d, z = d_m + noise_m;
-    fw_world_normal(w, cell, &gx, &gy);
-    fw_world_cell_centre(w, cell, &cx, &cy);
-    dx = cx - (double)sp->x_m;
-    dy = cy - (double)sp->y_m;
-    g = hypot(gx, gy);
-    d = hypot(dx, dy);
-    if (g > 0.0 && d > 0.0) {
-        double c = fabs(gx * dx + gy * dy) / (g * d);
-        double incidence = acos(c < 1.0 ? c : 1.0);
-        double p_escape = p->escape_width_rad > 0.0
-            ? 1.0 / (1.0 + exp(-(incidence - p->escape_mid_rad) / p->escape_width_rad))
-            : (double)(incidence > p->escape_mid_rad);
-        if (u_escape < p_escape) {
-            /* Mirrored: it comes back only via a second surface, along
-             * the reflected ray, as a reading longer than the wall. */
-            double ux = dx / d, uy = dy / d, nx = gx / g, ny = gy / g, un = ux * nx + uy * ny;
-            double d2 = fw_world_march(w, cx, cy, ux - 2.0 * un * nx, uy - 2.0 * un * ny,
-                                       (double)z_max_m - d_m);
-            if (!(u_multipath < p->multipath) || !isfinite(d2))
-                return INFINITY;
-            z += d2;
-        }
-    }
-    if (z < 0.0)
-        z = 0.0;
-    return z < (double)z_max_m ? (float)z : INFINITY;
+    double u[2], n[2], cx, cy, c, incidence;
+    if (!geometry(w, sp, cell, u, n, &cx, &cy))
+        return 0;               /* a post or a corner cell: diffuse, it echoes */
+    c = fabs(u[0] * n[0] + u[1] * n[1]);
+    incidence = acos(c < 1.0 ? c : 1.0);
+    if (p->escape_width_rad > 0.0)
+        return u_draw < 1.0 / (1.0 + exp(-(incidence - p->escape_mid_rad) / p->escape_width_rad));
+    return incidence > p->escape_mid_rad;
+}
+
+double fw_real_mirror_m(const fw_world *w, const sm_pose *sp, int32_t cell, double max_m)
+{
+    double u[2], n[2], cx, cy, un;
+    if (!geometry(w, sp, cell, u, n, &cx, &cy) || !(max_m > 0.0))
+        return INFINITY;
+    un = u[0] * n[0] + u[1] * n[1];
+    return fw_world_march(w, cx, cy, u[0] - 2.0 * un * n[0], u[1] - 2.0 * un * n[1], max_m);
 }
 
 void fw_real_frame(fw_real_state *st, const sm_rig *rig, const float *own_m,

@@ -25,6 +25,34 @@ static int grazing(const fw_world *w, int32_t cell, double sx, double sy, double
     return fabs(gx * dx + gy * dy) / (g * d) < cos(max_rad);
 }
 
+/* The realistic ping: as the paper's, but a reflecting cell seen far off
+ * its normal mirrors its part of the beam away and the walk goes on; the
+ * first mirrored part may come back via a second surface (multipath),
+ * and the earlier of that and a direct echo is heard. */
+static float real_ping(const fw_world *w, const sm_sensor *s, const sm_pose *sp,
+                       const fw_sonar_model *model, fw_rng *rng, fw_real_state *real,
+                       const sm_workspace *ws, int n, double u_multipath)
+{
+    double z = INFINITY, noise;
+    int i, mirrored = 0;
+    for (i = 0; i < n; i++) {
+        double d = (double)ws->dist_m[i];
+        if (!w->occupied[ws->cell[i]] || !(fw_rng_uniform(rng) < (double)ws->p_hit[i]))
+            continue;
+        noise = (double)model->sigma_m * fw_rng_normal(rng);
+        if (fw_real_escapes(real, w, sp, ws->cell[i], fw_rng_uniform(&real->escape_rng))) {
+            if (!mirrored++ && u_multipath < real->p.multipath)
+                z = d + noise + fw_real_mirror_m(w, sp, ws->cell[i], (double)s->z_max_m - d);
+            continue;
+        }
+        z = fmin(z, d + noise);
+        break;
+    }
+    if (z < 0.0)
+        z = 0.0;
+    return z < (double)s->z_max_m ? (float)z : INFINITY;
+}
+
 void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
                      const fw_sonar_model *model, fw_rng *rng, fw_rng *fault_rng,
                      fw_real_state *real, sm_workspace *ws, float *ranges_m)
@@ -34,7 +62,7 @@ void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
     for (k = 0; k < rig->n_sensors; k++) {
         sm_sensor s = rig->sensor[k];
         sm_pose sp;
-        double u_escape = 0.0, u_multipath = 0.0;
+        double u_multipath = 0.0;
         int n, j;
         ranges_m[k] = INFINITY;
         s.p_max = model->p_max;
@@ -42,7 +70,6 @@ void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
         if (real) {
             /* A fixed number of draws per sensor and frame: turning one
              * effect off does not shift another's stream. */
-            u_escape = fw_rng_uniform(&real->rng);
             u_multipath = fw_rng_uniform(&real->rng);
             for (j = 0; j < 4; j++)
                 u_frame[k][j] = fw_rng_uniform(&real->rng);
@@ -50,17 +77,15 @@ void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
         if (sm_sensor_world_pose(&s, pose, &sp) != SM_OK)
             continue;
         n = sm_cone_rasterize(&w->grid, &s, &sp, ws);
+        if (real) {
+            ranges_m[k] = real_ping(w, &s, &sp, model, rng, real, ws, n, u_multipath);
+            n = 0;
+        }
         for (i = 0; i < n; i++) {
             if (!w->occupied[ws->cell[i]])
                 continue;
             if (fw_rng_uniform(rng) < (double)ws->p_hit[i]) {
-                double noise = (double)model->sigma_m * fw_rng_normal(rng);
-                double z = (double)ws->dist_m[i] + noise;
-                if (real) {
-                    ranges_m[k] = fw_real_echo(real, w, &sp, ws->cell[i], (double)ws->dist_m[i],
-                                               noise, s.z_max_m, u_escape, u_multipath);
-                    break;
-                }
+                double z = (double)ws->dist_m[i] + (double)model->sigma_m * fw_rng_normal(rng);
                 if (model->specular_rad > 0.0f &&
                     grazing(w, ws->cell[i], (double)sp.x_m, (double)sp.y_m, (double)model->specular_rad))
                     break;  /* mirrored away: no echo */

@@ -235,3 +235,34 @@ double fw_world_march(const fw_world *w, double x_m, double y_m, double dx, doub
     }
     return INFINITY;
 }
+
+int fw_world_wall_normal(const fw_world *w, int32_t cell, double *nx, double *ny)
+{
+    const int R = 2;                /* a 5 x 5 window: a one-cell wall is a line in it */
+    int32_t c0 = cell % w->width, r0 = cell / w->width;
+    double n = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, a, b, h, l1, l2, th;
+    int dc, dr;
+    for (dr = -R; dr <= R; dr++)
+        for (dc = -R; dc <= R; dc++)
+            if (occ_at(w, c0 + dc, r0 + dr)) {
+                n += 1;
+                sx += dc;
+                sy += dr;
+                sxx += dc * dc;
+                syy += dr * dr;
+                sxy += dc * dr;
+            }
+    if (n < 3)
+        return 0;
+    a = sxx / n - (sx / n) * (sx / n);
+    b = syy / n - (sy / n) * (sy / n);
+    h = sxy / n - (sx / n) * (sy / n);
+    l1 = 0.5 * (a + b) + sqrt(0.25 * (a - b) * (a - b) + h * h);
+    l2 = 0.5 * (a + b) - sqrt(0.25 * (a - b) * (a - b) + h * h);
+    if (!(l1 > 0.0) || l2 > 0.25 * l1)
+        return 0;                   /* a corner or a blob: no one direction */
+    th = 0.5 * atan2(2.0 * h, a - b);
+    *nx = -sin(th);
+    *ny = cos(th);
+    return 1;
+}

@@ -148,23 +148,24 @@ def office() -> None:
 def eval_corridor() -> None:
     """Evaluation only (never tuned on): a corridor like the real robot's
     (data/robond-corridor1): straight walls 0.9 m and 1.2 m either side of
-    the drive, 15 m long, four 0.9 m doors into rooms 1.9-2.6 m deep, a
-    recessed door and an end wall; driven out and back."""
-    c = Canvas(18.0, 7.0)
+    the drive, 15 m driven, five 0.9 m doors into rooms 1.9-2.6 m deep, one
+    of them recessed; the end wall 5 m past the turn, beyond the real
+    ring's reach, as the log's forward sonars suggest. Out and back."""
+    c = Canvas(22.0, 7.0)
     c.outline()
-    c.wall_x(2.0, 0.0, 18.0)                       # corridor y = 2.1 .. 4.2
-    c.wall_x(4.2, 0.0, 18.0)
-    c.wall_y(17.0, 2.1, 4.2)                       # the corridor's end
-    for x in (8.0, 13.0):                          # room partitions below
+    c.wall_x(2.0, 0.0, 22.0)                       # corridor y = 2.1 .. 4.2
+    c.wall_x(4.2, 0.0, 22.0)
+    c.wall_y(21.0, 2.1, 4.2)                       # the corridor's end
+    for x in (8.0, 13.0, 18.0):                    # room partitions below
         c.wall_y(x, 0.0, 2.0)
-    for x in (6.0, 11.5):                          # and above
+    for x in (6.0, 11.5, 17.5):                    # and above
         c.wall_y(x, 4.3, 7.0)
-    c.box(15.5, 4.3, 15.6, 4.8)                    # a recess for the last door above
+    c.box(15.5, 4.3, 15.6, 4.8)                    # a recess for a door above
     c.box(16.5, 4.3, 16.6, 4.8)
     c.wall_x(4.8, 15.5, 16.6)
-    doors = [(4.0, 2.0, 4.9, 2.1), (10.5, 2.0, 11.4, 2.1), (8.3, 4.2, 9.2, 4.3),
-             (15.6, 4.8, 16.5, 4.9)]
     c.door(15.6, 4.2, 16.5, 4.8)                   # the recess itself is open
+    doors = [(4.0, 2.0, 4.9, 2.1), (10.5, 2.0, 11.4, 2.1), (14.5, 2.0, 15.4, 2.1),
+             (8.3, 4.2, 9.2, 4.3), (15.6, 4.8, 16.5, 4.9)]
     route = [(1.0, 3.0), (16.0, 3.0), (16.0, 3.3), (1.0, 3.3)]
     write("eval_corridor", c, route, "evaluation only: out and back along a 2.1 m corridor",
           doors=doors)
