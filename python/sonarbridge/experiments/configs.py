@@ -1,5 +1,7 @@
 """A mapper configuration under test: method, library parameters, the
-mapper rig's p_hit and the map filter; and the tuning search spaces."""
+mapper rig's p_hit and the map filter; the tuning search spaces; and the
+scenarios they are scored in: the sonar conditions and the worlds kept
+for evaluation only."""
 from __future__ import annotations
 
 import math
@@ -11,6 +13,25 @@ import numpy as np
 from ..mapper import Mapper
 from ..rig import Rig
 from .truth import Truth
+
+
+# Sonar conditions: the firmware_sim options of each, and its title in RESULTS.md.
+SONAR_CONDITIONS: dict[str, list[str]] = {
+    "paper": [],
+    "hard": ["--specular-deg", "60", "--crosstalk", "0.02", "--dropout", "0.05"],
+    "realistic": ["--sonar", "realistic"],
+}
+SONAR_TITLES: dict[str, str] = {
+    "paper": "the paper's simulator",
+    "hard": "harder sonar: specular walls beyond 60° incidence, 2% cross-talk spikes, "
+            "5% dropped readings",
+    "realistic": "realistic sonar (firmware_sim --sonar realistic, docs/sonar.md): specular "
+                 "escape rising past 20° incidence with multipath, neighbour cross-talk, random "
+                 "and streak dropouts, 10 mm steps, per-sensor bias",
+}
+
+# Worlds never used for tuning or for choosing defaults: for final checks.
+EVAL_WORLDS: dict[str, str] = {"corridor": "eval_corridor", "office2": "eval_office"}
 
 
 @dataclass
@@ -90,4 +111,5 @@ def variant(base: Config, label: str, value: float) -> Config:
                   base.sigma_phi_rad, base.filt)
 
 
-__all__ = ["Config", "SPACES", "VARIANTS", "defaults", "search_samples", "variant"]
+__all__ = ["Config", "EVAL_WORLDS", "SONAR_CONDITIONS", "SONAR_TITLES", "SPACES", "VARIANTS",
+           "defaults", "search_samples", "variant"]

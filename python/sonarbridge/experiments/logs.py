@@ -8,12 +8,8 @@ from typing import Sequence
 
 from ..mapper import Mapper
 from ..protocol import Frame, NativeDecoder
+from .configs import SONAR_CONDITIONS
 
-# Harder sonar than the paper's simulator (firmware_sim options).
-SONAR_CONDITIONS: dict[str, list[str]] = {
-    "paper": [],
-    "hard": ["--specular-deg", "60", "--crosstalk", "0.02", "--dropout", "0.05"],
-}
 
 
 def record(fwsim: str, world_yaml: Path, seed: int, condition: str, out: Path,

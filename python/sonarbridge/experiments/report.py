@@ -5,6 +5,8 @@ from typing import Any
 
 import numpy as np
 
+from .configs import SONAR_TITLES
+
 # Score key -> (column header, format).
 COLUMNS: dict[str, tuple[str, str]] = {
     "mse": ("MSE (map)", ".4f"), "mse_reach": ("MSE (reachable)", ".4f"),
@@ -120,9 +122,7 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
     for m in ("fm", "ism"):
         t = tuning[m]
         lines.append(f"| {m} | {t['default_mse']:.4f} | {t['best_mse']:.4f} | {params_line(t['config'])} |")
-    for cond, title in (("paper", "the paper's simulator"),
-                        ("hard", "harder sonar: specular walls beyond 60° incidence, 2% cross-talk "
-                                 "spikes, 5% dropped readings")):
+    for cond, title in SONAR_TITLES.items():
         if cond not in scores:
             continue
         lines += ["", f"## Frozen parameters, {title}", ""]
