@@ -196,6 +196,26 @@ def eval_office() -> None:
           doors=doors)
 
 
+def eval_hall() -> None:
+    """Evaluation only (never tuned on): a hall whose long walls run 10 and
+    14 degrees off the drive, so the ring meets them at grazing angles
+    (specular for real sonar), three columns inside the loop, and a side
+    room behind a 0.9 m door with a table."""
+    c = Canvas(16.0, 12.0)
+    c.outline()
+    c.line(1.0, 1.8, 11.0, 3.5)                    # a long wall about 10 degrees off x
+    c.line(0.1, 10.0, 8.0, 11.9)                   # and one about 14 degrees off
+    c.wall_y(12.0, 0.0, 12.0)                      # the side room
+    for x in (2.8, 5.8, 8.8):                      # columns
+        c.box(x, 6.8, x + 0.4, 7.2)
+    c.box(13.0, 8.0, 13.6, 9.0)                    # a table in the side room
+    doors = [(12.0, 5.5, 12.1, 6.4)]
+    route = [(1.5, 4.5), (10.5, 4.5), (10.5, 5.95), (14.5, 5.95), (14.5, 10.5), (14.5, 1.5),
+             (14.5, 5.95), (10.5, 5.95), (10.5, 9.5), (1.5, 9.5), (1.5, 4.5)]
+    write("eval_hall", c, route, "evaluation only: round the columns, into the side room and back",
+          doors=doors)
+
+
 if __name__ == "__main__":
     doorway()
     office()
@@ -203,4 +223,5 @@ if __name__ == "__main__":
     test_b()
     eval_corridor()
     eval_office()
+    eval_hall()
     print("wrote", ", ".join(sorted(p.name for p in HERE.glob("*.yaml"))))

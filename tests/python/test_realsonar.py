@@ -275,3 +275,17 @@ def test_bad_sonar_options_are_refused_in_one_line(tmp, args, message):
                        capture_output=True, text=True, timeout=30)
     assert p.returncode != 0
     assert message in p.stderr
+
+
+def test_the_experiments_record_the_realistic_condition(tmp):
+    """The experiments' 'realistic' condition is firmware_sim's realistic
+    sonar: 10 mm steps and, on the doorway world, more lost readings than
+    the paper's sonar (measured over the whole route: 0.34 against 0.00)."""
+    from sonarbridge.experiments.configs import SONAR_CONDITIONS
+    from sonarbridge.experiments.logs import record
+    assert "realistic" in SONAR_CONDITIONS and "paper" in SONAR_CONDITIONS
+    w = ROOT / "worlds" / "doorway.yaml"
+    real = np.array([f.range_mm for f in decode(record(FWSIM, w, 1, "realistic", tmp / "r.log", 300))])
+    paper = np.array([f.range_mm for f in decode(record(FWSIM, w, 1, "paper", tmp / "p.log", 300))])
+    assert np.all(real[real != NO_ECHO] % 10 == 0)
+    assert np.mean(real == NO_ECHO) > np.mean(paper == NO_ECHO) + 0.1

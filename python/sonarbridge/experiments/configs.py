@@ -31,7 +31,8 @@ SONAR_TITLES: dict[str, str] = {
 }
 
 # Worlds never used for tuning or for choosing defaults: for final checks.
-EVAL_WORLDS: dict[str, str] = {"corridor": "eval_corridor", "office2": "eval_office"}
+EVAL_WORLDS: dict[str, str] = {"corridor": "eval_corridor", "office2": "eval_office",
+                               "hall": "eval_hall"}
 
 
 @dataclass
