@@ -41,6 +41,12 @@ int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
         snprintf(err, err_len, "streaks need a fraction in [0, 1) and a mean length >= 1 frame");
         return -1;
     }
+    if (p->streak_fraction > p->streak_frames / (p->streak_frames + 1.0)) {
+        /* p_enter below would pass 1: streaks that short cannot fill that share */
+        snprintf(err, err_len, "a streak share of %g needs streaks of at least %g frames",
+                 p->streak_fraction, p->streak_fraction / (1.0 - p->streak_fraction));
+        return -1;
+    }
     if (!(p->quantum_m >= 0.0 && p->quantum_m <= 1.0) || !(p->bias_sd_m >= 0.0 && p->bias_sd_m <= 1.0)) {
         snprintf(err, err_len, "quantum and bias must lie in [0, 1] m");
         return -1;

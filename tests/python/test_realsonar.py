@@ -268,6 +268,7 @@ def test_bias_is_fixed_per_sensor_and_drawn_per_seed(tmp):
     (["--sonar", "sonic"], "paper or realistic"),
     (["--sonar", "realistic", "--streak-fraction", "1"], "streaks"),
     (["--sonar", "realistic", "--escape-deg", "95"], "[0, 90]"),
+    (["--sonar", "realistic", "--streak-fraction", "0.9", "--streak-frames", "2"], "at least 9 frames"),
 ])
 def test_bad_sonar_options_are_refused_in_one_line(tmp, args, message):
     p = subprocess.run([FWSIM, "--world", str(ROOT / "worlds" / "doorway.yaml"), "--fast",
