@@ -20,6 +20,9 @@ pose_like = st.tuples(st.one_of(st.floats(-3, 13), any_float),
                       st.one_of(st.floats(-10, 10), any_float))
 
 
+WORLD_MAX_M = 262144 * 0.1   # sonarmap.h's world range at 0.1 m cells
+
+
 @pytest.mark.parametrize("method", ["fm", "ism"])
 @settings(max_examples=60, deadline=None)
 @given(frames=st.lists(st.tuples(pose_like, st.lists(range_like, min_size=10, max_size=13)),
@@ -37,11 +40,15 @@ def test_no_input_poisons_the_map(method, frames):
         except sb.SonarmapError:
             assert m.stats.rejected == rejected + 1
             assert np.array_equal(m.logits(), before), "a refused frame changed the map"
-            bad_pose = not all(math.isfinite(v) for v in pose)
+            # Beyond the world range (sonarmap.h: SM_WORLD_MAX_CELLS cells,
+            # here at 0.1 m) for the robot, or for a sensor 0.25 m from it.
+            bad_pose = (not all(math.isfinite(v) for v in pose) or
+                        max(abs(pose[0]), abs(pose[1])) > WORLD_MAX_M - 0.25)
             bad_range = any(math.isnan(r) or r < 0 for r in ranges)
             assert bad_pose or bad_range or len(ranges) != 12
         else:
             assert all(math.isfinite(v) for v in pose) and len(ranges) == 12
+            assert max(abs(pose[0]), abs(pose[1])) <= WORLD_MAX_M
             assert not any(math.isnan(r) or r < 0 for r in ranges), "a bad range was accepted"
         cells = m.logits()
         assert np.isfinite(cells).all()
