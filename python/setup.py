@@ -2,7 +2,7 @@
 from setuptools import setup
 
 setup(
-    packages=["sonarbridge", "sonarbridge.experiments"],
+    packages=["sonarbridge", "sonarbridge.experiments", "sonarbridge.importers"],
     package_data={"sonarbridge": ["rigs/*.toml"]},
     cffi_modules=["sonarbridge/_build_ffi.py:ffibuilder"],
 )

@@ -1,6 +1,7 @@
 """The sonar ring: sensor mounts and p_hit models, from code or TOML."""
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from dataclasses import dataclass, fields, replace
@@ -135,6 +136,15 @@ class Rig:
     def with_sensors(self, **changes: float) -> "Rig":
         """The same rig with fields changed on every sensor."""
         return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name)
+
+    def to_toml(self, comment: str = "") -> str:
+        """The rig as a TOML file that ``from_toml`` reads back exactly:
+        every field of every sensor, floats written in full."""
+        head = [f"# {comment}"] if comment else []
+        lines = [*head, f"name = {json.dumps(self.name)}"]
+        for s in self.sensors:
+            lines += ["", "[[sensor]]"] + [f"{f.name} = {getattr(s, f.name)!r}" for f in fields(Sensor)]
+        return "\n".join(lines) + "\n"
 
     def to_c(self) -> Any:
         c = ffi.new("sm_rig *")

@@ -1,0 +1,213 @@
+"""python -m sonarbridge import FORMAT ... -o LOG: recorded sonar data in,
+a native byte log out (the frames of docs/protocol.md, the bytes
+``--replay`` reads), plus the rig beside it as LOG's stem + ``.rig.toml``.
+
+Each format is a plug-in module (``PLUGINS``, the one registry) that parses
+its files and yields ``Record``s; this module validates, encodes, counts,
+shows progress and turns malformed input into one line naming the file and
+the line or byte offset. docs/importers.md describes every format.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Protocol, Sequence
+
+from ..errors import SonarmapError
+from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
+from ..rig import Rig
+
+# Format name -> plug-in module (imported on use: rosbags loads only for bags).
+PLUGINS: dict[str, str] = {
+    "robond": ".robond",
+    "csv": ".csvlog",
+    # "carmen": ".carmen",
+    # "rosbag": ".rosbag",
+}
+
+MAX_RANGE_MM = NO_ECHO_MM - 1      # longest range a frame carries
+_INT32 = 2 ** 31 - 1
+
+
+class ImportFailed(Exception):
+    """Malformed or unusable input; the message is one line for people,
+    starting with the file and the line (``FILE:LINE:``) or byte offset."""
+
+
+@dataclass(frozen=True, slots=True)
+class Record:
+    """One ring firing: seconds on the source's clock, the robot pose
+    (x_m, y_m, theta_rad) in the odometry frame, one range per rig sensor
+    in metres (+inf: no echo, REP-117; -inf: closer than z_min), and where
+    it came from (``FILE:LINE``) for error messages."""
+
+    t_s: float
+    pose: tuple[float, float, float]
+    ranges_m: tuple[float, ...]
+    where: str
+
+
+@dataclass
+class Recording:
+    """What a plug-in hands over: the rig the ranges follow, the records
+    (a lazy iterator), their count if known (for the progress bar), and
+    whether the rig's geometry came from the source itself."""
+
+    rig: Rig
+    records: Iterable[Record]
+    total: int | None = None
+    geometry_from_source: bool = False
+
+
+class Plugin(Protocol):
+    HELP: str
+
+    def add_arguments(self, ap: argparse.ArgumentParser) -> None: ...
+    def open(self, args: argparse.Namespace) -> Recording: ...
+
+
+def plugin(name: str) -> Plugin:
+    try:
+        return importlib.import_module(PLUGINS[name], __name__)  # type: ignore[return-value]
+    except KeyError:
+        raise ImportFailed(f"unknown format {name!r}; known: {', '.join(PLUGINS)}") from None
+
+
+def rig_path(log: str | Path) -> Path:
+    """Where the rig of a log goes: corridor.log -> corridor.rig.toml."""
+    log = Path(log)
+    return log.with_name(log.stem + ".rig.toml")
+
+
+def load_rig(name: str) -> Rig:
+    """--rig: a shipped rig name or a TOML path; a bad file is an ImportFailed."""
+    try:
+        return Rig.named(name)
+    except SonarmapError as exc:
+        raise ImportFailed(f"--rig {name}: {exc}") from None
+
+
+def to_frame(seq: int, rec: Record, rig: Rig) -> Frame:
+    """The native frame of a record: millimetres, microradians in
+    [-pi, pi), microseconds; no echo (+inf or >= the sensor's z_max) as
+    0xFFFF. Raises ImportFailed naming rec.where on a value a frame cannot
+    carry or the mapper would refuse."""
+    if len(rec.ranges_m) != len(rig):
+        raise ImportFailed(f"{rec.where}: {len(rec.ranges_m)} ranges for a {len(rig)}-sensor rig")
+    if not (math.isfinite(rec.t_s) and 0 <= rec.t_s < 1.8e13):
+        raise ImportFailed(f"{rec.where}: timestamp {rec.t_s!r} s is not a time")
+    x, y, th = rec.pose
+    if not all(math.isfinite(v) for v in rec.pose):
+        raise ImportFailed(f"{rec.where}: pose {rec.pose} is not finite")
+    x_mm, y_mm = round(x * 1e3), round(y * 1e3)
+    if max(abs(x_mm), abs(y_mm)) > _INT32:
+        raise ImportFailed(f"{rec.where}: pose {x:.1f}, {y:.1f} m is beyond a frame's +-2147 km")
+    th_urad = round((th + math.pi) % (2 * math.pi) * 1e6 - math.pi * 1e6)
+    mm = []
+    for k, (r, s) in enumerate(zip(rec.ranges_m, rig.sensors)):
+        if math.isnan(r) or (r < 0 and r != -math.inf):
+            raise ImportFailed(f"{rec.where}: sensor {k} range {r!r} m is not a reading")
+        if r >= s.z_max_m:
+            mm.append(NO_ECHO_MM)
+        elif r == -math.inf:
+            mm.append(round(s.z_min_m * 1e3))        # REP-117: too close to measure
+        else:
+            mm.append(min(round(r * 1e3), MAX_RANGE_MM))
+    return Frame(seq, round(rec.t_s * 1e6), x_mm, y_mm, th_urad, FLAG_POSE_VALID, tuple(mm))
+
+
+@dataclass
+class Summary:
+    frames: int = 0
+    readings: int = 0
+    no_echo: int = 0
+    t_first_s: float = math.nan
+    t_last_s: float = math.nan
+
+
+def write_log(rec: Recording, out: Path, progress: bool | None = None, desc: str = "import") -> Summary:
+    """Encodes every record into `out` (atomically: a failed import leaves
+    no partial log) and returns the counts. Refuses a recording with no
+    frame. progress: None = a tqdm bar on a terminal only."""
+    from tqdm import tqdm
+    summary = Summary()
+    folder = out.absolute().parent
+    if not folder.is_dir():
+        raise ImportFailed(f"-o {out}: folder {folder} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=folder)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)      # as open() would have made it
+    try:
+        with os.fdopen(fd, "wb") as f:
+            bar = tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
+                       file=sys.stderr, disable=None if progress is None else not progress)
+            for r in bar:
+                frame = to_frame(summary.frames, r, rec.rig)
+                f.write(encode(frame))
+                if summary.frames == 0:
+                    summary.t_first_s = r.t_s
+                summary.t_last_s = r.t_s
+                summary.frames += 1
+                summary.readings += len(frame.range_mm)
+                summary.no_echo += frame.range_mm.count(NO_ECHO_MM)
+            bar.close()
+        if summary.frames == 0:
+            raise ImportFailed("the input holds no complete frame: nothing imported")
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return summary
+
+
+def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path]:
+    """Runs plug-in `name` on parsed arguments; writes args.out and its rig."""
+    rec = plugin(name).open(args)
+    out = Path(args.out)
+    summary = write_log(rec, out, desc=name)
+    rp = rig_path(out)
+    rp.write_text(rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
+                                          + ("geometry from the source" if rec.geometry_from_source
+                                             else "the --rig given")))
+    return summary, rp
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m sonarbridge import", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
+    sub = ap.add_subparsers(dest="format", required=True, metavar="FORMAT")
+    for name in PLUGINS:
+        p = plugin(name)
+        sp = sub.add_parser(name, help=p.HELP, description=p.HELP)
+        p.add_arguments(sp)
+        sp.add_argument("-o", "--out", required=True, metavar="LOG",
+                        help="native byte log to write (its rig goes to LOG's stem + .rig.toml)")
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        summary, rp = import_to(args.format, args)
+    except (ImportFailed, SonarmapError, OSError) as exc:
+        if args.traceback:
+            raise
+        text = f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and exc.filename else str(exc)
+        print(f"sonarbridge import: {text}", file=sys.stderr)
+        return 1
+    share = 100 * summary.no_echo / max(summary.readings, 1)
+    print(f"sonarbridge import: {summary.frames} frames over {summary.t_last_s - summary.t_first_s:.1f} s, "
+          f"{summary.readings} readings, {summary.no_echo} no echo ({share:.0f} %) -> {args.out}, rig {rp}")
+    return 0
+
+
+__all__ = ["ImportFailed", "PLUGINS", "Record", "Recording", "import_to", "main", "rig_path",
+           "to_frame", "write_log"]

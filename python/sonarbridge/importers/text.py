@@ -1,0 +1,46 @@
+"""Line-oriented text logs: lines and numbers, with FILE:LINE errors."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from . import ImportFailed
+
+
+def read_lines(path: str | Path, comment: str = "#", sep: str | None = None) -> list[tuple[str, list[str]]]:
+    """(where, fields) of every non-blank line not starting with `comment`,
+    where = ``FILE:LINE``; fields split on `sep` (None: whitespace). Undecodable bytes are an ImportFailed at their line."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ImportFailed(f"{path}: {exc.strerror}") from None
+    out = []
+    for n, raw in enumerate(data.splitlines(), 1):
+        try:
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ImportFailed(f"{path}:{n}: not text (byte {exc.start + 1} of the line)") from None
+        if "\x00" in line:
+            raise ImportFailed(f"{path}:{n}: not text (a NUL byte)")
+        fields = [f.strip() for f in line.split(sep)] if sep and line.strip() else line.split()
+        if fields and not fields[0].startswith(comment):
+            out.append((f"{path}:{n}", fields))
+    return out
+
+
+def number(token: str, where: str, what: str) -> float:
+    """A finite float, or an ImportFailed naming `what` at `where`."""
+    try:
+        v = float(token)
+    except ValueError:
+        raise ImportFailed(f"{where}: {what} {token!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ImportFailed(f"{where}: {what} {token!r} is not finite")
+    return v
+
+
+def need_fields(fields: list[str], count: int, where: str, layout: str) -> None:
+    if len(fields) != count:
+        raise ImportFailed(f"{where}: {len(fields)} fields, expected {count} ({layout}): "
+                           "truncated or garbled")

@@ -1,0 +1,144 @@
+"""Importers: recorded formats in, native logs out. Each test writes its
+own small input files; the expected frames are worked out here from the
+format's definition, not read back from the importer."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sonarbridge as sb
+from sonarbridge import importers
+from sonarbridge.__main__ import main as cli
+from sonarbridge.protocol import FLAG_POSE_VALID, NO_ECHO_MM, NativeDecoder
+
+# Three frames of a RoboND log: standing, then moving and turning through
+# 3590 (= -1 degree). Range 5010 is the log's no-echo value.
+POSES = "1000 0 0 0\n1500 0 0 0\n2000 250 -40 3590\n"
+MEAS = ("1000 5110 1190 2320 2360 5110 5110 2160 1190\n"
+        "1500 5110 1190 2320 2360 5110 5110 2160 1190\n"
+        "2000 1000 4990 5000 170 300 5010 2160 1210\n")
+
+
+def write(tmp: Path, name: str, text: str | bytes) -> str:
+    p = tmp / name
+    p.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return str(p)
+
+
+def decode(log: Path) -> list:
+    dec = NativeDecoder()
+    frames = dec.feed(log.read_bytes())
+    assert dec.stats.crc_errors == dec.stats.bad_headers == dec.stats.bytes_discarded == 0
+    return frames
+
+
+def robond(tmp: Path, poses: str | bytes = POSES, meas: str | bytes = MEAS, *extra: str) -> tuple[int, Path]:
+    log = tmp / "corridor.log"
+    rc = importers.main(["robond", write(tmp, "poses.txt", poses), write(tmp, "measurement.txt", meas),
+                         "--rig", "robond8", "-o", str(log), *extra])
+    return rc, log
+
+
+def test_robond_frames_follow_the_format(tmp_path):
+    rc, log = robond(tmp_path)
+    assert rc == 0
+    frames = decode(log)
+    assert [f.seq for f in frames] == [0, 1, 2]
+    assert [f.timestamp_us for f in frames] == [1_000_000, 1_500_000, 2_000_000]
+    assert all(f.flags == FLAG_POSE_VALID for f in frames)
+    last = frames[2]
+    assert (last.x_mm, last.y_mm) == (250, -40)
+    assert last.theta_urad == round(math.radians(-1.0) * 1e6)          # 3590 tenths = -1 degree
+    # >= 5000 mm is no echo; 4990 and 170 (= z_min) are echoes, kept to the mm.
+    assert last.range_mm == (1000, 4990, NO_ECHO_MM, 170, 300, NO_ECHO_MM, 2160, 1210)
+    assert frames[0].range_mm[0] == NO_ECHO_MM and frames[0].range_mm[1] == 1190
+
+
+def test_robond_rig_file_is_written_and_reads_back(tmp_path):
+    rc, log = robond(tmp_path)
+    assert rc == 0
+    rig = sb.Rig.from_toml(tmp_path / "corridor.rig.toml")
+    yaws = [round(math.degrees(s.yaw_rad), 6) for s in rig.sensors]
+    assert yaws == [-90, -37.5, -22.5, -7.5, 7.5, 22.5, 37.5, 90]        # the README's column order
+    assert {(s.z_min_m, s.z_max_m) for s in rig.sensors} == {(0.17, 5.0)}
+    assert rig.sensors == sb.Rig.named("robond8").sensors
+
+
+def test_robond_replays_to_the_map_of_its_frames(tmp_path):
+    rc, log = robond(tmp_path)
+    assert rc == 0
+    out = tmp_path / "map.pgm"
+    assert cli(["--replay", str(log), "--rig", str(tmp_path / "corridor.rig.toml"), "--map-size", "20x20",
+                "--out", str(out), "--save-every", "0"]) == 0
+    # The same frames fed to a mapper by hand, quantised as docs/protocol.md says.
+    m = sb.Mapper(20, 20, 0.1, (-10, -10), sb.Rig.named("robond8"))
+    theta = [0.0, 0.0, round(math.radians(-1.0) * 1e6) * 1e-6]
+    for (line, th) in zip(MEAS.splitlines(), theta):
+        t, *mm = (int(v) for v in line.split())
+        pose = (0.0, 0.0, 0.0) if t < 2000 else (0.25, -0.04, th)
+        m.update(pose, [math.inf if r >= 5000 else r * 1e-3 for r in mm])
+    got = sb.load_map(tmp_path / "map.yaml").probability
+    want = sb.load_map(m.save(tmp_path / "want.pgm")[1]).probability
+    assert m.stats.frames == 3 and np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("poses,meas,needle", [
+    (POSES, MEAS.rsplit("\n", 2)[0] + "\n", "measurement.txt:2: ends after 2 frames"),
+    (POSES, MEAS[:-12] + "\n", "measurement.txt:3: 7 fields, expected 9"),
+    (POSES.replace("250", "2x0"), MEAS, "poses.txt:3: x_mm '2x0' is not a number"),
+    (POSES, MEAS.replace("2320", "nan", 1), "measurement.txt:1: range 3 'nan' is not finite"),
+    (POSES, MEAS.replace("1190", "-5", 1), "measurement.txt:1: range 2 is negative"),
+    (POSES.replace("1500", "1600"), MEAS, "measurement.txt:2: timestamp 1500 differs"),
+    (POSES, b"1000 5110 \xff\xfe 2320\n", "measurement.txt:1: not text"),
+    ("", "", "no complete frame"),
+])
+def test_robond_refuses_bad_input_in_one_line(tmp_path, capsys, poses, meas, needle):
+    rc, log = robond(tmp_path, poses, meas)
+    err = capsys.readouterr().err
+    assert rc == 1 and needle in err and err.count("\n") == 1
+    assert sorted(os.listdir(tmp_path)) == ["measurement.txt", "poses.txt"]   # no partial log left
+
+
+def test_cli_import_error_is_one_line_without_traceback(tmp_path):
+    meas = write(tmp_path, "m.txt", MEAS[:40])
+    run = subprocess.run([sys.executable, "-m", "sonarbridge", "import", "robond",
+                          write(tmp_path, "p.txt", POSES), meas, "-o", str(tmp_path / "x.log")],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 1 and "Traceback" not in run.stderr
+    assert run.stderr.startswith("sonarbridge import: ") and run.stderr.count("\n") == 1
+    assert "m.txt:1" in run.stderr
+
+
+def test_to_frame_edges():
+    rig = sb.Rig.named("robond8")
+    rec = importers.Record(1.25, (1.0, -2.0, 1.5 * math.pi), (math.inf, -math.inf, 5.0, 4.9994, 0.3, 0.3, 0.3, 70.0), "x:1")
+    f = importers.to_frame(7, rec, rig)
+    assert f.theta_urad == round(-0.5 * math.pi * 1e6)            # wrapped into [-pi, pi)
+    assert f.range_mm[:4] == (NO_ECHO_MM, 170, NO_ECHO_MM, 4999)   # -inf: z_min (REP-117); z_max: none
+    assert f.range_mm[7] == NO_ECHO_MM and f.timestamp_us == 1_250_000
+    for bad in ((math.nan,) + (1.0,) * 7, (-0.5,) + (1.0,) * 7, (1.0,) * 7):
+        with pytest.raises(importers.ImportFailed, match="^x:1: "):
+            importers.to_frame(0, importers.Record(0.0, (0.0, 0.0, 0.0), bad, "x:1"), rig)
+    with pytest.raises(importers.ImportFailed, match="not finite"):
+        importers.to_frame(0, importers.Record(0.0, (math.nan, 0.0, 0.0), (1.0,) * 8, "x:1"), rig)
+
+
+def test_csv_with_header_degrees_and_millimetres(tmp_path):
+    rig = tmp_path / "two.toml"
+    rig.write_text('name = "two"\n[defaults]\nz_max_m = 3.0\ncone_deg = 30\n'
+                   '[[sensor]]\nx_m = 0.1\ny_m = 0.0\nyaw_deg = 0\n[[sensor]]\nx_m = 0.0\ny_m = 0.1\nyaw_deg = 90\n')
+    csv = write(tmp_path, "log.csv", "t,x,y,theta,r1,r2\n0.5,1000,2000,90,1500,\n0.6,1010,2000,-90,inf,3000\n")
+    log = tmp_path / "csv.log"
+    assert importers.main(["csv", csv, "--rig", str(rig), "--degrees", "--millimetres", "-o", str(log)]) == 0
+    f0, f1 = decode(log)
+    assert (f0.timestamp_us, f0.x_mm, f0.y_mm, f0.theta_urad) == (500_000, 1000, 2000, round(math.pi / 2 * 1e6))
+    assert f0.range_mm == (1500, NO_ECHO_MM) and f1.range_mm == (NO_ECHO_MM, NO_ECHO_MM)
+    assert f1.theta_urad == round(-math.pi / 2 * 1e6)
+    bad = write(tmp_path, "bad.csv", "0.5,1,2,0,1.5\n")
+    assert importers.main(["csv", bad, "--rig", str(rig), "-o", str(log)]) == 1
