@@ -44,6 +44,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--quick", action="store_true",
                     help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning or variants"
                          " (uses --params or <out>/tuned.json or the library defaults)")
+    real = ap.add_argument_group("a real log, no ground truth (docs/evaluation.md, Real logs)")
+    real.add_argument("--real-log", metavar="DIR", help="RoboND folder or native LOG: score it, nothing else")
+    real.add_argument("--rig", help="its rig [robond8, or LOG's .rig.toml]")
     return ap.parse_args(argv)
 
 
@@ -89,6 +92,9 @@ def load_tuned(path: Path | None) -> tuple[dict[str, Config], dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.real_log:
+        from .reallog import main as real_log_main
+        return real_log_main(args)
     t0 = time.monotonic()
     out, worlds_dir = Path(args.out), Path(args.worlds)
     out.mkdir(parents=True, exist_ok=True)

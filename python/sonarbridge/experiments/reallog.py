@@ -1,0 +1,298 @@
+"""A real log, no ground truth: leave-one-sensor-out range prediction, the
+side-wall test and its evidence ceiling (definitions in docs/evaluation.md,
+"Real logs"). ``python -m sonarbridge.experiments --real-log DIR``."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import SonarmapError
+from ..importers import ImportFailed, plugin, to_frame
+from ..mapio import png_bytes, to_pixels
+from ..mapper import Mapper
+from ..protocol import Frame, NativeDecoder, encode
+from ..rig import Rig
+from .metrics import THRESHOLD
+
+RESOLUTION_M = 0.1
+INTERIOR_MARGIN_M = 0.3     # beam interior ends this far before the echo
+ARC_HALF_WIDTH_M = RESOLUTION_M   # an echo arc: cone cells within one cell of the range
+SIDE_TOLERANCE_RAD = math.radians(1.0)
+SCALE = 4                   # picture pixels per cell side
+
+
+@dataclass(frozen=True)
+class RealLog:
+    name: str
+    frames: tuple[Frame, ...]
+    rig: Rig
+
+
+def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
+    """A RoboND folder (poses.txt + measurement.txt; rig robond8 unless
+    given) or a native LOG file with its LOG.rig.toml (or --rig). Frames go
+    through the importer's encoder and the native decoder, so they carry
+    exactly what ``--replay`` would map."""
+    path = Path(folder)
+    if not path.exists():
+        raise ImportFailed(f"{path}: no such folder or log")
+    if path.is_dir():
+        args = argparse.Namespace(poses=str(path / "poses.txt"),
+                                  measurements=str(path / "measurement.txt"), rig=rig or "robond8")
+        rec = plugin("robond").open(args)
+        data = b"".join(encode(to_frame(i, r, rec.rig)) for i, r in enumerate(rec.records))
+        rig_obj = rec.rig
+    else:
+        from ..importers import load_rig, rig_path
+        rig_obj = load_rig(rig or str(rig_path(path)))
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise ImportFailed(f"{path}: {exc.strerror}") from None
+    dec = NativeDecoder()
+    frames = tuple(f for f in dec.feed(data) if f.pose_valid)
+    if not frames:
+        raise ImportFailed(f"{path}: no frame with a pose")
+    return RealLog(path.name, frames, rig_obj)
+
+
+def grid_geometry(log: RealLog, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
+    """Width, height, origin: the route's box grown by the longest range + 1 m."""
+    xy = np.array([f.pose[:2] for f in log.frames])
+    reach = max(s.z_max_m for s in log.rig.sensors) + 1.0
+    lo, hi = xy.min(axis=0) - reach, xy.max(axis=0) + reach
+    cols, rows = np.ceil((hi - lo) / resolution_m)
+    return float(cols * resolution_m), float(rows * resolution_m), (float(lo[0]), float(lo[1]))
+
+
+def blank_map(log: RealLog, method: str, params: dict[str, float],
+              resolution_m: float = RESOLUTION_M) -> Mapper:
+    width, height, origin = grid_geometry(log, resolution_m)
+    return Mapper(width, height, resolution_m, origin, log.rig, method=method, **params)
+
+
+def build_map(log: RealLog, method: str, params: dict[str, float], sensors: Sequence[int],
+              resolution_m: float = RESOLUTION_M) -> Mapper:
+    """A map from the readings of `sensors` only (indices into the rig)."""
+    m = blank_map(log, method, params, resolution_m)
+    idx = list(sensors)
+    for f in log.frames:
+        r = f.ranges_m
+        m.update_subset(f.pose, idx, [r[k] for k in idx])
+    return m
+
+
+def first_occupied(p_flat: np.ndarray, cells: np.ndarray, dist: np.ndarray,
+                   threshold: float = THRESHOLD) -> float:
+    """The cone ray cast: distance of the nearest cone cell with p >
+    threshold, no p_hit weighting; +inf if none."""
+    hit = p_flat[cells] > threshold
+    return float(dist[np.argmax(hit)]) if hit.any() else math.inf
+
+
+def side_sensors(rig: Rig) -> list[int]:
+    """The perpendicular sonars: yaw +-90 degrees (within 1 degree)."""
+    return [k for k, s in enumerate(rig.sensors)
+            if abs(abs(math.remainder(s.yaw_rad, 2 * math.pi)) - math.pi / 2) < SIDE_TOLERANCE_RAD]
+
+
+def leave_one_out(log: RealLog, method: str, params: dict[str, float]) -> dict[str, Any]:
+    """Each sensor predicted by cone ray cast on the map of all others;
+    a no-echo reading and a cast that meets no occupied cell both count
+    as z_max. Absolute errors in metres, per sensor and combined."""
+    n = len(log.rig)
+    per_sensor: list[dict[str, float]] = []
+    all_err: list[float] = []
+    echo_err: list[float] = []
+    for k in range(n):
+        m = build_map(log, method, params, [j for j in range(n) if j != k])
+        p = m.probability().ravel()
+        z_max = log.rig.sensors[k].z_max_m
+        err, err_echo = [], []
+        for f in log.frames:
+            cells, dist, _ = m.cone_cells(f.pose, k)
+            z = min(f.ranges_m[k], z_max)
+            e = abs(min(first_occupied(p, cells, dist), z_max) - z)
+            err.append(e)
+            if z < z_max:
+                err_echo.append(e)
+        per_sensor.append({"mean_m": float(np.mean(err)), "median_m": float(np.median(err)),
+                           "echo_mean_m": float(np.mean(err_echo)) if err_echo else math.nan,
+                           "echoes": len(err_echo)})
+        all_err += err
+        echo_err += err_echo
+    return {"mean_m": float(np.mean(all_err)), "median_m": float(np.median(all_err)),
+            "echo_mean_m": float(np.mean(echo_err)), "echo_median_m": float(np.median(echo_err)),
+            "readings": len(all_err), "echoes": len(echo_err), "per_sensor": per_sensor}
+
+
+@dataclass
+class SideWall:
+    """The reference of the side-wall test, independent of the method."""
+
+    side: list[int]
+    others: list[int]
+    points_rc: np.ndarray      # (n, 2) row, col of every side echo on the map
+    interior: np.ndarray       # flat cell indices strictly inside the side beams
+    arcs: np.ndarray           # bool (rows, cols): cells on an echo arc of the others
+    shape: tuple[int, int]
+
+
+def near(mask: np.ndarray, rc: np.ndarray) -> np.ndarray:
+    """Per (row, col): is `mask` true at it or at one of its 8 neighbours."""
+    padded = np.pad(mask, 1)
+    return np.any([padded[rc[:, 0] + 1 + dr, rc[:, 1] + 1 + dc]
+                   for dr in (-1, 0, 1) for dc in (-1, 0, 1)], axis=0)
+
+
+def side_wall_reference(log: RealLog, probe: Mapper) -> SideWall:
+    """Side echoes as world points (sensor pose + z along the beam axis),
+    the side beams' interiors (cone cells with d < z - INTERIOR_MARGIN_M)
+    and the others' echo arcs (|d - z| <= ARC_HALF_WIDTH_M). `probe` is
+    any mapper on the evaluation grid (only its rasteriser is used)."""
+    side = side_sensors(log.rig)
+    if not side:
+        raise ImportFailed(f"rig {log.rig.name!r} has no sensor at +-90 degrees: no side-wall test")
+    others = [k for k in range(len(log.rig)) if k not in side]
+    rows, cols = probe.shape
+    points, interior = [], []
+    arcs = np.zeros(rows * cols, bool)
+    for f in log.frames:
+        x, y, th = f.pose
+        for k, z in enumerate(f.ranges_m):
+            s = log.rig.sensors[k]
+            if not z < s.z_max_m:
+                continue
+            cells, dist, _ = probe.cone_cells(f.pose, k)
+            if k in side:
+                sx = x + s.x_m * math.cos(th) - s.y_m * math.sin(th)
+                sy = y + s.x_m * math.sin(th) + s.y_m * math.cos(th)
+                rc = probe.world_to_cell(sx + z * math.cos(th + s.yaw_rad), sy + z * math.sin(th + s.yaw_rad))
+                if rc is not None:
+                    points.append(rc)
+                interior.append(cells[dist < z - INTERIOR_MARGIN_M])
+            else:
+                arcs[cells[np.abs(dist - z) <= ARC_HALF_WIDTH_M]] = True
+    pts = np.array(points, np.int64).reshape(-1, 2)
+    inside = np.unique(np.concatenate(interior)) if interior else np.zeros(0, np.int64)
+    return SideWall(side, others, pts, inside, arcs.reshape(rows, cols), (rows, cols))
+
+
+def side_wall_scores(ref: SideWall, probability: np.ndarray) -> dict[str, Any]:
+    """Wall recall: share of reference points with p > THRESHOLD at their
+    cell or a neighbour (per point, and per distinct cell); free beam
+    interiors: share of interior cells with p <= THRESHOLD."""
+    occ = probability > THRESHOLD
+    hit = near(occ, ref.points_rc)
+    cells = np.unique(ref.points_rc, axis=0)
+    return {"wall_recall": float(hit.mean()), "wall_recall_cells": float(near(occ, cells).mean()),
+            "wall_recall_exact": float(occ[ref.points_rc[:, 0], ref.points_rc[:, 1]].mean()),
+            "interior_free": float(1.0 - occ.ravel()[ref.interior].mean()),
+            "points": int(len(ref.points_rc)), "cells": int(len(cells)),
+            "interior_cells": int(ref.interior.size)}
+
+
+def ceiling(ref: SideWall) -> dict[str, float]:
+    """Share of reference points with an echo arc of the other sonars at
+    their cell or a neighbour: what any map of those sonars could hold."""
+    cells = np.unique(ref.points_rc, axis=0)
+    return {"points": float(near(ref.arcs, ref.points_rc).mean()), "cells": float(near(ref.arcs, cells).mean())}
+
+
+def picture(path: Path, log: RealLog, full: Mapper, six: Mapper, ref: SideWall) -> Path:
+    """All-sensor map | map without the side sonars, its reference points
+    green where the map holds them, red where not; the route in blue."""
+    rows = full.shape[0]
+    panels = []
+    for m, mark in ((full, False), (six, True)):
+        p = m.probability()
+        img = np.repeat(to_pixels(p)[:, :, None], 3, axis=2)
+        for f in log.frames:
+            rc = m.world_to_cell(*f.pose[:2])
+            if rc is not None:
+                img[rows - 1 - rc[0], rc[1]] = (40, 80, 230)
+        if mark:
+            hit = near(p > THRESHOLD, ref.points_rc)
+            img[rows - 1 - ref.points_rc[:, 0], ref.points_rc[:, 1]] = np.where(
+                hit[:, None], np.array([20, 170, 40], np.uint8), np.array([230, 30, 30], np.uint8))
+        panels.append(img)
+    gap = np.full((rows, 2, 3), 255, np.uint8)
+    big = np.kron(np.concatenate([panels[0], gap, panels[1]], axis=1), np.ones((SCALE, SCALE, 1), np.uint8))
+    path.write_bytes(png_bytes(big))
+    return path
+
+
+def load_params(path: str | None) -> dict[str, dict[str, float]]:
+    """Mapper keywords per method: {} (library defaults), a JSON
+    {"fm": {...}, "ism": {...}}, or the experiments' tuned.json."""
+    if path is None:
+        return {"fm": {}, "ism": {}}
+    try:
+        d = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--params {path}: {exc}") from None
+    if "tuning" in d:
+        return {m: dict(d["tuning"][m]["config"]["params"]) for m in ("fm", "ism")}
+    return {m: dict(d.get(m, {})) for m in ("fm", "ism")}
+
+
+def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None) -> dict[str, Any]:
+    """Every score of both methods; with `out`, the pictures too."""
+    t0 = time.monotonic()
+    n = len(log.rig)
+    probe = blank_map(log, "fm", {})
+    ref = side_wall_reference(log, probe)
+    result: dict[str, Any] = {
+        "log": log.name, "frames": len(log.frames), "rig": log.rig.name, "sensors": n,
+        "side_sensors": ref.side, "resolution_m": RESOLUTION_M, "threshold": THRESHOLD,
+        "interior_margin_m": INTERIOR_MARGIN_M, "arc_half_width_m": ARC_HALF_WIDTH_M,
+        "ceiling": ceiling(ref), "methods": {}}
+    for method in ("fm", "ism"):
+        full = build_map(log, method, params[method], range(n))
+        six = build_map(log, method, params[method], ref.others)
+        result["methods"][method] = {"params": full.params, "leave_one_out": leave_one_out(log, method, params[method]),
+                                     "side_wall": side_wall_scores(ref, six.probability())}
+        if out is not None:
+            picture(out / f"reallog_{method}.png", log, full, six, ref)
+    result["elapsed_s"] = time.monotonic() - t0
+    return result
+
+
+def summary_lines(r: dict[str, Any]) -> list[str]:
+    c = r["ceiling"]
+    lines = [f"{r['log']}: {r['frames']} frames, rig {r['rig']}, side sonars {r['side_sensors']}; "
+             f"evidence ceiling {100 * c['points']:.0f} % of side echoes ({100 * c['cells']:.0f} % of their cells)"]
+    for m, s in r["methods"].items():
+        loo, sw = s["leave_one_out"], s["side_wall"]
+        lines.append(f"  {m}: leave-one-out |error| mean {loo['mean_m']:.2f} m, median {loo['median_m']:.2f} m "
+                     f"(echoes only {loo['echo_mean_m']:.2f} m); wall recall {100 * sw['wall_recall']:.0f} % "
+                     f"({100 * sw['wall_recall_cells']:.0f} % of cells), beam interiors free "
+                     f"{100 * sw['interior_free']:.1f} %")
+    return lines
+
+
+def main(args: argparse.Namespace) -> int:
+    """--real-log DIR [--rig RIG] [--params P.json] [--out DIR]: writes
+    reallog.json and reallog_{fm,ism}.png to --out."""
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        log = load_real_log(args.real_log, args.rig)
+        result = evaluate(log, load_params(args.params), out)
+    except (ImportFailed, SonarmapError, OSError, ValueError, KeyError, TypeError) as exc:
+        # A bad folder, rig or --params file: one line, as every CLI here.
+        print(f"sonarbridge.experiments: {exc}", file=sys.stderr)
+        return 1
+    (out / "reallog.json").write_text(json.dumps(result, indent=1) + "\n")
+    print("\n".join(summary_lines(result)))
+    print(f"sonarbridge.experiments: real log scored in {result['elapsed_s']:.1f} s; wrote {out}/reallog.json, "
+          f"reallog_fm.png, reallog_ism.png")
+    return 0

@@ -1,0 +1,114 @@
+"""The real-log evaluation (docs/evaluation.md, Real logs) on logs whose
+answer follows from their geometry: the tests write them."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sonarbridge as sb
+from sonarbridge.experiments import reallog
+from sonarbridge.experiments.__main__ import main as experiments
+from sonarbridge.importers import Record, Recording, rig_path, write_log
+
+YAWS = (-90, -37.5, -22.5, -7.5, 7.5, 22.5, 37.5, 90)       # robond8, 20 degree cones
+HALF_WIDTH_M, STEP_M, FRAMES = 1.2, 0.15, 40
+
+
+def corridor(folder: Path) -> Path:
+    """A RoboND log of a straight drive along +x between walls at y = +-1.2 m:
+    each sonar reads its nearest wall point inside its cone (off-axis by up to
+    10 degrees), 5110 (no echo) past 5 m."""
+    folder.mkdir()
+    poses, meas = [], []
+    for i in range(FRAMES):
+        t = 1000 + 100 * i
+        poses.append(f"{t} {round(i * STEP_M * 1000)} 0 0")
+        r = [HALF_WIDTH_M / min(1.0, math.sin(math.radians(abs(y) + 10))) for y in YAWS]
+        meas.append(f"{t} " + " ".join(str(round(1000 * v)) if v < 5 else "5110" for v in r))
+    (folder / "poses.txt").write_text("\n".join(poses) + "\n")
+    (folder / "measurement.txt").write_text("\n".join(meas) + "\n")
+    return folder
+
+
+def wall_ahead(tmp: Path, readings_m: tuple[float, ...]) -> reallog.RealLog:
+    """Three sonars side by side at one pose facing a wall ahead, 30 frames.
+    The wall is put at a cell centre (2.05 m): on a cell boundary the forward
+    model shares the echo between two cells, neither above 0.7."""
+    rig = tmp / "three.toml"
+    rig.write_text('name = "three"\n[defaults]\ncone_deg = 20\nz_min_m = 0.1\nz_max_m = 5.0\n'
+                   + "".join(f"[[sensor]]\nx_m = 0.0\ny_m = {y}\nyaw_deg = 0\n" for y in (-0.1, 0.0, 0.1)))
+    rig_obj = sb.Rig.from_toml(rig)
+    log = tmp / "wall.log"
+    write_log(Recording(rig_obj, [Record(0.1 * i, (0.0, 0.0, 0.0), readings_m, f"t:{i}") for i in range(30)]),
+              log, progress=False)
+    rig_path(log).write_text(rig_obj.to_toml())
+    return reallog.load_real_log(log, None)
+
+
+def test_side_sensors_of_robond8():
+    assert reallog.side_sensors(sb.Rig.named("robond8")) == [0, 7]
+
+
+def test_cast_takes_the_nearest_cell_above_the_threshold():
+    p = np.array([0.1, 0.75, 0.9, 0.2], np.float32)
+    cells = np.array([0, 3, 2, 1])                 # beam order: nearest first
+    dist = np.array([0.5, 0.6, 0.7, 0.8], np.float32)
+    assert reallog.first_occupied(p, cells, dist) == pytest.approx(0.7)     # cell 2 (0.9), not cell 1
+    assert reallog.first_occupied(p, cells[:2], dist[:2]) == math.inf
+
+
+@pytest.mark.parametrize("method", ["fm", "ism"])
+def test_leave_one_out_predicts_an_agreeing_sensor(tmp_path, method):
+    agree = reallog.leave_one_out(wall_ahead(tmp_path, (2.05, 2.05, 2.05)), method, {})
+    assert agree["readings"] == 90 and agree["mean_m"] <= 0.15
+    # The middle sonar now claims 3.05 m: predicted from the others' wall
+    # at 2.05 m, it is off by 1 m (the outer two, predicted through the
+    # middle's contradicting readings, are not asserted).
+    odd = reallog.leave_one_out(wall_ahead(tmp_path, (2.05, 3.05, 2.05)), method, {})
+    assert odd["per_sensor"][1]["mean_m"] == pytest.approx(1.0, abs=0.15)
+
+
+def test_side_wall_scores_against_hand_made_maps(tmp_path):
+    log = reallog.load_real_log(corridor(tmp_path / "c"), None)
+    probe = reallog.blank_map(log, "fm", {})
+    ref = reallog.side_wall_reference(log, probe)
+    assert ref.side == [0, 7] and len(ref.points_rc) == 2 * FRAMES
+    rows, cols = probe.shape
+    y = probe.origin[1] + (np.arange(rows) + 0.5) * probe.resolution       # cell centres
+    walls = np.repeat((np.abs(np.abs(y) - HALF_WIDTH_M) < 0.1)[:, None], cols, axis=1).astype(np.float32)
+    s = reallog.side_wall_scores(ref, walls)
+    assert s["wall_recall"] == 1.0 and s["interior_free"] == 1.0
+    middle = np.repeat((np.abs(y) < 0.1)[:, None], cols, axis=1).astype(np.float32)
+    s = reallog.side_wall_scores(ref, middle)
+    assert s["wall_recall"] == 0.0 and s["interior_free"] < 1.0
+
+
+def test_ceiling_follows_the_geometry(tmp_path):
+    # The 37.5-degree sonars meet the wall first at their cone's outer edge,
+    # 1.2 / tan(47.5 deg) = 1.10 m ahead of the robot: the first 1.1 m of
+    # wall beside the route (less one cell of tolerance) is in no echo arc.
+    log = reallog.load_real_log(corridor(tmp_path / "c"), None)
+    ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
+    route_m = (FRAMES - 1) * STEP_M
+    expect = 1 - (HALF_WIDTH_M / math.tan(math.radians(47.5)) - 0.1) / route_m
+    assert reallog.ceiling(ref)["points"] == pytest.approx(expect, abs=0.05)
+
+
+def test_cli_writes_json_and_pictures(tmp_path, capsys):
+    out = tmp_path / "out"
+    params = tmp_path / "p.json"
+    params.write_text(json.dumps({"ism": {"l_occ": 0.6}}))
+    assert experiments(["--real-log", str(corridor(tmp_path / "c")), "--out", str(out),
+                        "--params", str(params)]) == 0
+    r = json.loads((out / "reallog.json").read_text())
+    assert r["frames"] == FRAMES and set(r["methods"]) == {"fm", "ism"}
+    assert r["methods"]["ism"]["params"]["l_occ"] == pytest.approx(0.6)
+    for m in ("fm", "ism"):
+        s = r["methods"][m]
+        assert 0 <= s["side_wall"]["wall_recall"] <= 1 and s["leave_one_out"]["readings"] == 8 * FRAMES
+        assert (out / f"reallog_{m}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "evidence ceiling" in capsys.readouterr().out
