@@ -142,3 +142,52 @@ def test_csv_with_header_degrees_and_millimetres(tmp_path):
     assert f1.theta_urad == round(-math.pi / 2 * 1e6)
     bad = write(tmp_path, "bad.csv", "0.5,1,2,0,1.5\n")
     assert importers.main(["csv", bad, "--rig", str(rig), "-o", str(log)]) == 1
+
+
+CARMEN = """# CARMEN Logfile
+# file format is one message per line
+PARAM robot_use_sonar on 0.0 host 0.0
+ODOM 0.000 0.000 3.100000 0 0 0 100.0 host 100.01
+SONAR 0.5236 2 1.50 6.00 0.200 0.100 0.000000 -0.200 0.000 -1.570796 100.25 host 100.3
+ODOM 1.000 2.000 -3.100000 0 0 0 101.0 host 101.01
+SONAR 0.5236 2 0.75 2.25 0.200 0.100 0.000000 -0.200 0.000 -1.570796 100.5 host 101.1
+SONAR 0.5236 2 0.75 2.25 0.200 0.100 0.000000 -0.200 0.000 -1.570796 101.5 host 101.6
+"""
+
+
+def test_carmen_interpolates_odometry_and_takes_the_rig_from_the_line(tmp_path, capsys):
+    log = tmp_path / "c.log"
+    assert importers.main(["carmen", write(tmp_path, "run.clf", CARMEN), "-o", str(log)]) == 0
+    f0, f1 = decode(log)                     # the SONAR at 101.5 s is past the last ODOM
+    assert "left out 1" in capsys.readouterr().out
+    # 100.25 s is a quarter of the way from the first ODOM to the second; the
+    # heading turns +0.083 rad through pi (3.1 -> -3.1 is not a 6.2 rad turn).
+    assert (f0.x_mm, f0.y_mm, f0.timestamp_us) == (250, 500, 100_250_000)
+    assert f0.theta_urad == round((3.1 + 0.25 * (2 * math.pi - 6.2)) * 1e6)
+    assert abs(f1.theta_urad) == round(math.pi * 1e6) and (f1.x_mm, f1.y_mm) == (500, 1000)
+    assert f0.range_mm == (1500, NO_ECHO_MM) and f1.range_mm == (750, 2250)   # 6 m > --z-max 5
+    rig = sb.Rig.from_toml(tmp_path / "c.rig.toml")
+    assert [(s.x_m, s.y_m, s.yaw_rad) for s in rig.sensors] == [(0.2, 0.1, 0.0), (-0.2, 0.0, -1.570796)]
+    assert {s.cone_rad for s in rig.sensors} == {0.5236} and rig.sensors[0].z_max_m == 5.0
+
+
+@pytest.mark.parametrize("text,needle", [
+    (CARMEN[:-30], "run.clf:8: SONAR line with 10 fields for 2 sonars (expected 14)"),
+    (CARMEN.replace("0.75 2.25", "0.75 2.2.5", 1), "run.clf:7: range 2 '2.2.5' is not a number"),
+    (CARMEN.replace("ODOM 1.000 2.000 -3.100000 0 0 0", "ODOM 1.000 2.000 -3.100000 0 0"), "run.clf:6: ODOM line"),
+    (CARMEN.replace("SONAR 0.5236 2 0.75 2.25 0.200", "SONAR 0.5236 2 0.75 2.25 0.300", 1), "geometry changed"),
+    ("ODOM 0 0 0 0 0 0 1 h 1\n", "no SONAR line"),
+])
+def test_carmen_refuses_bad_lines(tmp_path, capsys, text, needle):
+    rc = importers.main(["carmen", write(tmp_path, "run.clf", text), "-o", str(tmp_path / "c.log")])
+    err = capsys.readouterr().err
+    assert rc == 1 and needle in err and err.count("\n") == 1
+
+
+def test_carmen_gzipped_and_truncated_gzip(tmp_path, capsys):
+    import gzip
+    data = gzip.compress(CARMEN.encode())
+    assert importers.main(["carmen", write(tmp_path, "a.log.gz", data), "-o", str(tmp_path / "a.log")]) == 0
+    assert len(decode(tmp_path / "a.log")) == 2
+    assert importers.main(["carmen", write(tmp_path, "b.log.gz", data[:-20]), "-o", str(tmp_path / "b.log")]) == 1
+    assert "b.log.gz: the gzip stream ends early" in capsys.readouterr().err

@@ -15,7 +15,7 @@ import math
 import os
 import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Protocol, Sequence
 
@@ -27,7 +27,7 @@ from ..rig import Rig
 PLUGINS: dict[str, str] = {
     "robond": ".robond",
     "csv": ".csvlog",
-    # "carmen": ".carmen",
+    "carmen": ".carmen",
     # "rosbag": ".rosbag",
 }
 
@@ -57,12 +57,15 @@ class Record:
 class Recording:
     """What a plug-in hands over: the rig the ranges follow, the records
     (a lazy iterator), their count if known (for the progress bar), and
-    whether the rig's geometry came from the source itself."""
+    whether the rig's geometry came from the source itself; `dropped`
+    counts what the plug-in left out (filled as the records are read)."""
 
     rig: Rig
     records: Iterable[Record]
     total: int | None = None
     geometry_from_source: bool = False
+    dropped: dict[str, int] = field(default_factory=dict)   # what was left out, and why
+    note: str = ""          # for the rig file's header (e.g. which source id is which sensor)
 
 
 class Plugin(Protocol):
@@ -167,16 +170,16 @@ def write_log(rec: Recording, out: Path, progress: bool | None = None, desc: str
     return summary
 
 
-def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path]:
+def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[str, int]]:
     """Runs plug-in `name` on parsed arguments; writes args.out and its rig."""
     rec = plugin(name).open(args)
     out = Path(args.out)
     summary = write_log(rec, out, desc=name)
     rp = rig_path(out)
+    origin = "geometry from the source" if rec.geometry_from_source else "the --rig given"
     rp.write_text(rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
-                                          + ("geometry from the source" if rec.geometry_from_source
-                                             else "the --rig given")))
-    return summary, rp
+                                          f"{origin}{'; ' + rec.note if rec.note else ''}"))
+    return summary, rp, rec.dropped
 
 
 def parser() -> argparse.ArgumentParser:
@@ -196,7 +199,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        summary, rp = import_to(args.format, args)
+        summary, rp, dropped = import_to(args.format, args)
     except (ImportFailed, SonarmapError, OSError) as exc:
         if args.traceback:
             raise
@@ -206,6 +209,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     share = 100 * summary.no_echo / max(summary.readings, 1)
     print(f"sonarbridge import: {summary.frames} frames over {summary.t_last_s - summary.t_first_s:.1f} s, "
           f"{summary.readings} readings, {summary.no_echo} no echo ({share:.0f} %) -> {args.out}, rig {rp}")
+    for why, count in dropped.items():
+        print(f"sonarbridge import: left out {count}: {why}")
     return 0
 
 

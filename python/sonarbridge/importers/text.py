@@ -1,7 +1,9 @@
 """Line-oriented text logs: lines and numbers, with FILE:LINE errors."""
 from __future__ import annotations
 
+import gzip
 import math
+import zlib
 from pathlib import Path
 
 from . import ImportFailed
@@ -13,8 +15,12 @@ def read_lines(path: str | Path, comment: str = "#", sep: str | None = None) -> 
     path = Path(path)
     try:
         data = path.read_bytes()
+        if path.suffix == ".gz":
+            data = gzip.decompress(data)
     except OSError as exc:
-        raise ImportFailed(f"{path}: {exc.strerror}") from None
+        raise ImportFailed(f"{path}: {exc.strerror or exc}") from None
+    except (EOFError, zlib.error):
+        raise ImportFailed(f"{path}: the gzip stream ends early: truncated") from None
     out = []
     for n, raw in enumerate(data.splitlines(), 1):
         try:
