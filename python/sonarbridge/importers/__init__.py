@@ -28,7 +28,7 @@ PLUGINS: dict[str, str] = {
     "robond": ".robond",
     "csv": ".csvlog",
     "carmen": ".carmen",
-    # "rosbag": ".rosbag",
+    "rosbag": ".rosbag",
 }
 
 MAX_RANGE_MM = NO_ECHO_MM - 1      # longest range a frame carries
