@@ -191,3 +191,24 @@ def test_carmen_gzipped_and_truncated_gzip(tmp_path, capsys):
     assert len(decode(tmp_path / "a.log")) == 2
     assert importers.main(["carmen", write(tmp_path, "b.log.gz", data[:-20]), "-o", str(tmp_path / "b.log")]) == 1
     assert "b.log.gz: the gzip stream ends early" in capsys.readouterr().err
+
+
+from hypothesis import HealthCheck, given, settings   # noqa: E402
+from hypothesis import strategies as st               # noqa: E402
+
+TOKENS = st.sampled_from(["ODOM", "SONAR", "PARAM", "2", "0.5", "-1", "nan", "inf", "1e999", "x", "3", "0",
+                          "host", "1.5", "-3.2", "\xff", ""])
+LINES = st.lists(st.lists(TOKENS, max_size=16).map(" ".join), max_size=8).map("\n".join)
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(poses=st.one_of(LINES, st.binary(max_size=200)), meas=st.one_of(LINES, st.binary(max_size=200)),
+       carmen=st.one_of(LINES, st.binary(max_size=200)))
+def test_text_importers_never_raise_on_garbage(tmp_path, capsys, poses, meas, carmen):
+    """Whatever the bytes, the answer is a log (0) or one line (1)."""
+    rc = [robond(tmp_path, poses.encode() if isinstance(poses, str) else poses,
+                 meas.encode() if isinstance(meas, str) else meas)[0],
+          importers.main(["carmen", write(tmp_path, "g.clf", carmen), "-o", str(tmp_path / "g.log")]),
+          importers.main(["csv", write(tmp_path, "g.csv", meas), "--rig", "robond8", "-o", str(tmp_path / "h.log")])]
+    err = capsys.readouterr().err
+    assert all(r in (0, 1) for r in rc) and err.count("\n") == rc.count(1)

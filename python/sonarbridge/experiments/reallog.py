@@ -15,7 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import SonarmapError
-from ..importers import ImportFailed, plugin, to_frame
+from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
 from ..mapio import png_bytes, to_pixels
 from ..mapper import Mapper
 from ..protocol import Frame, NativeDecoder, encode
@@ -51,7 +51,6 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
         data = b"".join(encode(to_frame(i, r, rec.rig)) for i, r in enumerate(rec.records))
         rig_obj = rec.rig
     else:
-        from ..importers import load_rig, rig_path
         rig_obj = load_rig(rig or str(rig_path(path)))
         try:
             data = path.read_bytes()
