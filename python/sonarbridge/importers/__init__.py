@@ -149,18 +149,17 @@ def write_log(rec: Recording, out: Path, progress: bool | None = None, desc: str
     os.chmod(tmp, 0o666 & ~umask)      # as open() would have made it
     try:
         with os.fdopen(fd, "wb") as f:
-            bar = tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
-                       file=sys.stderr, disable=None if progress is None else not progress)
-            for r in bar:
-                frame = to_frame(summary.frames, r, rec.rig)
-                f.write(encode(frame))
-                if summary.frames == 0:
-                    summary.t_first_s = r.t_s
-                summary.t_last_s = r.t_s
-                summary.frames += 1
-                summary.readings += len(frame.range_mm)
-                summary.no_echo += frame.range_mm.count(NO_ECHO_MM)
-            bar.close()
+            with tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
+                      file=sys.stderr, disable=None if progress is None else not progress) as bar:
+                for r in bar:
+                    frame = to_frame(summary.frames, r, rec.rig)
+                    f.write(encode(frame))
+                    if summary.frames == 0:
+                        summary.t_first_s = r.t_s
+                    summary.t_last_s = r.t_s
+                    summary.frames += 1
+                    summary.readings += len(frame.range_mm)
+                    summary.no_echo += frame.range_mm.count(NO_ECHO_MM)
         if summary.frames == 0:
             raise ImportFailed("the input holds no complete frame: nothing imported")
         os.replace(tmp, out)
