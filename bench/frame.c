@@ -34,6 +34,9 @@ int main(int argc, char **argv)
     method = strcmp(argv[1], "fm") == 0 ? SM_METHOD_FM : SM_METHOD_ISM;
     sm_rig_paper12(&rig);
     sm_params_default(&params, method);
+    /* The same frame from one pose FRAMES times: the cost of an update,
+     * not of the motion gate that would skip all but the first. */
+    params.min_travel_m = params.min_turn_rad = 0.0f;
     rc = sm_mapper_init(&m, cells, SIDE * SIDE, SIDE, SIDE, 0.1f, 0.0f, 0.0f,
                         &rig, &params, &ws);
     for (f = 0; f < FRAMES && rc == SM_OK; f++)

@@ -25,6 +25,8 @@ static int set_field(sm_sensor *s, const char *key, double v)
     else if (!strcmp(key, "sigma_phi_rad")) s->sigma_phi_rad = (float)v;
     else if (!strcmp(key, "sigma_phi_deg")) s->sigma_phi_rad = (float)(v * deg);
     else if (!strcmp(key, "falloff_per_m")) s->falloff_per_m = (float)v;
+    else if (!strcmp(key, "p_miss")) s->p_miss = (float)v;
+    else if (!strcmp(key, "p_random")) s->p_random = (float)v;
     else return 0;
     return 1;
 }

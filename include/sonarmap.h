@@ -83,7 +83,8 @@ typedef enum sm_status {
     SM_ERR_CONE_ANGLE   =  -7, /* cone angle <= 0 or > pi, or not finite */
     SM_ERR_Z_RANGE      =  -8, /* z_min < 0, or z_max <= z_min, or not finite */
     SM_ERR_CONE_TOO_BIG =  -9, /* cone may hold more than SM_MAX_CONE_CELLS */
-    SM_ERR_P_HIT        = -10, /* p_hit model outside (0, 1], sigma < 1e-6 */
+    SM_ERR_P_HIT        = -10, /* sensor model: p_hit outside (0, 1], sigma < 1e-6,
+                                  or failure probabilities out of range */
     SM_ERR_PARAM        = -11, /* mapper parameter invalid */
     SM_ERR_POSE         = -12, /* pose has a NaN or an infinity */
     SM_ERR_READING      = -13, /* range is NaN or negative */
@@ -149,7 +150,11 @@ int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out);
 
 /* One sonar transducer. The chance that an occupied cell at bearing phi
  * off the axis and distance d reflects the beam is
- *     p_hit = p_max * exp(-phi^2 / (2 sigma_phi^2)) * exp(-falloff * d). */
+ *     p_hit = p_max * exp(-phi^2 / (2 sigma_phi^2)) * exp(-falloff * d).
+ * Failure modes of the forward model (docs/model.md): a reading is a
+ * no-echo regardless of the cone with probability p_miss (dropout,
+ * specular escape), uniform over [z_min, z_max) with probability p_random
+ * (cross-talk, spikes), and follows the cone model otherwise. */
 typedef struct sm_sensor {
     float x_m;             /* mount position in the robot frame (x forward) */
     float y_m;             /* mount position in the robot frame (y left) */
@@ -160,6 +165,8 @@ typedef struct sm_sensor {
     float p_max;           /* p_hit on the axis, in (0, 1] */
     float sigma_phi_rad;   /* angular width of p_hit, >= 1e-6 */
     float falloff_per_m;   /* range falloff rate of p_hit, >= 0 (0 = none) */
+    float p_miss;          /* no-echo probability, in [0, 1) */
+    float p_random;        /* random-reading probability, >= 0, p_miss + p_random < 1 */
 } sm_sensor;
 
 typedef struct sm_rig {
@@ -170,12 +177,13 @@ typedef struct sm_rig {
 /* Fills `rig` with the default ring `paper12`: 12 sensors every 30 degrees
  * on a 0.25 m circle facing outwards, 90 degree cones, 0.1-3 m, as the
  * paper's experiments (its Fig. 3 is not in the text; this is our reading);
- * p_hit (tuned, experiments/RESULTS.md): p_max 0.59, sigma_phi 0.464 rad, no falloff.
+ * p_hit (tuned, experiments/RESULTS.md): p_max 0.59, sigma_phi 0.464 rad, no falloff;
+ * failure terms p_miss 0.1, p_random 0.02 (docs/model.md).
  * Returns SM_OK or SM_ERR_NULL. */
 int sm_rig_paper12(sm_rig *rig);
 
 /* Checks a rig against a grid resolution: sensor count, each cone angle,
- * range limits and p_hit model, and that no cone can hold more than
+ * range limits, p_hit model and failure probabilities, and that no cone can hold more than
  * SM_MAX_CONE_CELLS cells at that resolution. Returns SM_OK or the first
  * failing code (SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_CONE_ANGLE,
  * SM_ERR_Z_RANGE, SM_ERR_P_HIT, SM_ERR_CONE_TOO_BIG, SM_ERR_ARG for a
@@ -282,6 +290,19 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
                      float z_max_m, float sigma_m, float *ratio,
                      float *log_likelihood);
 
+/* The same cone under the sensor's failure mixture, the likelihood the
+ * mapper climbs: P' = c + w P with w = 1 - p_miss - p_random and
+ * c = p_miss for a no-echo (z >= z_max), c = p_random / (z_max - z_min)
+ * for an echo. ratio[i] = d log P' / da_i = (w P / P') (1/P) dP/da_i,
+ * *log_likelihood = log P'; exact in logs however small P is. z_min,
+ * z_max, p_miss and p_random come from `sensor`. Returns as
+ * sm_fm_cone_ratio, plus SM_ERR_NULL for no sensor, SM_ERR_Z_RANGE and
+ * SM_ERR_P_HIT for its range limits and failure probabilities. */
+int sm_fm_cone_mixture(const float *logit, const float *p_hit,
+                       const float *dist_m, int32_t n, float z_m,
+                       const sm_sensor *sensor, float sigma_m, float *ratio,
+                       float *log_likelihood);
+
 /* ---- Mapper ----------------------------------------------------------- */
 
 typedef enum sm_method {
@@ -289,8 +310,12 @@ typedef enum sm_method {
     SM_METHOD_ISM = 1      /* inverse sensor model, log-odds (baseline) */
 } sm_method;
 
-/* Forward-model update: a_i += learning_rate * clip(dP/da_i / P, +-grad_max),
- * then |a_i| <= logit_max. Three optional changes to the paper's
+/* Forward-model update: a_i += learning_rate * clip(d log P'/da_i, +-grad_max),
+ * then |a_i| <= logit_max, with P' the sensor's failure mixture
+ * (sm_fm_cone_mixture; with p_miss = p_random = 0 it is (1/P) dP/da_i,
+ * Algorithm 1). With failure_vs_evidence = 1 the step's factor w P / P'
+ * takes P from the map's evidence only (cells at the prior do not block
+ * the beam), so unexplored space is still mapped (docs/model.md). Three optional changes to the paper's
  * Algorithm 1 (experiments/RESULTS.md measures each; all off by default):
  *   - steps_per_reading > 1: that many gradient steps on each reading,
  *     the cone's likelihood re-evaluated before each;
@@ -312,23 +337,35 @@ typedef struct sm_fm_params {
     int32_t joint_frame;   /* 0: sensor after sensor (Algorithm 1); 1: one step per frame */
     float *frame_step;     /* joint_frame's sums, caller-owned; NULL when joint_frame = 0 */
     size_t n_frame_step;   /* floats in frame_step */
+    int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
 } sm_fm_params;
 
 /* Inverse-model update on the same cone: cells nearer than z - width/2 get
  * l_free * w, cells within width/2 of z get l_occ * w, cells beyond are
- * untouched; w = exp(-phi^2 / (2 sigma_phi^2)) of the sensor. */
+ * untouched; w = exp(-phi^2 / (2 sigma_phi^2)) of the sensor. A no-echo
+ * clears (l_free) up to min(no_echo_clear_m, z_max) if clear_on_no_echo;
+ * no cell farther than free_max_m ever gets l_free. +inf: no cap. */
 typedef struct sm_ism_params {
     float l_occ;           /* logit added for an echo cell (> 0) */
     float l_free;          /* logit added for a cell the beam crossed (< 0) */
     float hit_width_m;     /* thickness of the echo arc, > 0 */
     float logit_min;       /* clamp, < 0 (OctoMap: -2) */
     float logit_max;       /* clamp, > 0 (OctoMap: 3.5) */
-    int32_t clear_on_no_echo; /* 1: a no-echo reading clears up to z_max */
+    int32_t clear_on_no_echo; /* 1: a no-echo reading clears (0: it moves nothing) */
+    float no_echo_clear_m; /* > 0 or +inf: how far a no-echo clears */
+    float free_max_m;      /* > 0 or +inf: no free update beyond this range */
 } sm_ism_params;
 
+/* Both methods: a sensor's reading is applied only if the robot has moved
+ * at least min_travel_m (straight-line distance) or turned at least
+ * min_turn_rad since that sensor's last applied reading, or that sensor
+ * has none yet. 0 turns a criterion off; with both off every reading is
+ * applied. Skipped readings count in stats.stationary (docs/model.md). */
 typedef struct sm_params {
     int32_t method;        /* an sm_method */
     float prior_logit;     /* every cell's starting logit (0 = p 0.5) */
+    float min_travel_m;    /* >= 0, finite */
+    float min_turn_rad;    /* in [0, pi] */
     sm_fm_params fm;
     sm_ism_params ism;
 } sm_params;
@@ -345,7 +382,7 @@ int sm_params_check(const sm_params *params);
 
 /* Counters a mapper keeps; never reset by the library. */
 typedef struct sm_stats {
-    uint64_t frames;       /* frames applied */
+    uint64_t frames;       /* frames accepted (their readings applied or gated) */
     uint64_t rejected;     /* calls refused for bad input (map untouched) */
     uint64_t readings;     /* sensor readings applied */
     uint64_t no_echo;      /* readings >= z_max or +inf */
@@ -353,6 +390,8 @@ typedef struct sm_stats {
     uint64_t underflow;    /* forward-model readings skipped: no cell of the
                               cone can explain them (P = 0 even in logs) */
     uint64_t empty_cones;  /* readings whose cone lies wholly off the grid */
+    uint64_t stationary;   /* readings skipped: robot had not moved since that
+                              sensor's last applied reading (sm_params) */
 } sm_stats;
 
 /* A grid, a rig, parameters and a workspace bound together. All memory is
@@ -364,6 +403,8 @@ typedef struct sm_mapper {
     sm_params params;
     sm_workspace *ws;
     sm_stats stats;
+    sm_pose last_pose[SM_MAX_SENSORS]; /* robot pose at each sensor's last
+                                          applied reading; x_m NaN: none yet */
     uint32_t magic;
 } sm_mapper;
 
@@ -380,7 +421,8 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
 /* Applies one frame: robot pose and one range per sensor, in rig order,
  * metres. A range >= the sensor's z_max or +inf means no echo; a range
  * below z_min is raised to z_min (counted in stats.short_reads). Sensors
- * are applied one after another (the paper's Algorithm 1).
+ * are applied one after another (the paper's Algorithm 1), each only if
+ * the robot moved since its last applied reading (sm_params).
  * Everything is validated first: on failure the map is bit for bit as it
  * was and only stats.rejected changes.
  * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_SENSOR_COUNT
@@ -392,7 +434,8 @@ int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
 /* Applies a subset of the rig's sensors (protocols such as ARCOS report
  * only the sonars that fired): sensor_index[k] names the sensor of
  * ranges_m[k]. Same rules and returns as sm_mapper_update, plus
- * SM_ERR_SENSOR_COUNT for an index outside the rig. n may be 0. */
+ * SM_ERR_SENSOR_COUNT for an index outside the rig. n may be 0. The
+ * motion gate is per sensor, so subsets and full frames gate alike. */
 int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
                             const int32_t *sensor_index,
                             const float *ranges_m, int32_t n);

@@ -272,6 +272,75 @@ static int check_cone(const float *logit, const float *p_hit,
     return SM_OK;
 }
 
+/* The failure mixture P' = c + w P of a reading (docs/model.md), in logs:
+ * log c (-inf when c = 0) and log w. */
+static void mixture_logs(const sm_sensor *s, float z_m, float *log_c, float *log_w)
+{
+    float c = z_m >= s->z_max_m ? s->p_miss : s->p_random / (s->z_max_m - s->z_min_m);
+    *log_c = c > 0.0f ? logf(c) : -INFINITY;
+    *log_w = logf(1.0f - s->p_miss - s->p_random);
+}
+
+/* log(c + w P) from log P, in logs (-inf only if both terms are 0). */
+static float log_mix(float log_p, float log_c, float log_w)
+{
+    float log_wp = log_w + log_p, top = fmaxf(log_c, log_wp);
+    if (top == -INFINITY)
+        return -INFINITY;
+    return top + logf(sm_exp_neg(log_c - top) + sm_exp_neg(log_wp - top));
+}
+
+/* ratio[0 .. live) (the base model's (1/P) dP/da) scaled by lambda =
+ * w P / (c + w P), the chance that the cone model, not a failure,
+ * produced the reading; P given as log_p. Never 0/0: lambda = 0 when
+ * P = 0. */
+static void responsibility(float log_p, float log_c, float log_w, float *ratio, int32_t live)
+{
+    float lambda = sm_exp_neg(log_w + log_p - log_mix(log_p, log_c, log_w));
+    int32_t i;
+    if (log_p == -INFINITY)
+        lambda = 0.0f;
+    if (lambda != 1.0f)
+        for (i = 0; i < live; i++)
+            ratio[i] *= lambda;
+}
+
+/* A running log-sum-exp: exp(*top) * *sum += exp(t). */
+static void lse_add(float *top, float *sum, float t)
+{
+    if (t > *top) {
+        *sum = *sum * sm_exp_neg(*top - t) + 1.0f;
+        *top = t;
+    } else {
+        *sum += sm_exp_neg(t - *top);
+    }
+}
+
+/* log P of the cone with each cell's blocking occupancy cut to its
+ * evidence beyond the prior r0, max(0, r - r0) / (1 - r0), while echoes
+ * are explained by the full r (fm_params.failure_vs_evidence): cells the
+ * map knows nothing about neither block the beam nor contradict it. */
+static float evidence_log_p(const float *logit, const float *p_hit, const float *dist_m,
+                            int32_t n, float z_m, int free_end, float sigma_m, float r0)
+{
+    const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
+    const float k = 1.0f / (2.0f * sigma_m * sigma_m), inv = 1.0f / (1.0f - r0);
+    const int echo = sm_finite(z_m);
+    float log_u = 0.0f, top = -INFINITY, sum = 0.0f;
+    int32_t i;
+    for (i = 0; i < n && log_u > -INFINITY; i++) {
+        float p = p_hit[i], r, s, dz = z_m - dist_m[i], known;
+        sigmoid2(logit[i], &r, &s);
+        if (echo && p > 0.0f && r > 0.0f)
+            lse_add(&top, &sum, log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k);
+        known = r > r0 ? (r - r0) * inv : 0.0f;
+        log_u += sm_log(1.0f - p * known);
+    }
+    if (free_end && log_u > -INFINITY)
+        lse_add(&top, &sum, log_u);
+    return top == -INFINITY ? -INFINITY : top + logf(sum);
+}
+
 int sm_fm_cone_gradient(const float *logit, const float *p_hit,
                         const float *dist_m, int32_t n, float z_m,
                         float z_max_m, float sigma_m, float *dP_da,
@@ -298,6 +367,33 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
     return rc;
 }
 
+int sm_fm_cone_mixture(const float *logit, const float *p_hit,
+                       const float *dist_m, int32_t n, float z_m,
+                       const sm_sensor *sensor, float sigma_m, float *ratio,
+                       float *log_likelihood)
+{
+    float log_c, log_w, log_p;
+    int32_t live;
+    int rc;
+    if (sensor == NULL)
+        return SM_ERR_NULL;
+    if (!sm_finite(sensor->z_min_m) || !sm_finite(sensor->z_max_m) ||
+        !(sensor->z_min_m >= 0.0f) || !(sensor->z_max_m > sensor->z_min_m))
+        return SM_ERR_Z_RANGE;
+    if (!sm_failure_ok(sensor))
+        return SM_ERR_P_HIT;
+    rc = check_cone(logit, p_hit, dist_m, n, z_m, sensor->z_max_m, sigma_m,
+                    ratio, log_likelihood);
+    if (rc != SM_OK)
+        return rc;
+    log_p = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= sensor->z_max_m,
+                       sigma_m, ratio, NULL, NULL, &live);
+    mixture_logs(sensor, z_m, &log_c, &log_w);
+    responsibility(log_p, log_c, log_w, ratio, live);
+    *log_likelihood = log_mix(log_p, log_c, log_w);
+    return SM_OK;
+}
+
 /* One gradient step on a cell: Algorithm 1's clipped ratio, plus the
  * optional prior's pull, then the clamp. */
 static float fm_step(const sm_fm_params *fm, float prior_logit, float a, float ratio)
@@ -322,10 +418,14 @@ float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
 }
 
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                 float z_m, float z_max_m, sm_workspace *ws, sm_stats *stats)
+                 const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats)
 {
     const int32_t n = ws->n_cells;
+    const float z_max_m = sensor->z_max_m;
+    float log_c, log_w, r0, s0;
     int32_t i, live, step;
+    sigmoid2(prior_logit, &r0, &s0);
+    mixture_logs(sensor, z_m, &log_c, &log_w);
     for (step = 0; step < fm->steps_per_reading; step++) {
         float log_p;
         for (i = 0; i < n; i++)
@@ -339,26 +439,39 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
             stats->underflow++;
             return;
         }
+        responsibility(fm->failure_vs_evidence
+                           ? evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, n, z_m,
+                                            z_m >= z_max_m, fm->sigma_m, r0)
+                           : log_p,
+                       log_c, log_w, ws->grad, live);
         /* Cells past `live` have ratio 0: they keep their logits. */
         for (i = 0; i < live; i++)
             grid->cells[ws->cell[i]] = fm_step(fm, prior_logit, ws->logit[i], ws->grad[i]);
     }
 }
 
-void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float z_m,
-                      float z_max_m, sm_workspace *ws, sm_stats *stats,
-                      int32_t *lo, int32_t *hi)
+void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                      const sm_sensor *sensor, float z_m, sm_workspace *ws,
+                      sm_stats *stats, int32_t *lo, int32_t *hi)
 {
     const int32_t n = ws->n_cells;
+    float log_p, log_c, log_w, r0, s0;
     int32_t i, live;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
-    if (cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
-                   fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
-                   &live) == -INFINITY) {
+    log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
+                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad, &live);
+    if (log_p == -INFINITY) {
         stats->underflow++;
         return;
     }
+    sigmoid2(prior_logit, &r0, &s0);
+    mixture_logs(sensor, z_m, &log_c, &log_w);
+    responsibility(fm->failure_vs_evidence
+                       ? evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, n, z_m,
+                                        z_m >= sensor->z_max_m, fm->sigma_m, r0)
+                       : log_p,
+                   log_c, log_w, ws->grad, live);
     for (i = 0; i < live; i++) {
         int32_t c = ws->cell[i];
         fm->frame_step[c] += ws->grad[i];

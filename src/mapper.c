@@ -10,6 +10,11 @@ int sm_params_default(sm_params *params, int32_t method)
         return SM_ERR_METHOD;
     params->method = method;
     params->prior_logit = 0.0f;
+    /* Well under a 0.1 m cell and under 2 degrees: every frame of a robot
+     * at 0.5 m/s and 10 Hz (0.05 m apart) passes; a robot at rest does not
+     * (docs/model.md). */
+    params->min_travel_m = 0.03f;
+    params->min_turn_rad = 0.03f;
     /* Tuned on world A (experiments/RESULTS.md: random search, whole-map
      * MSE, frozen, then tested on worlds B and doorway). The paper's 0.05
      * erodes walls against a simulator at 0.1. */
@@ -20,6 +25,7 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.steps_per_reading = 1;
     params->fm.prior_weight = 0.0f;
     params->fm.joint_frame = 0;
+    params->fm.failure_vs_evidence = 1;
     params->fm.frame_step = NULL;
     params->fm.n_frame_step = 0;
     /* Tuned on world A by the same search and budget as the forward model
@@ -30,10 +36,14 @@ int sm_params_default(sm_params *params, int32_t method)
     params->ism.logit_min = -4.7f;
     params->ism.logit_max = 1.94f;
     params->ism.clear_on_no_echo = 1;
+    params->ism.no_echo_clear_m = INFINITY;
+    params->ism.free_max_m = INFINITY;
     return SM_OK;
 }
 
 static int pos(float v) { return sm_finite(v) && v > 0.0f; }
+/* A positive range cap; +inf is no cap. */
+static int cap(float v) { return v > 0.0f; }
 
 int sm_params_check(const sm_params *params)
 {
@@ -45,7 +55,9 @@ int sm_params_check(const sm_params *params)
         return SM_ERR_METHOD;
     fm = &params->fm;
     ism = &params->ism;
-    if (!sm_finite(params->prior_logit))
+    if (!sm_finite(params->prior_logit) || !sm_finite(params->min_travel_m) ||
+        !(params->min_travel_m >= 0.0f) || !(params->min_turn_rad >= 0.0f) ||
+        !(params->min_turn_rad <= SM_PI_F))
         return SM_ERR_PARAM;
     if (!(fm->sigma_m >= SM_SIGMA_MIN_M) || !pos(fm->sigma_m) ||
         !pos(fm->learning_rate) || !pos(fm->grad_max) ||
@@ -53,14 +65,16 @@ int sm_params_check(const sm_params *params)
         return SM_ERR_PARAM;
     if (fm->steps_per_reading < 1 || fm->steps_per_reading > 16 ||
         !sm_finite(fm->prior_weight) || fm->prior_weight < 0.0f ||
-        (fm->joint_frame != 0 && fm->joint_frame != 1))
+        (fm->joint_frame != 0 && fm->joint_frame != 1) ||
+        (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1))
         return SM_ERR_PARAM;
     if (fm->joint_frame &&
         (fm->frame_step == NULL || fm->n_frame_step == 0 || fm->steps_per_reading != 1))
         return SM_ERR_PARAM;
     if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
         !pos(-ism->logit_min) || !pos(ism->logit_max) ||
-        (ism->clear_on_no_echo != 0 && ism->clear_on_no_echo != 1))
+        (ism->clear_on_no_echo != 0 && ism->clear_on_no_echo != 1) ||
+        !cap(ism->no_echo_clear_m) || !cap(ism->free_max_m))
         return SM_ERR_PARAM;
     /* The prior must lie inside the chosen method's clamp. */
     if (params->method == SM_METHOD_FM
@@ -77,6 +91,7 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
                    const sm_params *params, sm_workspace *ws)
 {
     sm_grid grid;
+    int32_t k;
     int rc;
     if (mapper == NULL || cells == NULL || rig == NULL || params == NULL ||
         ws == NULL)
@@ -98,6 +113,8 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
     mapper->params = *params;
     mapper->ws = ws;
     mapper->stats = (sm_stats){0};
+    for (k = 0; k < SM_MAX_SENSORS; k++)
+        mapper->last_pose[k] = (sm_pose){NAN, NAN, NAN};
     mapper->magic = SM_MAPPER_MAGIC;
     ws->n_cells = 0;
     if (params->method == SM_METHOD_FM && params->fm.joint_frame)
@@ -129,6 +146,30 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
     return SM_OK;
 }
 
+/* The motion gate of sm_params: has the robot moved enough since sensor
+ * s's last applied reading? Records the pose when it has. */
+static int moved(sm_mapper *m, int32_t s, const sm_pose *robot)
+{
+    const sm_params *p = &m->params;
+    sm_pose *last = &m->last_pose[s];
+    float dx, dy, turn;
+    int go;
+    if (isnan(last->x_m) || (p->min_travel_m <= 0.0f && p->min_turn_rad <= 0.0f)) {
+        go = 1;
+    } else {
+        dx = robot->x_m - last->x_m;
+        dy = robot->y_m - last->y_m;
+        /* Headings may be unwrapped odometry: compare them modulo 2 pi. */
+        turn = fabsf(remainderf(robot->theta_rad - last->theta_rad, 2.0f * SM_PI_F));
+        go = (p->min_travel_m > 0.0f &&
+              dx * dx + dy * dy >= p->min_travel_m * p->min_travel_m) ||
+             (p->min_turn_rad > 0.0f && turn >= p->min_turn_rad);
+    }
+    if (go)
+        *last = *robot;
+    return go;
+}
+
 static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
@@ -154,8 +195,13 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
     }
     joint = m->params.method == SM_METHOD_FM && m->params.fm.joint_frame;
     for (k = 0; k < n; k++) {
-        const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
+        const int32_t si = index != NULL ? index[k] : k;
+        const sm_sensor *s = &m->rig.sensor[si];
         float z = ranges_m[k], reach;
+        if (!moved(m, si, robot)) {
+            m->stats.stationary++;
+            continue;
+        }
         if (z >= s->z_max_m) {
             /* No echo. +inf drops the Gaussian term, leaving eq. 11's
              * free case alone. */
@@ -179,9 +225,9 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             continue;
         }
         if (joint)
-            sm_fm_accumulate(&m->grid, &m->params.fm, z, s->z_max_m, m->ws, &m->stats, &lo, &hi);
+            sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, &lo, &hi);
         else if (m->params.method == SM_METHOD_FM)
-            sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, z, s->z_max_m,
+            sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, s, z,
                         m->ws, &m->stats);
         else
             sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);

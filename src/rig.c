@@ -26,6 +26,9 @@ int sm_rig_paper12(sm_rig *rig)
         s->p_max = 0.59f;
         s->sigma_phi_rad = 0.464f;
         s->falloff_per_m = 0.0f;
+        /* Failure terms, docs/model.md. */
+        s->p_miss = 0.1f;
+        s->p_random = 0.02f;
     }
     return SM_OK;
 }
@@ -60,7 +63,8 @@ static int check_sensor(const sm_sensor *s, float resolution_m)
     if (!sm_finite(s->p_max) || !(s->p_max > 0.0f) || s->p_max > 1.0f ||
         /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
         !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad >= 1.0e-6f) ||
-        !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f))
+        !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f) ||
+        !sm_failure_ok(s))
         return SM_ERR_P_HIT;
     if (sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) >
         SM_MAX_CONE_CELLS)

@@ -20,6 +20,14 @@ static inline int sm_grid_ready(const sm_grid *g)
     return g != NULL && g->magic == SM_GRID_MAGIC && g->cells != NULL;
 }
 
+/* A sensor's failure probabilities are a valid mixture weight
+ * (sm_sensor): rig.c and fm.c check them alike. */
+static inline int sm_failure_ok(const sm_sensor *s)
+{
+    return sm_finite(s->p_miss) && sm_finite(s->p_random) && s->p_miss >= 0.0f &&
+           s->p_random >= 0.0f && s->p_miss + s->p_random < 1.0f;
+}
+
 static inline float sm_clampf(float v, float lo, float hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
@@ -159,12 +167,12 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
 /* One reading of one sensor into the grid, cone already in ws (fm.c,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                 float z_m, float z_max_m, sm_workspace *ws, sm_stats *stats);
+                 const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats);
 /* joint_frame: adds the cone's (1/P) dP/da to fm->frame_step and grows
  * the box [*lo, *hi] (grid indices, first and last touched cell) ... */
-void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float z_m,
-                      float z_max_m, sm_workspace *ws, sm_stats *stats,
-                      int32_t *lo, int32_t *hi);
+void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                      const sm_sensor *sensor, float z_m, sm_workspace *ws,
+                      sm_stats *stats, int32_t *lo, int32_t *hi);
 /* ... then one clipped step per cell of the box, zeroing the sums. */
 void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                        int32_t lo, int32_t hi);

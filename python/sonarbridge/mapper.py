@@ -17,6 +17,8 @@ METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
 # Python keyword -> (sub-struct, C field). Names say their units.
 PARAMS: dict[str, tuple[str | None, str]] = {
     "prior_logit": (None, "prior_logit"),
+    "min_travel_m": (None, "min_travel_m"),
+    "min_turn_rad": (None, "min_turn_rad"),
     "sigma_m": ("fm", "sigma_m"),
     "learning_rate": ("fm", "learning_rate"),
     "grad_max": ("fm", "grad_max"),
@@ -24,16 +26,19 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "steps_per_reading": ("fm", "steps_per_reading"),
     "prior_weight": ("fm", "prior_weight"),
     "joint_frame": ("fm", "joint_frame"),
+    "failure_vs_evidence": ("fm", "failure_vs_evidence"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
     "ism_logit_min": ("ism", "logit_min"),
     "ism_logit_max": ("ism", "logit_max"),
     "clear_on_no_echo": ("ism", "clear_on_no_echo"),
+    "no_echo_clear_m": ("ism", "no_echo_clear_m"),
+    "free_max_m": ("ism", "free_max_m"),
 }
 
 
-_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame")
+_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame", "failure_vs_evidence")
 
 
 def default_params(method: str = "fm") -> dict[str, float]:
@@ -78,6 +83,7 @@ class MapperStats:
     short_reads: int
     underflow: int
     empty_cones: int
+    stationary: int
 
 
 class Mapper:
@@ -196,7 +202,7 @@ class Mapper:
     def stats(self) -> MapperStats:
         s = self._m.stats
         return MapperStats(s.frames, s.rejected, s.readings, s.no_echo, s.short_reads,
-                           s.underflow, s.empty_cones)
+                           s.underflow, s.empty_cones, s.stationary)
 
     def world_to_cell(self, x_m: float, y_m: float) -> tuple[int, int] | None:
         """(row, col) of the cell holding a world point, or None off the map."""

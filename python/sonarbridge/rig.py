@@ -37,6 +37,8 @@ class Sensor:
     p_max: float = float(_P12.p_max)
     sigma_phi_rad: float = float(_P12.sigma_phi_rad)
     falloff_per_m: float = float(_P12.falloff_per_m)
+    p_miss: float = float(_P12.p_miss)          # no-echo although a reflector is in the cone
+    p_random: float = float(_P12.p_random)      # reading uniform over [z_min, z_max)
 
 
 _TOML_KEYS = {f.name for f in fields(Sensor)}

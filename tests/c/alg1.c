@@ -35,3 +35,21 @@ double alg1_cone(const double *a, const double *p_hit, const double *d,
     }
     return P;
 }
+
+double alg1_mixture(const double *a, const double *p_hit, const double *d,
+                    int n, double z, double z_min, double z_max, double delta,
+                    double p_miss, double p_random, double *dlogP_da,
+                    double *scratch)
+{
+    /* The failure mixture written out (docs/model.md): with probability
+     * p_miss a no-echo, with p_random a reading uniform on [z_min, z_max),
+     * otherwise the cone model. */
+    double w = 1.0 - p_miss - p_random;
+    double c = z >= z_max ? p_miss : p_random / (z_max - z_min);
+    double P = alg1_cone(a, p_hit, d, n, z, z_max, delta, dlogP_da, scratch);
+    double mix = c + w * P;
+    int i;
+    for (i = 0; i < n; i++)
+        dlogP_da[i] = mix > 0.0 ? w * dlogP_da[i] / mix : 0.0;
+    return mix;
+}

@@ -10,4 +10,11 @@ double alg1_cone(const double *a, const double *p_hit, const double *d,
                  int n, double z, double z_max, double delta, double *dP_da,
                  double *scratch /* n doubles */);
 
+/* The same cone under a sensor's failure mixture P' = c + w P (see
+ * sm_fm_cone_mixture): returns P', d log P' / da_i into dlogP_da[n]. */
+double alg1_mixture(const double *a, const double *p_hit, const double *d,
+                    int n, double z, double z_min, double z_max, double delta,
+                    double p_miss, double p_random, double *dlogP_da,
+                    double *scratch /* n doubles */);
+
 #endif

@@ -15,6 +15,8 @@ READINGS = [((2.0, 2.0, 0.3 * k), [z]) for k, z in enumerate([1.2, math.inf, 0.8
 
 
 def mapped(rig: sb.Rig, frames, repeat: int = 1, **params) -> np.ndarray:
+    # Repeats from one pose are the point here: the motion gate is off.
+    params = {"min_travel_m": 0.0, "min_turn_rad": 0.0, **params}
     m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), rig, method="fm", **params)
     for pose, ranges in frames:
         for _ in range(repeat):
