@@ -6,12 +6,12 @@ inverse-model baseline), map export, and the serial frame bridge.
 from .errors import (BadPoseError, BadReadingError, FrameError, ParameterError,
                      RigError, SensorCountError, SonarmapError)
 from .mapio import GridMap, load_map, save_map
-from .mapper import Mapper, MapperStats, cone_gradient, cone_ratio, default_params
+from .mapper import Mapper, MapperStats, cone_gradient, cone_mixture, cone_ratio, default_params
 from .rig import Rig, Sensor
 
 __all__ = [
     "BadPoseError", "BadReadingError", "FrameError", "GridMap", "Mapper", "MapperStats",
     "ParameterError", "Rig", "RigError", "Sensor", "SensorCountError", "SonarmapError",
-    "cone_gradient", "cone_ratio", "default_params", "load_map", "save_map",
+    "cone_gradient", "cone_mixture", "cone_ratio", "default_params", "load_map", "save_map",
 ]
 __version__ = "0.1.0"

@@ -247,3 +247,18 @@ def cone_ratio(logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float = 3.
     """log P and (1/P) dP/da for one cone, safe where P underflows float32
     (``sm_fm_cone_ratio``); returns (log P, ratio)."""
     return _cone_call(lib.sm_fm_cone_ratio, logits, p_hit, dist_m, z, z_max, sigma)
+
+
+def cone_mixture(logits: Any, p_hit: Any, dist_m: Any, z: float, z_min: float = 0.1,
+                 z_max: float = 3.0, sigma: float = 0.05, p_miss: float = 0.0,
+                 p_random: float = 0.0) -> tuple[float, np.ndarray]:
+    """log P' and d log P'/da for one cone under a sensor's failure mixture
+    P' = c + (1 - p_miss - p_random) P (``sm_fm_cone_mixture``); returns
+    (log P', ratio)."""
+    sensor = ffi.new("sm_sensor *")
+    sensor.z_min_m, sensor.z_max_m, sensor.p_miss, sensor.p_random = z_min, z_max, p_miss, p_random
+
+    def call(a: Any, p: Any, d: Any, n: int, z_: float, _z_max: float, sigma_: float,
+             out: Any, scalar: Any) -> int:
+        return lib.sm_fm_cone_mixture(a, p, d, n, z_, sensor, sigma_, out, scalar)
+    return _cone_call(call, logits, p_hit, dist_m, z, z_max, sigma)

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import sonarbridge as sb
-from reference import algorithm1, likelihood_eqs
+from reference import algorithm1, likelihood_eqs, log_likelihood_eqs, log_mixture
 
 Z_MAX, DELTA = 3.0, 0.05
 f32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
@@ -158,3 +158,84 @@ def test_no_echo_through_an_unexplored_cone_is_not_lost():
     log_p, ratio = sb.cone_ratio(a, p, d, math.inf, z_max=Z_MAX, sigma=DELTA)
     assert log_p == pytest.approx(n * math.log(1 - 0.45), rel=1e-4)
     assert np.allclose(ratio, -0.9 * 0.25 / 0.55, rtol=1e-4)
+
+
+Z_MIN = 0.1
+
+
+@st.composite
+def mixtures(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, float]:
+    """A cone (short, or long enough that P underflows float32) and failure
+    weights; a third of them with the failure term near w P, so that the
+    responsibility w P / P' is neither 0 nor 1 even where P < 1e-20."""
+    a, p, d, z = draw(st.one_of(cones(), long_cones()))
+    z = max(z, Z_MIN)
+    p_miss = draw(st.floats(0.0, 0.5, width=32))
+    p_random = draw(st.floats(0.0, 0.25, width=32))
+    if draw(st.booleans()):
+        log_p = log_likelihood_eqs(a, p, d, z, Z_MAX, DELTA)
+        c = math.exp(log_p + draw(st.floats(-3.0, 3.0))) if log_p > -80 else 0.0
+        p_miss, p_random = (c, 0.0) if z >= Z_MAX else (0.0, c * (Z_MAX - Z_MIN))
+        p_miss, p_random = float(np.float32(p_miss)), float(np.float32(p_random))
+    return a, p, d, z, p_miss, p_random
+
+
+def fd_log_mixture(a, p, d, z, p_miss, p_random, h=1e-6) -> np.ndarray:
+    a64, d64 = a.astype(np.float64), d.astype(np.float64)
+    out = np.empty(a.size)
+    for i in range(a.size):
+        hi, lo = a64.copy(), a64.copy()
+        hi[i] += h
+        lo[i] -= h
+        out[i] = (log_mixture(hi, p, d64, z, Z_MIN, Z_MAX, DELTA, p_miss, p_random) -
+                  log_mixture(lo, p, d64, z, Z_MIN, Z_MAX, DELTA, p_miss, p_random)) / (2 * h)
+    return out
+
+
+@settings(max_examples=80, deadline=None)
+@given(mixtures())
+def test_mixture_matches_float64_reference(cone):
+    """log P' and d log P'/da of sm_fm_cone_mixture against the mixture
+    written out in float64 logs and its central differences."""
+    a, p, d, z, p_miss, p_random = cone
+    log_p, ratio = sb.cone_mixture(a, p, d, z, z_min=Z_MIN, z_max=Z_MAX, sigma=DELTA,
+                                   p_miss=p_miss, p_random=p_random)
+    ref = log_mixture(a.astype(np.float64), p, d.astype(np.float64), z, Z_MIN, Z_MAX, DELTA,
+                      p_miss, p_random)
+    if ref == -math.inf:
+        assert log_p == -math.inf and not ratio.any()
+        return
+    assert log_p == pytest.approx(ref, abs=1e-3 + 1e-4 * abs(ref))
+    fd = fd_log_mixture(a, p, d, z, p_miss, p_random)
+    scale = max(float(np.max(np.abs(fd))), 1e-3)
+    assert float(np.max(np.abs(ratio - fd))) / scale <= 1e-3
+
+
+def test_mixture_without_failures_is_the_base_model():
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-4, 4, 50).astype(np.float32)
+    p = rng.uniform(0, 1, 50).astype(np.float32)
+    d = np.sort(rng.uniform(0, 3, 50)).astype(np.float32)
+    for z in (1.3, math.inf):
+        assert np.array_equal(sb.cone_mixture(a, p, d, z, p_miss=0.0, p_random=0.0)[1],
+                              sb.cone_ratio(a, p, d, z)[1])
+
+
+def test_dropout_explains_a_no_echo_through_a_confident_wall():
+    """Ten wall cells at logit 3, p_hit 0.6: P(no echo) = (1 - 0.6 r)^10 =
+    3.7e-4. With p_miss 0.1 the step on the wall shrinks by w P / P'."""
+    a, p, d = np.full(10, 3.0, np.float32), np.full(10, 0.6, np.float32), np.linspace(1, 1.1, 10)
+    r = 1 / (1 + math.exp(-3.0))
+    P = (1 - 0.6 * r) ** 10
+    _, base = sb.cone_ratio(a, p, d, math.inf)
+    _, mixed = sb.cone_mixture(a, p, d, math.inf, p_miss=0.1, p_random=0.02)
+    lam = 0.88 * P / (0.1 + 0.88 * P)
+    assert np.allclose(mixed, lam * base, rtol=1e-4) and lam < 0.004
+
+
+@pytest.mark.parametrize("bad", [dict(p_miss=-0.1), dict(p_miss=1.0), dict(p_random=-1e-3),
+                                 dict(p_miss=0.5, p_random=0.5), dict(p_miss=math.nan),
+                                 dict(z_min=3.0), dict(z_min=-0.1)])
+def test_mixture_rejects_bad_failure_terms(bad):
+    with pytest.raises(sb.SonarmapError):
+        sb.cone_mixture([0.0], [0.5], [1.0], 1.0, **bad)
