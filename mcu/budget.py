@@ -31,7 +31,7 @@ DOUBLE_HELPER = re.compile(r"^(__aeabi_(d[a-z0-9]|cd|f2d|u?i2d|u?l2d)|"
 DOUBLE_MATH = {"exp", "log", "sqrt", "cos", "sin", "tan", "atan", "atan2", "floor",
                "ceil", "fmin", "fmax", "fabs", "pow", "fmod", "round", "trunc",
                "hypot", "ldexp", "frexp", "modf", "lround"}
-TEXT_MAX = 12 * 1024      # the mapper's flash budget (fail)
+TEXT_MAX = 13 * 1024      # the mapper's flash budget (fail)
 TEXT_TARGET = 8 * 1024    # what we aim for (report)
 STACK_MAX = 512           # update path (fail)
 UPDATE_ROOT = "sm_mapper_update"

@@ -281,28 +281,22 @@ static void mixture_logs(const sm_sensor *s, float z_m, float *log_c, float *log
     *log_w = logf(1.0f - s->p_miss - s->p_random);
 }
 
-/* log(c + w P) from log P, in logs (-inf only if both terms are 0). */
-static float log_mix(float log_p, float log_c, float log_w)
-{
-    float log_wp = log_w + log_p, top = fmaxf(log_c, log_wp);
-    if (top == -INFINITY)
-        return -INFINITY;
-    return top + logf(sm_exp_neg(log_c - top) + sm_exp_neg(log_wp - top));
-}
-
 /* ratio[0 .. live) (the base model's (1/P) dP/da) scaled by lambda =
  * w P / (c + w P), the chance that the cone model, not a failure,
  * produced the reading; P given as log_p. Never 0/0: lambda = 0 when
- * P = 0. */
-static void responsibility(float log_p, float log_c, float log_w, float *ratio, int32_t live)
+ * P = 0. Returns log(c + w P) (-inf only if both terms are 0). */
+static float responsibility(float log_p, float log_c, float log_w, float *ratio, int32_t live)
 {
-    float lambda = sm_exp_neg(log_w + log_p - log_mix(log_p, log_c, log_w));
+    float log_wp = log_w + log_p, top = fmaxf(log_c, log_wp), log_mix, lambda;
     int32_t i;
-    if (log_p == -INFINITY)
-        lambda = 0.0f;
+    if (top == -INFINITY)
+        return -INFINITY;
+    log_mix = top + logf(sm_exp_neg(log_c - top) + sm_exp_neg(log_wp - top));
+    lambda = log_p == -INFINITY ? 0.0f : sm_exp_neg(log_wp - log_mix);
     if (lambda != 1.0f)
         for (i = 0; i < live; i++)
             ratio[i] *= lambda;
+    return log_mix;
 }
 
 /* A running log-sum-exp: exp(*top) * *sum += exp(t). */
@@ -317,24 +311,30 @@ static void lse_add(float *top, float *sum, float t)
 }
 
 /* log P of the cone with each cell's blocking occupancy cut to its
- * evidence beyond the prior r0, max(0, r - r0) / (1 - r0), while echoes
- * are explained by the full r (fm_params.failure_vs_evidence): cells the
- * map knows nothing about neither block the beam nor contradict it. */
+ * evidence beyond the prior r0 = sigmoid(a0), max(0, r - r0) / (1 - r0),
+ * while echoes are explained by the full r (fm_params.failure_vs_evidence):
+ * cells the map knows nothing about neither block the beam nor contradict
+ * it. Hit terms more than 10 sigma from z (under e^-50 of a peak) are
+ * left out; cells at or below the prior block nothing, so cost no log. */
 static float evidence_log_p(const float *logit, const float *p_hit, const float *dist_m,
-                            int32_t n, float z_m, int free_end, float sigma_m, float r0)
+                            int32_t n, float z_m, int free_end, float sigma_m, float a0)
 {
     const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
-    const float k = 1.0f / (2.0f * sigma_m * sigma_m), inv = 1.0f / (1.0f - r0);
+    const float k = 1.0f / (2.0f * sigma_m * sigma_m);
     const int echo = sm_finite(z_m);
-    float log_u = 0.0f, top = -INFINITY, sum = 0.0f;
+    float log_u = 0.0f, top = -INFINITY, sum = 0.0f, r0, s0;
     int32_t i;
+    sigmoid2(a0, &r0, &s0);
     for (i = 0; i < n && log_u > -INFINITY; i++) {
-        float p = p_hit[i], r, s, dz = z_m - dist_m[i], known;
+        float p = p_hit[i], r, s, dz = z_m - dist_m[i], e = dz * dz * k;
+        int hit = echo && e < 50.0f, blocks = logit[i] > a0;
+        if (!(p > 0.0f) || !(hit || blocks))
+            continue;
         sigmoid2(logit[i], &r, &s);
-        if (echo && p > 0.0f && r > 0.0f)
-            lse_add(&top, &sum, log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k);
-        known = r > r0 ? (r - r0) * inv : 0.0f;
-        log_u += sm_log(1.0f - p * known);
+        if (hit && p * r > 0.0f)
+            lse_add(&top, &sum, log_u + sm_log(p * r) + log_eta - e);
+        if (blocks)
+            log_u += sm_log(1.0f - p * ((r - r0) / s0));
     }
     if (free_end && log_u > -INFINITY)
         lse_add(&top, &sum, log_u);
@@ -377,8 +377,8 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
     int rc;
     if (sensor == NULL)
         return SM_ERR_NULL;
-    if (!sm_finite(sensor->z_min_m) || !sm_finite(sensor->z_max_m) ||
-        !(sensor->z_min_m >= 0.0f) || !(sensor->z_max_m > sensor->z_min_m))
+    if (!(sensor->z_min_m >= 0.0f && sensor->z_max_m > sensor->z_min_m &&
+          sm_finite(sensor->z_max_m)))
         return SM_ERR_Z_RANGE;
     if (!sm_failure_ok(sensor))
         return SM_ERR_P_HIT;
@@ -389,8 +389,7 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
     log_p = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= sensor->z_max_m,
                        sigma_m, ratio, NULL, NULL, &live);
     mixture_logs(sensor, z_m, &log_c, &log_w);
-    responsibility(log_p, log_c, log_w, ratio, live);
-    *log_likelihood = log_mix(log_p, log_c, log_w);
+    *log_likelihood = responsibility(log_p, log_c, log_w, ratio, live);
     return SM_OK;
 }
 
@@ -417,21 +416,33 @@ float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
     return reach < z_max_m ? reach : z_max_m;
 }
 
+/* Turns the base model's (1/P) dP/da of a reading, in ws->grad with log P
+ * given, into d log P'/da under the sensor's failure mixture. Kept out of
+ * line: its frame sits beside cone_ratio's, not on top of it (the update's
+ * stack budget, mcu/budget.py). */
+SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
+                              const sm_sensor *sensor, float z_m, sm_workspace *ws,
+                              float log_p, int32_t live)
+{
+    float log_c, log_w;
+    if (fm->failure_vs_evidence)
+        log_p = evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
+                               z_m >= sensor->z_max_m, fm->sigma_m, prior_logit);
+    mixture_logs(sensor, z_m, &log_c, &log_w);
+    responsibility(log_p, log_c, log_w, ws->grad, live);
+}
+
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats)
 {
     const int32_t n = ws->n_cells;
-    const float z_max_m = sensor->z_max_m;
-    float log_c, log_w, r0, s0;
     int32_t i, live, step;
-    sigmoid2(prior_logit, &r0, &s0);
-    mixture_logs(sensor, z_m, &log_c, &log_w);
     for (step = 0; step < fm->steps_per_reading; step++) {
         float log_p;
         for (i = 0; i < n; i++)
             ws->logit[i] = grid->cells[ws->cell[i]];
         /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
-        log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= z_max_m,
+        log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
                            fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
                            &live);
         if (log_p == -INFINITY) {
@@ -439,11 +450,7 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
             stats->underflow++;
             return;
         }
-        responsibility(fm->failure_vs_evidence
-                           ? evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, n, z_m,
-                                            z_m >= z_max_m, fm->sigma_m, r0)
-                           : log_p,
-                       log_c, log_w, ws->grad, live);
+        weigh(fm, prior_logit, sensor, z_m, ws, log_p, live);
         /* Cells past `live` have ratio 0: they keep their logits. */
         for (i = 0; i < live; i++)
             grid->cells[ws->cell[i]] = fm_step(fm, prior_logit, ws->logit[i], ws->grad[i]);
@@ -452,10 +459,10 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
 
 void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                       const sm_sensor *sensor, float z_m, sm_workspace *ws,
-                      sm_stats *stats, int32_t *lo, int32_t *hi)
+                      sm_stats *stats, int32_t *box)
 {
     const int32_t n = ws->n_cells;
-    float log_p, log_c, log_w, r0, s0;
+    float log_p;
     int32_t i, live;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
@@ -465,18 +472,12 @@ void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_l
         stats->underflow++;
         return;
     }
-    sigmoid2(prior_logit, &r0, &s0);
-    mixture_logs(sensor, z_m, &log_c, &log_w);
-    responsibility(fm->failure_vs_evidence
-                       ? evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, n, z_m,
-                                        z_m >= sensor->z_max_m, fm->sigma_m, r0)
-                       : log_p,
-                   log_c, log_w, ws->grad, live);
+    weigh(fm, prior_logit, sensor, z_m, ws, log_p, live);
     for (i = 0; i < live; i++) {
         int32_t c = ws->cell[i];
         fm->frame_step[c] += ws->grad[i];
-        *lo = c < *lo ? c : *lo;
-        *hi = c > *hi ? c : *hi;
+        box[0] = c < box[0] ? c : box[0];
+        box[1] = c > box[1] ? c : box[1];
     }
 }
 

@@ -147,11 +147,12 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
 }
 
 /* The motion gate of sm_params: has the robot moved enough since sensor
- * s's last applied reading? Records the pose when it has. */
-static int moved(sm_mapper *m, int32_t s, const sm_pose *robot)
+ * s's last applied reading? Records the pose when it has. Out of line:
+ * its frame stays off the deepest chain of the update. */
+SM_NOINLINE static int moved(sm_mapper *m, const sm_sensor *s, const sm_pose *robot)
 {
     const sm_params *p = &m->params;
-    sm_pose *last = &m->last_pose[s];
+    sm_pose *last = &m->last_pose[s - m->rig.sensor];
     float dx, dy, turn;
     int go;
     if (isnan(last->x_m) || (p->min_travel_m <= 0.0f && p->min_turn_rad <= 0.0f)) {
@@ -173,7 +174,7 @@ static int moved(sm_mapper *m, int32_t s, const sm_pose *robot)
 static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
-    int32_t k, lo = INT32_MAX, hi = -1;
+    int32_t k, box[2] = {INT32_MAX, -1};
     int joint;
     int rc;
     if (m == NULL)
@@ -195,10 +196,9 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
     }
     joint = m->params.method == SM_METHOD_FM && m->params.fm.joint_frame;
     for (k = 0; k < n; k++) {
-        const int32_t si = index != NULL ? index[k] : k;
-        const sm_sensor *s = &m->rig.sensor[si];
+        const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k], reach;
-        if (!moved(m, si, robot)) {
+        if (!moved(m, s, robot)) {
             m->stats.stationary++;
             continue;
         }
@@ -225,15 +225,15 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             continue;
         }
         if (joint)
-            sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, &lo, &hi);
+            sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, box);
         else if (m->params.method == SM_METHOD_FM)
             sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, s, z,
                         m->ws, &m->stats);
         else
             sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);
     }
-    if (joint && hi >= 0)
-        sm_fm_apply_frame(&m->grid, &m->params.fm, m->params.prior_logit, lo, hi);
+    if (joint && box[1] >= 0)
+        sm_fm_apply_frame(&m->grid, &m->params.fm, m->params.prior_logit, box[0], box[1]);
     m->stats.frames++;
     return SM_OK;
 }

@@ -134,6 +134,14 @@ static inline float sm_atan2_pos(float y, float x)
     return (float)(x < 0.0f) * SM_PI_F + (1.0f - 2.0f * (float)(x < 0.0f)) * p;
 }
 
+/* Keeps a helper out of its caller, so that its stack frame is not added
+ * to the caller's (the update path's stack budget, mcu/budget.py). */
+#if defined(__GNUC__)
+#define SM_NOINLINE __attribute__((noinline))
+#else
+#define SM_NOINLINE
+#endif
+
 /* Cells per block of the kernels' loops: a constant trip count that gcc
  * -O2 (the very-cheap cost model) vectorises without an epilogue. 32
  * spreads each block's fixed cost (fixed frame: 8 cells 2.08 M
@@ -169,10 +177,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats);
 /* joint_frame: adds the cone's (1/P) dP/da to fm->frame_step and grows
- * the box [*lo, *hi] (grid indices, first and last touched cell) ... */
+ * the box [box[0], box[1]] (grid indices, first and last touched cell) ... */
 void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                       const sm_sensor *sensor, float z_m, sm_workspace *ws,
-                      sm_stats *stats, int32_t *lo, int32_t *hi);
+                      sm_stats *stats, int32_t *box);
 /* ... then one clipped step per cell of the box, zeroing the sums. */
 void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                        int32_t lo, int32_t hi);
