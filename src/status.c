@@ -14,7 +14,8 @@ const char *sm_strerror(int status)
     case SM_ERR_CONE_ANGLE:   return "cone angle must be in (0, pi]";
     case SM_ERR_Z_RANGE:      return "sensor range needs 0 <= z_min < z_max";
     case SM_ERR_CONE_TOO_BIG: return "cone may exceed SM_MAX_CONE_CELLS at this resolution";
-    case SM_ERR_P_HIT:        return "p_hit model needs p_max in (0, 1], sigma_phi >= 1e-6 rad, falloff >= 0";
+    case SM_ERR_P_HIT:        return "sensor model needs p_max in (0, 1], sigma_phi >= 1e-6 rad, falloff >= 0, "
+                                     "p_miss in [0, 1), p_random >= 0, p_miss + p_random < 1";
     case SM_ERR_PARAM:        return "invalid mapper parameter";
     case SM_ERR_POSE:         return "pose is not finite";
     case SM_ERR_READING:      return "range reading is NaN or negative";
