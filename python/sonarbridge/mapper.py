@@ -17,6 +17,8 @@ METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
 # Python keyword -> (sub-struct, C field). Names say their units.
 PARAMS: dict[str, tuple[str | None, str]] = {
     "prior_logit": (None, "prior_logit"),
+    "min_travel_m": (None, "min_travel_m"),
+    "min_turn_rad": (None, "min_turn_rad"),
     "sigma_m": ("fm", "sigma_m"),
     "learning_rate": ("fm", "learning_rate"),
     "grad_max": ("fm", "grad_max"),
@@ -24,16 +26,19 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "steps_per_reading": ("fm", "steps_per_reading"),
     "prior_weight": ("fm", "prior_weight"),
     "joint_frame": ("fm", "joint_frame"),
+    "failure_vs_evidence": ("fm", "failure_vs_evidence"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
     "ism_logit_min": ("ism", "logit_min"),
     "ism_logit_max": ("ism", "logit_max"),
     "clear_on_no_echo": ("ism", "clear_on_no_echo"),
+    "no_echo_clear_m": ("ism", "no_echo_clear_m"),
+    "free_max_m": ("ism", "free_max_m"),
 }
 
 
-_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame")
+_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame", "failure_vs_evidence")
 
 
 def default_params(method: str = "fm") -> dict[str, float]:
@@ -78,6 +83,7 @@ class MapperStats:
     short_reads: int
     underflow: int
     empty_cones: int
+    stationary: int
 
 
 class Mapper:
@@ -196,7 +202,7 @@ class Mapper:
     def stats(self) -> MapperStats:
         s = self._m.stats
         return MapperStats(s.frames, s.rejected, s.readings, s.no_echo, s.short_reads,
-                           s.underflow, s.empty_cones)
+                           s.underflow, s.empty_cones, s.stationary)
 
     def world_to_cell(self, x_m: float, y_m: float) -> tuple[int, int] | None:
         """(row, col) of the cell holding a world point, or None off the map."""
@@ -241,3 +247,18 @@ def cone_ratio(logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float = 3.
     """log P and (1/P) dP/da for one cone, safe where P underflows float32
     (``sm_fm_cone_ratio``); returns (log P, ratio)."""
     return _cone_call(lib.sm_fm_cone_ratio, logits, p_hit, dist_m, z, z_max, sigma)
+
+
+def cone_mixture(logits: Any, p_hit: Any, dist_m: Any, z: float, z_min: float = 0.1,
+                 z_max: float = 3.0, sigma: float = 0.05, p_miss: float = 0.0,
+                 p_random: float = 0.0) -> tuple[float, np.ndarray]:
+    """log P' and d log P'/da for one cone under a sensor's failure mixture
+    P' = c + (1 - p_miss - p_random) P (``sm_fm_cone_mixture``); returns
+    (log P', ratio)."""
+    sensor = ffi.new("sm_sensor *")
+    sensor.z_min_m, sensor.z_max_m, sensor.p_miss, sensor.p_random = z_min, z_max, p_miss, p_random
+
+    def call(a: Any, p: Any, d: Any, n: int, z_: float, _z_max: float, sigma_: float,
+             out: Any, scalar: Any) -> int:
+        return lib.sm_fm_cone_mixture(a, p, d, n, z_, sensor, sigma_, out, scalar)
+    return _cone_call(call, logits, p_hit, dist_m, z, z_max, sigma)
