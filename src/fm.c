@@ -276,8 +276,13 @@ static int check_cone(const float *logit, const float *p_hit,
  * log c (-inf when c = 0) and log w. */
 static void mixture_logs(const sm_sensor *s, float z_m, float *log_c, float *log_w)
 {
-    float c = z_m >= s->z_max_m ? s->p_miss : s->p_random / (s->z_max_m - s->z_min_m);
+    /* The density's division in logs: a tiny p_random over the range would
+     * underflow to 0 in float32 and drop a term that still counts against
+     * a P far below 1e-38. */
+    float c = z_m >= s->z_max_m ? s->p_miss : s->p_random;
     *log_c = c > 0.0f ? logf(c) : -INFINITY;
+    if (z_m < s->z_max_m)
+        *log_c -= logf(s->z_max_m - s->z_min_m);
     *log_w = logf(1.0f - s->p_miss - s->p_random);
 }
 

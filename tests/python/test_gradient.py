@@ -175,7 +175,8 @@ def mixtures(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, float
     if draw(st.booleans()):
         log_p = log_likelihood_eqs(a, p, d, z, Z_MAX, DELTA)
         c = math.exp(log_p + draw(st.floats(-3.0, 3.0))) if log_p > -80 else 0.0
-        p_miss, p_random = (c, 0.0) if z >= Z_MAX else (0.0, c * (Z_MAX - Z_MIN))
+        # Capped below 1: the library refuses p_miss + p_random >= 1.
+        p_miss, p_random = (min(c, 0.9), 0.0) if z >= Z_MAX else (0.0, min(c * (Z_MAX - Z_MIN), 0.9))
         p_miss, p_random = float(np.float32(p_miss)), float(np.float32(p_random))
     return a, p, d, z, p_miss, p_random
 

@@ -35,15 +35,17 @@ def corridor(folder: Path) -> Path:
 
 
 def wall_ahead(tmp: Path, readings_m: tuple[float, ...]) -> reallog.RealLog:
-    """Three sonars side by side at one pose facing a wall ahead, 30 frames.
-    The wall is put at a cell centre (2.05 m): on a cell boundary the forward
-    model shares the echo between two cells, neither above 0.7."""
+    """Three sonars side by side facing a wall ahead, 30 frames, the robot
+    sliding 0.05 m along the wall per frame (the mapper's motion gate skips
+    repeats from one pose). The wall is put at a cell centre (2.05 m): on a
+    cell boundary the forward model shares the echo between two cells,
+    neither above 0.7."""
     rig = tmp / "three.toml"
     rig.write_text('name = "three"\n[defaults]\ncone_deg = 20\nz_min_m = 0.1\nz_max_m = 5.0\n'
                    + "".join(f"[[sensor]]\nx_m = 0.0\ny_m = {y}\nyaw_deg = 0\n" for y in (-0.1, 0.0, 0.1)))
     rig_obj = sb.Rig.from_toml(rig)
     log = tmp / "wall.log"
-    write_log(Recording(rig_obj, [Record(0.1 * i, (0.0, 0.0, 0.0), readings_m, f"t:{i}") for i in range(30)]),
+    write_log(Recording(rig_obj, [Record(0.1 * i, (0.0, 0.05 * i, 0.0), readings_m, f"t:{i}") for i in range(30)]),
               log, progress=False)
     rig_path(log).write_text(rig_obj.to_toml())
     return reallog.load_real_log(log, None)
