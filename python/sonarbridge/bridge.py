@@ -63,7 +63,10 @@ class Bridge:
                 continue
             t0 = time.perf_counter_ns()
             try:
-                self.mapper.update(frame.pose, frame.ranges_m)
+                if frame.sensors is None:
+                    self.mapper.update(frame.pose, frame.ranges_m)
+                else:  # only the sonars that fired (ARCOS, MAVLink)
+                    self.mapper.update_subset(frame.pose, frame.sensors, frame.ranges_m)
             except SonarmapError:
                 self.stats.rejected_inputs += 1
                 continue

@@ -3,7 +3,9 @@
 ``NativeDecoder`` reads sonarmap's own frames (docs/protocol.md), in pure
 Python with ``struct`` and ``binascii.crc_hqx`` (which is CRC-16/CCITT-FALSE
 with init 0xFFFF), so the host needs no compiled code to read the wire.
-Other protocols (Pioneer ARCOS) plug in as further ``Decoder`` classes.
+Robots' own protocols plug in as further ``Decoder`` classes: Pioneer
+ARCOS (arcos.py) and MAVLink (mavlink.py). Each turns its messages into
+the same ``Frame``, so the bridge and the mapper never see a protocol.
 """
 from __future__ import annotations
 
@@ -11,7 +13,10 @@ import binascii
 import math
 import struct
 from dataclasses import dataclass, field
-from typing import ClassVar, Protocol
+from typing import TYPE_CHECKING, Callable, ClassVar, Protocol
+
+if TYPE_CHECKING:
+    from .rig import Rig
 
 from ._sonarmap import lib
 
@@ -40,6 +45,9 @@ class Frame:
     theta_urad: int
     flags: int
     range_mm: tuple[int, ...]
+    # Rig sensor of each range, for protocols that report only the sonars
+    # that fired (ARCOS, MAVLink); None: one range per rig sensor, in order.
+    sensors: tuple[int, ...] | None = None
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -79,7 +87,10 @@ class DecoderStats:
 
 
 class Decoder(Protocol):
-    """What the bridge needs of a protocol: bytes in, frames out, counters."""
+    """What the bridge needs of a protocol: bytes in, frames out, counters.
+    A protocol that talks back (a handshake, keep-alives, stream requests)
+    also has ``poll(now_s) -> bytes`` (what to send now) and ``close() ->
+    bytes`` (what to send before hanging up); see ``talker``."""
 
     name: ClassVar[str]
     stats: DecoderStats
@@ -145,12 +156,60 @@ class NativeDecoder:
         return out
 
 
-DECODERS: dict[str, type] = {"native": NativeDecoder}
+def _native(rig: "Rig | None") -> Decoder:
+    return NativeDecoder()
 
 
-def decoder_for(name: str) -> Decoder:
-    """A fresh decoder for a protocol name (``native``; ``arcos`` to come)."""
+def _arcos(rig: "Rig | None") -> Decoder:
+    from .arcos import ArcosDecoder
+    return ArcosDecoder.for_rig(rig)
+
+
+def _mavlink(rig: "Rig | None") -> Decoder:
+    from .mavlink import MavlinkDecoder
+    return MavlinkDecoder.for_rig(rig)
+
+
+DECODERS: dict[str, Callable[["Rig | None"], Decoder]] = {
+    "native": _native, "arcos": _arcos, "mavlink": _mavlink}
+PROTOCOLS = tuple(DECODERS)
+
+
+def decoder_for(name: str, rig: "Rig | None" = None) -> Decoder:
+    """A fresh decoder for a protocol name (``native``, ``arcos``,
+    ``mavlink``); ``rig`` gives the protocols that name their sensors the
+    rig's size and its ``[arcos]`` / ``[mavlink]`` table."""
     try:
-        return DECODERS[name]()
+        make = DECODERS[name]
     except KeyError:
         raise ValueError(f"unknown protocol {name!r}; known: {', '.join(sorted(DECODERS))}") from None
+    return make(rig)
+
+
+class Talker:
+    """Carries a talking decoder's bytes to the line: the handshake and
+    keep-alives from ``poll``, the goodbye from ``close``. ``write`` is the
+    port's write; None (a replayed log) sends nothing."""
+
+    def __init__(self, decoder: Decoder, write: Callable[[bytes], object] | None) -> None:
+        self.decoder = decoder
+        self.write = write
+        self.bytes_sent = 0
+
+    def _send(self, data: bytes) -> None:
+        if data and self.write is not None:
+            self.write(data)
+            self.bytes_sent += len(data)
+
+    def poll(self, now_s: float) -> None:
+        poll = getattr(self.decoder, "poll", None)
+        if poll is not None:
+            self._send(poll(now_s))
+
+    def close(self) -> None:
+        close = getattr(self.decoder, "close", None)
+        if close is not None:
+            try:
+                self._send(close())
+            except OSError:
+                pass  # the line is gone: nobody to say goodbye to

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -12,6 +12,7 @@ from ._sonarmap import ffi, lib
 from .errors import RigError, SensorCountError, check
 
 MAX_SENSORS: int = lib.SM_MAX_SENSORS
+PROTOCOL_TABLES = ("arcos", "mavlink")
 
 
 def _paper12_sensor0() -> Any:
@@ -62,6 +63,9 @@ class Rig:
 
     sensors: tuple[Sensor, ...]
     name: str = "custom"
+    # Protocol tables of the rig file ([arcos], [mavlink]): how a robot's
+    # own messages name these sensors. Read by arcos.py and mavlink.py.
+    protocols: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.sensors) <= MAX_SENSORS:
@@ -120,7 +124,8 @@ class Rig:
             if isinstance(exc, RigError):
                 raise
             raise RigError(lib.SM_ERR_ARG, str(exc)) from None
-        return cls(tuple(sensors), str(data.get("name", Path(where).stem)))
+        tables = {k: v for k, v in data.items() if k in PROTOCOL_TABLES and isinstance(v, dict)}
+        return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables)
 
     @classmethod
     def named(cls, name: str) -> "Rig":
@@ -134,7 +139,7 @@ class Rig:
 
     def with_sensors(self, **changes: float) -> "Rig":
         """The same rig with fields changed on every sensor."""
-        return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name)
+        return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name, self.protocols)
 
     def to_c(self) -> Any:
         c = ffi.new("sm_rig *")

@@ -1,0 +1,236 @@
+"""The ARCOS client against SIPs encoded here, independently, from the
+published layout (Pioneer 3 operations manual: header FA FB, byte count,
+payload, word-sum checksum high byte first; standard SIP fields in order
+type, XPOS, YPOS, THPOS, L VEL, R VEL, BATTERY, STALL L, STALL R, CONTROL,
+FLAGS, COMPASS, SONAR COUNT, then (number, range) pairs)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sonarbridge import arcos
+from sonarbridge.protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, decoder_for
+from sonarbridge.rig import Rig
+
+
+def word_sum(payload: bytes) -> int:
+    """The manual's checksum, written from its prose: add 16-bit words
+    made of byte pairs (first byte high), keep 16 bits, XOR an odd byte."""
+    words = [payload[i] * 256 + payload[i + 1] for i in range(0, len(payload) - 1, 2)]
+    total = sum(words) % 65536
+    return total ^ payload[-1] if len(payload) % 2 else total
+
+
+def pkt(payload: bytes) -> bytes:
+    c = word_sum(payload)
+    return bytes([0xFA, 0xFB, len(payload) + 2]) + payload + bytes([c >> 8, c & 0xFF])
+
+
+def le16(v: int) -> bytes:
+    v &= 0xFFFF
+    return bytes([v & 0xFF, v >> 8])
+
+
+def sip(x: int, y: int, th: int, readings: list[tuple[int, int]], kind: int = 0x32,
+        tail: bytes = b"\x00" * 12) -> bytes:
+    body = bytes([kind]) + le16(x) + le16(y) + le16(th) + le16(120) + le16(-80)
+    body += bytes([127, 0, 0]) + le16(0) + le16(0x0001) + bytes([90, len(readings)])
+    for number, rng in readings:
+        body += bytes([number]) + le16(rng)
+    return pkt(body + tail)  # ARCOS appends more fields after the pairs
+
+
+def decode(data: bytes, chunk: int | None = None, dec: arcos.ArcosDecoder | None = None):
+    dec = dec or arcos.ArcosDecoder()
+    step = chunk or max(1, len(data))
+    frames = []
+    for at in range(0, len(data), step):
+        frames += dec.feed(data[at:at + step])
+    return frames, dec
+
+
+def test_published_command_bytes():
+    # The manual's own examples: SYNC0, SYNC1 (= OPEN), SYNC2 (= CLOSE).
+    assert arcos.command(arcos.SYNC0) == bytes.fromhex("FAFB03000000")
+    assert arcos.command(arcos.SYNC1) == bytes.fromhex("FAFB03010001")
+    assert arcos.command(arcos.CLOSE) == bytes.fromhex("FAFB03020002")
+    # ENABLE 1: command 4, ARGINT 0x3B, argument 1 little-endian.
+    assert arcos.command(arcos.ENABLE, 1) == pkt(bytes([4, 0x3B, 1, 0]))
+    assert arcos.command(arcos.SONAR, 1) == pkt(bytes([28, 0x3B, 1, 0]))
+
+
+@given(st.binary(min_size=1, max_size=198))
+def test_checksum_matches_the_manual(payload):
+    assert arcos.checksum(payload) == word_sum(payload)
+
+
+def test_sip_fields():
+    data = sip(1234, 2000, 1024, [(0, 500), (7, 1500), (15, 5000)])
+    [f], dec = decode(data)
+    assert (f.x_mm, f.y_mm) == (1234, 2000)
+    assert f.theta_urad == round(math.pi / 2 * 1e6)        # 1024/4096 of a turn
+    assert f.sensors == (0, 7, 15) and f.range_mm == (500, 1500, 5000)
+    assert f.flags & FLAG_POSE_VALID and not f.flags & FLAG_ODOM_RESET
+    assert dec.stats.sips == dec.stats.frames_ok == 1 and dec.stats.bytes_discarded == 0
+
+
+@pytest.mark.parametrize("th,deg", [(0, 0.0), (1024, 90.0), (2048, 180.0), (3072, -90.0),
+                                    (-1024, -90.0), (4095, -360 / 4096), (-1, -360 / 4096)])
+def test_heading_in_4096ths_signed_or_not(th, deg):
+    [f], _ = decode(sip(0, 0, th, [(0, 900)]))
+    assert f.theta_urad == round(math.radians(deg) * 1e6)
+
+
+def test_position_unwraps_across_the_15_bit_boundary():
+    # Forward across 32767 -> 0, back again, and below the start (negative).
+    xs = [32700, 32767, 30, 200, 32760, 100, 0, 32000]
+    want = [32700, 32767, 32768 + 30, 32768 + 200, 32760, 32768 + 100, 32768, 32000]
+    data = b"".join(sip(x, 5, 0, [(1, 700)]) for x in xs)
+    frames, _ = decode(data)
+    assert [f.x_mm for f in frames] == want and all(f.y_mm == 5 for f in frames)
+    # The 16th bit is not position.
+    frames, _ = decode(sip(0x8000 | 100, 0, 0, [(1, 700)]))
+    assert frames[0].x_mm == 100
+    # Starting at 0 and reversing gives negative coordinates.
+    frames, _ = decode(sip(0, 0, 0, [(1, 700)]) + sip(32768 - 250, 0, 0, [(1, 700)]))
+    assert [f.x_mm for f in frames] == [0, -250]
+
+
+def test_distconv_scales_position_not_heading():
+    rig = Rig.named("pioneer-p3dx")
+    dec = arcos.ArcosDecoder.for_rig(Rig(rig.sensors, rig.name, {"arcos": {"dist_conv_factor": 0.485}}))
+    [f], _ = decode(sip(1000, 2000, 1024, [(3, 800)]), dec=dec)
+    assert (f.x_mm, f.y_mm, f.theta_urad) == (485, 970, round(math.pi / 2 * 1e6))
+    with pytest.raises(ValueError, match="unknown key"):
+        arcos.ArcosDecoder.for_rig(Rig(rig.sensors, rig.name, {"arcos": {"dist_conv": 1}}))
+
+
+def test_sonar_numbers_outside_the_rig_are_counted_not_mapped():
+    dec = decoder_for("arcos", Rig.named("pioneer-p3dx"))
+    [f], dec = decode(sip(0, 0, 0, [(3, 800), (16, 900), (31, 1000)]), dec=dec)
+    assert f.sensors == (3,) and dec.stats.unknown_sonar == 2
+    # A SIP with only unknown sonars, or none, is no frame at all.
+    frames, dec = decode(sip(0, 0, 0, [(20, 800)]) + sip(0, 0, 0, []))
+    assert frames == [] and dec.stats.sips == 2
+
+
+def test_a_corrupted_last_byte_is_rejected():
+    """p2os compares (chksum == high << 8) | low, which is true for any
+    low byte when the high byte matches: a flipped last byte got through."""
+    good = sip(100, 200, 300, [(2, 1000)])
+    for low in range(256):
+        if low == good[-1]:
+            continue
+        frames, dec = decode(good[:-1] + bytes([low]))
+        assert frames == [] and dec.stats.crc_errors == 1
+
+
+def test_every_single_bit_flip_is_caught_and_the_next_sip_still_found():
+    bad_src = sip(4321, 1234, 2000, [(0, 400), (5, 2600), (9, 300)])
+    # The SIPs after it: more than 200 bytes, so that a count byte flipped
+    # upwards is overtaken by the stream and its false packet fails.
+    after = b"".join(sip(10 + k, 20, 30, [(4, 1000 + k)]) for k in range(8))
+    want, _ = decode(after)
+    for i in range(len(bad_src)):
+        for bit in range(8):
+            corrupted = bytearray(bad_src)
+            corrupted[i] ^= 1 << bit
+            frames, dec = decode(bytes(corrupted) + after)
+            assert frames == want, (i, bit)
+            assert dec.stats.crc_errors + dec.stats.bad_headers + dec.stats.bytes_discarded > 0
+
+
+def test_resync_after_garbage_and_false_headers():
+    good = [sip(100 * k, 50, 10 * k, [(k % 16, 300 + k)]) for k in range(5)]
+    junk = [b"\x00\x13\xfa", b"\xfa\xfb\xff", b"\xfa\xfb\x05\x01\x02", b"\xfa\xfa\xfb\x01", b"\xfb\xfa"]
+    stream = b"".join(j + g for j, g in zip(junk, good))
+    for chunk in (1, 2, 7, None):
+        frames, dec = decode(stream, chunk)
+        assert [f.range_mm[0] for f in frames] == [300 + k for k in range(5)]
+        assert dec.stats.frames_ok == 5 and dec.stats.bytes_discarded > 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 32767), st.integers(0, 32767), st.integers(-2048, 4095),
+                          st.lists(st.tuples(st.integers(0, 15), st.integers(0, 65534)), min_size=1, max_size=16)),
+                min_size=1, max_size=6),
+       st.lists(st.binary(max_size=12), min_size=6, max_size=6), st.integers(1, 40))
+def test_any_garbage_and_chunking_delivers_exactly_the_sips(sips, garbage, chunk):
+    stream = b"".join(g + sip(x, y, th, r) for (x, y, th, r), g in zip(sips, garbage))
+    frames, _ = decode(stream, chunk)
+    # Garbage may itself hold a valid-looking packet only with ~2^-16 odds;
+    # hypothesis' small binaries hold no FA FB + count + checksum by chance.
+    assert [(f.sensors, f.range_mm) for f in frames] == \
+        [(tuple(n for n, _ in r), tuple(v for _, v in r)) for _, _, _, r in sips]
+
+
+class FakeRobot:
+    """The robot's half of the handshake, from the manual: echo SYNC0 and
+    SYNC1, answer SYNC2 with name, class and subclass, then OPEN starts SIPs."""
+
+    def __init__(self) -> None:
+        self.got: list[bytes] = []
+        self.open = False
+
+    def hear(self, data: bytes) -> bytes:
+        reply = b""
+        while data:
+            assert data[:2] == b"\xfa\xfb"
+            size = data[2] + 3
+            p, data = data[:size], data[size:]
+            assert word_sum(p[3:-2]) == p[-2] * 256 + p[-1]
+            self.got.append(p)
+            cmd = p[3]
+            if not self.open and cmd in (0, 1):
+                reply += p                       # echo
+                self.open = cmd == 1 and len(self.got) > 3
+            elif not self.open and cmd == 2:
+                reply += pkt(b"\x02Robbie\0Pioneer\0p3dx-sh\0")
+        return reply
+
+
+def test_handshake_open_enable_sonar_pulse_close():
+    dec, robot = arcos.ArcosDecoder(), FakeRobot()
+    t = 0.0
+    for _ in range(8):
+        frames = dec.feed(robot.hear(dec.poll(t)))
+        assert frames == []
+        t += 0.05
+    names = [p[3:-2] for p in robot.got]
+    assert names[:6] == [b"\x00", b"\x01", b"\x02", b"\x01", b"\x04\x3b\x01\x00", b"\x1c\x3b\x01\x00"]
+    assert dec.state == "open" and dec.robot_name == "Robbie Pioneer p3dx-sh"
+    # PULSEs at most 1 s apart, none needed more often than 0.5 s.
+    sent_at = []
+    while t < 5.0:
+        if dec.poll(t):
+            sent_at.append(t)
+        t += 0.05
+    gaps = [b - a for a, b in zip(sent_at, sent_at[1:])]
+    assert sent_at and max(gaps) <= 1.0 and min(gaps) >= 0.45
+    assert dec.poll(t + 0.6) == arcos.command(arcos.PULSE)
+    assert dec.close() == bytes.fromhex("FAFB03020002")
+    assert dec.close() == b"" and dec.poll(t + 5) == b""
+
+
+def test_handshake_retries_and_restarts_on_a_robot_left_open():
+    dec = arcos.ArcosDecoder()
+    assert dec.poll(0.0) == arcos.command(arcos.SYNC0)
+    assert dec.poll(0.2) == b""                         # waits for the echo
+    assert dec.poll(0.6) == arcos.command(arcos.SYNC0)  # no echo: again
+    # SIPs from a robot a previous client left open: mapped, and the
+    # handshake closes it and starts over.
+    frames = dec.feed(sip(0, 0, 0, [(1, 999)]))
+    assert len(frames) == 1
+    assert dec.poll(1.2) == arcos.command(arcos.CLOSE) + arcos.command(arcos.SYNC0)
+    assert dec.stats.handshake_restarts == 1
+
+
+def test_odometry_restarts_after_open():
+    # SIPs, then a SYNC2 reply (reconnect), then SIPs from the reset odometry.
+    data = sip(30000, 0, 0, [(1, 900)]) + pkt(b"\x02R\0C\0S\0") + sip(10, 0, 0, [(1, 900)])
+    frames, _ = decode(data)
+    assert [f.x_mm for f in frames] == [30000, 10]
+    assert frames[1].flags & FLAG_ODOM_RESET
