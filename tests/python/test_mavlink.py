@@ -1,0 +1,254 @@
+"""The MAVLink reader against streams pymavlink encodes as a vehicle
+would: ranges, poses in NED, frame assembly, faults, and our side of the
+talk (HEARTBEAT, stream requests)."""
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+from pymavlink.dialects.v20 import common as m
+
+from sonarbridge import mavlink as ml
+from sonarbridge.protocol import FLAG_ODOM_RESET, NO_ECHO_MM, decoder_for
+from sonarbridge.rig import Rig, Sensor
+
+
+class Vehicle:
+    """An autopilot (system 1, component 1) packing with pymavlink."""
+
+    def __init__(self, v1: bool = False) -> None:
+        self.mav = m.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.v1 = v1
+
+    def pack(self, msg) -> bytes:
+        data = bytes(msg.pack(self.mav, force_mavlink1=self.v1))
+        self.mav.seq = (self.mav.seq + 1) % 256   # as MAVLink.send does
+        return data
+
+    def heartbeat(self) -> bytes:
+        return self.pack(self.mav.heartbeat_encode(m.MAV_TYPE_GROUND_ROVER, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                   0, 0, m.MAV_STATE_ACTIVE))
+
+    def local(self, t_ms: int, north: float, east: float, yaw_ned: float) -> bytes:
+        return (self.pack(self.mav.local_position_ned_encode(t_ms, north, east, 0, 0, 0, 0)) +
+                self.pack(self.mav.attitude_encode(t_ms, 0, 0, yaw_ned, 0, 0, 0)))
+
+    def odometry(self, t_ms: int, north: float, east: float, yaw_ned: float, reset: int = 0,
+                 frame: int = m.MAV_FRAME_LOCAL_NED) -> bytes:
+        q = [math.cos(yaw_ned / 2), 0, 0, math.sin(yaw_ned / 2)]
+        return self.pack(self.mav.odometry_encode(t_ms * 1000, frame, m.MAV_FRAME_BODY_FRD, north, east,
+                                                  0, q, 0, 0, 0, 0, 0, 0, [math.nan] * 21,
+                                                  [math.nan] * 21, reset))
+
+    def distance(self, t_ms: int, sid: int, cm: int, orientation: int = 0, max_cm: int = 300,
+                 fov_rad: float = 0.0, quaternion=(0, 0, 0, 0)) -> bytes:
+        return self.pack(self.mav.distance_sensor_encode(t_ms, 10, max_cm, cm, m.MAV_DISTANCE_SENSOR_ULTRASOUND,
+                                                         sid, orientation, 0, horizontal_fov=fov_rad,
+                                                         quaternion=list(quaternion)))
+
+
+def rig_n(n: int, table: dict | None = None) -> Rig:
+    sensors = tuple(Sensor(0.0, 0.0, 2 * math.pi * k / n, cone_rad=0.5, z_min_m=0.1, z_max_m=3.0) for k in range(n))
+    return Rig(sensors, f"ring{n}", {"mavlink": table} if table is not None else {})
+
+
+def feed_all(dec, data: bytes, chunk: int = 0):
+    if not chunk:
+        return dec.feed(data)
+    out = []
+    for at in range(0, len(data), chunk):
+        out += dec.feed(data[at:at + chunk])
+    return out
+
+
+@pytest.mark.parametrize("v1", [False, True])
+def test_local_position_and_attitude_become_an_enu_pose(v1):
+    veh = Vehicle(v1)
+    dec = decoder_for("mavlink", rig_n(2))
+    # 2 m north, 5 m east, facing east (yaw 90 deg clockwise from north).
+    data = veh.heartbeat() + veh.local(100, 2.0, 5.0, math.pi / 2)
+    data += veh.distance(100, 0, 123) + veh.distance(100, 1, 250)
+    [f] = feed_all(dec, data, 5)
+    assert (f.x_mm, f.y_mm, f.theta_urad) == (5000, 2000, 0)
+    assert f.range_mm == (1230, 2500) and f.sensors is None and f.timestamp_us == 100_000
+    assert dec.stats.messages_ok == 5 and dec.stats.crc_errors == 0
+    assert dec.stats.v1_messages == (5 if v1 else 0)
+
+
+def test_odometry_quaternion_frames_and_reset_counter():
+    veh = Vehicle()
+    dec = decoder_for("mavlink", rig_n(1))
+    yaw = math.radians(30)  # 30 deg clockwise from north = 60 deg CCW from east
+    frames = dec.feed(veh.odometry(10, 1.0, -2.0, yaw) + veh.distance(10, 0, 100) +
+                      veh.odometry(20, 1.0, -2.0, yaw, reset=1) + veh.distance(20, 0, 100) +
+                      veh.odometry(30, 3.0, 4.0, yaw, reset=1, frame=m.MAV_FRAME_LOCAL_FRD) +
+                      veh.distance(30, 0, 100))
+    a, b, c = frames
+    assert (a.x_mm, a.y_mm) == (-2000, 1000)
+    assert a.theta_urad == pytest.approx(math.radians(60) * 1e6, abs=1)
+    assert not a.flags & FLAG_ODOM_RESET and b.flags & FLAG_ODOM_RESET and not c.flags & FLAG_ODOM_RESET
+    # LOCAL_FRD: x forward, y right: ours is y left, yaw anticlockwise.
+    assert (c.x_mm, c.y_mm) == (3000, -4000)
+    assert c.theta_urad == pytest.approx(-yaw * 1e6, abs=1)
+
+
+def test_no_echo_beyond_max_distance():
+    veh = Vehicle()
+    dec = decoder_for("mavlink", rig_n(3))
+    data = veh.local(0, 0, 0, 0) + veh.distance(0, 0, 301) + veh.distance(0, 1, 4000) + \
+        veh.distance(0, 2, 300)
+    [f] = dec.feed(data)
+    assert f.range_mm == (NO_ECHO_MM, NO_ECHO_MM, 3000)
+    assert f.ranges_m[:2] == [math.inf, math.inf]
+
+
+def test_readings_gather_into_frames_by_sensor_and_window():
+    veh = Vehicle()
+    rig = rig_n(3, {"rate_hz": 10})            # window 50 ms
+    dec = decoder_for("mavlink", rig)
+    data = veh.local(0, 0, 0, 0)
+    data += veh.distance(0, 0, 100) + veh.distance(1, 2, 120)          # sensor 1 missing
+    data += veh.distance(100, 0, 101) + veh.distance(101, 1, 111) + veh.distance(102, 2, 121)
+    data += veh.distance(200, 1, 112) + veh.distance(300, 2, 122)      # 100 ms apart: two frames
+    data += veh.distance(400, 7, 99) + b"\xfd"                        # no such sensor
+    frames = dec.feed(data)
+    assert [(f.sensors, f.range_mm) for f in frames] == [
+        ((0, 2), (1000, 1200)), (None, (1010, 1110, 1210)), ((1,), (1120,))]
+    assert dec.stats.partial_frames == 2 and dec.stats.unmapped_readings == 1
+
+
+def test_rig_table_maps_ids_and_orientations():
+    veh = Vehicle()
+    table = {"sensors": [{"id": 4, "orientation": 2}, {"id": 4, "orientation": 6}, {"sector": 3}]}
+    dec = decoder_for("mavlink", rig_n(3, table))
+    od = veh.pack(veh.mav.obstacle_distance_encode(
+        0, 0, [ml.UNKNOWN_CM] * 3 + [250] + [ml.UNKNOWN_CM] * 68, 5, 20, 400, frame=m.MAV_FRAME_BODY_FRD))
+    data = veh.local(0, 0, 0, 0) + veh.distance(0, 4, 150, orientation=6) + \
+        veh.distance(0, 4, 160, orientation=2) + od
+    [f] = dec.feed(data)
+    assert f.range_mm == (1600, 1500, 2500) and f.sensors is None
+    # North-aligned sectors turn with the vehicle: not a rig sensor.
+    od_global = veh.pack(veh.mav.obstacle_distance_encode(0, 0, [100] * 72, 5, 20, 400, frame=m.MAV_FRAME_GLOBAL))
+    assert dec.feed(od_global) == [] and dec.stats.unsupported_frames == 1
+    with pytest.raises(ValueError, match="one entry per rig sensor"):
+        decoder_for("mavlink", rig_n(2, table))
+
+
+def test_readings_before_any_pose_are_counted():
+    veh = Vehicle()
+    dec = decoder_for("mavlink", rig_n(1))
+    assert dec.feed(veh.distance(0, 0, 100)) == []
+    assert dec.stats.no_pose_readings == 1
+
+
+def test_unknown_ids_signed_messages_and_sequence_gaps():
+    veh = Vehicle()
+    dec = decoder_for("mavlink", rig_n(1))
+    # A well-framed v2 message with an id no dialect has (0xABCDE).
+    unknown = bytes([0xFD, 3, 0, 0, 7, 1, 1, 0xDE, 0xBC, 0x0A, 1, 2, 3, 0x12, 0x34])
+    signed = m.MAVLink(None, srcSystem=1, srcComponent=2)
+    signed.signing.secret_key = bytes(32)
+    signed.signing.sign_outgoing = True
+    signed.signing.link_id = 0
+    signed.signing.timestamp = 1
+    sig_msg = bytes(signed.local_position_ned_encode(0, 0, 0, 0, 0, 0, 0).pack(signed))
+    assert sig_msg[2] & 1
+    data = veh.local(0, 0, 0, 0) + unknown + sig_msg + veh.distance(0, 0, 100)
+    veh.mav.seq = (veh.mav.seq + 5) % 256   # five messages lost
+    data += veh.distance(100, 0, 100)
+    frames = dec.feed(data)
+    assert len(frames) == 2 and dec.stats.unknown_messages == 1
+    assert dec.stats.crc_errors == 0 and dec.stats.messages_ok == 5
+    assert dec.stats.seq_gaps == 1 and dec.stats.seq_lost == 5
+    # The last message is held until the stream says where it ends.
+    assert len(dec.feed(unknown)) == 0 and dec.stats.unknown_messages == 1
+
+
+def test_corrupted_messages_are_counted_and_every_clean_one_accepted():
+    """A long pymavlink stream where one in five messages is damaged (a
+    byte flipped, or dropped): the reader returns exactly the readings of
+    the undamaged messages, whatever the chunking."""
+    rng = random.Random(7)
+    veh = Vehicle()
+    data, want, damaged = veh.local(0, 1, 1, 0.5), [], 0
+    for k in range(400):
+        msg = bytearray(veh.distance(k, 0, 20 + k % 250))
+        if rng.random() < 0.2:
+            damaged += 1
+            i = rng.randrange(len(msg))
+            if rng.random() < 0.5:
+                msg[i] ^= 1 << rng.randrange(8)
+            else:
+                del msg[i]
+        else:
+            want.append(10 * (20 + k % 250))
+        data += bytes(msg)
+    for chunk in (0, 1, 13):
+        dec = decoder_for("mavlink", rig_n(1))
+        frames = feed_all(dec, data, chunk)
+        assert [f.range_mm[0] for f in frames] == want
+        s = dec.stats
+        assert s.messages_ok == len(want) + 2
+        assert s.crc_errors + s.bad_headers >= damaged * 0.9 and s.bytes_discarded > 0
+        assert s.seq_gaps > 0
+
+
+def test_heartbeat_and_stream_requests():
+    veh = Vehicle()
+    dec = decoder_for("mavlink", rig_n(2, {"rate_hz": 5}))
+    ground = m.MAVLink(None)
+    out = ground.parse_buffer(dec.poll(0.0))
+    [hb] = out
+    assert hb.get_type() == "HEARTBEAT" and hb.get_srcComponent() == m.MAV_COMP_ID_ONBOARD_COMPUTER
+    assert hb.type == m.MAV_TYPE_ONBOARD_CONTROLLER and hb.autopilot == m.MAV_AUTOPILOT_INVALID
+    assert dec.poll(0.5) == b""
+    dec.feed(veh.heartbeat())
+    reqs = ground.parse_buffer(dec.poll(0.6))
+    assert {r.param1 for r in reqs} == {m.MAVLINK_MSG_ID_DISTANCE_SENSOR, m.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                        m.MAVLINK_MSG_ID_ATTITUDE}
+    assert all(r.command == m.MAV_CMD_SET_MESSAGE_INTERVAL and r.param2 == 200_000 and
+               (r.target_system, r.target_component) == (1, 1) for r in reqs)
+    # Streams that flow are not asked again; the others are, up to 3 times.
+    dec.feed(veh.local(0, 0, 0, 0))
+    again = [r for r in ground.parse_buffer(dec.poll(2.7)) if r.get_type() == "COMMAND_LONG"]
+    assert [r.param1 for r in again] == [m.MAVLINK_MSG_ID_DISTANCE_SENSOR]
+    [hb2] = [r for r in ground.parse_buffer(dec.poll(2.7 + 1.0)) if r.get_type() == "HEARTBEAT"]
+    assert hb2.get_srcSystem() == 1
+    sent = [r.param1 for t in (4.8, 7.0, 9.0, 11.0) for r in ground.parse_buffer(dec.poll(t))
+            if r.get_type() == "COMMAND_LONG"]
+    assert sent == [m.MAVLINK_MSG_ID_DISTANCE_SENSOR]   # the third and last try
+    seqs = [r.get_seq() for r in ground.parse_buffer(dec.poll(20.0))]
+    assert seqs and seqs[0] > 0                          # our own sequence runs
+
+
+def test_a_rig_derived_from_what_the_vehicle_sends(tmp_path):
+    veh = Vehicle()
+    data = veh.heartbeat() + veh.local(0, 0, 0, 0)
+    data += veh.distance(0, 0, 100, orientation=m.MAV_SENSOR_ROTATION_NONE, fov_rad=math.radians(25))
+    data += veh.distance(0, 1, 100, orientation=m.MAV_SENSOR_ROTATION_YAW_90, max_cm=450)
+    q = (math.cos(math.radians(-30) / 2), 0, 0, math.sin(math.radians(-30) / 2))  # 30 deg left in FRD
+    data += veh.distance(0, 2, 100, orientation=m.MAV_SENSOR_ROTATION_CUSTOM, quaternion=q)
+    data += veh.distance(0, 3, 100, orientation=m.MAV_SENSOR_ROTATION_PITCH_270)  # looks down
+
+    class Once:
+        def __init__(self):
+            self.chunks = [data]
+        def read(self):
+            return self.chunks.pop() if self.chunks else b""
+        def finished(self):
+            return not self.chunks
+    clock = iter(range(100)).__next__
+    rig, seen = ml.derive_rig(Once(), None, quiet_s=2, clock=lambda: float(clock()))
+    assert seen == data
+    assert [round(math.degrees(s.yaw_rad)) for s in rig.sensors] == [0, -90, 30]
+    assert [round(math.degrees(s.cone_rad)) for s in rig.sensors] == [25, ml.DEFAULT_CONE_DEG, ml.DEFAULT_CONE_DEG]
+    assert [s.z_max_m for s in rig.sensors] == [3.0, 4.5, 3.0]
+    path = tmp_path / "rig.toml"
+    path.write_text(ml.rig_toml(rig))
+    back = Rig.from_toml(path)
+    assert len(back) == 3 and back.protocols["mavlink"]["sensors"][1] == {"id": 1, "orientation": 2}
+    # The saved rig maps the same stream.
+    dec = decoder_for("mavlink", back)
+    [f] = dec.feed(data)
+    assert f.range_mm == (1000, 1000, 1000)
