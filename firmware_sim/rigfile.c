@@ -1,13 +1,14 @@
 /* Rigs: "paper12", or a rig TOML in the subset sonarbridge reads
  * (Rig.from_toml): [defaults], [[sensor]] tables, or a [ring]; numbers
- * only; angles as *_deg or *_rad. */
+ * only; angles as *_deg or *_rad. The bridge's protocol tables ([arcos],
+ * [mavlink]) are skipped. */
 #include <ctype.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fwsim.h"
 
-enum { SEC_TOP, SEC_DEFAULTS, SEC_SENSOR, SEC_RING };
+enum { SEC_TOP, SEC_DEFAULTS, SEC_SENSOR, SEC_RING, SEC_PROTOCOL };
 
 /* Sets one field of a sensor from key = value; 0 if the key is unknown. */
 static int set_field(sm_sensor *s, const char *key, double v)
@@ -57,7 +58,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             *hash = 0;
         while (isspace((unsigned char)*s))
             s++;
-        if (*s == 0)
+        if (*s == 0 || (section == SEC_PROTOCOL && *s != '['))
             continue;
         if (!strncmp(s, "[[sensor]]", 10)) {
             if (n == SM_MAX_SENSORS) {
@@ -73,6 +74,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         }
         if (!strncmp(s, "[defaults]", 10)) { section = SEC_DEFAULTS; continue; }
         if (!strncmp(s, "[ring]", 6)) { section = SEC_RING; continue; }
+        if (!strncmp(s, "[arcos]", 7) || !strncmp(s, "[mavlink]", 9)) { section = SEC_PROTOCOL; continue; }
         if (*s == '[') {
             snprintf(err, err_len, "rig %s:%d: unknown table %s", name, lineno, s);
             goto fail;

@@ -137,6 +137,15 @@ class Rig:
             return cls.from_dict(tomllib.loads(shipped.read_text()), where=name)
         return cls.from_toml(name)
 
+    @staticmethod
+    def file_of(name: str) -> str:
+        """What firmware_sim's --rig takes for a name: ``paper12``, or the
+        TOML file of a shipped rig or path."""
+        if name == "paper12" or Path(name).is_file():
+            return name
+        shipped = resources.files("sonarbridge") / "rigs" / f"{name}.toml"
+        return str(shipped) if shipped.is_file() else name
+
     def with_sensors(self, **changes: float) -> "Rig":
         """The same rig with fields changed on every sensor."""
         return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name, self.protocols)

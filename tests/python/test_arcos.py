@@ -6,14 +6,17 @@ FLAGS, COMPASS, SONAR COUNT, then (number, range) pairs)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sonarbridge import arcos
-from sonarbridge.protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, decoder_for
+from sonarbridge import arcos, vehicles
+from sonarbridge.protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, Frame, decoder_for
 from sonarbridge.rig import Rig
+import robot_hil as hil
 
 
 def word_sum(payload: bytes) -> int:
@@ -234,3 +237,56 @@ def test_odometry_restarts_after_open():
     frames, _ = decode(data)
     assert [f.x_mm for f in frames] == [30000, 10]
     assert frames[1].flags & FLAG_ODOM_RESET
+
+
+# ---- hardware in the loop: a Pioneer of sonarbridge.vehicles on a pty ------
+
+def quantised_like_arcos(f: Frame, max_mm: int = 5000) -> Frame:
+    """The heading as THPOS carries it: the nearest 4096th of a turn (the
+    manual's unit), read back into (-pi, pi]; positions and ranges are mm
+    on both wires, and a Pioneer reports no echo as its longest range
+    (the rig's z_max, which the mapper reads as no echo too)."""
+    units = round(f.theta_urad * 1e-6 / (2 * math.pi) * 4096) % 4096
+    theta = units / 4096 * 2 * math.pi
+    theta = theta - 2 * math.pi if theta > math.pi else theta
+    ranges = tuple(max_mm if r == NO_ECHO_MM else r for r in f.range_mm)
+    return replace(f, theta_urad=round(theta * 1e6), range_mm=ranges)
+
+
+def test_hil_pioneer_maps_as_the_native_path():
+    rig = Rig.named("pioneer-p3dx")
+    bridge, src, talker = hil.run_robot("arcos", "pioneer-p3dx", 4)
+    sent, damaged = hil.vehicle_report(src)
+    native = vehicles.native_frames(hil.DOORWAY, "pioneer-p3dx", 4)
+    s = bridge.decoder.stats
+    assert damaged == 0 and sent == len(native) == s.sips == s.frames_ok == bridge.stats.updates > 500
+    assert s.crc_errors == s.bad_headers == s.bytes_discarded == s.unknown_sonar == 0
+    assert s.sync_replies == 3 and bridge.decoder.robot_name == "sim Pioneer p3dx-sh"
+    # Frame by frame: the native readings, the heading in 4096ths.
+    want = [quantised_like_arcos(f) for f in native]
+    assert [(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in bridge.frames] == \
+        [(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in want]
+    assert all(f.sensors == tuple(range(16)) for f in bridge.frames)
+    # The map: bit for bit the native frames' with that heading ...
+    assert np.array_equal(bridge.mapper.logits(), hil.reference_map(rig, want).logits())
+    # ... and, against the exact headings (0.044 deg rms apart), nearly all
+    # cells classed alike.
+    same, _ = hil.agreement(bridge.mapper, hil.reference_map(rig, native))
+    assert same >= 0.98
+    assert talker.bytes_sent > 0 and bridge.decoder.state == "closed"
+
+
+@pytest.mark.parametrize("fault", ["--flip=0.002", "--drop=0.002"])
+def test_hil_pioneer_faults_are_counted_and_no_sip_invented(tmp_path, fault):
+    truth = tmp_path / "truth.log"
+    bridge, src, _ = hil.run_robot("arcos", "pioneer-p3dx", 9, fault, f"--truth={truth}")
+    sent, damaged = hil.vehicle_report(src)
+    clean, _ = decode(truth.read_bytes())
+    assert len(clean) == sent and damaged > 10
+    s = bridge.decoder.stats
+    # Every undamaged SIP arrived, no damaged one did (a checksum collision
+    # has 2^-16 odds per damaged SIP), and each accepted one is the truth.
+    assert s.frames_ok == sent - damaged == bridge.stats.updates
+    assert s.crc_errors + s.bad_headers >= damaged // 2 and s.bytes_discarded > 0
+    truth_rows = {(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in clean}
+    assert all((f.x_mm, f.y_mm, f.theta_urad, f.range_mm) in truth_rows for f in bridge.frames)

@@ -1,0 +1,84 @@
+"""Shared by the ARCOS and MAVLink hardware-in-the-loop tests: a robot of
+sonarbridge.vehicles on a real pseudo-terminal (its own process), read
+through pyserial by an in-process bridge that talks back."""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import sonarbridge as sb
+from sonarbridge.bridge import Bridge
+from sonarbridge.protocol import Frame, Talker, decoder_for
+from sonarbridge.sources import SimulatorSource
+from conftest import ROOT
+
+FWSIM = str(ROOT / "build" / "firmware_sim")
+DOORWAY = str(ROOT / "worlds" / "doorway.yaml")
+VEHICLE = str(Path(sys.executable).parent / "sonarbridge-vehicle")
+
+
+def doorway_mapper(rig: sb.Rig) -> sb.Mapper:
+    world = sb.load_map(DOORWAY)
+    rows, cols = world.probability.shape
+    return sb.Mapper(cols * world.resolution, rows * world.resolution, world.resolution,
+                     world.origin, rig, method="fm")
+
+
+def run_robot(protocol: str, rig_name: str, seed: int, *extra: str,
+              timeout_s: float = 120) -> tuple[Bridge, SimulatorSource, Talker]:
+    """The robot on a pty, the bridge on its slave, until every byte the
+    robot sent has been read; the bridge says goodbye before closing."""
+    import os
+    os.environ.setdefault("SONARMAP_FIRMWARE_SIM", FWSIM)
+    rig = sb.Rig.named(rig_name)
+    src = SimulatorSource(["--protocol", protocol, "--world", DOORWAY, "--rig", rig_name,
+                           "--seed", str(seed), *extra], executable=VEHICLE)
+    bridge = Bridge(doorway_mapper(rig), decoder_for(protocol, rig))
+    bridge.frames = []  # every frame the decoder delivered, for the tests
+    feed = bridge.decoder.feed
+    bridge.decoder.feed = lambda data: _keep(bridge.frames, feed(data))
+    talker = Talker(bridge.decoder, src.serial.ser.write)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not src.finished() and time.monotonic() < deadline:
+            talker.poll(time.monotonic())
+            bridge.feed(src.read())
+        assert src.finished(), "the robot did not finish in time"
+        talker.close()
+    finally:
+        src.close()
+    return bridge, src, talker
+
+
+def _keep(into: list[Frame], frames: list[Frame]) -> list[Frame]:
+    into += frames
+    return frames
+
+
+def vehicle_report(src: SimulatorSource) -> tuple[int, int]:
+    """(frames, damaged) from the robot's last stderr line."""
+    line = [l for l in src.stderr_lines if l.startswith("vehicle:")][-1].split()
+    return int(line[1]), int(line[3])
+
+
+def reference_map(rig: sb.Rig, frames: list[Frame]) -> sb.Mapper:
+    """The native frames applied directly (each already quantised by the caller)."""
+    m = doorway_mapper(rig)
+    for f in frames:
+        m.update(f.pose, f.ranges_m)
+    return m
+
+
+def agreement(a: sb.Mapper, b: sb.Mapper, thresh: float = 0.7) -> tuple[float, float]:
+    """(share of touched cells classified alike (occupied / free / unknown
+    at 0.7 / 0.3), largest probability difference)."""
+    pa, pb = a.probability(), b.probability()
+    prior = a.params["prior_logit"]
+    touched = (a.logits() != prior) | (b.logits() != prior)
+    cls_a = np.where(pa >= thresh, 2, np.where(pa <= 1 - thresh, 0, 1))
+    cls_b = np.where(pb >= thresh, 2, np.where(pb <= 1 - thresh, 0, 1))
+    same = float(np.mean(cls_a[touched] == cls_b[touched]))
+    return same, float(np.max(np.abs(pa - pb)))
