@@ -20,6 +20,14 @@ DOORWAY = str(ROOT / "worlds" / "doorway.yaml")
 VEHICLE = str(Path(sys.executable).parent / "sonarbridge-vehicle")
 
 
+def slanted_route(folder: Path) -> str:
+    """A route through the doorway world on slanted legs (21.6, -15.7 and
+    169.8 degrees), so headings fall between the units a wire carries."""
+    path = folder / "slanted_route.csv"
+    path.write_text("x,y\n1.0,1.2\n5.3,2.9\n10.9,1.3\n5.9,2.2\n")
+    return str(path)
+
+
 def doorway_mapper(rig: sb.Rig) -> sb.Mapper:
     world = sb.load_map(DOORWAY)
     rows, cols = world.probability.shape

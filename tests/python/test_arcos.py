@@ -253,13 +253,14 @@ def quantised_like_arcos(f: Frame, max_mm: int = 5000) -> Frame:
     return replace(f, theta_urad=round(theta * 1e6), range_mm=ranges)
 
 
-def test_hil_pioneer_maps_as_the_native_path():
+def test_hil_pioneer_maps_as_the_native_path(tmp_path):
     rig = Rig.named("pioneer-p3dx")
-    bridge, src, talker = hil.run_robot("arcos", "pioneer-p3dx", 4)
+    route = hil.slanted_route(tmp_path)   # headings that are no whole 4096th
+    bridge, src, talker = hil.run_robot("arcos", "pioneer-p3dx", 4, f"--route={route}")
     sent, damaged = hil.vehicle_report(src)
-    native = vehicles.native_frames(hil.DOORWAY, "pioneer-p3dx", 4)
+    native = vehicles.native_frames(hil.DOORWAY, "pioneer-p3dx", 4, route=route)
     s = bridge.decoder.stats
-    assert damaged == 0 and sent == len(native) == s.sips == s.frames_ok == bridge.stats.updates > 500
+    assert damaged == 0 and sent == len(native) == s.sips == s.frames_ok == bridge.stats.updates > 300
     assert s.crc_errors == s.bad_headers == s.bytes_discarded == s.unknown_sonar == 0
     assert s.sync_replies == 3 and bridge.decoder.robot_name == "sim Pioneer p3dx-sh"
     # Frame by frame: the native readings, the heading in 4096ths.
@@ -269,10 +270,11 @@ def test_hil_pioneer_maps_as_the_native_path():
     assert all(f.sensors == tuple(range(16)) for f in bridge.frames)
     # The map: bit for bit the native frames' with that heading ...
     assert np.array_equal(bridge.mapper.logits(), hil.reference_map(rig, want).logits())
-    # ... and, against the exact headings (0.044 deg rms apart), nearly all
-    # cells classed alike.
+    # ... and, against the exact headings (at most 0.044 deg apart), nearly
+    # all cells classed alike.
+    assert any(f.theta_urad != w.theta_urad for f, w in zip(native, want))
     same, _ = hil.agreement(bridge.mapper, hil.reference_map(rig, native))
-    assert same >= 0.98
+    assert same >= 0.99   # measured 0.9987
     assert talker.bytes_sent > 0 and bridge.decoder.state == "closed"
 
 
