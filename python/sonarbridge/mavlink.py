@@ -18,7 +18,8 @@ and a sensor yawed clockwise by ``psi`` in FRD faces ``-psi`` in FLU.
 Readings gather into one frame per ring firing: a frame is complete when
 every rig sensor has reported, or is sent partial when a sensor reports
 twice or ``window_ms`` passes; it carries the pose that was current when
-its first reading came.
+its first reading came, if that pose is younger than ``pose_max_age_ms``
+(one stream period by default; else the readings are dropped and counted).
 
 Which rig sensor a reading belongs to comes from the rig's ``[mavlink]``
 table, ``sensors = [{id = 0, orientation = 0}, ...]`` in rig order (for
@@ -82,6 +83,8 @@ class MavlinkStats(DecoderStats):
     partial_frames: int = 0
     unsupported_frames: int = 0   # poses or sectors in a frame we cannot place
     bad_poses: int = 0            # NaN or huge: the readings wait for a good one
+    stale_pose_readings: int = 0  # the last pose older than pose_max_age_ms: dropped
+    heartbeats_heard: int = 0
     stream_acks: int = 0
     stream_refusals: int = 0
     heartbeats_sent: int = 0
@@ -161,6 +164,7 @@ class MavlinkDecoder:
     keys: list[SensorKey] | None = None
     rate_hz: float = DEFAULT_RATE_HZ
     window_ms: float = 50.0
+    pose_max_age_ms: float = 100.0      # 0: any age
     stats: MavlinkStats = field(default_factory=MavlinkStats)
     seen: dict[SensorKey, dict[str, float]] = field(default_factory=dict)   # for derive_rig
     _buf: bytearray = field(default_factory=bytearray, repr=False)
@@ -168,8 +172,9 @@ class MavlinkDecoder:
     _out: Any = field(default=None, repr=False)
     _seq: dict[tuple[int, int], int] = field(default_factory=dict, repr=False)
     _odom: tuple[int, int, int] | None = field(default=None, repr=False)
-    _lpos: tuple[float, float] | None = field(default=None, repr=False)
-    _att: float | None = field(default=None, repr=False)
+    _odom_ms: int = field(default=0, repr=False)
+    _lpos: tuple[float, float, int] | None = field(default=None, repr=False)   # north, east, t_ms
+    _att: tuple[float, int] | None = field(default=None, repr=False)           # yaw, t_ms
     _reset_counter: int | None = field(default=None, repr=False)
     _reset_flag: int = field(default=0, repr=False)
     _pending: _Pending | None = field(default=None, repr=False)
@@ -190,15 +195,16 @@ class MavlinkDecoder:
         if rig is None:
             return cls(keys=None)
         table = dict(rig.protocols.get("mavlink", {}))
-        unknown = set(table) - {"sensors", "rate_hz", "window_ms"}
+        unknown = set(table) - {"sensors", "rate_hz", "window_ms", "pose_max_age_ms"}
         if unknown:
             raise ValueError(f"rig {rig.name} [mavlink]: unknown key(s) {', '.join(sorted(unknown))}")
         rate = float(table.get("rate_hz", DEFAULT_RATE_HZ))
         if not 0 < rate <= 1000:
             raise ValueError(f"rig {rig.name} [mavlink] rate_hz must be in (0, 1000], not {rate}")
         window = float(table.get("window_ms", 500.0 / rate))
+        max_age = float(table.get("pose_max_age_ms", 1000.0 / rate))
         return cls(keys=_keys_from_table(table, len(rig), f"rig {rig.name}"), rate_hz=rate,
-                   window_ms=window)
+                   window_ms=window, pose_max_age_ms=max_age)
 
     # ---- vehicle to us ----------------------------------------------------
 
@@ -284,6 +290,7 @@ class MavlinkDecoder:
         if mid in POSE_IDS:
             self._pose_message(msg)
         elif mid == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            self.stats.heartbeats_heard += 1
             if msg.autopilot != mav.MAV_AUTOPILOT_INVALID and self._vehicle is None:
                 self._vehicle = (msg.get_srcSystem(), msg.get_srcComponent())
         elif mid == mav.MAVLINK_MSG_ID_COMMAND_ACK and msg.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -311,20 +318,27 @@ class MavlinkDecoder:
                 self._reset_flag = FLAG_ODOM_RESET
             self._reset_counter = msg.reset_counter
             self._odom = _pose_ints(pose)
+            self._odom_ms = msg.time_usec // 1000
             self.stats.bad_poses += self._odom is None
         elif mid == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            self._lpos = (msg.x, msg.y)
+            self._lpos = (msg.x, msg.y, msg.time_boot_ms)
         else:
-            self._att = msg.yaw
+            self._att = (msg.yaw, msg.time_boot_ms)
 
-    def _current_pose(self) -> tuple[int, int, int, int] | None:
+    def _current_pose(self, t_ms: int) -> tuple[int, int, int, int] | None:
+        """The latest pose, if it is younger than pose_max_age_ms at t_ms: a
+        lost pose message must not pin a firing on the one before."""
         if self._odom is not None:
-            pose = self._odom
+            pose, pose_ms = self._odom, self._odom_ms
         elif self._lpos is not None and self._att is not None:
-            pose = _pose_ints(ned_to_enu(self._lpos[0], self._lpos[1], self._att))
+            pose = _pose_ints(ned_to_enu(self._lpos[0], self._lpos[1], self._att[0]))
+            pose_ms = min(self._lpos[2], self._att[1])
         else:
-            pose = None
+            return None
         if pose is None:
+            return None
+        if self.pose_max_age_ms > 0 and abs(t_ms - pose_ms) >= self.pose_max_age_ms:
+            self.stats.stale_pose_readings += 1
             return None
         flags = FLAG_POSE_VALID | self._reset_flag
         return pose[0], pose[1], pose[2], flags
@@ -378,9 +392,10 @@ class MavlinkDecoder:
             out.append(self._flush())
             p = None
         if p is None:
-            pose = self._current_pose()
+            stale = self.stats.stale_pose_readings
+            pose = self._current_pose(t_ms)
             if pose is None:
-                self.stats.no_pose_readings += 1
+                self.stats.no_pose_readings += self.stats.stale_pose_readings == stale
                 return out
             p = self._pending = _Pending(pose, t_ms)
             self._reset_flag = 0

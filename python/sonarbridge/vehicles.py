@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 import tty
+from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Protocol
 
@@ -67,9 +68,10 @@ def native_frames(world: str, rig: str, seed: int, route: str | None = None,
 
 
 class Robot(Protocol):
-    """One side of a protocol: hears the client, says what is due."""
-    def hear(self, data: bytes, now_s: float) -> bytes: ...
-    def next_frame(self, now_s: float) -> bytes | None: ...
+    """One side of a protocol: hears the client and answers (packets),
+    sends each frame as packets; faults hit the frames' packets only."""
+    def hear(self, data: bytes, now_s: float) -> list[bytes]: ...
+    def next_frame(self, now_s: float) -> list[bytes] | None: ...
     def done(self) -> bool: ...
 
 
@@ -96,9 +98,9 @@ class Pioneer:
         # A reading of "nothing" is the sonar's longest range, as on the robot.
         self.max_mm = [min(math.ceil(s.z_max_m * 1000), 0xFFFF) for s in rig.sensors]
 
-    def hear(self, data: bytes, now_s: float) -> bytes:
+    def hear(self, data: bytes, now_s: float) -> list[bytes]:
         self._buf += data
-        reply = b""
+        reply: list[bytes] = []
         while True:
             start = self._buf.find(arcos.HEADER)
             if start < 0 or len(self._buf) - start < 3:
@@ -111,7 +113,9 @@ class Pioneer:
             payload = pkt[3:-2]
             if not payload or arcos.checksum(payload) != int.from_bytes(pkt[-2:], "big"):
                 continue
-            reply += self._command(payload, now_s)
+            answer = self._command(payload, now_s)
+            if answer:
+                reply.append(answer)
         return reply
 
     def _command(self, payload: bytes, now_s: float) -> bytes:
@@ -138,7 +142,7 @@ class Pioneer:
             self.state = "sync0"   # out of step: the client starts over
         return b""
 
-    def next_frame(self, now_s: float) -> bytes | None:
+    def next_frame(self, now_s: float) -> list[bytes] | None:
         if self.state != "open" or not self.sonar_on or self.done():
             return None
         if now_s - self.last_command_s > 2.0:
@@ -154,7 +158,7 @@ class Pioneer:
         body += bytes(4) + bytes((121, 0, 0)) + bytes(4) + bytes((0, len(f.range_mm)))
         for k, mm in enumerate(f.range_mm):
             body += bytes((k,)) + (self.max_mm[k] if mm == NO_ECHO_MM else mm).to_bytes(2, "little")
-        return arcos.packet(body + bytes(10))   # ARCOS's later fields, zero
+        return [arcos.packet(body + bytes(10))]   # ARCOS's later fields, zero
 
     def done(self) -> bool:
         return self.k >= len(self.frames)
@@ -205,21 +209,21 @@ class Autopilot:
         self.mav.seq = (self.mav.seq + 1) % 256
         return data
 
-    def hear(self, data: bytes, now_s: float) -> bytes:
-        reply = b""
+    def hear(self, data: bytes, now_s: float) -> list[bytes]:
+        reply: list[bytes] = []
         for msg in self.parser.parse_buffer(data) or []:
             kind = msg.get_type()
             if kind == "HEARTBEAT":
                 self.heard_heartbeat = True
             elif kind == "COMMAND_LONG" and msg.command == mavc.MAV_CMD_SET_MESSAGE_INTERVAL:
                 self.intervals[int(msg.param1)] = msg.param2
-                reply += self._pack(self.mav.command_ack_encode(msg.command, mavc.MAV_RESULT_ACCEPTED))
-        return reply + self._heartbeat(now_s)
+                reply.append(self._pack(self.mav.command_ack_encode(msg.command, mavc.MAV_RESULT_ACCEPTED)))
+        if self.last_heartbeat_s is None or now_s - self.last_heartbeat_s >= 1.0:
+            self.last_heartbeat_s = now_s
+            reply.append(self._heartbeat())
+        return reply
 
-    def _heartbeat(self, now_s: float) -> bytes:
-        if self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s < 1.0:
-            return b""
-        self.last_heartbeat_s = now_s
+    def _heartbeat(self) -> bytes:
         return self._pack(self.mav.heartbeat_encode(mavc.MAV_TYPE_GROUND_ROVER, mavc.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                                     0, 0, mavc.MAV_STATE_ACTIVE))
 
@@ -228,7 +232,7 @@ class Autopilot:
         return mavc.MAVLINK_MSG_ID_DISTANCE_SENSOR in self.intervals and \
             (pose in self.intervals or mavc.MAVLINK_MSG_ID_LOCAL_POSITION_NED in self.intervals)
 
-    def next_frame(self, now_s: float) -> bytes | None:
+    def next_frame(self, now_s: float) -> list[bytes] | None:
         if not self.streaming() or self.done():
             return None
         f = self.frames[self.k]
@@ -238,19 +242,19 @@ class Autopilot:
         yaw_ned = math.remainder(math.pi / 2 - theta, 2 * math.pi)
         if self.odometry:
             q = [math.cos(yaw_ned / 2), 0.0, 0.0, math.sin(yaw_ned / 2)]
-            out = self._pack(self.mav.odometry_encode(f.timestamp_us, mavc.MAV_FRAME_LOCAL_NED,
-                                                      mavc.MAV_FRAME_BODY_FRD, y, x, 0.0, q, 0, 0, 0, 0, 0, 0,
-                                                      [math.nan] * 21, [math.nan] * 21))
+            out = [self._pack(self.mav.odometry_encode(f.timestamp_us, mavc.MAV_FRAME_LOCAL_NED,
+                                                       mavc.MAV_FRAME_BODY_FRD, y, x, 0.0, q, 0, 0, 0, 0, 0, 0,
+                                                       [math.nan] * 21, [math.nan] * 21))]
         else:
-            out = self._pack(self.mav.local_position_ned_encode(t_ms, y, x, 0.0, 0, 0, 0))
-            out += self._pack(self.mav.attitude_encode(t_ms, 0.0, 0.0, yaw_ned, 0, 0, 0))
+            out = [self._pack(self.mav.local_position_ned_encode(t_ms, y, x, 0.0, 0, 0, 0)),
+                   self._pack(self.mav.attitude_encode(t_ms, 0.0, 0.0, yaw_ned, 0, 0, 0))]
         for k, mm in enumerate(f.range_mm):
             lo, hi, orientation, q, fov = self.sensors[k]
             cm = hi + 1 if mm == NO_ECHO_MM else centimetres(mm)
-            out += self._pack(self.mav.distance_sensor_encode(
+            out.append(self._pack(self.mav.distance_sensor_encode(
                 t_ms, lo, hi, min(cm, 0xFFFF), mavc.MAV_DISTANCE_SENSOR_ULTRASOUND, k, orientation, 0,
-                horizontal_fov=fov, quaternion=q))
-        return out + self._heartbeat(now_s)
+                horizontal_fov=fov, quaternion=q)))
+        return out
 
     def done(self) -> bool:
         return self.k >= len(self.frames)
@@ -281,10 +285,20 @@ class Faults:
         return bytes(out), damaged
 
 
+@dataclass
+class LineCount:
+    frames: int = 0
+    damaged_frames: int = 0
+    packets: int = 0            # of the frames
+    damaged_packets: int = 0
+    replies: int = 0            # answers to the client, never faulted
+    bytes_sent: int = 0
+
+
 def serve(robot: Robot, faults: Faults, go_on_stdin: bool, rate_hz: float | None,
-          truth: BinaryIO | None, linger_s: float = LINGER_S) -> tuple[int, int, int]:
+          truth: BinaryIO | None, linger_s: float = LINGER_S) -> LineCount:
     """Runs the robot on a new pseudo-terminal until its frames are sent and
-    the reader has gone (or ``linger_s``). Returns (frames, damaged, bytes)."""
+    the reader has gone (or ``linger_s``)."""
     master, slave = os.openpty()
     tty.setraw(slave)  # no echo, no line editing: a serial line
     print(os.ttyname(slave), flush=True)
@@ -295,7 +309,7 @@ def serve(robot: Robot, faults: Faults, go_on_stdin: bool, rate_hz: float | None
         slave = -1
     os.set_blocking(master, False)
     pending = bytearray()
-    frames = damaged = sent = 0
+    n = LineCount()
     t0 = time.monotonic()
     t_done: float | None = None
     reported = False
@@ -309,33 +323,40 @@ def serve(robot: Robot, faults: Faults, go_on_stdin: bool, rate_hz: float | None
                 heard = os.read(master, 4096)
             except OSError:
                 break   # the reader closed its end
-            pending += robot.hear(heard, now)
         else:
-            pending += robot.hear(b"", now)
-        due = rate_hz is None or now >= frames / rate_hz
+            heard = b""
+        for reply in robot.hear(heard, now):
+            pending += reply
+            n.replies += 1
+        due = rate_hz is None or now >= n.frames / rate_hz
         busy = False
         if len(pending) < 4096 and due:
-            data = robot.next_frame(now)
-            busy = data is not None
-            if data is not None:
-                if truth is not None:
-                    truth.write(data)
-                data, hit = faults.apply(data)
-                pending += data
-                frames += 1
-                damaged += hit
+            packets = robot.next_frame(now)
+            busy = packets is not None
+            if packets is not None:
+                hit_frame = False
+                for data in packets:
+                    if truth is not None:
+                        truth.write(data)
+                    data, hit = faults.apply(data)
+                    pending += data
+                    n.packets += 1
+                    n.damaged_packets += hit
+                    hit_frame |= hit
+                n.frames += 1
+                n.damaged_frames += hit_frame
         if pending and (ready_w or not ready_r):
             try:
-                n = os.write(master, pending)
+                wrote = os.write(master, pending)
             except BlockingIOError:
-                n = 0
+                wrote = 0
             except OSError:
                 break
-            sent += n
-            del pending[:n]
+            n.bytes_sent += wrote
+            del pending[:wrote]
         if robot.done() and not pending:
             if not reported:
-                print(f"sent {frames} frames {sent} bytes", flush=True)
+                print(f"sent {n.frames} frames {n.bytes_sent} bytes", flush=True)
                 reported = True
                 t_done = now
             if now - (t_done or now) > linger_s:
@@ -343,7 +364,7 @@ def serve(robot: Robot, faults: Faults, go_on_stdin: bool, rate_hz: float | None
     os.close(master)
     if slave >= 0:
         os.close(slave)
-    return frames, damaged, sent
+    return n
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -380,12 +401,14 @@ def main(argv: list[str] | None = None) -> int:
         Autopilot(rig, frames, v1=args.v1, odometry=args.odometry)
     truth = open(args.truth, "wb") if args.truth else None
     try:
-        n, damaged, sent = serve(robot, Faults(args.flip, args.drop, args.seed), args.go_on_stdin,
-                                 args.rate, truth, args.linger)
+        n = serve(robot, Faults(args.flip, args.drop, args.seed), args.go_on_stdin, args.rate, truth,
+                  args.linger)
     finally:
         if truth is not None:
             truth.close()
-    print(f"vehicle: {n} frames, {damaged} damaged by faults, {sent} bytes", file=sys.stderr)
+    print(f"vehicle: packets {n.packets} damaged {n.damaged_packets} replies {n.replies}", file=sys.stderr)
+    print(f"vehicle: {n.frames} frames, {n.damaged_frames} damaged by faults, {n.bytes_sent} bytes",
+          file=sys.stderr)
     return 0
 
 

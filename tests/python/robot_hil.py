@@ -61,6 +61,12 @@ def run_robot(protocol: str, rig_name: str, seed: int, *extra: str,
     return bridge, src, talker
 
 
+def packet_report(src: SimulatorSource) -> tuple[int, int, int]:
+    """(packets of the frames, damaged packets, replies to the client)."""
+    line = [l for l in src.stderr_lines if l.startswith("vehicle: packets")][-1].split()
+    return int(line[2]), int(line[4]), int(line[6])
+
+
 def _keep(into: list[Frame], frames: list[Frame]) -> list[Frame]:
     into += frames
     return frames

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import math
 import random
+from dataclasses import replace
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as m
 
-from sonarbridge import mavlink as ml
-from sonarbridge.protocol import FLAG_ODOM_RESET, NO_ECHO_MM, decoder_for
+from sonarbridge import mavlink as ml, vehicles
+from sonarbridge.protocol import FLAG_ODOM_RESET, NO_ECHO_MM, Frame, decoder_for
 from sonarbridge.rig import Rig, Sensor
+import robot_hil as hil
 
 
 class Vehicle:
@@ -49,8 +52,9 @@ class Vehicle:
 
 
 def rig_n(n: int, table: dict | None = None) -> Rig:
+    """n sensors; poses of any age unless the table says otherwise."""
     sensors = tuple(Sensor(0.0, 0.0, 2 * math.pi * k / n, cone_rad=0.5, z_min_m=0.1, z_max_m=3.0) for k in range(n))
-    return Rig(sensors, f"ring{n}", {"mavlink": table} if table is not None else {})
+    return Rig(sensors, f"ring{n}", {"mavlink": {"pose_max_age_ms": 0, **(table or {})}})
 
 
 def feed_all(dec, data: bytes, chunk: int = 0):
@@ -135,11 +139,16 @@ def test_rig_table_maps_ids_and_orientations():
         decoder_for("mavlink", rig_n(2, table))
 
 
-def test_readings_before_any_pose_are_counted():
+def test_readings_before_any_pose_or_long_after_it_are_counted():
     veh = Vehicle()
-    dec = decoder_for("mavlink", rig_n(1))
+    dec = decoder_for("mavlink", Rig(rig_n(1).sensors, "r", {"mavlink": {"rate_hz": 10}}))
+    assert dec.pose_max_age_ms == 100.0                     # one stream period
     assert dec.feed(veh.distance(0, 0, 100)) == []
     assert dec.stats.no_pose_readings == 1
+    # A pose lost on the way: the next firing must not borrow the last one.
+    frames = dec.feed(veh.local(1000, 1, 1, 0) + veh.distance(1050, 0, 100) + veh.distance(1100, 0, 100) +
+                      veh.distance(1150, 0, 100))
+    assert len(frames) == 1 and dec.stats.stale_pose_readings == 2
 
 
 def test_unknown_ids_signed_messages_and_sequence_gaps():
@@ -252,3 +261,66 @@ def test_a_rig_derived_from_what_the_vehicle_sends(tmp_path):
     dec = decoder_for("mavlink", back)
     [f] = dec.feed(data)
     assert f.range_mm == (1000, 1000, 1000)
+
+
+# ---- hardware in the loop: an autopilot of sonarbridge.vehicles on a pty ---
+
+def quantised_like_mavlink(f: Frame, rig: Rig) -> Frame:
+    """Ranges as DISTANCE_SENSOR carries them: whole centimetres (rounded
+    half up), past max_distance no echo. Poses travel as float32 metres
+    and radians, which round back to the same mm and urad."""
+    ranges = []
+    for mm, s in zip(f.range_mm, rig.sensors):
+        cm = math.floor(mm / 10 + 0.5)
+        ranges.append(NO_ECHO_MM if mm == NO_ECHO_MM or cm > round(s.z_max_m * 100) else cm * 10)
+    return replace(f, range_mm=tuple(ranges))
+
+
+@pytest.mark.parametrize("variant", [(), ("--v1",), ("--odometry",)], ids=["v2", "v1", "odometry"])
+def test_hil_autopilot_maps_as_the_native_path(tmp_path, variant):
+    rig = Rig.paper12()
+    route = hil.slanted_route(tmp_path)
+    bridge, src, talker = hil.run_robot("mavlink", "paper12", 4, f"--route={route}", *variant)
+    sent, damaged = hil.vehicle_report(src)
+    packets, _, replies = hil.packet_report(src)
+    native = vehicles.native_frames(hil.DOORWAY, "paper12", 4, route=route)
+    s = bridge.decoder.stats
+    assert damaged == 0 and sent == len(native) == s.frames_ok == bridge.stats.updates > 300
+    assert s.partial_frames == s.crc_errors == s.bad_headers == s.bytes_discarded == 0
+    assert s.stale_pose_readings == s.no_pose_readings == s.unmapped_readings == 0
+    assert packets <= s.messages_ok <= packets + replies and s.stream_acks >= 3
+    assert s.v1_messages == (s.messages_ok if variant == ("--v1",) else 0)
+    want = [quantised_like_mavlink(f, rig) for f in native]
+    assert [(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in bridge.frames] == \
+        [(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in want]
+    assert np.array_equal(bridge.mapper.logits(), hil.reference_map(rig, want).logits())
+    # Against millimetre ranges: centimetres are a fifth of the mapper's
+    # sigma (0.05 m), so nearly every cell is classed alike.
+    same, _ = hil.agreement(bridge.mapper, hil.reference_map(rig, native))
+    assert same >= 0.995   # measured 0.99967, largest probability difference 0.17
+    assert talker.bytes_sent > 0
+
+
+@pytest.mark.parametrize("fault", ["--flip=0.0005", "--drop=0.0005"])
+def test_hil_autopilot_faults_are_counted_and_nothing_invented(tmp_path, fault):
+    rig = Rig.paper12()
+    truth = tmp_path / "truth.log"
+    bridge, src, _ = hil.run_robot("mavlink", "paper12", 9, fault, f"--truth={truth}")
+    packets, damaged, _ = hil.packet_report(src)
+    s = bridge.decoder.stats
+    assert damaged > 20
+    # Every undamaged message of the frames was accepted, no damaged one.
+    assert s.messages_ok - s.heartbeats_heard - s.stream_acks - s.stream_refusals == packets - damaged
+    assert s.crc_errors + s.bad_headers >= damaged // 2 and s.bytes_discarded > 0
+    # Each delivered reading is the truth's, at the truth's pose.
+    clean = {f.timestamp_us: quantised_like_mavlink(f, rig)
+             for f in vehicles.native_frames(hil.DOORWAY, "paper12", 9)}
+    assert len(bridge.frames) > 0.8 * len(clean)
+    for f in bridge.frames:
+        t = clean[f.timestamp_us]
+        assert (f.x_mm, f.y_mm) == (t.x_mm, t.y_mm)
+        # Heading pi may come back as -pi (float32 yaw_ned, rewrapped).
+        assert abs(math.remainder((f.theta_urad - t.theta_urad) * 1e-6, 2 * math.pi)) < 2e-6
+        idx = f.sensors if f.sensors is not None else range(len(rig))
+        assert all(r == t.range_mm[k] for k, r in zip(idx, f.range_mm))
+    assert s.partial_frames > 0 and s.stale_pose_readings > 0
