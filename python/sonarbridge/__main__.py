@@ -1,7 +1,7 @@
 """python -m sonarbridge: sonar frames from a serial line, a simulator or a
 log, streamed into the mapper; the map saved atomically as it grows.
 
-    python -m sonarbridge --port /dev/ttyUSB0 [--baud 115200] [--protocol native]
+    python -m sonarbridge --port /dev/ttyUSB0 [--baud 115200] [--protocol native|arcos|mavlink]
     python -m sonarbridge --simulate [--world W.yaml] [--route R.csv] [--seed N]
     python -m sonarbridge --replay LOG
 """
@@ -24,7 +24,8 @@ from .bridge import Bridge
 from .errors import SonarmapError
 from .mapio import load_map
 from .mapper import Mapper
-from .protocol import decoder_for
+from . import links
+from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig
 from .sources import PortGone, ReplaySource, SerialSource, SimulatorSource, Source, SourceError
 
@@ -50,7 +51,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     one.add_argument("--simulate", action="store_true", help="run firmware_sim on a pseudo-terminal")
     one.add_argument("--replay", metavar="LOG", help="a byte log from firmware_sim --out or --record")
     src.add_argument("--baud", "-b", type=int, default=int(os.environ.get("SONARBRIDGE_BAUD", 115200)))
-    src.add_argument("--protocol", default="native", choices=["native", "arcos"])
+    src.add_argument("--protocol", default="native", choices=list(PROTOCOLS),
+                     help="native frames, a Pioneer (arcos) or an ArduPilot/PX4 vehicle (mavlink)")
     src.add_argument("--reconnect", action="store_true",
                      help="if the port vanishes, save the map and retry with backoff (else exit 2)")
     sim = ap.add_argument_group("simulator (--simulate)")
@@ -59,9 +61,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     sim.add_argument("--seed", type=int, default=1)
     sim.add_argument("--rate", type=float, help="frames per second (default: as fast as the line takes)")
     sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
-                     help="extra firmware_sim argument, e.g. --sim-arg=--flip=0.001 (repeatable)")
+                     help="extra firmware_sim argument, e.g. --sim-arg=--flip=0.001 (repeatable);"
+                          " with --protocol arcos|mavlink, sonarbridge.vehicles takes --flip, --drop,"
+                          " --v1, --odometry itself")
     mp = ap.add_argument_group("map")
-    mp.add_argument("--rig", default="paper12", help="paper12, pioneer-p3dx or RIG.toml")
+    mp.add_argument("--rig", help="paper12 (the default), pioneer-p3dx, pioneer-p3at or RIG.toml;"
+                                   " with --protocol mavlink and none, derived from the vehicle")
     mp.add_argument("--method", default="fm", choices=["fm", "ism"])
     mp.add_argument("--resolution", type=float, default=0.1, help="metres per cell")
     mp.add_argument("--map-size", default=None, help="WxH metres [70x70, or the world's size]")
@@ -129,10 +134,14 @@ def open_source(args: argparse.Namespace) -> Source:
         return ReplaySource(args.replay)
     if args.simulate:
         world = world_path(args)
-        sim = ["--world", world, "--seed", str(args.seed), "--rig", rig_for_sim(args.rig)]
+        sim = ["--world", world, "--seed", str(args.seed), "--rig", rig_for_sim(args.rig or "paper12")]
         if args.route:
             sim += ["--route", args.route]
         sim += ["--rate", str(args.rate)] if args.rate else ["--fast"]
+        if args.protocol != "native":  # [robots] a Pioneer or an autopilot around firmware_sim
+            from .vehicles import vehicle_executable
+            return SimulatorSource(["--protocol", args.protocol, *sim, *args.sim_arg],
+                                   executable=vehicle_executable())
         return SimulatorSource(sim + args.sim_arg)
     return SerialSource(args.port, args.baud)
 
@@ -190,16 +199,25 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     width, height, origin = map_geometry(args)
-    rig = Rig.named(args.rig)
-    mapper = Mapper(width, height, args.resolution, origin, rig, method=args.method)
+    # [robots] MAVLink without --rig learns the rig from the vehicle, once the port is open.
+    rig = None if links.derives_rig(args.protocol, args.rig) else Rig.named(args.rig or "paper12")
+    mapper = None if rig is None else Mapper(width, height, args.resolution, origin, rig, method=args.method)
     check_outputs(args)
     source = open_source(args)
+    heard = b""
     try:
+        if rig is None:
+            rig, heard = links.derive_and_save_rig(source, args.out)
+            mapper = Mapper(width, height, args.resolution, origin, rig, method=args.method)
         record: BinaryIO | None = open(args.record, "wb") if args.record else None
-    except OSError:
+        decoder = decoder_for(args.protocol, rig)
+    except (OSError, ValueError, SourceError):
         source.close()
         raise
-    bridge = Bridge(mapper, decoder_for(args.protocol), record)
+    assert mapper is not None
+    bridge = Bridge(mapper, decoder, record)
+    talker = links.talker(decoder, source)
+    bridge.feed(heard)
     status = StatusLine(bridge)
     t_start = t_saved = time.monotonic()
     exit_code = 0
@@ -210,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         while not source.finished():
             try:
+                talker.poll(time.monotonic())
                 bridge.feed(source.read())
             except PortGone as exc:
                 save(bridge, args.out)
@@ -218,6 +237,7 @@ def run(args: argparse.Namespace) -> int:
                     exit_code = 2
                     break
                 source = reconnect(args, source, exc)
+                talker = links.talker(links.restarted(decoder), source)
             now = time.monotonic()
             status.tick()
             if args.save_every > 0 and now - t_saved >= args.save_every:
@@ -234,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         status.close()
+        talker.close()   # [robots] e.g. ARCOS CLOSE, on exit and on Ctrl-C
         source.close()
         if record is not None:
             record.close()
@@ -264,10 +285,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="sonarbridge: %(message)s")
-    if args.protocol == "arcos":
-        print("sonarbridge: the ARCOS protocol is not implemented yet (use --protocol native)",
-              file=sys.stderr)
-        return 1
     try:
         return run(args)
     except (SourceError, SonarmapError, OSError, ValueError) as exc:

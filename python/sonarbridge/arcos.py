@@ -270,6 +270,13 @@ class ArcosDecoder:
         self._out.clear()
         return data
 
+    def restart(self) -> None:
+        """After a reconnect: handshake again; odometry restarts with OPEN."""
+        self.state = "sync0"
+        self._last_sent_s = None
+        self._out.clear()
+        self._buf.clear()
+
     def close(self) -> bytes:
         """CLOSE, if a handshake was begun; the decoder talks no more."""
         started = self._last_sent_s is not None and self.state != "closed"

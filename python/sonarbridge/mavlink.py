@@ -464,6 +464,15 @@ class MavlinkDecoder:
             req[1] = now_s
         return out
 
+    def restart(self) -> None:
+        """After a reconnect: find the autopilot and ask for streams again."""
+        self._vehicle = None
+        self._requests.clear()
+        self._arrived.clear()
+        self._last_heartbeat_s = None
+        self._buf.clear()
+        self._pending = None
+
     def close(self) -> bytes:
         return b""   # MAVLink has no session to end
 
@@ -501,7 +510,7 @@ def rig_toml(rig: Rig) -> str:
     lines = [f'name = "{rig.name}"', ""]
     for s in rig.sensors:
         lines += ["[[sensor]]", f"x_m = {s.x_m:.6g}", f"y_m = {s.y_m:.6g}",
-                  f"yaw_deg = {math.degrees(s.yaw_rad):.6g}", f"cone_deg = {math.degrees(s.cone_rad):.6g}",
+                  f"yaw_deg = {math.degrees(s.yaw_rad) + 0.0:.6g}", f"cone_deg = {math.degrees(s.cone_rad):.6g}",
                   f"z_min_m = {s.z_min_m:.6g}", f"z_max_m = {s.z_max_m:.6g}", ""]
     table = rig.protocols.get("mavlink")
     if table:

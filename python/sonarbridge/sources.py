@@ -62,6 +62,13 @@ class SerialSource:
     def finished(self) -> bool:
         return False
 
+    def write(self, data: bytes) -> None:
+        """For protocols that talk back (ARCOS, MAVLink)."""
+        try:
+            self.ser.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise PortGone(f"{self.port}: {exc}") from None
+
     def close(self) -> None:
         self.ser.close()
 
@@ -138,6 +145,9 @@ class SimulatorSource:
             data = b""
         self.bytes_read += len(data)
         return data
+
+    def write(self, data: bytes) -> None:
+        self.serial.write(data)
 
     def finished(self) -> bool:
         if self.bytes_sent is not None:

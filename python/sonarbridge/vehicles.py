@@ -11,6 +11,7 @@ centimetres (and poses to float32).
 
     python -m sonarbridge.vehicles --protocol arcos --world worlds/doorway.yaml \\
         --rig pioneer-p3dx [--seed N] [--pty] [--flip P] [--drop P] [--truth FILE]
+        [firmware_sim options, e.g. --dropout 0.05]
 
 With --pty the slave device is the first line of stdout; after the last
 frame a line "sent F frames B bytes" follows, as firmware_sim prints.
@@ -42,6 +43,16 @@ from .rig import Rig
 from .sources import find_firmware_sim
 
 LINGER_S = 30.0
+
+
+def vehicle_executable() -> str:
+    """The sonarbridge-vehicle script beside this Python, or on PATH."""
+    import shutil
+    beside = Path(sys.executable).parent / "sonarbridge-vehicle"
+    found = str(beside) if beside.is_file() else shutil.which("sonarbridge-vehicle")
+    if found is None:
+        raise OSError("sonarbridge-vehicle not found: install sonarbridge (pip install ./python)")
+    return found
 
 
 def native_frames(world: str, rig: str, seed: int, route: str | None = None,
@@ -386,14 +397,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--v1", action="store_true", help="MAVLink 1 frames")
     ap.add_argument("--odometry", action="store_true", help="ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE")
     ap.add_argument("--linger", type=float, default=LINGER_S)
-    ap.add_argument("--sim-arg", action="append", default=[], help="extra firmware_sim argument")
-    args = ap.parse_args(argv)
+    args, sim_args = ap.parse_known_args(argv)   # the rest is firmware_sim's
     for name in ("flip", "drop"):
         if not 0.0 <= getattr(args, name) <= 1.0:
             ap.error(f"--{name} needs a probability in [0, 1]")
     try:
         rig = Rig.named(args.rig)
-        frames = native_frames(args.world, args.rig, args.seed, args.route, args.frames, tuple(args.sim_arg))
+        frames = native_frames(args.world, args.rig, args.seed, args.route, args.frames, tuple(sim_args))
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"vehicle: {exc}", file=sys.stderr)
         return 1

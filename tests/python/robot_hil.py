@@ -96,3 +96,49 @@ def agreement(a: sb.Mapper, b: sb.Mapper, thresh: float = 0.7) -> tuple[float, f
     cls_b = np.where(pb >= thresh, 2, np.where(pb <= 1 - thresh, 0, 1))
     same = float(np.mean(cls_a[touched] == cls_b[touched]))
     return same, float(np.max(np.abs(pa - pb)))
+
+
+class PtyRobot:
+    """A robot written by a test: the master side of a raw pty, read and
+    written from a thread; the bridge CLI opens the slave."""
+
+    def __init__(self) -> None:
+        import os
+        import tty
+        self.master, self.slave_fd = os.openpty()
+        tty.setraw(self.slave_fd)
+        self.slave = os.ttyname(self.slave_fd)
+        self.heard = bytearray()
+
+    def read(self, timeout_s: float = 0.05) -> bytes:
+        import os
+        import select
+        r, _, _ = select.select([self.master], [], [], timeout_s)
+        if not r:
+            return b""
+        try:
+            data = os.read(self.master, 4096)
+        except OSError:
+            return b""
+        self.heard += data
+        return data
+
+    def write(self, data: bytes) -> None:
+        import os
+        view = memoryview(data)
+        while view:
+            n = os.write(self.master, view)
+            view = view[n:]
+
+    def close(self) -> None:
+        import os
+        os.close(self.master)
+        os.close(self.slave_fd)
+
+
+def bridge_cli(*args: str, timeout: float = 120) -> "subprocess.Popen[str]":
+    import os
+    import subprocess
+    env = dict(os.environ, SONARMAP_FIRMWARE_SIM=FWSIM)
+    return subprocess.Popen([sys.executable, "-m", "sonarbridge", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)

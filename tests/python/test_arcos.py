@@ -6,6 +6,7 @@ FLAGS, COMPASS, SONAR COUNT, then (number, range) pairs)."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -187,9 +188,10 @@ class FakeRobot:
             assert word_sum(p[3:-2]) == p[-2] * 256 + p[-1]
             self.got.append(p)
             cmd = p[3]
-            if not self.open and cmd in (0, 1):
+            if not self.open and cmd == 1 and len(self.got) > 3:
+                self.open = True                 # OPEN, after the three syncs
+            elif not self.open and cmd in (0, 1):
                 reply += p                       # echo
-                self.open = cmd == 1 and len(self.got) > 3
             elif not self.open and cmd == 2:
                 reply += pkt(b"\x02Robbie\0Pioneer\0p3dx-sh\0")
         return reply
@@ -292,3 +294,71 @@ def test_hil_pioneer_faults_are_counted_and_no_sip_invented(tmp_path, fault):
     assert s.crc_errors + s.bad_headers >= damaged // 2 and s.bytes_discarded > 0
     truth_rows = {(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in clean}
     assert all((f.x_mm, f.y_mm, f.theta_urad, f.range_mm) in truth_rows for f in bridge.frames)
+
+
+# ---- done when: an independently encoded SIP stream, over a pty, mapped --
+
+def test_cli_maps_an_independent_sip_stream_over_a_pty(tmp_path):
+    """The bridge CLI against a Pioneer played by this test: the handshake
+    as the manual has it, then SIPs encoded here, one in four damaged
+    (one payload byte changed); the bridge stops after the good ones and
+    says CLOSE."""
+    import json
+    import threading
+    robot = hil.PtyRobot()
+    good, damaged, stream = 0, 0, b""
+    for k in range(120):
+        x = 1000 + 20 * k            # metres along the doorway corridor, no 0xFA byte
+        p = bytearray(sip(x, 2000, 3 * k, [((k + j) % 16, 600 + 7 * k + j) for j in range(4)]))
+        if k % 4 == 3:
+            p[9] ^= 0x10             # inside THPOS .. VEL: the checksum must catch it
+            damaged += 1
+        else:
+            good += 1
+        stream += bytes(p)
+    stats = tmp_path / "stats.json"
+    proc = hil.bridge_cli("--port", robot.slave, "--protocol", "arcos", "--rig", "pioneer-p3dx",
+                          "--map-size", "12x7", "--origin", "0,0", "--frames", str(good),
+                          "--out", str(tmp_path / "map.pgm"), "--stats-json", str(stats))
+    fake = FakeRobot()
+
+    def play():
+        sent = False
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:
+            data = robot.read()
+            if data:
+                reply = fake.hear(data)
+                if reply:
+                    robot.write(reply)
+            if fake.open and not sent:
+                robot.write(stream)
+                sent = True
+            if any(p[3:-2] == b"\x02" for p in fake.got[4:]):   # CLOSE after OPEN
+                return
+    player = threading.Thread(target=play, daemon=True)
+    player.start()
+    try:
+        out, err = proc.communicate(timeout=90)
+    finally:
+        player.join(timeout=10)
+        robot.close()
+    assert proc.returncode == 0, err
+    s = json.loads(stats.read_text())
+    assert s["protocol"] == "arcos" and s["sips"] == s["frames_ok"] == s["updates"] == good
+    assert s["crc_errors"] == damaged and s["sync_replies"] == 3
+    assert s["mapper"]["readings"] == 4 * good
+    names = [p[3:-2] for p in fake.got]
+    assert names[:6] == [b"\x00", b"\x01", b"\x02", b"\x01", b"\x04\x3b\x01\x00", b"\x1c\x3b\x01\x00"]
+    assert names[-1] == b"\x02"                                 # CLOSE on the way out
+    assert (tmp_path / "map.pgm").is_file()
+
+
+def test_cli_refuses_a_bad_arcos_table_in_one_line(tmp_path):
+    rig = tmp_path / "rig.toml"
+    rig.write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n[arcos]\ndist_conv = 0.485\n")
+    proc = hil.bridge_cli("--port", "loop://", "--protocol", "arcos", "--rig", str(rig),
+                          "--out", str(tmp_path / "m.pgm"))
+    _, err = proc.communicate(timeout=30)
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert proc.returncode == 1 and len(lines) == 1 and "unknown key(s) dist_conv" in lines[0], err

@@ -239,7 +239,6 @@ def test_socket_url(tmp_path):
     (["--simulate", "--world", "/nonexistent/w.yaml"], "world /nonexistent/w.yaml not found"),
     (["--replay", "/nonexistent.log"], "cannot read log"),
     (["--simulate", "--rig", "/nonexistent.toml"], "rig file"),
-    (["--port", "loop://", "--protocol", "arcos"], "ARCOS protocol is not implemented"),
     (["--port", "loop://", "--map-size", "ten"], "--map-size"),
 ])
 def test_errors_are_one_clear_line(args, needle, tmp_path):

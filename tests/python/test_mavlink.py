@@ -324,3 +324,97 @@ def test_hil_autopilot_faults_are_counted_and_nothing_invented(tmp_path, fault):
         idx = f.sensors if f.sensors is not None else range(len(rig))
         assert all(r == t.range_mm[k] for k, r in zip(idx, f.range_mm))
     assert s.partial_frames > 0 and s.stale_pose_readings > 0
+
+
+# ---- done when: an independent pymavlink stream, over a pty, mapped ------
+
+def test_cli_maps_an_independent_pymavlink_stream_over_a_pty(tmp_path):
+    """The bridge CLI against an autopilot played by this test with
+    pymavlink: HEARTBEATs until the bridge asks for the streams, then 100
+    firings of a 4-sensor rig (pose + 4 DISTANCE_SENSOR), one message in
+    eight damaged by a changed payload byte."""
+    import json
+    import threading
+    import time
+    rig_file = tmp_path / "rig.toml"
+    rig_file.write_text("name = \"four\"\n[defaults]\ncone_deg = 30\nz_min_m = 0.1\nz_max_m = 3.0\n" +
+                        "".join(f"[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = {a}\n" for a in (0, 90, 180, 270)) +
+                        "[mavlink]\nrate_hz = 5\nsensors = [{id = 10}, {id = 11}, {id = 12}, {id = 13}]\n")
+    veh = Vehicle()
+    messages, damaged = [], 0
+    for k in range(100):
+        t = 200 * k
+        batch = [veh.local(t, 2.0 + 0.02 * k, 3.0, 0.3)]
+        batch += [veh.distance(t, 10 + j, 50 + k + 10 * j, orientation=(0, 6, 4, 2)[j]) for j in range(4)]
+        messages += [m_ for b in batch for m_ in split_messages(b)]
+    wire = b""
+    for i, msg in enumerate(messages):
+        if i % 8 == 5:
+            msg = bytearray(msg)
+            msg[12] ^= 0x01                    # a payload byte: the CRC must catch it
+            damaged += 1
+        wire += bytes(msg)
+    robot = hil.PtyRobot()
+    stats = tmp_path / "stats.json"
+    ground = m.MAVLink(None)
+    asked: dict[int, float] = {}
+    companions = []
+
+    def play():
+        sent = False
+        t_end = time.monotonic() + 60
+        t_hb = 0.0
+        while time.monotonic() < t_end and not sent:
+            if time.monotonic() - t_hb > 0.5:
+                robot.write(veh.heartbeat())
+                t_hb = time.monotonic()
+            for msg in ground.parse_buffer(robot.read()) or []:
+                if msg.get_type() == "HEARTBEAT":
+                    companions.append(msg.get_srcComponent())
+                if msg.get_type() == "COMMAND_LONG" and msg.command == m.MAV_CMD_SET_MESSAGE_INTERVAL:
+                    asked[int(msg.param1)] = msg.param2
+            if {m.MAVLINK_MSG_ID_DISTANCE_SENSOR, m.MAVLINK_MSG_ID_LOCAL_POSITION_NED} <= set(asked):
+                robot.write(wire)
+                sent = True
+        while time.monotonic() < t_end and not done.is_set():
+            robot.read()
+    done = threading.Event()
+    n_frames_possible = 100
+    proc = hil.bridge_cli("--port", robot.slave, "--protocol", "mavlink", "--rig", str(rig_file),
+                          "--duration", "20", "--save-every", "0",
+                          "--out", str(tmp_path / "map.pgm"), "--stats-json", str(stats))
+    player = threading.Thread(target=play, daemon=True)
+    player.start()
+    # Stop the bridge once it has had time for the whole stream.
+    deadline = time.monotonic() + 60
+    while not (player.is_alive() and asked) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(3.0)
+    proc.send_signal(2)
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        done.set()
+        player.join(timeout=5)
+        robot.close()
+    assert proc.returncode == 0, err
+    s = json.loads(stats.read_text())
+    valid = len(messages) - damaged
+    assert s["protocol"] == "mavlink"
+    # Every valid message accepted (+ the heartbeats), every damaged one counted.
+    assert s["messages_ok"] - s["heartbeats_heard"] == valid
+    assert s["crc_errors"] >= damaged and s["range_readings"] == sum(
+        1 for i in range(len(messages)) if i % 6 >= 2 and i % 8 != 5)   # 2 pose + 4 ranges a firing
+    # Nothing invented: the map got the readings that arrived with a pose
+    # of their firing (a firing whose pose message was damaged is dropped,
+    # counted), less at most the last firing's, held for its missing sensor.
+    assert s["updates"] == s["frames_ok"] <= n_frames_possible
+    placed = s["range_readings"] - s["stale_pose_readings"] - s["no_pose_readings"]
+    assert s["stale_pose_readings"] > 0 and 0 <= placed - s["mapper"]["readings"] <= 3
+    assert asked[m.MAVLINK_MSG_ID_DISTANCE_SENSOR] == 200_000 and m.MAV_COMP_ID_ONBOARD_COMPUTER in companions
+
+
+def split_messages(data: bytes) -> list[bytes]:
+    """pymavlink's own parser cuts a byte string into its messages."""
+    parser = m.MAVLink(None)
+    return [bytes(msg.get_msgbuf()) for msg in parser.parse_buffer(data) or []]
