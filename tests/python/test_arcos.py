@@ -362,3 +362,30 @@ def test_cli_refuses_a_bad_arcos_table_in_one_line(tmp_path):
     _, err = proc.communicate(timeout=30)
     lines = [l for l in err.splitlines() if l.strip()]
     assert proc.returncode == 1 and len(lines) == 1 and "unknown key(s) dist_conv" in lines[0], err
+
+
+# ---- the shipped Pioneer rigs against ARIA's published sonar poses -------
+
+# SonarUnit <n> <x mm> <y mm> <heading deg>, as in ARIA's params/p3dx-sh.p
+# and params/p3at-sh.p (AriaCoda); typed here from those files, not from ours.
+ARIA_SONAR_UNITS = {
+    "pioneer-p3dx": """69 136 90; 114 119 50; 148 78 30; 166 27 10; 166 -27 -10; 148 -78 -30;
+        114 -119 -50; 69 -136 -90; -157 -136 -90; -203 -119 -130; -237 -78 -150; -255 -27 -170;
+        -255 27 170; -237 78 150; -203 119 130; -157 136 90""",
+    "pioneer-p3at": """147 136 90; 193 119 50; 227 79 30; 245 27 10; 245 -27 -10; 227 -79 -30;
+        193 -119 -50; 147 -136 -90; -144 -136 -90; -189 -119 -130; -223 -79 -150; -241 -27 -170;
+        -241 27 170; -223 79 150; -189 119 130; -144 136 90""",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ARIA_SONAR_UNITS))
+def test_shipped_pioneer_rigs_are_arias_sonar_poses(name):
+    rig = Rig.named(name)
+    units = [tuple(float(v) for v in u.split()) for u in ARIA_SONAR_UNITS[name].split(";")]
+    assert len(rig) == len(units) == 16
+    for s, (x, y, deg) in zip(rig.sensors, units):
+        assert (s.x_m, s.y_m) == pytest.approx((x / 1000, y / 1000), abs=1e-9)
+        assert math.degrees(s.yaw_rad) == pytest.approx(deg, abs=1e-9)
+        assert s.z_max_m == 5.0 and math.degrees(s.cone_rad) == pytest.approx(30.0)
+    assert arcos.ArcosDecoder.for_rig(rig).dist_conv == 1.0
+    rig.check(0.1)   # the library takes it at the default resolution
