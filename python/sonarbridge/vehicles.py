@@ -10,7 +10,8 @@ the protocol does: ARCOS headings to 4096ths of a turn, MAVLink ranges to
 centimetres (and poses to float32).
 
     python -m sonarbridge.vehicles --protocol arcos --world worlds/doorway.yaml \\
-        --rig pioneer-p3dx [--seed N] [--pty] [--flip P] [--drop P] [--truth FILE]
+        --rig pioneer-p3dx [--seed N] [--pty] [--flip P] [--drop P] [--garbage P]
+        [--truncate P] [--truth FILE]
         [firmware_sim options, e.g. --dropout 0.05]
 
 With --pty the slave device is the first line of stdout; after the last
@@ -274,17 +275,26 @@ class Autopilot:
 # ---- the line ------------------------------------------------------------
 
 class Faults:
-    """Per byte, from their own seeded stream: flip one bit, or drop it."""
+    """firmware_sim's faults, from their own seeded stream: per packet,
+    1-40 garbage bytes before it (the packet itself intact) or a cut
+    after a random length; per byte, one bit flipped or the byte dropped."""
 
-    def __init__(self, flip: float, drop: float, seed: int) -> None:
-        self.flip, self.drop = flip, drop
+    def __init__(self, flip: float = 0.0, drop: float = 0.0, garbage: float = 0.0,
+                 truncate: float = 0.0, seed: int = 1) -> None:
+        self.flip, self.drop, self.garbage, self.truncate = flip, drop, garbage, truncate
         self.rng = random.Random(seed * 0x9E3779B1 + 17)
 
     def apply(self, data: bytes) -> tuple[bytes, bool]:
-        if not (self.flip or self.drop):
+        """The packet as the line delivers it, and whether it was damaged."""
+        if not (self.flip or self.drop or self.garbage or self.truncate):
             return data, False
         out = bytearray()
         damaged = False
+        if self.garbage and self.rng.random() < self.garbage:
+            out += self.rng.randbytes(self.rng.randint(1, 40))
+        if self.truncate and self.rng.random() < self.truncate:
+            data = data[:self.rng.randrange(len(data))]
+            damaged = True
         for b in data:
             if self.drop and self.rng.random() < self.drop:
                 damaged = True
@@ -393,12 +403,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--go-on-stdin", action="store_true", help="send nothing before a line on stdin")
     ap.add_argument("--flip", type=float, default=0.0, help="chance per byte of one flipped bit")
     ap.add_argument("--drop", type=float, default=0.0, help="chance per byte of being dropped")
+    ap.add_argument("--garbage", type=float, default=0.0, help="chance per packet of 1-40 random bytes before it")
+    ap.add_argument("--truncate", type=float, default=0.0, help="chance per packet of being cut short")
     ap.add_argument("--truth", help="file for the clean bytes")
     ap.add_argument("--v1", action="store_true", help="MAVLink 1 frames")
     ap.add_argument("--odometry", action="store_true", help="ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE")
     ap.add_argument("--linger", type=float, default=LINGER_S)
     args, sim_args = ap.parse_known_args(argv)   # the rest is firmware_sim's
-    for name in ("flip", "drop"):
+    for name in ("flip", "drop", "garbage", "truncate"):
         if not 0.0 <= getattr(args, name) <= 1.0:
             ap.error(f"--{name} needs a probability in [0, 1]")
     try:
@@ -411,8 +423,8 @@ def main(argv: list[str] | None = None) -> int:
         Autopilot(rig, frames, v1=args.v1, odometry=args.odometry)
     truth = open(args.truth, "wb") if args.truth else None
     try:
-        n = serve(robot, Faults(args.flip, args.drop, args.seed), args.go_on_stdin, args.rate, truth,
-                  args.linger)
+        faults = Faults(args.flip, args.drop, args.garbage, args.truncate, args.seed)
+        n = serve(robot, faults, args.go_on_stdin, args.rate, truth, args.linger)
     finally:
         if truth is not None:
             truth.close()

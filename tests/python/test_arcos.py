@@ -280,18 +280,20 @@ def test_hil_pioneer_maps_as_the_native_path(tmp_path):
     assert talker.bytes_sent > 0 and bridge.decoder.state == "closed"
 
 
-@pytest.mark.parametrize("fault", ["--flip=0.002", "--drop=0.002"])
+@pytest.mark.parametrize("fault", ["--flip=0.002", "--drop=0.002", "--truncate=0.05", "--garbage=0.3"])
 def test_hil_pioneer_faults_are_counted_and_no_sip_invented(tmp_path, fault):
     truth = tmp_path / "truth.log"
     bridge, src, _ = hil.run_robot("arcos", "pioneer-p3dx", 9, fault, f"--truth={truth}")
     sent, damaged = hil.vehicle_report(src)
     clean, _ = decode(truth.read_bytes())
-    assert len(clean) == sent and damaged > 10
+    assert len(clean) == sent and (damaged > 10 or fault.startswith("--garbage"))
     s = bridge.decoder.stats
     # Every undamaged SIP arrived, no damaged one did (a checksum collision
     # has 2^-16 odds per damaged SIP), and each accepted one is the truth.
     assert s.frames_ok == sent - damaged == bridge.stats.updates
     assert s.crc_errors + s.bad_headers >= damaged // 2 and s.bytes_discarded > 0
+    if fault.startswith("--garbage"):   # garbage between intact SIPs costs nothing
+        assert damaged == 0 and s.frames_ok == sent
     truth_rows = {(f.x_mm, f.y_mm, f.theta_urad, f.range_mm) for f in clean}
     assert all((f.x_mm, f.y_mm, f.theta_urad, f.range_mm) in truth_rows for f in bridge.frames)
 
@@ -389,3 +391,38 @@ def test_shipped_pioneer_rigs_are_arias_sonar_poses(name):
         assert s.z_max_m == 5.0 and math.degrees(s.cone_rad) == pytest.approx(30.0)
     assert arcos.ArcosDecoder.for_rig(rig).dist_conv == 1.0
     rig.check(0.1)   # the library takes it at the default resolution
+
+
+def test_cli_says_close_on_ctrl_c(tmp_path):
+    import signal
+    import threading
+    robot, fake = hil.PtyRobot(), FakeRobot()
+    proc = hil.bridge_cli("--port", robot.slave, "--protocol", "arcos", "--rig", "pioneer-p3dx",
+                          "--map-size", "12x7", "--origin", "0,0", "--out", str(tmp_path / "map.pgm"))
+    stop = threading.Event()
+
+    def play():
+        k = 0
+        while not stop.is_set():
+            reply = fake.hear(robot.read(0.02))
+            if reply:
+                robot.write(reply)
+            if fake.open:
+                robot.write(sip(1000 + k, 2000, 0, [(k % 16, 900)]))
+                k += 1
+    player = threading.Thread(target=play, daemon=True)
+    player.start()
+    t_end = time.monotonic() + 30
+    while sum(p[3] == 0 for p in fake.got[4:]) < 2 and time.monotonic() < t_end:
+        time.sleep(0.05)                      # open, and two PULSEs since
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=30)
+        time.sleep(0.3)
+    finally:
+        stop.set()
+        player.join(timeout=5)
+        robot.close()
+    assert proc.returncode == 0, err
+    assert fake.open and fake.got[-1][3:-2] == b"\x02"    # CLOSE, last
+    assert (tmp_path / "map.pgm").is_file()

@@ -301,14 +301,14 @@ def test_hil_autopilot_maps_as_the_native_path(tmp_path, variant):
     assert talker.bytes_sent > 0
 
 
-@pytest.mark.parametrize("fault", ["--flip=0.0005", "--drop=0.0005"])
+@pytest.mark.parametrize("fault", ["--flip=0.0005", "--drop=0.0005", "--truncate=0.02", "--garbage=0.05"])
 def test_hil_autopilot_faults_are_counted_and_nothing_invented(tmp_path, fault):
     rig = Rig.paper12()
     truth = tmp_path / "truth.log"
     bridge, src, _ = hil.run_robot("mavlink", "paper12", 9, fault, f"--truth={truth}")
     packets, damaged, _ = hil.packet_report(src)
     s = bridge.decoder.stats
-    assert damaged > 20
+    assert damaged > 20 or fault.startswith("--garbage")
     # Every undamaged message of the frames was accepted, no damaged one.
     assert s.messages_ok - s.heartbeats_heard - s.stream_acks - s.stream_refusals == packets - damaged
     assert s.crc_errors + s.bad_headers >= damaged // 2 and s.bytes_discarded > 0
@@ -323,7 +323,8 @@ def test_hil_autopilot_faults_are_counted_and_nothing_invented(tmp_path, fault):
         assert abs(math.remainder((f.theta_urad - t.theta_urad) * 1e-6, 2 * math.pi)) < 2e-6
         idx = f.sensors if f.sensors is not None else range(len(rig))
         assert all(r == t.range_mm[k] for k, r in zip(idx, f.range_mm))
-    assert s.partial_frames > 0 and s.stale_pose_readings > 0
+    if not fault.startswith("--garbage"):
+        assert s.partial_frames > 0 and s.stale_pose_readings > 0
 
 
 # ---- done when: an independent pymavlink stream, over a pty, mapped ------
