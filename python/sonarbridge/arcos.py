@@ -117,10 +117,17 @@ class ArcosDecoder:
         unknown = set(table) - known
         if unknown:
             raise ValueError(f"rig {rig.name if rig else ''} [arcos]: unknown key(s) {', '.join(sorted(unknown))}")
-        return cls(n_sensors=len(rig) if rig is not None else 16,
-                   dist_conv=float(table.get("dist_conv_factor", 1.0)),
-                   range_conv=float(table.get("range_conv_factor", 1.0)),
-                   enable_motors=bool(table.get("enable_motors", True)))
+        factors = {}
+        for key in ("dist_conv_factor", "range_conv_factor"):
+            v = table.get(key, 1.0)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1e3:
+                raise ValueError(f"rig {rig.name if rig else ''} [arcos] {key} must be a positive number, not {v!r}")
+            factors[key] = float(v)
+        enable = table.get("enable_motors", True)
+        if not isinstance(enable, bool):
+            raise ValueError(f"rig {rig.name if rig else ''} [arcos] enable_motors must be true or false")
+        return cls(n_sensors=len(rig) if rig is not None else 16, dist_conv=factors["dist_conv_factor"],
+                   range_conv=factors["range_conv_factor"], enable_motors=enable)
 
     # ---- robot to us ------------------------------------------------------
 

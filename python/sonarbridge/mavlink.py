@@ -113,10 +113,18 @@ def _keys_from_table(table: dict[str, Any], n: int, where: str) -> list[SensorKe
     keys = []
     for k, e in enumerate(entries):
         if not isinstance(e, dict) or not set(e) <= {"id", "orientation", "sector"} or \
-                ("id" in e) == ("sector" in e):
-            raise ValueError(f"{where} [mavlink] sensors[{k}]: give id (and orientation) or sector")
+                ("id" in e) == ("sector" in e) or \
+                not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255 for v in e.values()):
+            raise ValueError(f"{where} [mavlink] sensors[{k}]: give id (and orientation) or sector, 0..255")
         keys.append(SensorKey(e.get("id"), e.get("orientation"), e.get("sector")))
     return keys
+
+
+def _number(table: dict[str, Any], key: str, default: float, rig: str) -> float:
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"rig {rig} [mavlink] {key} must be a number, not {value!r}")
+    return float(value)
 
 
 def ned_to_enu(x_ned: float, y_ned: float, yaw_ned: float) -> tuple[float, float, float]:
@@ -131,6 +139,12 @@ def _wrap(a: float) -> float:
     elif a <= -math.pi:
         a += 2 * math.pi
     return a
+
+
+def _flu_deg(frd_deg: float) -> float:
+    """A yaw clockwise in FRD as anticlockwise in FLU, in (-180, 180]."""
+    a = -frd_deg % 360.0
+    return a - 360.0 if a > 180.0 else a
 
 
 def quaternion_yaw(q: Any) -> float:
@@ -186,8 +200,7 @@ class MavlinkDecoder:
     _arrived: set[int] = field(default_factory=set, repr=False)
 
     def __post_init__(self) -> None:
-        self._mav = mav.MAVLink(None)
-        self._mav.robust_parsing = True
+        self._mav = mav.MAVLink(None)   # for decode(): CRC_EXTRA, unpacking
         self._out = mav.MAVLink(None, srcSystem=1, srcComponent=mav.MAV_COMP_ID_ONBOARD_COMPUTER)
 
     @classmethod
@@ -198,11 +211,13 @@ class MavlinkDecoder:
         unknown = set(table) - {"sensors", "rate_hz", "window_ms", "pose_max_age_ms"}
         if unknown:
             raise ValueError(f"rig {rig.name} [mavlink]: unknown key(s) {', '.join(sorted(unknown))}")
-        rate = float(table.get("rate_hz", DEFAULT_RATE_HZ))
+        rate = _number(table, "rate_hz", DEFAULT_RATE_HZ, rig.name)
         if not 0 < rate <= 1000:
             raise ValueError(f"rig {rig.name} [mavlink] rate_hz must be in (0, 1000], not {rate}")
-        window = float(table.get("window_ms", 500.0 / rate))
-        max_age = float(table.get("pose_max_age_ms", 1000.0 / rate))
+        window = _number(table, "window_ms", 500.0 / rate, rig.name)
+        max_age = _number(table, "pose_max_age_ms", 1000.0 / rate, rig.name)
+        if window < 0 or max_age < 0:
+            raise ValueError(f"rig {rig.name} [mavlink]: window_ms and pose_max_age_ms are >= 0")
         return cls(keys=_keys_from_table(table, len(rig), f"rig {rig.name}"), rate_hz=rate,
                    window_ms=window, pose_max_age_ms=max_age)
 
@@ -361,7 +376,7 @@ class MavlinkDecoder:
                 continue
             key = SensorKey(sector=k)
             if self.keys is None:
-                self.seen.setdefault(key, {"yaw_deg": -(msg.angle_offset + k * step),
+                self.seen.setdefault(key, {"yaw_deg": _flu_deg(msg.angle_offset + k * step),
                                            "cone_deg": step, "z_min_m": msg.min_distance / 100,
                                            "z_max_m": msg.max_distance / 100})
                 continue
@@ -370,9 +385,9 @@ class MavlinkDecoder:
 
     def _remember(self, key: SensorKey, msg: Any) -> None:
         if msg.orientation in YAW_ORIENTATIONS:
-            yaw = -YAW_ORIENTATIONS[msg.orientation]
+            yaw = _flu_deg(YAW_ORIENTATIONS[msg.orientation])
         elif msg.orientation == CUSTOM and any(msg.quaternion):
-            yaw = -math.degrees(quaternion_yaw(msg.quaternion))
+            yaw = _flu_deg(math.degrees(quaternion_yaw(msg.quaternion)))
         else:
             return   # looking up or down: not a mapping sonar
         fov = math.degrees(msg.horizontal_fov) if msg.horizontal_fov > 0 else DEFAULT_CONE_DEG

@@ -108,8 +108,10 @@ def test_distconv_scales_position_not_heading():
     dec = arcos.ArcosDecoder.for_rig(Rig(rig.sensors, rig.name, {"arcos": {"dist_conv_factor": 0.485}}))
     [f], _ = decode(sip(1000, 2000, 1024, [(3, 800)]), dec=dec)
     assert (f.x_mm, f.y_mm, f.theta_urad) == (485, 970, round(math.pi / 2 * 1e6))
-    with pytest.raises(ValueError, match="unknown key"):
-        arcos.ArcosDecoder.for_rig(Rig(rig.sensors, rig.name, {"arcos": {"dist_conv": 1}}))
+    for bad in ({"dist_conv": 1}, {"dist_conv_factor": "half"}, {"dist_conv_factor": 0},
+                {"range_conv_factor": [1]}, {"enable_motors": "yes"}):
+        with pytest.raises(ValueError):
+            arcos.ArcosDecoder.for_rig(Rig(rig.sensors, rig.name, {"arcos": bad}))
 
 
 def test_sonar_numbers_outside_the_rig_are_counted_not_mapped():

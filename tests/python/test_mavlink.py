@@ -137,6 +137,10 @@ def test_rig_table_maps_ids_and_orientations():
     assert dec.feed(od_global) == [] and dec.stats.unsupported_frames == 1
     with pytest.raises(ValueError, match="one entry per rig sensor"):
         decoder_for("mavlink", rig_n(2, table))
+    for bad in ({"sensors": [{"id": "a"}]}, {"sensors": [{"id": 1, "sector": 2}]}, {"rate_hz": "fast"},
+                {"rate_hz": 0}, {"window_ms": -1}, {"rate": 5}):
+        with pytest.raises(ValueError):
+            decoder_for("mavlink", rig_n(1, bad))
 
 
 def test_readings_before_any_pose_or_long_after_it_are_counted():
@@ -419,3 +423,22 @@ def split_messages(data: bytes) -> list[bytes]:
     """pymavlink's own parser cuts a byte string into its messages."""
     parser = m.MAVLink(None)
     return [bytes(msg.get_msgbuf()) for msg in parser.parse_buffer(data) or []]
+
+
+def test_a_rig_derived_from_body_frame_obstacle_sectors():
+    veh = Vehicle()
+    dists = [ml.UNKNOWN_CM] * 72
+    for k in (0, 1, 2, 70, 71):
+        dists[k] = 150
+    od = veh.pack(veh.mav.obstacle_distance_encode(0, 0, dists, 0, 20, 500, increment_f=10.0,
+                                                   angle_offset=-5.0, frame=m.MAV_FRAME_BODY_FRD))
+    probe = ml.MavlinkDecoder(keys=None)
+    probe.feed(od)
+    rig = ml.derived_rig(probe)
+    # Sector k faces angle_offset + 10 k degrees clockwise: anticlockwise, negated.
+    assert [round(math.degrees(s.yaw_rad)) for s in rig.sensors] == [5, -5, -15, 25, 15]
+    assert all(round(math.degrees(s.cone_rad)) == 10 and s.z_max_m == 5.0 for s in rig.sensors)
+    dec = decoder_for("mavlink", Rig(rig.sensors, rig.name, {"mavlink": {**rig.protocols["mavlink"],
+                                                                         "pose_max_age_ms": 0}}))
+    [f] = dec.feed(veh.local(0, 0, 0, 0) + od)
+    assert f.range_mm == (1500,) * 5 and f.sensors is None
