@@ -142,3 +142,23 @@ def bridge_cli(*args: str, timeout: float = 120) -> "subprocess.Popen[str]":
     env = dict(os.environ, SONARMAP_FIRMWARE_SIM=FWSIM)
     return subprocess.Popen([sys.executable, "-m", "sonarbridge", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+
+
+def live_and_replay(protocol: str, rig: str, folder: Path) -> tuple[bytes, bytes, dict]:
+    """The CLI on the simulated robot with --record, then --replay of that
+    log: (live map bytes, replayed map bytes, live stats)."""
+    import json
+    import subprocess
+    env = dict(__import__("os").environ, SONARMAP_FIRMWARE_SIM=FWSIM)
+    common = ["--protocol", protocol, "--rig", rig, "--map-size", "12x7", "--origin", "0,0"]
+    live = subprocess.run([sys.executable, "-m", "sonarbridge", "--simulate", *common,
+                           "--record", str(folder / "rec.log"), "--out", str(folder / "live.pgm"),
+                           "--stats-json", str(folder / "live.json")],
+                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+    assert live.returncode == 0, live.stderr
+    replay = subprocess.run([sys.executable, "-m", "sonarbridge", "--replay", str(folder / "rec.log"),
+                             *common, "--out", str(folder / "replay.pgm")],
+                            capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    return ((folder / "live.pgm").read_bytes(), (folder / "replay.pgm").read_bytes(),
+            json.loads((folder / "live.json").read_text()))

@@ -428,3 +428,8 @@ def test_cli_says_close_on_ctrl_c(tmp_path):
     assert proc.returncode == 0, err
     assert fake.open and fake.got[-1][3:-2] == b"\x02"    # CLOSE, last
     assert (tmp_path / "map.pgm").is_file()
+
+
+def test_cli_simulated_pioneer_live_equals_its_replay(tmp_path):
+    live, replay, stats = hil.live_and_replay("arcos", "pioneer-p3dx", tmp_path)
+    assert live == replay and stats["updates"] == stats["sips"] > 500 and stats["crc_errors"] == 0

@@ -442,3 +442,9 @@ def test_a_rig_derived_from_body_frame_obstacle_sectors():
                                                                          "pose_max_age_ms": 0}}))
     [f] = dec.feed(veh.local(0, 0, 0, 0) + od)
     assert f.range_mm == (1500,) * 5 and f.sensors is None
+
+
+def test_cli_simulated_autopilot_live_equals_its_replay(tmp_path):
+    live, replay, stats = hil.live_and_replay("mavlink", "paper12", tmp_path)
+    assert live == replay and stats["updates"] == stats["frames_ok"] > 500 and stats["crc_errors"] == 0
+    assert stats["partial_frames"] == 0 and stats["stream_acks"] >= 3
