@@ -98,11 +98,6 @@ class SensorKey:
     orientation: int | None = None
     sector: int | None = None
 
-    def matches(self, other: "SensorKey") -> bool:
-        if self.sector is not None or other.sector is not None:
-            return self.sector == other.sector
-        return self.id == other.id and (self.orientation is None or self.orientation == other.orientation)
-
 
 def _keys_from_table(table: dict[str, Any], n: int, where: str) -> list[SensorKey]:
     entries = table.get("sensors")
@@ -202,6 +197,10 @@ class MavlinkDecoder:
     def __post_init__(self) -> None:
         self._mav = mav.MAVLink(None)   # for decode(): CRC_EXTRA, unpacking
         self._out = mav.MAVLink(None, srcSystem=1, srcComponent=mav.MAV_COMP_ID_ONBOARD_COMPUTER)
+        # Rig index of each key; a key without orientation takes any.
+        self._index: dict[SensorKey, int] = {}
+        for k, key in reversed(list(enumerate(self.keys or []))):
+            self._index[key] = k
 
     @classmethod
     def for_rig(cls, rig: Rig | None) -> "MavlinkDecoder":
@@ -397,7 +396,9 @@ class MavlinkDecoder:
     def _reading(self, key: SensorKey, mm: int, t_ms: int) -> list[Frame]:
         assert self.keys is not None
         self.stats.range_readings += 1
-        index = next((k for k, want in enumerate(self.keys) if want.matches(key)), None)
+        index = self._index.get(key)
+        if index is None and key.sector is None:
+            index = self._index.get(SensorKey(id=key.id))
         if index is None:
             self.stats.unmapped_readings += 1
             return []
