@@ -63,6 +63,7 @@ YAW_ORIENTATIONS = {getattr(mav, f"MAV_SENSOR_ROTATION_{n}"): 45.0 * k for k, n 
                     enumerate(["NONE", "YAW_45", "YAW_90", "YAW_135", "YAW_180", "YAW_225",
                                "YAW_270", "YAW_315"])}
 CUSTOM = mav.MAV_SENSOR_ROTATION_CUSTOM
+MESSAGES = mav.mavlink_map          # id -> message class (CRC_EXTRA, payload size)
 POSE_IDS = (mav.MAVLINK_MSG_ID_ODOMETRY, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
             mav.MAVLINK_MSG_ID_ATTITUDE)
 
@@ -238,16 +239,25 @@ class MavlinkDecoder:
                 continue
             if end - pos < 3:
                 break
+            mlen = buf[pos + 1]
             if stx == STX_V1:
-                size = V1_OVERHEAD + buf[pos + 1]
+                size, id_at, id_bytes = V1_OVERHEAD + mlen, 5, 1
             else:
                 incompat = buf[pos + 2]
+                size, id_at, id_bytes = V2_OVERHEAD + mlen + (SIGNATURE_BYTES if incompat else 0), 7, 3
                 if incompat & ~mav.MAVLINK_IFLAG_SIGNED:
-                    stats.bad_headers += 1
-                    stats.bytes_discarded += 1
-                    pos += 1
-                    continue
-                size = V2_OVERHEAD + buf[pos + 1] + (SIGNATURE_BYTES if incompat else 0)
+                    size = 0
+            if size and end - pos >= id_at + id_bytes:
+                # A known id longer than its message is a false start now,
+                # not after waiting for bytes that would only fail the CRC.
+                msgtype = MESSAGES.get(int.from_bytes(buf[pos + id_at:pos + id_at + id_bytes], "little"))
+                if msgtype is not None and mlen > msgtype.unpacker.size:
+                    size = 0
+            if not size:
+                stats.bad_headers += 1
+                stats.bytes_discarded += 1
+                pos += 1
+                continue
             if end - pos < size:
                 break
             candidate = bytearray(buf[pos:pos + size])

@@ -9,6 +9,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m
 
 from sonarbridge import mavlink as ml, vehicles
@@ -448,3 +450,22 @@ def test_cli_simulated_autopilot_live_equals_its_replay(tmp_path):
     live, replay, stats = hil.live_and_replay("mavlink", "paper12", tmp_path)
     assert live == replay and stats["updates"] == stats["frames_ok"] > 500 and stats["crc_errors"] == 0
     assert stats["partial_frames"] == 0 and stats["stream_acks"] >= 3
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 700), st.booleans()), min_size=1, max_size=12),
+       st.lists(st.binary(max_size=24), min_size=12, max_size=12), st.integers(1, 64))
+def test_any_garbage_and_chunking_delivers_exactly_the_messages(readings, garbage, chunk):
+    """Garbage between messages, FD/FE bytes and all, never costs a good
+    message nor makes one up (v1 and v2 mixed)."""
+    veh, veh1 = Vehicle(), Vehicle(v1=True)
+    data = veh.local(0, 1, 1, 0)
+    for (cm, v1), junk in zip(readings, garbage):
+        data += junk + (veh1 if v1 else veh).distance(0, 0, cm)
+    # The stream goes on (as a live one does), so that a false start's
+    # claimed length, at most 280 bytes, is overtaken and fails.
+    data += b"".join(veh.heartbeat() for _ in range(15))
+    dec = decoder_for("mavlink", rig_n(1))
+    frames = feed_all(dec, data, chunk)
+    assert [f.range_mm[0] for f in frames] == [NO_ECHO_MM if cm > 300 else 10 * cm for cm, _ in readings]
+    assert dec.stats.heartbeats_heard >= 14   # an unverifiable false start may hide one
