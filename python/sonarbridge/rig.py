@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -13,6 +13,7 @@ from ._sonarmap import ffi, lib
 from .errors import RigError, SensorCountError, check
 
 MAX_SENSORS: int = lib.SM_MAX_SENSORS
+PROTOCOL_TABLES = ("arcos", "mavlink")
 
 
 def _paper12_sensor0() -> Any:
@@ -65,6 +66,9 @@ class Rig:
 
     sensors: tuple[Sensor, ...]
     name: str = "custom"
+    # Protocol tables of the rig file ([arcos], [mavlink]): how a robot's
+    # own messages name these sensors. Read by arcos.py and mavlink.py.
+    protocols: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.sensors) <= MAX_SENSORS:
@@ -123,7 +127,8 @@ class Rig:
             if isinstance(exc, RigError):
                 raise
             raise RigError(lib.SM_ERR_ARG, str(exc)) from None
-        return cls(tuple(sensors), str(data.get("name", Path(where).stem)))
+        tables = {k: v for k, v in data.items() if k in PROTOCOL_TABLES and isinstance(v, dict)}
+        return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables)
 
     @classmethod
     def named(cls, name: str) -> "Rig":
@@ -135,9 +140,18 @@ class Rig:
             return cls.from_dict(tomllib.loads(shipped.read_text()), where=name)
         return cls.from_toml(name)
 
+    @staticmethod
+    def file_of(name: str) -> str:
+        """What firmware_sim's --rig takes for a name: ``paper12``, or the
+        TOML file of a shipped rig or path."""
+        if name == "paper12" or Path(name).is_file():
+            return name
+        shipped = resources.files("sonarbridge") / "rigs" / f"{name}.toml"
+        return str(shipped) if shipped.is_file() else name
+
     def with_sensors(self, **changes: float) -> "Rig":
         """The same rig with fields changed on every sensor."""
-        return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name)
+        return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name, self.protocols)
 
     def to_toml(self, comment: str = "") -> str:
         """The rig as a TOML file that ``from_toml`` reads back exactly:
