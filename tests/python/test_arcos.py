@@ -351,7 +351,10 @@ def test_cli_maps_an_independent_sip_stream_over_a_pty(tmp_path):
     s = json.loads(stats.read_text())
     assert s["protocol"] == "arcos" and s["sips"] == s["frames_ok"] == s["updates"] == good
     assert s["crc_errors"] == damaged and s["sync_replies"] == 3
-    assert s["mapper"]["readings"] == 4 * good
+    # 20 mm per SIP is below the mapper's motion gate: every reading is
+    # either applied or counted as taken from an unchanged pose.
+    assert s["mapper"]["readings"] + s["mapper"]["stationary"] == 4 * good
+    assert s["mapper"]["readings"] > 2 * good
     names = [p[3:-2] for p in fake.got]
     assert names[:6] == [b"\x00", b"\x01", b"\x02", b"\x01", b"\x04\x3b\x01\x00", b"\x1c\x3b\x01\x00"]
     assert names[-1] == b"\x02"                                 # CLOSE on the way out

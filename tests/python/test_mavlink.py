@@ -417,7 +417,10 @@ def test_cli_maps_an_independent_pymavlink_stream_over_a_pty(tmp_path):
     # counted), less at most the last firing's, held for its missing sensor.
     assert s["updates"] == s["frames_ok"] <= n_frames_possible
     placed = s["range_readings"] - s["stale_pose_readings"] - s["no_pose_readings"]
-    assert s["stale_pose_readings"] > 0 and 0 <= placed - s["mapper"]["readings"] <= 3
+    # Applied or skipped by the mapper's motion gate (a reading from an
+    # unchanged pose), each counted once.
+    applied = s["mapper"]["readings"] + s["mapper"]["stationary"]
+    assert s["stale_pose_readings"] > 0 and 0 <= placed - applied <= 3
     assert asked[m.MAVLINK_MSG_ID_DISTANCE_SENSOR] == 200_000 and m.MAV_COMP_ID_ONBOARD_COMPUTER in companions
 
 
