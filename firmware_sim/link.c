@@ -191,11 +191,13 @@ void fw_link_close(fw_link *l, double drain_timeout_s)
          * wait until it has taken everything before hanging up, or the
          * last frames die with the line. The kernel moves bytes from the
          * master to that queue asynchronously, so an empty queue must stay
-         * empty for a while (20 looks, 10 ms apart) to count. */
+         * empty for a while (20 looks, 10 ms apart) to count. Told to
+         * stop, nobody wants the rest: hang up at once. */
         double deadline = now_s() + drain_timeout_s;
         int pending = 0, quiet = 0;
-        tcdrain(l->fd);
-        while (quiet < 20 && now_s() < deadline &&
+        if (!fw_stop_requested)
+            tcdrain(l->fd);
+        while (!fw_stop_requested && quiet < 20 && now_s() < deadline &&
                ioctl(l->pty_slave_fd, FIONREAD, &pending) == 0) {
             struct timespec ts = {0, 10 * 1000 * 1000};
             quiet = pending > 0 ? 0 : quiet + 1;
