@@ -22,7 +22,11 @@ LIB_HDR  = include/sonarmap.h src/sm_internal.h
 
 VPY      = $(VENV)/bin/python
 STAMP    = $(VENV)/.sonarbridge-installed
-PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/')
+# What the installed package is built from (setup.py compiles the library
+# and firmware_sim into it and copies the worlds).
+PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/') \
+           pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h \
+           $(wildcard worlds/*.yaml worlds/*.pgm worlds/*.csv)
 
 .PHONY: all lib test test-c test-py demo help clean
 
@@ -70,8 +74,8 @@ $(VENV)/bin/python:
 
 # Reinstall the bindings whenever the C core or the package changes.
 $(STAMP): $(VENV)/bin/python $(LIB_SRC) $(LIB_HDR) $(PY_SRC)
-	rm -rf python/build python/*.egg-info
-	$(VPY) -m pip install -q --no-build-isolation ./python
+	rm -rf $(BUILD)/python python/*.egg-info
+	$(VPY) -m pip install -q --no-build-isolation .
 	$(VPY) -c "import sonarbridge"
 	@touch $@
 
@@ -98,6 +102,6 @@ help: ## list the targets
 	    awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
 
 clean: ## remove build outputs (keeps .venv)
-	rm -rf $(BUILD) python/build python/*.egg-info
+	rm -rf $(BUILD) python/*.egg-info
 
 include mk/bench.mk

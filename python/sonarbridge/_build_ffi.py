@@ -13,10 +13,10 @@ from pathlib import Path
 
 import cffi
 
-# python/include and python/csrc are symlinks to the repository's include/
-# and src/: setuptools refuses source paths outside the folder of setup.py.
-PKG_ROOT = Path(__file__).absolute().parents[1]
-HEADER = PKG_ROOT / "include" / "sonarmap.h"
+# The repository (or sdist) root, where setup.py, include/ and src/ are:
+# setuptools wants source paths relative to it.
+ROOT = Path(__file__).absolute().parents[2]
+HEADER = ROOT / "include" / "sonarmap.h"
 LIMITS = ("SM_MAX_SENSORS", "SM_MAX_CONE_CELLS", "SM_MAX_DIST_BINS",
           "SM_FRAME_NO_ECHO_MM", "SM_FRAME_MAX_SENSORS", "SM_FRAME_MAX_BYTES",
           "SM_FRAME_HEADER_BYTES", "SM_VERSION_MAJOR", "SM_VERSION_MINOR",
@@ -44,8 +44,8 @@ ffibuilder.cdef(cdef_from_header(HEADER.read_text()))
 ffibuilder.set_source(
     "sonarbridge._sonarmap",
     '#include "sonarmap.h"',
-    sources=[os.path.relpath(p, PKG_ROOT) for p in sorted((PKG_ROOT / "csrc").glob("*.c"))],
-    include_dirs=[str(PKG_ROOT / "include"), str(PKG_ROOT / "csrc")],
+    sources=[os.path.relpath(p, ROOT) for p in sorted((ROOT / "src").glob("*.c"))],
+    include_dirs=[str(ROOT / "include"), str(ROOT / "src")],
     extra_compile_args=["-std=c99", "-O2"],
     libraries=["m"],
 )

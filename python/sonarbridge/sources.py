@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import threading
+from importlib import resources
 from pathlib import Path
 from typing import Protocol
 
@@ -43,6 +44,19 @@ def _open_error(port: str, exc: Exception) -> SourceError:
     return SourceError(f"cannot open {port}: {text}")
 
 
+def _gone_reason(exc: Exception) -> str:
+    """What happened to a port that was open, in words: pyserial reports a
+    hang-up (the far end of a pty closed, a USB adapter went away) as a
+    read that is ready but empty."""
+    err = getattr(exc, "errno", None)
+    text = str(exc)
+    if "returned no data" in text:
+        return "the other end closed the line"
+    if err in (errno.EIO, errno.ENXIO, errno.ENODEV) or "Input/output error" in text:
+        return "the device went away (unplugged or reset?)"
+    return text
+
+
 class SerialSource:
     """Any pyserial URL: /dev/ttyUSB0, loop://, socket://host:port, rfc2217://, spy://."""
 
@@ -57,7 +71,7 @@ class SerialSource:
         try:
             return self.ser.read(max(1, min(self.ser.in_waiting, READ_CHUNK)))
         except (serial.SerialException, OSError) as exc:
-            raise PortGone(f"{self.port}: {exc}") from None
+            raise PortGone(f"{self.port}: {_gone_reason(exc)}") from None
 
     def finished(self) -> bool:
         return False
@@ -66,13 +80,53 @@ class SerialSource:
         self.ser.close()
 
 
+FIRMWARE_SIM_ENV = "SONARBRIDGE_FIRMWARE_SIM"
+FIRMWARE_SIM_ENV_OLD = "SONARMAP_FIRMWARE_SIM"   # its first name, still honoured
+
+
 def find_firmware_sim() -> str:
-    """$SONARMAP_FIRMWARE_SIM, ./build/firmware_sim, or firmware_sim on PATH."""
-    env = os.environ.get("SONARMAP_FIRMWARE_SIM")
-    for candidate in (env, "build/firmware_sim", shutil.which("firmware_sim")):
+    """$SONARBRIDGE_FIRMWARE_SIM, else the simulator built into the
+    package, else firmware_sim on PATH."""
+    env = os.environ.get(FIRMWARE_SIM_ENV) or os.environ.get(FIRMWARE_SIM_ENV_OLD)
+    if env:
+        if Path(env).is_file() and os.access(env, os.X_OK):
+            return env
+        raise SourceError(f"${FIRMWARE_SIM_ENV}={env} is not an executable file")
+    shipped = resources.files("sonarbridge") / "firmware_sim"
+    for candidate in (str(shipped), shutil.which("firmware_sim")):
         if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
             return candidate
-    raise SourceError("firmware_sim not found: run `make`, or set SONARMAP_FIRMWARE_SIM")
+    raise SourceError(f"firmware_sim not found: reinstall sonarbridge (it builds the simulator), "
+                      f"or set ${FIRMWARE_SIM_ENV} to build/firmware_sim (make)")
+
+
+def shipped_worlds() -> list[str]:
+    """Names of the worlds that come with the package."""
+    folder = resources.files("sonarbridge") / "worlds"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml")) \
+        if folder.is_dir() else []
+
+
+def world_file(name: str) -> str:
+    """A world given as a path (YAML, or PGM with its YAML beside it) or by
+    the name of a shipped one (doorway, office, ...), as a path that exists."""
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml", ".pgm"):
+        if not path.is_file():
+            raise SourceError(f"world {name} not found")
+        yaml_path = path.with_suffix(".yaml") if path.suffix == ".pgm" else path
+        if not yaml_path.is_file():
+            raise SourceError(f"world {name}: no {yaml_path.name} beside it (a map_server world "
+                              f"needs its YAML for the resolution and origin)")
+        return str(yaml_path)
+    shipped = resources.files("sonarbridge") / "worlds" / f"{name}.yaml"
+    if "/" not in name and shipped.is_file():
+        return str(shipped)
+    if path.is_file():
+        raise SourceError(f"world {name}: not a map_server world (give its .yaml, or a .pgm "
+                          f"with the .yaml beside it)")
+    names = ", ".join(shipped_worlds()) or "none installed"
+    raise SourceError(f"world {name} not found (shipped worlds: {names}; or a path to W.yaml)")
 
 
 class SimulatorSource:
