@@ -1,36 +1,53 @@
-"""python -m sonarbridge: sonar frames from a serial line, a simulator or a
-log, streamed into the mapper; the map saved atomically as it grows.
+"""sonarbridge (or python -m sonarbridge): sonar frames from a serial line,
+a simulator or a log, streamed into the mapper; the map saved atomically
+as it grows.
 
-    python -m sonarbridge --port /dev/ttyUSB0 [--baud 115200] [--protocol native]
-    python -m sonarbridge --simulate [--world W.yaml] [--route R.csv] [--seed N]
-    python -m sonarbridge --replay LOG
+    sonarbridge --port /dev/ttyUSB0 [--baud 115200] [--protocol native]
+    sonarbridge --simulate [--world W.yaml] [--route R.csv] [--seed N]
+    sonarbridge --replay LOG
+    sonarbridge show MAP.yaml [--log LOG]
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import itertools
 import json
 import logging
 import math
 import os
+import re
 import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, NoReturn
 
 from . import __version__
 from .bridge import Bridge
 from .errors import SonarmapError
-from .mapio import load_map
-from .mapper import Mapper
+from .logmeta import LogMeta, meta_path, read_meta, write_meta
+from .mapio import load_map, map_paths
 from .protocol import decoder_for
-from .rig import Rig
-from .sources import PortGone, ReplaySource, SerialSource, SimulatorSource, Source, SourceError
+from .rig import Rig, rig_file
+from .sources import (PortGone, ReplaySource, SerialSource, SimulatorSource, Source, SourceError,
+                      world_file)
 
 log = logging.getLogger("sonarbridge")
 
-DEFAULT_WORLD = "worlds/doorway.yaml"
+# Subcommands beside the bridge, each a module with main(argv) -> exit code,
+# dispatched before the bridge's own options are parsed.
+TOOLS = {"show": "sonarbridge.show"}
+
+DEFAULT_WORLD = "doorway"
+DEFAULT_RIG = "paper12"
+DEFAULT_METHOD = "fm"
+DEFAULT_RESOLUTION_M = 0.1
+DEFAULT_MAP_SIZE = "70x70"
+DEFAULT_BAUD = 115200
+# The logits alone take 4 bytes a cell, saving as much again: refuse a map
+# that would take gigabytes because of a typo in --resolution.
+MAX_MAP_CELLS = 100_000_000
 RECONNECT_BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0)   # then 8 s per try
 STATUS_PERIOD_S = 0.5
 
@@ -39,97 +56,215 @@ class Stop(Exception):
     """SIGTERM or SIGINT: save and leave."""
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m sonarbridge", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+class UsageError(Exception):
+    """Options that cannot work together or values that cannot be right."""
+
+
+def _env(name: str) -> str | None:
+    """An environment default; set but empty counts as unset."""
+    return os.environ.get(name) or None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
+
+
+def _float_from(text: str, zero_ok: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero_ok):
+        raise argparse.ArgumentTypeError(f"{text!r} must be {'0 or more' if zero_ok else 'positive'}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    return _float_from(text, zero_ok=False)
+
+
+def _non_negative_float(text: str) -> float:
+    return _float_from(text, zero_ok=True)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line (the usage is one --help away)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = OneLineParser(prog="sonarbridge", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog="tools: sonarbridge show MAP.yaml [--log LOG] "
+                                        "(sonarbridge show --help)")
     src = ap.add_argument_group("source (one of)")
     one = src.add_mutually_exclusive_group()
-    one.add_argument("--port", "-p", default=os.environ.get("SONARBRIDGE_PORT"),
+    one.add_argument("--port", "-p", default=_env("SONARBRIDGE_PORT"),
                      help="serial port or pyserial URL (loop://, socket://h:p, rfc2217://, spy://)"
-                          " [$SONARBRIDGE_PORT]")
+                          " [default $SONARBRIDGE_PORT]")
     one.add_argument("--simulate", action="store_true", help="run firmware_sim on a pseudo-terminal")
-    one.add_argument("--replay", metavar="LOG", help="a byte log from firmware_sim --out or --record")
-    src.add_argument("--baud", "-b", type=int, default=int(os.environ.get("SONARBRIDGE_BAUD", 115200)))
-    src.add_argument("--protocol", default="native", choices=["native", "arcos"])
+    one.add_argument("--replay", metavar="LOG",
+                     help="a byte log from firmware_sim --out or --record; its LOG.meta.json, if "
+                          "there, gives rig, method and map (options given here override it)")
+    src.add_argument("--baud", "-b", type=_positive_int, default=None,
+                     help=f"[default $SONARBRIDGE_BAUD or {DEFAULT_BAUD}]")
+    src.add_argument("--protocol", default="native", choices=["native", "arcos"],
+                     help="frame format on the wire [default %(default)s]")
     src.add_argument("--reconnect", action="store_true",
                      help="if the port vanishes, save the map and retry with backoff (else exit 2)")
     sim = ap.add_argument_group("simulator (--simulate)")
-    sim.add_argument("--world", help=f"ROS map_server YAML or PGM [default {DEFAULT_WORLD}]")
-    sim.add_argument("--route", help="CSV waypoints x,y in metres [<world stem>_route.csv]")
-    sim.add_argument("--seed", type=int, default=1)
-    sim.add_argument("--rate", type=float, help="frames per second (default: as fast as the line takes)")
+    sim.add_argument("--world", help="a shipped world (doorway, office, tune_a, test_b) or a "
+                                     f"map_server W.yaml (or W.pgm with W.yaml beside it) "
+                                     f"[default {DEFAULT_WORLD}]")
+    sim.add_argument("--route", help="CSV waypoints x,y in metres [default <world>_route.csv]")
+    sim.add_argument("--seed", type=int, default=1, help="[default %(default)s]")
+    sim.add_argument("--rate", type=_positive_float,
+                     help="frames per second [default: as fast as the line takes]")
     sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
                      help="extra firmware_sim argument, e.g. --sim-arg=--flip=0.001 (repeatable)")
     mp = ap.add_argument_group("map")
-    mp.add_argument("--rig", default="paper12", help="paper12, pioneer-p3dx or RIG.toml")
-    mp.add_argument("--method", default="fm", choices=["fm", "ism"])
-    mp.add_argument("--resolution", type=float, default=0.1, help="metres per cell")
-    mp.add_argument("--map-size", default=None, help="WxH metres [70x70, or the world's size]")
-    mp.add_argument("--origin", default=None, help="X,Y of the lower-left corner [centred]")
-    mp.add_argument("--out", default="map.pgm", help="map.pgm (+ .yaml, .png), written atomically")
-    mp.add_argument("--save-every", type=float, default=10.0, metavar="S", help="seconds; 0: at exit only")
+    mp.add_argument("--rig", help=f"paper12, pioneer-p3dx or RIG.toml [default {DEFAULT_RIG}]")
+    mp.add_argument("--method", choices=["fm", "ism"],
+                    help=f"fm: forward model, ism: inverse model [default {DEFAULT_METHOD}]")
+    mp.add_argument("--resolution", type=_positive_float, metavar="M",
+                    help=f"metres per cell [default {DEFAULT_RESOLUTION_M}]")
+    mp.add_argument("--map-size", metavar="WxH",
+                    help=f"metres [default: the world's size, else {DEFAULT_MAP_SIZE}]")
+    mp.add_argument("--origin", metavar="X,Y",
+                    help="metres, the lower-left corner [default: the world's, else the map "
+                         "centred on 0,0]")
+    mp.add_argument("--out", default="map.pgm",
+                    help="map.pgm (+ .yaml, .png), written atomically; a folder gets map.pgm "
+                         "[default %(default)s]")
+    mp.add_argument("--save-every", type=_non_negative_float, default=10.0, metavar="S",
+                    help="seconds; 0: at exit only [default %(default)s]")
+    mp.add_argument("--view", action="store_true",
+                    help="show the map growing in a window (needs matplotlib: "
+                         "pip install 'sonarbridge[view]')")
     run = ap.add_argument_group("run")
-    run.add_argument("--record", metavar="LOG", help="store every byte read, for --replay")
+    run.add_argument("--record", metavar="LOG",
+                     help="store every byte read, for --replay, and LOG.meta.json beside it")
     run.add_argument("--stats-json", metavar="FILE", help="counters and timings at exit")
-    run.add_argument("--frames", type=int, help="stop after N frames applied")
-    run.add_argument("--duration", type=float, help="stop after S seconds")
+    run.add_argument("--frames", type=_positive_int, metavar="N", help="stop after N frames applied")
+    run.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds")
     run.add_argument("-v", "--verbose", action="count", default=0)
     run.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
     run.add_argument("--version", action="version", version=f"sonarbridge {__version__}")
-    args = ap.parse_args(argv)
+    return ap
+
+
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)")
+
+
+def join_negative_values(ap: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--origin -5,-15`` as ``--origin=-5,-15``: argparse takes a value
+    that starts with '-' for an option unless it is one plain number."""
+    takes_value = {opt for action in ap._actions if action.nargs != 0
+                   for opt in action.option_strings}
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in takes_value and i + 1 < len(argv) and _NEGATIVE_VALUE.match(argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The bridge's options; UsageError for a bad environment default."""
+    ap = build_parser()
+    args = ap.parse_args(join_negative_values(ap, argv))
+    if args.baud is None:
+        env = _env("SONARBRIDGE_BAUD")
+        try:
+            args.baud = _positive_int(env) if env else DEFAULT_BAUD
+        except argparse.ArgumentTypeError:
+            raise UsageError(f"$SONARBRIDGE_BAUD={env!r} is not a baud rate (a whole number "
+                             f"such as 115200)") from None
     if not (args.port or args.simulate or args.replay):
         ap.error("give a source: --port DEV, --simulate or --replay LOG")
+    if args.simulate and args.world is None:
+        args.world = DEFAULT_WORLD
     return args
-
-
-def world_path(args: argparse.Namespace) -> str:
-    """The simulator's world, which must exist."""
-    path = args.world or DEFAULT_WORLD
-    if not Path(path).is_file():
-        raise SourceError(f"world {path} not found (run from the repository, or pass --world)")
-    return path
-
-
-def map_geometry(args: argparse.Namespace) -> tuple[float, float, tuple[float, float]]:
-    """Width, height and origin from the options, the world, or 70 m centred."""
-    if args.map_size is None and args.simulate:
-        world = load_map(world_path(args))
-        rows, cols = world.probability.shape
-        width, height = cols * world.resolution, rows * world.resolution
-        origin = world.origin
-    else:
-        width, height = _pair(args.map_size or "70x70", "x", "--map-size")
-        origin = (-width / 2, -height / 2)
-    if args.origin is not None:
-        origin = _pair(args.origin, ",", "--origin")
-    return width, height, origin
 
 
 def _pair(text: str, sep: str, name: str) -> tuple[float, float]:
     try:
         a, b = (float(v) for v in text.split(sep))
     except ValueError:
-        raise SourceError(f"{name} wants two numbers separated by '{sep}', not {text!r}") from None
+        raise UsageError(f"{name} wants two numbers separated by '{sep}', not {text!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)):
-        raise SourceError(f"{name}: {text!r} is not finite")
+        raise UsageError(f"{name}: {text!r} is not finite")
     return a, b
 
 
-def rig_for_sim(name: str) -> str:
+def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
+    """What the map will be: options first, then a replayed log's metadata,
+    then the simulator's world, then the defaults. Returns it with the
+    replayed log's metadata (None if there is none)."""
+    recorded = read_meta(args.replay) if args.replay else None
+    if recorded is not None and recorded.protocol != args.protocol:
+        log.warning("%s was recorded with --protocol %s", args.replay, recorded.protocol)
+    rig = Rig.named(args.rig) if args.rig else (recorded.rig if recorded else Rig.paper12())
+    method = args.method or (recorded.method if recorded else DEFAULT_METHOD)
+    params = recorded.params if recorded and recorded.method == method else {}
+    resolution = args.resolution or (recorded.resolution_m if recorded else DEFAULT_RESOLUTION_M)
+    if args.map_size is not None:
+        width, height = _pair(args.map_size, "x", "--map-size")
+        origin = (-width / 2, -height / 2)
+    elif recorded is not None:
+        width, height, origin = recorded.width_m, recorded.height_m, recorded.origin
+    elif args.simulate:
+        world = load_map(world_file(args.world))
+        rows, cols = world.probability.shape
+        width, height = cols * world.resolution, rows * world.resolution
+        origin = world.origin
+    else:
+        width, height = _pair(DEFAULT_MAP_SIZE, "x", "--map-size")
+        origin = (-width / 2, -height / 2)
+    if args.origin is not None:
+        origin = _pair(args.origin, ",", "--origin")
+    if not (width > 0 and height > 0):
+        raise UsageError(f"--map-size {args.map_size}: width and height must be positive")
+    cols, rows = round(width / resolution), round(height / resolution)
+    cells = float(cols) * float(rows)
+    if cells > MAX_MAP_CELLS:
+        raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m is {cells:.3g} cells "
+                         f"({cells * 4 / 2**30:.3g} GiB); the limit is {MAX_MAP_CELLS:.0e}: give a "
+                         f"coarser --resolution or a smaller --map-size")
+    if cols < 1 or rows < 1:
+        raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
+    frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
+    source = "replay" if args.replay else "simulate" if args.simulate else "port"
+    return LogMeta(rig, method, params, resolution, cols, rows, origin, args.protocol,
+                   frames, source), recorded
+
+
+def rig_for_sim(args: argparse.Namespace) -> str:
     """firmware_sim takes paper12 or a TOML path; shipped rigs are files."""
+    name = args.rig or DEFAULT_RIG
     if name == "paper12" or Path(name).is_file():
         return name
-    from importlib import resources
-    shipped = resources.files("sonarbridge") / "rigs" / f"{name}.toml"
-    return str(shipped) if shipped.is_file() else name
+    return str(rig_file(name))
 
 
 def open_source(args: argparse.Namespace) -> Source:
     if args.replay:
         return ReplaySource(args.replay)
     if args.simulate:
-        world = world_path(args)
-        sim = ["--world", world, "--seed", str(args.seed), "--rig", rig_for_sim(args.rig)]
+        sim = ["--world", world_file(args.world), "--seed", str(args.seed),
+               "--rig", rig_for_sim(args)]
         if args.route:
             sim += ["--route", args.route]
         sim += ["--rate", str(args.rate)] if args.rate else ["--fast"]
@@ -138,13 +273,15 @@ def open_source(args: argparse.Namespace) -> Source:
 
 
 class StatusLine:
-    """One live line on a terminal; silent otherwise."""
+    """One live line on a terminal; silent otherwise. Messages go through
+    say(), which clears the line first, so they never run into it."""
 
     def __init__(self, bridge: Bridge) -> None:
         self.bridge = bridge
         self.on = sys.stderr.isatty()
         self.t_last = time.monotonic()
         self.n_last = 0
+        self.shown = 0   # characters of the line on screen
 
     def tick(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -155,17 +292,48 @@ class StatusLine:
         recent = list(itertools.islice(reversed(b.stats.update_ns), 200))
         us = sum(recent) / len(recent) / 1e3 if recent else 0.0
         d = b.decoder.stats
-        sys.stderr.write(f"\r{b.stats.updates} frames {rate:6.0f}/s | crc {d.crc_errors} "
-                         f"discarded {d.bytes_discarded} gaps {d.seq_gaps} rejected "
-                         f"{b.stats.rejected_inputs} | update {us:6.1f} us | "
-                         f"coverage {100 * b.coverage():5.1f}%   ")
+        text = (f"{b.stats.updates} frames {rate:6.0f}/s | crc {d.crc_errors} "
+                f"discarded {d.bytes_discarded} gaps {d.seq_gaps} rejected "
+                f"{b.stats.rejected_inputs} | update {us:6.1f} us | "
+                f"coverage {100 * b.coverage():5.1f}%")
+        sys.stderr.write("\r" + text.ljust(self.shown))
         sys.stderr.flush()
+        self.shown = len(text)
         self.t_last, self.n_last = now, b.stats.updates
+
+    def clear(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r" + " " * self.shown + "\r")
+            self.shown = 0
 
     def close(self) -> None:
         if self.on:
             self.tick(force=True)
             sys.stderr.write("\n")
+            self.shown = 0
+
+
+class _Say(logging.Handler):
+    """Log records on stderr, after the status line is cleared."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.status: StatusLine | None = None
+        self.setFormatter(logging.Formatter("sonarbridge: %(message)s"))
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.status is not None:
+            self.status.clear()
+        sys.stderr.write(self.format(record) + "\n")
+        sys.stderr.flush()
+
+
+SAY = _Say()
+
+
+def say(message: str) -> None:
+    """A message for the user, one line, never glued to the status line."""
+    log.error(message)
 
 
 def save(bridge: Bridge, out: str) -> None:
@@ -180,29 +348,58 @@ def check_outputs(args: argparse.Namespace) -> None:
                        ("--stats-json", args.stats_json)):
         if path is None:
             continue
-        folder = Path(path).absolute().parent
+        target = map_paths(path)[0] if name == "--out" else Path(path)
+        folder = target.absolute().parent
         if not folder.is_dir() or not os.access(folder, os.W_OK):
-            raise SourceError(f"{name} {path}: folder {folder} is missing or not writable")
+            raise UsageError(f"{name} {path}: folder {folder} is missing or not writable")
     if args.record and args.replay and Path(args.record).exists() and \
             os.path.samefile(args.record, args.replay):
-        raise SourceError(f"--record {args.record} is the log being replayed")
+        raise UsageError(f"--record {args.record} is the log being replayed")
+
+
+def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:
+    """Why a run mapped nothing, in one line; None if it mapped something."""
+    b, d = bridge.stats, bridge.decoder.stats
+    if b.updates > 0:
+        return None
+    if b.bytes_read == 0:
+        return f"{source_name}: no bytes read" + (" (the log is empty)" if args.replay else "")
+    if d.frames_ok == 0:
+        return (f"{source_name}: no {bridge.decoder.name} frame in {b.bytes_read} bytes "
+                f"({d.crc_errors} CRC errors, {d.bad_headers} bad headers): not a "
+                f"{bridge.decoder.name} frame stream? (--protocol)")
+    if b.rejected_inputs == 0 and b.skipped_no_pose > 0:
+        return f"{b.skipped_no_pose} of {d.frames_ok} frames carry no valid pose: nothing mapped"
+    return f"{b.rejected_inputs} of {d.frames_ok} frames rejected: {main_rejection(bridge)}"
+
+
+def main_rejection(bridge: Bridge) -> str:
+    why, _ = max(bridge.rejections.items(), key=lambda kv: kv[1], default=("?", 0))
+    return why
 
 
 def run(args: argparse.Namespace) -> int:
-    width, height, origin = map_geometry(args)
-    rig = Rig.named(args.rig)
-    mapper = Mapper(width, height, args.resolution, origin, rig, method=args.method)
+    plan, recorded = plan_map(args)
+    if recorded is not None:
+        log.info("%s: map, rig and parameters from %s", args.replay, meta_path(args.replay))
+    mapper = plan.mapper()
     check_outputs(args)
+    view = open_view(plan) if args.view else None
     source = open_source(args)
+    source_name = args.replay or ("firmware_sim" if args.simulate else args.port)
     try:
         record: BinaryIO | None = open(args.record, "wb") if args.record else None
+        if args.record:
+            write_meta(args.record, plan)
     except OSError:
         source.close()
         raise
     bridge = Bridge(mapper, decoder_for(args.protocol), record)
     status = StatusLine(bridge)
+    SAY.status = status
     t_start = t_saved = time.monotonic()
     exit_code = 0
+    interrupted = False
 
     def on_term(signum: int, frame: Any) -> None:
         raise Stop()
@@ -210,30 +407,34 @@ def run(args: argparse.Namespace) -> int:
     try:
         while not source.finished():
             try:
-                bridge.feed(source.read())
+                bridge.feed(source.read(), limit=plan.frames)
             except PortGone as exc:
                 save(bridge, args.out)
                 if not args.reconnect or not isinstance(source, SerialSource):
-                    print(f"sonarbridge: port lost: {exc}; map saved to {args.out}", file=sys.stderr)
+                    say(f"port lost: {exc}; map saved to {map_paths(args.out)[0]}")
                     exit_code = 2
                     break
                 source = reconnect(args, source, exc)
             now = time.monotonic()
             status.tick()
+            if view is not None:
+                view.update(bridge)
             if args.save_every > 0 and now - t_saved >= args.save_every:
                 save(bridge, args.out)
                 t_saved = now
-            if args.frames is not None and bridge.stats.updates >= args.frames:
+            if plan.frames is not None and bridge.stats.updates >= plan.frames:
                 break
             if args.duration is not None and now - t_start >= args.duration:
                 break
     except (KeyboardInterrupt, Stop):
+        interrupted = True
         log.info("interrupted: saving the map")
     finally:
         # A second Ctrl-C or SIGTERM must not cut the last save short.
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         status.close()
+        SAY.status = None
         source.close()
         if record is not None:
             record.close()
@@ -244,14 +445,30 @@ def run(args: argparse.Namespace) -> int:
             Path(args.stats_json).write_text(json.dumps(summary, indent=2) + "\n")
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    if view is not None:
+        view.update(bridge, force=True)
+        view.close(hold=not interrupted)
+    failure = what_happened(args, bridge, source_name)
+    if failure is not None:
+        say(failure)
+        return exit_code or 1
+    if bridge.stats.rejected_inputs:
+        log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
+                    bridge.decoder.stats.frames_ok, main_rejection(bridge))
+    log.info("%d frames mapped into %s", bridge.stats.updates, map_paths(args.out)[0])
     return exit_code
+
+
+def open_view(plan: LogMeta) -> Any:
+    from .view import LiveView
+    return LiveView(plan)
 
 
 def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> SerialSource:
     old.close()
     for attempt in itertools.count():
         delay = RECONNECT_BACKOFF_S[min(attempt, len(RECONNECT_BACKOFF_S) - 1)]
-        print(f"sonarbridge: {why}; retrying in {delay:.1f} s", file=sys.stderr)
+        say(f"{why}; retrying in {delay:.1f} s")
         time.sleep(delay)
         try:
             return SerialSource(args.port, args.baud)
@@ -261,19 +478,22 @@ def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> Se
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
-                        format="sonarbridge: %(message)s")
-    if args.protocol == "arcos":
-        print("sonarbridge: the ARCOS protocol is not implemented yet (use --protocol native)",
-              file=sys.stderr)
-        return 1
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in TOOLS:
+        return int(importlib.import_module(TOOLS[argv[0]]).main(argv[1:]))
+    logging.getLogger().handlers[:] = [SAY]
+    developer = "--traceback" in argv
     try:
+        args = parse_args(argv)
+        logging.getLogger().setLevel(logging.WARNING - 10 * min(args.verbose, 2))
+        if args.protocol == "arcos":
+            raise UsageError("the ARCOS protocol is not implemented yet (use --protocol native)")
         return run(args)
-    except (SourceError, SonarmapError, OSError, ValueError) as exc:
-        if args.traceback:
+    except (UsageError, SourceError, SonarmapError, OSError, ValueError, ImportError) as exc:
+        if developer:
             raise
-        print(f"sonarbridge: {exc}", file=sys.stderr)
+        say(str(exc) if not isinstance(exc, OSError) or not exc.filename
+            else f"{exc.filename}: {exc.strerror}")
         return 1
 
 

@@ -47,25 +47,37 @@ class Bridge:
         self.record = record
         self.stats = BridgeStats()
         self.last_frame: Frame | None = None
+        self.rejections: dict[str, int] = {}   # why -> frames refused for it
 
-    def feed(self, data: bytes) -> int:
-        """Takes bytes as they came off the wire; returns frames applied."""
+    def feed(self, data: bytes, limit: int | None = None) -> int:
+        """Takes bytes as they came off the wire; returns frames applied.
+        With ``limit`` no frame is applied once the map holds that many
+        (the rest of the chunk is decoded and dropped)."""
         if not data:
             return 0
         self.stats.bytes_read += len(data)
         if self.record is not None:
             self.record.write(data)
         applied = 0
+        n_rig = len(self.mapper.rig)
         for frame in self.decoder.feed(data):
+            if limit is not None and self.stats.updates >= limit:
+                break
             self.last_frame = frame
             if not frame.pose_valid:
                 self.stats.skipped_no_pose += 1
                 continue
+            if len(frame.range_mm) != n_rig:
+                # Said here, where the rig is known: the library only
+                # knows that the count is wrong.
+                self._reject(f"the frames carry {len(frame.range_mm)} ranges, the rig "
+                             f"{self.mapper.rig.name} has {n_rig} sensors")
+                continue
             t0 = time.perf_counter_ns()
             try:
                 self.mapper.update(frame.pose, frame.ranges_m)
-            except SonarmapError:
-                self.stats.rejected_inputs += 1
+            except SonarmapError as exc:
+                self._reject(str(exc))
                 continue
             dt_ns = time.perf_counter_ns() - t0
             self.stats.update_ns.append(dt_ns)
@@ -74,12 +86,17 @@ class Bridge:
             applied += 1
         return applied
 
+    def _reject(self, why: str) -> None:
+        self.stats.rejected_inputs += 1
+        self.rejections[why] = self.rejections.get(why, 0) + 1
+
     def summary(self) -> dict[str, Any]:
         """Decoder, bridge and mapper counters, as --stats-json writes them."""
         out: dict[str, Any] = dict(asdict(self.decoder.stats))
         out.update(self.stats.summary())
         out["mapper"] = asdict(self.mapper.stats)
         out["protocol"] = self.decoder.name
+        out["rejections"] = dict(self.rejections)
         return out
 
     def coverage(self) -> float:

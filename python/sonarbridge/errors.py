@@ -7,9 +7,11 @@ from ._sonarmap import ffi, lib
 class SonarmapError(ValueError):
     """A libsonarmap call refused its input; ``status`` is the C code."""
 
-    def __init__(self, status: int, message: str | None = None) -> None:
+    def __init__(self, status: int, message: str | None = None, *, own: bool = False) -> None:
+        """``message`` says where, and the library's text says what; with
+        ``own`` the message already says what, and stands alone."""
         text = ffi.string(lib.sm_strerror(status)).decode()
-        super().__init__(f"{message}: {text}" if message else text)
+        super().__init__(message if own and message else f"{message}: {text}" if message else text)
         self.status = status
 
 
@@ -56,8 +58,9 @@ _BY_STATUS: dict[int, type[SonarmapError]] = {
 }
 
 
-def check(status: int, message: str | None = None) -> int:
-    """Returns a non-negative status; raises the matching error otherwise."""
+def check(status: int, message: str | None = None, *, own: bool = False) -> int:
+    """Returns a non-negative status; raises the matching error otherwise
+    (``own``: the message stands alone, see SonarmapError)."""
     if status < 0:
-        raise _BY_STATUS.get(status, SonarmapError)(status, message)
+        raise _BY_STATUS.get(status, SonarmapError)(status, message, own=own)
     return status

@@ -2,6 +2,7 @@
 YAML pairs (maps we write, worlds we load) and PNG for people."""
 from __future__ import annotations
 
+import math
 import os
 import struct
 import tempfile
@@ -55,11 +56,66 @@ def to_pixels(probability: np.ndarray) -> np.ndarray:
 PNG_MIN_WIDTH_PX = 480
 
 
-def for_people(pixels: np.ndarray) -> np.ndarray:
+def for_people(pixels: np.ndarray, resolution: float | None = None) -> np.ndarray:
     """The PNG copy, cells blown up to whole pixels so that small maps are
-    at least PNG_MIN_WIDTH_PX wide (the PGM keeps one pixel per cell)."""
+    at least PNG_MIN_WIDTH_PX wide (the PGM keeps one pixel per cell), with
+    a scale bar in the lower left corner when the resolution is given."""
     scale = max(1, -(-PNG_MIN_WIDTH_PX // pixels.shape[1]))
-    return np.kron(pixels, np.ones((scale, scale), np.uint8)) if scale > 1 else pixels
+    img = np.kron(pixels, np.ones((scale, scale), np.uint8)) if scale > 1 else pixels.copy()
+    if resolution is not None:
+        draw_scale_bar(img, scale / resolution)
+    return img
+
+
+def scale_bar_length_m(width_m: float) -> float:
+    """The longest 1, 2 or 5 x 10^k metres that fits a quarter of the width."""
+    target = width_m / 4
+    power = 10.0 ** math.floor(math.log10(target))
+    return max(m * power for m in (1, 2, 5) if m * power <= target)
+
+
+# 3 x 5 glyphs of what a scale label needs, rows top first.
+_GLYPHS = {
+    "0": "111101101101111", "1": "010110010010111", "2": "111001111100111",
+    "3": "111001111001111", "4": "101101111001001", "5": "111100111001111",
+    "6": "111100111101111", "7": "111001001001001", "8": "111101111101111",
+    "9": "111101111001111", ".": "000000000000010", " ": "000000000000000",
+    "m": "000000110101101", "c": "000000111100111",
+}
+
+
+def _label(length_m: float) -> str:
+    if length_m < 1:
+        return f"{length_m * 100:g} cm"
+    return f"{length_m:g} m"
+
+
+def draw_scale_bar(img: np.ndarray, px_per_m: float) -> None:
+    """Draws a black bar with its length in metres on a white box, in place
+    (an 8-bit grey image, top row first); nothing if the image is too small."""
+    rows, cols = img.shape
+    length_m = scale_bar_length_m(cols / px_per_m)
+    bar_px = int(round(length_m * px_per_m))
+    k = max(1, cols // 240)               # glyph pixel size
+    text = _label(length_m)
+    text_w, text_h = 4 * k * len(text) - k, 5 * k
+    pad = 2 * k
+    box_w, box_h = max(bar_px, text_w) + 2 * pad, text_h + 3 * k + 3 * pad
+    if box_w + 2 * pad > cols or box_h + 2 * pad > rows:
+        return
+    top, left = rows - box_h - pad, pad
+    img[top:top + box_h, left:left + box_w] = 255
+    y = top + pad
+    for i, ch in enumerate(text):
+        glyph = np.array([int(b) for b in _GLYPHS[ch]], np.uint8).reshape(5, 3)
+        x = left + pad + 4 * k * i
+        cell = np.kron(glyph, np.ones((k, k), np.uint8))
+        view = img[y:y + text_h, x:x + 3 * k]
+        view[cell == 1] = 0
+    y = top + box_h - pad - 3 * k
+    img[y + k:y + 2 * k, left + pad:left + pad + bar_px] = 0          # the bar
+    img[y:y + 3 * k, left + pad:left + pad + k] = 0                   # its end ticks
+    img[y:y + 3 * k, left + pad + bar_px - k:left + pad + bar_px] = 0
 
 
 def _umask() -> int:
@@ -68,7 +124,7 @@ def _umask() -> int:
     return mask
 
 
-def _write_atomically(files: dict[Path, bytes]) -> list[Path]:
+def write_atomically(files: dict[Path, bytes]) -> list[Path]:
     """Writes every file to a temporary beside it, then renames them one
     after another: each file is the old one or the new one, never half
     written. (The renames are not one transaction: a crash between them can
@@ -100,19 +156,32 @@ def map_yaml(image_name: str, resolution: float, origin: tuple[float, float],
             f"occupied_thresh: {occupied_thresh:.6g}\nfree_thresh: {free_thresh:.6g}\n")
 
 
+MAP_SUFFIXES = (".pgm", ".yaml", ".yml", ".png")
+
+
+def map_paths(path: str | Path) -> tuple[Path, Path, Path]:
+    """(PGM, YAML, PNG) a map named ``path`` is written to: a .pgm, .yaml or
+    .png ending is replaced, any other name kept whole (``run.1.fm`` ->
+    ``run.1.fm.pgm``), and a folder gets ``map.pgm`` inside it."""
+    text = str(path)
+    p = Path(path)
+    if p.is_dir() or text.endswith(os.sep):
+        p = p / "map.pgm"
+    stem = p.parent / p.name[:-len(p.suffix)] if p.suffix.lower() in MAP_SUFFIXES else p
+    return tuple(stem.parent / (stem.name + ext) for ext in (".pgm", ".yaml", ".png"))  # type: ignore[return-value]
+
+
 def save_map(path: str | Path, probability: np.ndarray, resolution: float,
              origin: tuple[float, float], occupied_thresh: float = 0.7,
              free_thresh: float = 0.3) -> list[Path]:
-    """Writes stem.pgm + stem.yaml (ROS map_server) and stem.png."""
-    path = Path(path)
-    stem = path.with_suffix("")
+    """Writes stem.pgm + stem.yaml (ROS map_server) and stem.png (see map_paths)."""
+    pgm_path, yaml_path, png_path = map_paths(path)
     pixels = to_pixels(probability)
     rows, cols = pixels.shape
     pgm = f"P5\n# sonarbridge map\n{cols} {rows}\n255\n".encode() + pixels.tobytes()
-    yaml = map_yaml(stem.with_suffix(".pgm").name, resolution, origin, occupied_thresh, free_thresh)
-    return _write_atomically({stem.with_suffix(".pgm"): pgm,
-                              stem.with_suffix(".yaml"): yaml.encode(),
-                              stem.with_suffix(".png"): png_bytes(for_people(pixels))})
+    yaml = map_yaml(pgm_path.name, resolution, origin, occupied_thresh, free_thresh)
+    return write_atomically({pgm_path: pgm, yaml_path: yaml.encode(),
+                              png_path: png_bytes(for_people(pixels, resolution))})
 
 
 def _parse_yaml(text: str, where: Path) -> dict[str, str]:
@@ -124,7 +193,7 @@ def _parse_yaml(text: str, where: Path) -> dict[str, str]:
             continue
         key, sep, value = line.partition(":")
         if not sep:
-            raise ValueError(f"{where}: cannot read line {line!r}")
+            raise ValueError(f"map {where}: not a map_server YAML (line {line[:40]!r})")
         out[key.strip()] = value.strip().strip("'\"")
     return out
 
@@ -137,7 +206,9 @@ def _read_pgm(path: Path) -> np.ndarray:
         while pos < len(data) and data[pos:pos + 1].isspace():
             pos += 1
         if data[pos:pos + 1] == b"#":
-            pos = data.index(b"\n", pos)
+            pos = data.find(b"\n", pos)
+            if pos < 0:
+                raise ValueError(f"{path}: truncated PGM header")
             continue
         start = pos
         while pos < len(data) and not data[pos:pos + 1].isspace():
@@ -145,17 +216,30 @@ def _read_pgm(path: Path) -> np.ndarray:
         if start == pos:
             raise ValueError(f"{path}: truncated PGM header")
         tokens.append(data[start:pos])
-    magic, cols, rows, maxval = tokens[0], int(tokens[1]), int(tokens[2]), int(tokens[3])
+    magic = tokens[0]
+    if magic not in (b"P5", b"P2"):
+        raise ValueError(f"{path}: not a PGM (P5 or P2)")
+    try:
+        cols, rows, maxval = (int(t) for t in tokens[1:])
+    except ValueError:
+        raise ValueError(f"{path}: corrupt PGM header (width, height and maxval must be "
+                         f"integers)") from None
+    if cols < 1 or rows < 1 or not 1 <= maxval <= 65535:
+        raise ValueError(f"{path}: corrupt PGM header ({cols} x {rows}, maxval {maxval})")
     if magic == b"P5":
         if maxval > 255:
             raise ValueError(f"{path}: 16-bit PGM not supported")
+        if len(data) < pos + 1 + rows * cols:
+            raise ValueError(f"{path}: truncated PGM ({rows * cols} pixels announced, "
+                             f"{max(0, len(data) - pos - 1)} bytes there)")
         pixels = np.frombuffer(data, np.uint8, rows * cols, pos + 1)
     elif magic == b"P2":
-        pixels = np.array(data[pos:].split()[:rows * cols], dtype=np.int64)
+        try:
+            pixels = np.array(data[pos:].split()[:rows * cols], dtype=np.int64)
+        except ValueError:
+            raise ValueError(f"{path}: corrupt PGM (a pixel is not a number)") from None
         if pixels.size != rows * cols:
             raise ValueError(f"{path}: truncated PGM")
-    else:
-        raise ValueError(f"{path}: not a PGM (P5 or P2)")
     return pixels.reshape(rows, cols).astype(np.float64) / maxval
 
 
@@ -164,14 +248,29 @@ def load_map(path: str | Path) -> GridMap:
     beside it under the same stem. Dark is occupied (negate 0)."""
     path = Path(path)
     yaml_path = path if path.suffix in (".yaml", ".yml") else path.with_suffix(".yaml")
-    meta = _parse_yaml(yaml_path.read_text(), yaml_path)
+    try:
+        text = yaml_path.read_text()
+    except OSError as exc:
+        why = f"no {yaml_path.name} beside it" if path != yaml_path else exc.strerror
+        raise ValueError(f"map {path}: {why}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"map {yaml_path}: not a map_server YAML (binary data)") from None
+    meta = _parse_yaml(text, yaml_path)
     try:
         image = yaml_path.parent / meta["image"]
         resolution = float(meta["resolution"])
         origin = [float(v) for v in meta["origin"].strip("[]").split(",")]
         negate = int(meta.get("negate", "0"))
-    except (KeyError, ValueError) as exc:
-        raise ValueError(f"{yaml_path}: missing or bad field {exc}") from None
-    grey = _read_pgm(image)
+    except KeyError as exc:
+        raise ValueError(f"map {yaml_path}: not a map_server YAML (no {exc.args[0]!r})") from None
+    except ValueError:
+        raise ValueError(f"map {yaml_path}: bad resolution, origin or negate") from None
+    if not (resolution > 0 and math.isfinite(resolution)) or len(origin) < 2 or \
+            not all(math.isfinite(v) for v in origin):
+        raise ValueError(f"map {yaml_path}: resolution must be > 0 and origin finite")
+    try:
+        grey = _read_pgm(image)
+    except OSError as exc:
+        raise ValueError(f"map {yaml_path}: image {image}: {exc.strerror}") from None
     occupancy = grey if negate else 1.0 - grey
     return GridMap(np.flipud(occupancy).astype(np.float32), resolution, (origin[0], origin[1]))

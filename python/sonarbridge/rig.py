@@ -40,6 +40,41 @@ class Sensor:
 
 
 _TOML_KEYS = {f.name for f in fields(Sensor)}
+_TOP_KEYS = {"name", "defaults", "sensor", "ring"}
+_RING_KEYS = {"count", "radius_m", "first_yaw_deg"}
+
+
+def sensor_problem(s: Sensor) -> str | None:
+    """What sm_rig_check() would refuse in one sensor (sonarmap.h's ranges),
+    named by its TOML key, or None."""
+    deg = math.degrees
+    for name in _TOML_KEYS:
+        if not math.isfinite(getattr(s, name)):
+            return f"{name} is not finite"
+    if not 0 < s.cone_rad <= math.pi:
+        return f"cone angle cone_deg {deg(s.cone_rad):g} is outside (0, 180]"
+    if s.z_min_m < 0:
+        return f"z_min_m {s.z_min_m:g} is negative"
+    if s.z_max_m <= s.z_min_m:
+        return f"z_max_m {s.z_max_m:g} must exceed z_min_m {s.z_min_m:g}"
+    if not 0 < s.p_max <= 1:
+        return f"p_max {s.p_max:g} is outside (0, 1]"
+    if s.sigma_phi_rad < 1e-6:
+        return f"sigma_phi_deg {deg(s.sigma_phi_rad):g} is below 1e-6 rad"
+    if s.falloff_per_m < 0:
+        return f"falloff_per_m {s.falloff_per_m:g} is negative"
+    return None
+
+
+def shipped_rigs() -> list[str]:
+    """The rigs known by name: paper12 and the TOML files shipped in sonarbridge/rigs."""
+    folder = resources.files("sonarbridge") / "rigs"
+    return ["paper12"] + sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def rig_file(name: str) -> Path:
+    """The TOML file of a shipped rig (not paper12, which is built in)."""
+    return Path(str(resources.files("sonarbridge") / "rigs" / f"{name}.toml"))
 _DEGREE_KEYS = {"yaw_deg": "yaw_rad", "cone_deg": "cone_rad",
                 "sigma_phi_deg": "sigma_phi_rad"}
 
@@ -93,17 +128,30 @@ class Rig:
         path = Path(path)
         try:
             data = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc}") from None
+        except OSError as exc:
+            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc.strerror}", own=True) from None
+        except UnicodeDecodeError:
+            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: not a TOML file (binary data)",
+                           own=True) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc}", own=True) from None
         return cls.from_dict(data, where=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "rig") -> "Rig":
         try:
+            unknown = sorted(set(data) - _TOP_KEYS)
+            if unknown:
+                raise ValueError(f"{where}: unknown key {unknown[0]!r} (known: "
+                                 f"{', '.join(sorted(_TOP_KEYS))})")
             defaults = _sensor_fields(data.get("defaults", {}), f"{where} [defaults]")
             tables: list[dict[str, Any]] = list(data.get("sensor", []))
             ring = data.get("ring")
             if ring is not None:
+                unknown = sorted(set(ring) - _RING_KEYS)
+                if unknown:
+                    raise ValueError(f"{where} [ring]: unknown key {unknown[0]!r} (known: "
+                                     f"{', '.join(sorted(_RING_KEYS))})")
                 count, radius = int(ring["count"]), float(ring["radius_m"])
                 start = math.radians(float(ring.get("first_yaw_deg", 0.0)))
                 for k in range(count):
@@ -113,13 +161,20 @@ class Rig:
             sensors = []
             for k, t in enumerate(tables):
                 fields_k = {**defaults, **_sensor_fields(t, f"{where} sensor {k}")}
+                missing = [key for key in ("x_m", "y_m", "yaw_deg") if
+                           _DEGREE_KEYS.get(key, key) not in fields_k]
+                if missing:
+                    raise ValueError(f"{where} sensor {k}: needs {missing[0]}")
                 sensors.append(Sensor(**fields_k))
+                problem = sensor_problem(sensors[-1])
+                if problem:
+                    raise ValueError(f"{where} sensor {k}: {problem}")
         except (KeyError, TypeError) as exc:
-            raise RigError(lib.SM_ERR_ARG, f"{where}: missing or bad field {exc}") from None
+            raise RigError(lib.SM_ERR_ARG, f"{where}: missing or bad field {exc}", own=True) from None
         except ValueError as exc:
             if isinstance(exc, RigError):
                 raise
-            raise RigError(lib.SM_ERR_ARG, str(exc)) from None
+            raise RigError(lib.SM_ERR_ARG, str(exc), own=True) from None
         return cls(tuple(sensors), str(data.get("name", Path(where).stem)))
 
     @classmethod
@@ -127,9 +182,12 @@ class Rig:
         """``paper12``, a rig shipped with sonarbridge (``pioneer-p3dx``), or a TOML path."""
         if name == "paper12":
             return cls.paper12()
-        shipped = resources.files("sonarbridge") / "rigs" / f"{name}.toml"
-        if shipped.is_file():
+        shipped = rig_file(name)
+        if "/" not in name and shipped.is_file():
             return cls.from_dict(tomllib.loads(shipped.read_text()), where=name)
+        if not Path(name).exists() and Path(name).suffix != ".toml":
+            raise RigError(lib.SM_ERR_ARG, f"unknown rig {name!r}: give one of "
+                           f"{', '.join(shipped_rigs())} or the path of a RIG.toml", own=True)
         return cls.from_toml(name)
 
     def with_sensors(self, **changes: float) -> "Rig":
@@ -148,5 +206,17 @@ class Rig:
         """Raises RigError naming the first impossible sensor."""
         bad = ffi.new("int32_t *")
         status = lib.sm_rig_check(self.to_c(), resolution_m, bad)
-        if status < 0:
-            check(status, f"rig {self.name!r} sensor {bad[0]}" if bad[0] >= 0 else f"rig {self.name!r}")
+        if status >= 0:
+            return
+        where = f"rig {self.name!r} sensor {bad[0]}" if bad[0] >= 0 else f"rig {self.name!r}"
+        if bad[0] >= 0:
+            s = self.sensors[bad[0]]
+            problem = sensor_problem(s)
+            if problem is None and status == lib.SM_ERR_CONE_TOO_BIG:
+                cells = lib.sm_cone_cells_bound(s.cone_rad, s.z_max_m, resolution_m)
+                problem = (f"a {math.degrees(s.cone_rad):g} degree cone to {s.z_max_m:g} m holds up "
+                           f"to {cells} cells at {resolution_m:g} m, more than SM_MAX_CONE_CELLS "
+                           f"({lib.SM_MAX_CONE_CELLS}): a coarser resolution or a shorter z_max_m")
+            if problem is not None:
+                check(status, f"{where}: {problem}")   # + the library's rule
+        check(status, where)

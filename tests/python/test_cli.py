@@ -1,0 +1,385 @@
+"""The command line as a new user meets it: run from an empty folder, every
+mistake a one-line message and a non-zero exit, a run that mapped nothing a
+failure, --frames exact, Ctrl-C quick, recordings that replay bit for bit."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sonarbridge as sb
+from sonarbridge import protocol as proto
+from sonarbridge.logmeta import meta_path, read_meta
+from sonarbridge.mapio import map_paths
+from sonarbridge.sources import find_firmware_sim, world_file
+from conftest import stderr_on_a_terminal
+
+PY = sys.executable
+# Ctrl-C must feel immediate; 2 s is what a person waits before pressing it again.
+INTERRUPT_BOUND_S = 2.0
+
+
+def cli(*args: str, cwd: Path, env: dict[str, str] | None = None, timeout: float = 120,
+        **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "sonarbridge", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd, env=env, **kw)
+
+
+def one_line(res: subprocess.CompletedProcess) -> str:
+    lines = [l for l in res.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1, res.stderr
+    assert "Traceback" not in res.stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory) -> Path:
+    """The doorway drive (611 frames of 12 ranges) as firmware_sim logs it."""
+    log = tmp_path_factory.mktemp("log") / "doorway.log"
+    subprocess.run([find_firmware_sim(), "--world", world_file("doorway"), "--fast",
+                    "--out", str(log)], check=True, capture_output=True, timeout=60)
+    return log
+
+
+def frames_in(log: Path) -> int:
+    return len(proto.NativeDecoder().feed(log.read_bytes()))
+
+
+# ---- runs from anywhere ----------------------------------------------------
+
+def test_simulate_from_an_empty_folder(tmp_path):
+    res = cli("--simulate", "--frames", "50", "--out", "x.pgm", "--stats-json", "s.json",
+              cwd=tmp_path, env={k: v for k, v in os.environ.items()
+                                 if not k.endswith("FIRMWARE_SIM")})
+    assert res.returncode == 0, res.stderr
+    assert {p.name for p in tmp_path.iterdir()} == {"x.pgm", "x.yaml", "x.png", "s.json"}
+    assert json.loads((tmp_path / "s.json").read_text())["updates"] == 50
+    world = sb.load_map(world_file("doorway"))
+    assert sb.load_map(tmp_path / "x.yaml").probability.shape == world.probability.shape
+
+
+@pytest.mark.parametrize("n", [1, 10, 100])
+def test_frames_applies_exactly_n(tmp_path, sim_log, n):
+    res = cli("--replay", str(sim_log), "--frames", str(n), "--stats-json", "s.json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "s.json").read_text())["updates"] == n
+
+
+def test_frames_of_a_simulation_are_exact(tmp_path):
+    res = cli("--simulate", "--frames", "10", "--stats-json", "s.json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "s.json").read_text())["updates"] == 10
+
+
+@pytest.mark.parametrize("args", [["--frames", "0"], ["--frames", "-3"], ["--duration", "0"],
+                                  ["--duration", "-1"], ["--frames", "ten"],
+                                  ["--resolution", "0"], ["--rate", "-5"]])
+def test_impossible_counts_and_times_are_refused(tmp_path, sim_log, args):
+    res = cli("--replay", str(sim_log), *args, cwd=tmp_path)
+    assert res.returncode == 2
+    assert args[0] in one_line(res)
+    assert not list(tmp_path.iterdir())
+
+
+# ---- nothing mapped is a failure, said in one line --------------------------
+
+def test_a_rig_that_does_not_match_the_frames(tmp_path, sim_log):
+    res = cli("--replay", str(sim_log), "--rig", "pioneer-p3dx", cwd=tmp_path)
+    assert res.returncode == 1
+    n = frames_in(sim_log)
+    assert one_line(res) == (f"sonarbridge: {n} of {n} frames rejected: the frames carry 12 "
+                             f"ranges, the rig pioneer-p3dx has 16 sensors")
+
+
+def test_an_eight_sonar_log_against_the_default_rig(tmp_path):
+    frames = b"".join(proto.encode(proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 8))
+                      for k in range(30))
+    (tmp_path / "eight.log").write_bytes(frames)
+    res = cli("--replay", "eight.log", cwd=tmp_path)
+    assert res.returncode == 1
+    assert one_line(res).endswith("30 of 30 frames rejected: the frames carry 8 ranges, "
+                                  "the rig paper12 has 12 sensors")
+
+
+def test_a_log_of_random_bytes(tmp_path):
+    (tmp_path / "r.log").write_bytes(np.random.default_rng(3).bytes(20000))
+    res = cli("--replay", "r.log", cwd=tmp_path)
+    assert res.returncode == 1
+    assert "no native frame in 20000 bytes" in one_line(res)
+
+
+def test_an_empty_log(tmp_path):
+    (tmp_path / "e.log").write_bytes(b"")
+    res = cli("--replay", "e.log", cwd=tmp_path)
+    assert res.returncode == 1
+    assert "the log is empty" in one_line(res)
+
+
+def test_some_rejected_frames_are_reported_but_the_map_stands(tmp_path):
+    good = [proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 12) for k in range(20)]
+    bad = [proto.Frame(20 + k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 8) for k in range(5)]
+    (tmp_path / "mixed.log").write_bytes(b"".join(proto.encode(f) for f in good + bad))
+    res = cli("--replay", "mixed.log", "--map-size", "10x10", cwd=tmp_path)
+    assert res.returncode == 0
+    assert "5 of 25 frames rejected: the frames carry 8 ranges" in one_line(res)
+
+
+# ---- options a robotics user types ------------------------------------------
+
+def test_negative_origin_and_size_are_values_not_options(tmp_path, sim_log):
+    res = cli("--replay", str(sim_log), "--origin", "-5,-15", "--map-size", "20x30",
+              "--frames", "5", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    m = sb.load_map(tmp_path / "map.yaml")
+    assert m.origin == (-5.0, -15.0) and m.probability.shape == (300, 200)
+    res = cli("--replay", str(sim_log), "--map-size", "-5x10", cwd=tmp_path)
+    assert res.returncode == 1
+    assert "--map-size -5x10: width and height must be positive" in one_line(res)
+
+
+@pytest.mark.parametrize("out,written", [
+    ("run.1.fm.pgm", "run.1.fm.pgm"), ("run.1.fm", "run.1.fm.pgm"), ("a.b.yaml", "a.b.pgm"),
+    ("sub", "sub/map.pgm"), ("sub/", "sub/map.pgm"), ("sub/m.png", "sub/m.pgm")])
+def test_out_names(tmp_path, sim_log, out, written):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "run.1.pgm").write_bytes(b"someone else's map")
+    res = cli("--replay", str(sim_log), "--frames", "5", "--out", out, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    stem = (tmp_path / written).with_suffix("")
+    for ext in (".pgm", ".yaml", ".png"):
+        assert stem.with_name(stem.name + ext).is_file()
+    assert (tmp_path / "run.1.pgm").read_bytes() == b"someone else's map"
+    assert sb.load_map(stem.with_name(stem.name + ".yaml")).probability.size > 0
+
+
+def test_map_paths_keep_dotted_stems():
+    assert [p.name for p in map_paths("x/run.1.fm.pgm")] == ["run.1.fm.pgm", "run.1.fm.yaml",
+                                                           "run.1.fm.png"]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--resolution", "0.001"], "18.3 GiB"),
+    (["--map-size", "1e9x1e9"], "cells"),
+])
+def test_maps_over_the_memory_limit_are_refused(tmp_path, sim_log, args, needle):
+    res = cli("--replay", str(sim_log), *args, cwd=tmp_path, timeout=30)
+    assert res.returncode == 1
+    line = one_line(res)
+    assert needle in line and "limit" in line
+
+
+@pytest.mark.parametrize("value", ["abc", "", "-9"])
+def test_baud_from_the_environment(tmp_path, value):
+    env = dict(os.environ, SONARBRIDGE_BAUD=value)
+    res = cli("--port", "loop://", "--duration", "0.2", "--map-size", "4x4", cwd=tmp_path, env=env)
+    if value == "":
+        # Set but empty is unset: the default baud, and nothing arrived.
+        assert res.returncode == 1 and "no bytes read" in one_line(res)
+    else:
+        assert res.returncode == 1
+        assert f"$SONARBRIDGE_BAUD={value!r} is not a baud rate" in one_line(res)
+    helped = cli("--help", cwd=tmp_path, env=env)
+    assert helped.returncode == 0 and "Traceback" not in helped.stderr
+
+
+def test_help_shows_every_default(tmp_path):
+    text = cli("--help", cwd=tmp_path).stdout
+    for needle in ("default fm", "default 0.1", "default paper12", "default doorway",
+                   "default map.pgm", "default 10.0", "default native", "115200", "70x70"):
+        assert needle in text, needle
+
+
+# ---- rigs, worlds, maps: errors name the file and the field -----------------
+
+@pytest.mark.parametrize("text,needle", [
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_deg = 200\n",
+     "r.toml sensor 0: cone angle cone_deg 200 is outside (0, 180]"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\np_max = 1.5\n", "sensor 0: p_max 1.5 is outside (0, 1]"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nz_max_m = 0.05\n",
+     "sensor 0: z_max_m 0.05 must exceed z_min_m 0.1"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_dg = 30\n", "sensor 0: unknown key 'cone_dg'"),
+    ("[[sensors]]\nx_m = 0\n", "unknown key 'sensors'"),
+    ("[ring]\ncount = 8\nradius_m = 0.2\nfirst_yaw = 0\n", "[ring]: unknown key 'first_yaw'"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\n", "sensor 0: needs yaw_deg"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nz_max_m = 60\n", "more than SM_MAX_CONE_CELLS"),
+])
+def test_rig_errors_name_the_field(tmp_path, sim_log, text, needle):
+    (tmp_path / "r.toml").write_text(text)
+    res = cli("--replay", str(sim_log), "--rig", "r.toml", cwd=tmp_path)
+    assert res.returncode == 1
+    line = one_line(res)
+    assert needle in line and "argument out of range" not in line
+
+
+def test_unknown_rig_names_the_known_ones(tmp_path, sim_log):
+    res = cli("--replay", str(sim_log), "--rig", "nope", cwd=tmp_path)
+    assert res.returncode == 1
+    assert "unknown rig 'nope': give one of paper12, pioneer-p3dx" in one_line(res)
+
+
+def test_binary_rig_file_is_named(tmp_path, sim_log):
+    (tmp_path / "r.toml").write_bytes(bytes(range(256)))
+    res = cli("--replay", str(sim_log), "--rig", "r.toml", cwd=tmp_path)
+    assert res.returncode == 1 and "rig file r.toml: not a TOML file" in one_line(res)
+
+
+def test_world_errors(tmp_path):
+    (tmp_path / "notes.md").write_text("# not a world\n")
+    res = cli("--simulate", "--world", "notes.md", cwd=tmp_path)
+    assert res.returncode == 1 and "world notes.md: not a map_server world" in one_line(res)
+    (tmp_path / "w.pgm").write_bytes(Path(world_file("doorway")).with_suffix(".pgm").read_bytes())
+    res = cli("--simulate", "--world", "w.pgm", cwd=tmp_path)
+    assert res.returncode == 1 and "world w.pgm: no w.yaml beside it" in one_line(res)
+    (tmp_path / "c.pgm").write_bytes(b"P5\nab 3\n255\n")
+    (tmp_path / "c.yaml").write_text("image: c.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
+    res = cli("--simulate", "--world", "c.yaml", cwd=tmp_path)
+    assert res.returncode == 1 and "c.pgm: corrupt PGM header" in one_line(res)
+    res = cli("--simulate", "--world", "atlantis", cwd=tmp_path)
+    assert res.returncode == 1 and "shipped worlds: doorway, office" in one_line(res)
+
+
+def test_a_pgm_world_with_its_yaml_beside_it(tmp_path):
+    for ext in (".pgm", ".yaml"):
+        (tmp_path / f"doorway{ext}").write_bytes(
+            Path(world_file("doorway")).with_suffix(ext).read_bytes())
+    (tmp_path / "doorway_route.csv").write_text("1,1\n5,1\n")
+    res = cli("--simulate", "--world", "doorway.pgm", "--frames", "5", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.parametrize("data,needle", [
+    (b"P5\n12 7\n255\n" + bytes(10), "truncated PGM"),
+    (b"P5\n-3 7\n255\n", "corrupt PGM header"),
+    (b"P6\n3 3\n255\n" + bytes(27), "not a PGM"),
+    (b"P2\n2 2\n255\n1 2 x 4\n", "corrupt PGM"),
+    (b"P5 # comment without end", "truncated PGM header"),
+])
+def test_corrupt_pgms_are_named(tmp_path, data, needle):
+    (tmp_path / "m.pgm").write_bytes(data)
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
+    with pytest.raises(ValueError, match=needle):
+        sb.load_map(tmp_path / "m.yaml")
+
+
+# ---- recordings replay bit for bit, with no flags ---------------------------
+
+def test_record_then_replay_with_no_flags_is_bit_for_bit(tmp_path):
+    rig = tmp_path / "ring8.toml"
+    rig.write_text("name = 'ring8'\n[defaults]\ncone_deg = 60\nz_max_m = 2.5\n"
+                   "[ring]\ncount = 8\nradius_m = 0.2\n")
+    live = cli("--simulate", "--rig", str(rig), "--method", "ism", "--resolution", "0.07",
+               "--map-size", "14x8", "--origin", "-1,-0.5", "--frames", "200",
+               "--record", "run.log", "--out", "live.pgm", cwd=tmp_path)
+    assert live.returncode == 0, live.stderr
+    assert meta_path(tmp_path / "run.log").is_file()
+    # The log holds more frames than were mapped (the last chunk's): the
+    # metadata's frame cap is what makes the replay stop at the same place.
+    assert frames_in(tmp_path / "run.log") >= 200
+    replay = cli("--replay", "run.log", "--out", "replay.pgm", cwd=tmp_path)
+    assert replay.returncode == 0, replay.stderr
+    assert (tmp_path / "live.pgm").read_bytes() == (tmp_path / "replay.pgm").read_bytes()
+    m = sb.load_map(tmp_path / "replay.yaml")
+    assert m.resolution == pytest.approx(0.07) and m.origin == (-1.0, -0.5)
+    meta = read_meta(tmp_path / "run.log")
+    assert meta is not None and meta.method == "ism" and len(meta.rig) == 8 and meta.frames == 200
+    # An option given at replay overrides the recording.
+    fm = cli("--replay", "run.log", "--method", "fm", "--out", "fm.pgm", cwd=tmp_path)
+    assert fm.returncode == 0, fm.stderr
+    assert (tmp_path / "fm.pgm").read_bytes() != (tmp_path / "live.pgm").read_bytes()
+
+
+def test_replayed_logits_equal_the_recorded_mapper(tmp_path):
+    """In process: the mapper the metadata rebuilds has the recorded
+    parameters to the bit, not their 7-digit print."""
+    from sonarbridge.logmeta import LogMeta, write_meta
+    m = sb.Mapper(6.0, 4.0, 0.05, (-3.0, -2.0), sb.Rig.paper12(), method="fm",
+                  learning_rate=17.123457, sigma_m=0.1111111)
+    write_meta(tmp_path / "x.log", LogMeta.of(m, frames=7))
+    back = read_meta(tmp_path / "x.log")
+    assert back is not None and back.frames == 7
+    m2 = back.mapper()
+    pose, ranges = (0.1, 0.2, 0.3), [1.0, 2.5, float("inf")] + [1.7] * 9
+    for _ in range(5):
+        m.update(pose, ranges)
+        m2.update(pose, ranges)
+    assert np.array_equal(m.logits(), m2.logits())
+
+
+def test_bad_metadata_is_named(tmp_path, sim_log):
+    log = tmp_path / "a.log"
+    log.write_bytes(sim_log.read_bytes())
+    meta_path(log).write_text("{not json")
+    res = cli("--replay", "a.log", cwd=tmp_path)
+    assert res.returncode == 1 and "log metadata" in one_line(res) and "a.log.meta.json" in res.stderr
+
+
+# ---- the end of a session ---------------------------------------------------
+
+@pytest.mark.parametrize("whole_group", [True, False], ids=["terminal-ctrl-c", "kill-int"])
+def test_ctrl_c_on_simulate_ends_quickly_with_the_map_saved(tmp_path, whole_group):
+    """A terminal's Ctrl-C reaches the bridge and firmware_sim together;
+    `kill -INT` the bridge alone. Either way the session ends at once."""
+    proc = subprocess.Popen([PY, "-m", "sonarbridge", "--simulate", "--rate", "40", "--save-every",
+                             "0", "--stats-json", "s.json"], cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    assert proc.poll() is None, proc.stderr.read()
+    t0 = time.monotonic()
+    if whole_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=30)
+    finally:
+        elapsed = time.monotonic() - t0
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert elapsed < INTERRUPT_BOUND_S, f"{elapsed:.1f} s"
+    assert proc.returncode == 0, proc.stderr.read()
+    updates = json.loads((tmp_path / "s.json").read_text())["updates"]
+    assert 20 < updates < 400
+    assert (sb.load_map(tmp_path / "map.yaml").probability < 0.3).sum() > 100
+
+
+def test_a_pty_session_that_ends_says_so_in_words(tmp_path):
+    import pty
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([PY, "-m", "sonarbridge", "--port", os.ttyname(slave), "--map-size",
+                             "10x10", "--save-every", "0"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    os.close(slave)
+    frame = b"".join(proto.encode(proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 12))
+                     for k in range(20))
+    os.set_blocking(master, False)
+    for _ in range(10):
+        try:
+            os.write(master, frame)
+        except BlockingIOError:
+            pass
+        time.sleep(0.2)
+    os.close(master)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2
+    assert "the other end closed the line" in err and "returned no data" not in err
+    assert len([l for l in err.splitlines() if l.strip()]) == 1
+
+
+def test_messages_start_on_their_own_line_on_a_terminal(tmp_path, sim_log):
+    """On a terminal the status line is redrawn with \\r; a message must not
+    be glued to its end."""
+    good = [proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 12) for k in range(20)]
+    bad = [proto.Frame(20 + k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 8) for k in range(5)]
+    (tmp_path / "mixed.log").write_bytes(b"".join(proto.encode(f) for f in good + bad))
+    _, out = stderr_on_a_terminal([PY, "-m", "sonarbridge", "--replay", "mixed.log",
+                                   "--map-size", "6x6"], tmp_path)
+    lines = out.decode().replace("\r\n", "\n").split("\n")
+    msg = [l for l in lines if "frames rejected" in l]
+    assert msg and all(l.split("\r")[-1].startswith("sonarbridge: ") for l in msg), lines
