@@ -1,0 +1,105 @@
+"""sonarbridge show MAP.yaml [--log LOG]: a saved map drawn with axes in
+metres, a scale bar and, given the frame log it was mapped from, the
+robot's track. Needs matplotlib (pip install 'sonarbridge[view]')."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .mapio import GridMap, load_map, scale_bar_length_m
+from .protocol import NativeDecoder
+
+VIEW_HINT = "needs matplotlib: pip install 'sonarbridge[view]'"
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot, or an ImportError that says how to get it."""
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ImportError(f"drawing maps {VIEW_HINT}") from None
+    return plt
+
+
+def extent(m: GridMap) -> tuple[float, float, float, float]:
+    """(left, right, bottom, top) of the map in metres, for imshow."""
+    rows, cols = m.probability.shape
+    x0, y0 = m.origin
+    return x0, x0 + cols * m.resolution, y0, y0 + rows * m.resolution
+
+
+def draw_map(ax: Any, m: GridMap) -> Any:
+    """The occupancy map on ax, dark = occupied, row 0 at the bottom; axes in metres."""
+    image = ax.imshow(m.probability, cmap="gray_r", vmin=0.0, vmax=1.0, origin="lower",
+                      extent=extent(m), interpolation="nearest")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    return image
+
+
+def add_scale_bar(ax: Any, width_m: float) -> Any:
+    """A 1, 2 or 5 x 10^k m bar in the lower left corner."""
+    from matplotlib.font_manager import FontProperties
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+    length = scale_bar_length_m(width_m)
+    label = f"{length * 100:g} cm" if length < 1 else f"{length:g} m"
+    bar = AnchoredSizeBar(ax.transData, length, label, "lower left", pad=0.4, sep=4,
+                          color="black", frameon=True, size_vertical=width_m / 300,
+                          fontproperties=FontProperties(size=9))
+    ax.add_artist(bar)
+    return bar
+
+
+def track_of(log: str | Path) -> np.ndarray:
+    """(n, 2) robot positions in metres of the frames with a valid pose in a native log."""
+    frames = NativeDecoder().feed(Path(log).read_bytes())
+    xy = [f.pose[:2] for f in frames if f.pose_valid]
+    return np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+
+
+def figure(map_path: str | Path, log: str | Path | None = None) -> Any:
+    """The figure `show` draws: map, scale bar, and the track if a log is given."""
+    plt = pyplot()
+    m = load_map(map_path)
+    fig, ax = plt.subplots(figsize=(8, 8 * m.probability.shape[0] / max(m.probability.shape[1], 1)
+                                    + 0.8))
+    draw_map(ax, m)
+    left, right, _, _ = extent(m)
+    add_scale_bar(ax, right - left)
+    if log is not None:
+        xy = track_of(log)
+        if len(xy) == 0:
+            raise ValueError(f"{log}: no frame with a valid pose (is it a native frame log?)")
+        ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1.2, label="track")
+        ax.plot(xy[:1, 0], xy[:1, 1], "o", color="tab:green", label="start")
+        ax.plot(xy[-1:, 0], xy[-1:, 1], "s", color="tab:red", label="end")
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(Path(map_path).name)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="sonarbridge show", description=__doc__)
+    ap.add_argument("map", metavar="MAP.yaml", help="a map_server map (the .yaml, or its .pgm)")
+    ap.add_argument("--log", help="the frame log the map came from: draws the track")
+    ap.add_argument("--out", metavar="FIG.png", help="write the figure instead of opening a window")
+    args = ap.parse_args(argv)
+    try:
+        fig = figure(args.map, args.log)
+        if args.out:
+            fig.savefig(args.out, dpi=120)
+        else:
+            pyplot().show()
+    except OSError as exc:
+        print(f"sonarbridge show: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 1
+    except (ImportError, ValueError) as exc:
+        print(f"sonarbridge show: {exc}", file=sys.stderr)
+        return 1
+    return 0
