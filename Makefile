@@ -28,7 +28,7 @@ PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/
            pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h \
            $(wildcard worlds/*.yaml worlds/*.pgm worlds/*.csv)
 
-.PHONY: all lib test test-c test-py demo help clean
+.PHONY: all lib test test-c test-py demo help clean install uninstall
 
 all: lib $(BUILD)/firmware_sim ## build the libraries and build/firmware_sim
 
@@ -66,6 +66,7 @@ $(BUILD)/example_minimal: examples/minimal.c $(BUILD)/libsonarmap.a
 
 test-c: $(C_TESTS) $(BUILD)/libsonarmap.so ## run the C tests
 	@for t in $(C_TESTS); do echo "== $$t"; $$t || exit 1; done
+	@echo "$(words $(C_TESTS)) C test programs passed" > $(BUILD)/test-c.txt
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -82,9 +83,38 @@ $(STAMP): $(VENV)/bin/python $(LIB_SRC) $(LIB_HDR) $(PY_SRC)
 venv: $(STAMP) ## create .venv with sonarbridge and the test tools
 
 test-py: lib $(STAMP) ## run pytest
-	$(VPY) -m pytest -q tests/python
+	$(VPY) -m pytest -q tests/python --junitxml=$(BUILD)/pytest.xml
 
-test: all test-c test-py ## build everything and run every test
+# The recipe runs after every prerequisite, the MCU checks included (mk/mcu.mk
+# adds them): the totals are the last lines, and only a passing run gets here.
+test: all test-c test-py ## build everything and run every test; the totals last
+	@$(PYTHON) mk/summary.py $(BUILD) $(if $(shell command -v $(MCU_CC) 2>/dev/null),mcu,no-mcu)
+
+# ---- install ---------------------------------------------------------------
+# make install PREFIX=$$HOME/.local: the header, both libraries and sonarmap.pc,
+# so that  cc app.c $$(pkg-config --cflags --libs sonarmap)  links.
+
+PREFIX     ?= /usr/local
+DESTDIR    ?=
+INCLUDEDIR ?= $(PREFIX)/include
+LIBDIR     ?= $(PREFIX)/lib
+PCDIR      ?= $(LIBDIR)/pkgconfig
+SM_VERSION = $(shell sed -n 's/^\#define SM_VERSION_MAJOR \([0-9]*\)/\1/p' include/sonarmap.h).$(shell \
+             sed -n 's/^\#define SM_VERSION_MINOR \([0-9]*\)/\1/p' include/sonarmap.h)
+
+install: lib ## install header, libraries and sonarmap.pc under PREFIX (/usr/local)
+	install -d $(DESTDIR)$(INCLUDEDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(PCDIR)
+	install -m 644 include/sonarmap.h $(DESTDIR)$(INCLUDEDIR)/
+	install -m 644 $(BUILD)/libsonarmap.a $(DESTDIR)$(LIBDIR)/
+	install -m 755 $(BUILD)/libsonarmap.so $(DESTDIR)$(LIBDIR)/
+	printf '%s\n' 'prefix=$(PREFIX)' 'includedir=$(INCLUDEDIR)' 'libdir=$(LIBDIR)' '' \
+	    'Name: sonarmap' 'Description: sonar occupancy-grid mapping (forward sensor model), C99, no heap' \
+	    'Version: $(SM_VERSION)' 'Cflags: -I$${includedir}' 'Libs: -L$${libdir} -lsonarmap' \
+	    'Libs.private: -lm' > $(DESTDIR)$(PCDIR)/sonarmap.pc
+
+uninstall: ## remove what make install put under PREFIX
+	rm -f $(DESTDIR)$(INCLUDEDIR)/sonarmap.h $(DESTDIR)$(LIBDIR)/libsonarmap.a \
+	    $(DESTDIR)$(LIBDIR)/libsonarmap.so $(DESTDIR)$(PCDIR)/sonarmap.pc
 
 # ---- demo ------------------------------------------------------------------
 

@@ -75,7 +75,7 @@ def check(a: argparse.Namespace) -> int:
                 bad.append(f"{elf}: links {name}")
     text = sum(berkeley_text(a.size, o) for o in a.mapper)
     print(f"mapper code (.text + .rodata of {len(a.mapper)} objects): {text} bytes "
-          f"(budget {TEXT_MAX}, target {TEXT_TARGET}{', met' if text <= TEXT_TARGET else ', MISSED'})")
+          f"(budget {TEXT_MAX}, target {TEXT_TARGET}{', met' if text <= TEXT_TARGET else ', above the target'})")
     if text > TEXT_MAX:
         bad.append(f"mapper code {text} bytes exceeds the budget of {TEXT_MAX}")
     print(f"symbols: {len(a.objects)} objects and {len(a.images)} images free of "

@@ -383,3 +383,11 @@ def test_messages_start_on_their_own_line_on_a_terminal(tmp_path, sim_log):
     lines = out.decode().replace("\r\n", "\n").split("\n")
     msg = [l for l in lines if "frames rejected" in l]
     assert msg and all(l.split("\r")[-1].startswith("sonarbridge: ") for l in msg), lines
+
+
+def test_quick_experiments_never_write_over_the_committed_results():
+    from sonarbridge.experiments.__main__ import parse_args
+    quick = parse_args(["--quick"])
+    assert Path(quick.out).resolve() != Path("experiments").resolve()
+    assert parse_args([]).out == "experiments"
+    assert (Path(quick.worlds) / "tune_a.yaml").is_file()   # the shipped worlds, from anywhere

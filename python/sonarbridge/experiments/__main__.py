@@ -13,6 +13,7 @@ import multiprocessing
 import sys
 import tempfile
 import time
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -30,13 +31,18 @@ WORLDS = {"A": "tune_a", "B": "test_b", "doorway": "doorway"}
 TUNE_WORLD = "A"
 TUNE_SEEDS = (101, 102)           # never used for testing
 QUICK_FRAMES = 300
+FULL_OUT = "experiments"
+QUICK_OUT = "build/experiments-quick"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m sonarbridge.experiments", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="experiments", help="folder for RESULTS.md, results.json, figures")
-    ap.add_argument("--worlds", default="worlds", help="folder of tune_a, test_b, doorway (.yaml)")
+    ap.add_argument("--out", help="folder for RESULTS.md, results.json, figures [default "
+                                  f"{FULL_OUT}; with --quick {QUICK_OUT}, so that a quick look "
+                                  "never overwrites the committed results]")
+    ap.add_argument("--worlds", default=str(resources.files("sonarbridge") / "worlds"),
+                    help="folder of tune_a, test_b, doorway (.yaml) [default: the shipped worlds]")
     ap.add_argument("--seeds", type=int, default=5, help="test seeds 1..N per world and condition")
     ap.add_argument("--budget", type=int, default=24, help="random-search samples per method")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
@@ -44,7 +50,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--quick", action="store_true",
                     help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning or variants"
                          " (uses --params or <out>/tuned.json or the library defaults)")
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = QUICK_OUT if args.quick else FULL_OUT
+    return args
 
 
 def tune(pool: Any, logs: list[str], yaml_path: str, budget: int) -> tuple[dict[str, Config], dict[str, Any]]:
@@ -103,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                               Path(tmp) / f"{world}_{cond}_{seed}.log", frames))
         logs = {(w, s, c): log_path(w, s, c) for w in WORLDS for s in seeds for c in conditions}
         if args.quick or args.params:
-            tuned, saved = load_tuned(Path(args.params) if args.params else out / "tuned.json")
+            tuned, saved = load_tuned(Path(args.params) if args.params else Path(FULL_OUT) / "tuned.json")
             tuning, variant_cfgs = saved.get("tuning", {}), []
             variants_record = saved.get("variants", {})
         else:
