@@ -390,7 +390,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         record: BinaryIO | None = open(args.record, "wb") if args.record else None
         if args.record:
-            write_meta(args.record, plan)
+            # The parameters as the mapper holds them, not the options:
+            # a replay under other library defaults gets the same map.
+            write_meta(args.record, LogMeta.of(mapper, args.protocol, plan.frames, plan.source))
     except OSError:
         source.close()
         raise

@@ -289,6 +289,7 @@ def test_record_then_replay_with_no_flags_is_bit_for_bit(tmp_path):
     assert m.resolution == pytest.approx(0.07) and m.origin == (-1.0, -0.5)
     meta = read_meta(tmp_path / "run.log")
     assert meta is not None and meta.method == "ism" and len(meta.rig) == 8 and meta.frames == 200
+    assert meta.params == pytest.approx(sb.default_params("ism"), rel=1e-6)   # all, not just options
     # An option given at replay overrides the recording.
     fm = cli("--replay", "run.log", "--method", "fm", "--out", "fm.pgm", cwd=tmp_path)
     assert fm.returncode == 0, fm.stderr
