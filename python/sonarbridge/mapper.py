@@ -63,8 +63,28 @@ def _c_params(method: str, params: dict[str, float], frame_step: np.ndarray | No
     if frame_step is not None:
         c.fm.frame_step = ffi.from_buffer("float[]", frame_step, require_writable=True)
         c.fm.n_frame_step = frame_step.size
-    check(lib.sm_params_check(c), "mapper parameters")
+    status = lib.sm_params_check(c)
+    if status < 0:
+        check(status, _params_culprit(method, params, c))
     return c
+
+
+def _params_culprit(method: str, params: dict[str, float], c: Any) -> str:
+    """Which of the given parameters the library refuses: each is tried
+    alone on the defaults (the library says only that one is wrong)."""
+    bad = []
+    for key, value in params.items():
+        alone = ffi.new("sm_params *")
+        lib.sm_params_default(alone, METHODS[method])
+        sub, field = PARAMS[key]
+        setattr(getattr(alone, sub) if sub else alone, field, value)
+        alone.fm.frame_step, alone.fm.n_frame_step = c.fm.frame_step, c.fm.n_frame_step
+        if lib.sm_params_check(alone) < 0:
+            bad.append(f"{key} = {value!r}")
+    if bad:
+        return f"mapper parameter {', '.join(bad)} (ranges: sonarmap.h, sm_params)"
+    given = ", ".join(f"{k} = {v!r}" for k, v in params.items())
+    return f"mapper parameters {given} do not go together (ranges: sonarmap.h, sm_params)"
 
 
 @dataclass(frozen=True)

@@ -392,3 +392,13 @@ def test_quick_experiments_never_write_over_the_committed_results():
     assert Path(quick.out).resolve() != Path("experiments").resolve()
     assert parse_args([]).out == "experiments"
     assert (Path(quick.worlds) / "tune_a.yaml").is_file()   # the shipped worlds, from anywhere
+
+
+@pytest.mark.parametrize("params,needle", [
+    ({"learning_rate": -1.0}, "mapper parameter learning_rate = -1.0"),
+    ({"sigma_m": 0.1, "logit_max": 100.0}, "mapper parameter logit_max = 100.0"),
+    ({"prior_logit": 5.0, "logit_max": 4.0}, "prior_logit = 5.0, logit_max = 4.0 do not go together"),
+])
+def test_a_bad_mapper_parameter_is_named(params, needle):
+    with pytest.raises(sb.ParameterError, match=needle.replace(".", r"\.")):
+        sb.Mapper(2.0, 2.0, 0.1, **params)
