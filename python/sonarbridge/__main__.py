@@ -220,21 +220,25 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     method = args.method or (recorded.method if recorded else DEFAULT_METHOD)
     params = recorded.params if recorded and recorded.method == method else {}
     resolution = args.resolution or (recorded.resolution_m if recorded else DEFAULT_RESOLUTION_M)
-    if args.map_size is not None:
-        width, height = _pair(args.map_size, "x", "--map-size")
-        origin = (-width / 2, -height / 2)
-    elif recorded is not None:
-        width, height, origin = recorded.width_m, recorded.height_m, recorded.origin
+    # Size and origin each: the option, else the recording's, else the
+    # world's, else the default size centred on 0,0.
+    known: tuple[float, float, tuple[float, float]] | None = None
+    if recorded is not None:
+        known = recorded.width_m, recorded.height_m, recorded.origin
     elif args.simulate:
         world = load_map(world_file(args.world))
         rows, cols = world.probability.shape
-        width, height = cols * world.resolution, rows * world.resolution
-        origin = world.origin
+        known = cols * world.resolution, rows * world.resolution, world.origin
+    if args.map_size is not None:
+        width, height = _pair(args.map_size, "x", "--map-size")
+    elif known is not None:
+        width, height = known[:2]
     else:
         width, height = _pair(DEFAULT_MAP_SIZE, "x", "--map-size")
-        origin = (-width / 2, -height / 2)
     if args.origin is not None:
         origin = _pair(args.origin, ",", "--origin")
+    else:
+        origin = known[2] if known is not None else (-width / 2, -height / 2)
     if not (width > 0 and height > 0):
         raise UsageError(f"--map-size {args.map_size}: width and height must be positive")
     cols, rows = round(width / resolution), round(height / resolution)

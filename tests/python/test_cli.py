@@ -402,3 +402,11 @@ def test_quick_experiments_never_write_over_the_committed_results():
 def test_a_bad_mapper_parameter_is_named(params, needle):
     with pytest.raises(sb.ParameterError, match=needle.replace(".", r"\.")):
         sb.Mapper(2.0, 2.0, 0.1, **params)
+
+
+def test_a_bigger_map_of_a_world_keeps_the_world_s_origin(tmp_path):
+    world = sb.load_map(world_file("doorway"))
+    res = cli("--simulate", "--map-size", "30x20", "--frames", "5", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    m = sb.load_map(tmp_path / "map.yaml")
+    assert m.origin == world.origin and m.probability.shape == (200, 300)
