@@ -74,14 +74,19 @@ def scale_bar_length_m(width_m: float) -> float:
     return max(m * power for m in (1, 2, 5) if m * power <= target)
 
 
-# 3 x 5 glyphs of what a scale label needs, rows top first.
+# 5-row glyphs of what a scale label needs, rows top first (3 wide, "m" 5).
 _GLYPHS = {
     "0": "111101101101111", "1": "010110010010111", "2": "111001111100111",
     "3": "111001111001111", "4": "101101111001001", "5": "111100111001111",
     "6": "111100111101111", "7": "111001001001001", "8": "111101111101111",
     "9": "111101111001111", ".": "000000000000010", " ": "000000000000000",
-    "m": "000000110101101", "c": "000000111100111",
+    "c": "000000111100111", "m": "0000000000111101010110101",
 }
+
+
+def _glyph(ch: str) -> np.ndarray:
+    bits = _GLYPHS[ch]
+    return np.array([int(b) for b in bits], np.uint8).reshape(5, len(bits) // 5)
 
 
 def _label(length_m: float) -> str:
@@ -97,21 +102,19 @@ def draw_scale_bar(img: np.ndarray, px_per_m: float) -> None:
     length_m = scale_bar_length_m(cols / px_per_m)
     bar_px = int(round(length_m * px_per_m))
     k = max(1, cols // 240)               # glyph pixel size
-    text = _label(length_m)
-    text_w, text_h = 4 * k * len(text) - k, 5 * k
+    glyphs = [_glyph(ch) for ch in _label(length_m)]
+    text_w, text_h = k * (sum(g.shape[1] + 1 for g in glyphs) - 1), 5 * k
     pad = 2 * k
     box_w, box_h = max(bar_px, text_w) + 2 * pad, text_h + 3 * k + 3 * pad
     if box_w + 2 * pad > cols or box_h + 2 * pad > rows:
         return
     top, left = rows - box_h - pad, pad
     img[top:top + box_h, left:left + box_w] = 255
-    y = top + pad
-    for i, ch in enumerate(text):
-        glyph = np.array([int(b) for b in _GLYPHS[ch]], np.uint8).reshape(5, 3)
-        x = left + pad + 4 * k * i
+    y, x = top + pad, left + pad
+    for glyph in glyphs:
         cell = np.kron(glyph, np.ones((k, k), np.uint8))
-        view = img[y:y + text_h, x:x + 3 * k]
-        view[cell == 1] = 0
+        img[y:y + text_h, x:x + cell.shape[1]][cell == 1] = 0
+        x += cell.shape[1] + k
     y = top + box_h - pad - 3 * k
     img[y + k:y + 2 * k, left + pad:left + pad + bar_px] = 0          # the bar
     img[y:y + 3 * k, left + pad:left + pad + k] = 0                   # its end ticks

@@ -25,6 +25,15 @@ def pyplot() -> Any:
     return plt
 
 
+# matplotlib's backends that only write files.
+FILE_BACKENDS = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+
+
+def interactive(plt: Any) -> bool:
+    """Whether pyplot can open a window (without a display it falls back to Agg)."""
+    return plt.get_backend().lower() not in FILE_BACKENDS
+
+
 def extent(m: GridMap) -> tuple[float, float, float, float]:
     """(left, right, bottom, top) of the map in metres, for imshow."""
     rows, cols = m.probability.shape
@@ -94,8 +103,11 @@ def main(argv: list[str]) -> int:
         fig = figure(args.map, args.log)
         if args.out:
             fig.savefig(args.out, dpi=120)
-        else:
+        elif interactive(pyplot()):
             pyplot().show()
+        else:
+            raise ValueError(f"no window to draw in (matplotlib backend {pyplot().get_backend()}, "
+                             f"no display?): give --out FIG.png")
     except OSError as exc:
         print(f"sonarbridge show: {exc.filename}: {exc.strerror}", file=sys.stderr)
         return 1

@@ -3,6 +3,7 @@ the cone of each sensor's last reading. Redrawn at most VIEW_PERIOD_S
 apart, so a fast source is not slowed down by drawing."""
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Any
@@ -12,7 +13,9 @@ import numpy as np
 from .bridge import Bridge
 from .logmeta import LogMeta
 from .mapio import GridMap
-from .show import add_scale_bar, draw_map, pyplot
+from .show import add_scale_bar, draw_map, interactive, pyplot
+
+log = logging.getLogger("sonarbridge")
 
 VIEW_PERIOD_S = 0.2
 ROBOT_RADIUS_M = 0.25
@@ -32,6 +35,9 @@ class LiveView:
     def __init__(self, plan: LogMeta) -> None:
         from matplotlib.patches import Circle, Wedge
         self.plt = pyplot()
+        if not interactive(self.plt):
+            log.warning("--view: no window (matplotlib backend %s, no display?); the map is "
+                        "saved as usual", self.plt.get_backend())
         self.plt.ion()
         self.rig = plan.rig
         blank = GridMap(np.full((plan.rows, plan.cols), 0.5, np.float32), plan.resolution_m,
@@ -80,6 +86,6 @@ class LiveView:
     def close(self, hold: bool = True) -> None:
         """With ``hold``, leaves the final map on screen until the window is closed."""
         self.plt.ioff()
-        if hold and self.plt.get_backend().lower() != "agg":
+        if hold and interactive(self.plt):
             self.plt.show()
         self.plt.close(self.figure)

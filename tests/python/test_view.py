@@ -116,3 +116,23 @@ def test_view_option_runs_headless(tmp_path):
                           "8x6", "--origin", "0,0"], cwd=tmp_path, capture_output=True, text=True,
                          timeout=120, env=dict(os.environ, MPLBACKEND="Agg"))
     assert res.returncode == 0, res.stderr
+
+
+def test_show_without_a_window_asks_for_out(tmp_path):
+    sb.Mapper(2.0, 2.0, 0.1).save(tmp_path / "m.pgm")
+    res = subprocess.run([PY, "-m", "sonarbridge", "show", "m.yaml"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, MPLBACKEND="Agg"))
+    assert res.returncode == 1 and "give --out FIG.png" in res.stderr
+    assert len(res.stderr.splitlines()) == 1
+
+
+def test_png_label_glyphs_are_drawn():
+    """'5 m' on a 20 m map: above the bar, the dark pixels of a 5 (11 of its
+    15 glyph cells) and an m (10 of 25), each cell k x k pixels."""
+    img = mapio.for_people(mapio.to_pixels(np.zeros((100, 200), np.float32)), 0.1)
+    k = img.shape[1] // 240
+    dark_per_row = (img == 0).sum(axis=1)
+    bar_row = int(np.argmax(dark_per_row))
+    label = img[:bar_row - 2 * k]            # the ticks reach k above the bar
+    assert (label == 0).sum() == (11 + 10) * k * k
