@@ -350,29 +350,6 @@ def test_ctrl_c_on_simulate_ends_quickly_with_the_map_saved(tmp_path, whole_grou
     assert (sb.load_map(tmp_path / "map.yaml").probability < 0.3).sum() > 100
 
 
-def test_a_pty_session_that_ends_says_so_in_words(tmp_path):
-    import pty
-    master, slave = pty.openpty()
-    proc = subprocess.Popen([PY, "-m", "sonarbridge", "--port", os.ttyname(slave), "--map-size",
-                             "10x10", "--save-every", "0"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    os.close(slave)
-    frame = b"".join(proto.encode(proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 12))
-                     for k in range(20))
-    os.set_blocking(master, False)
-    for _ in range(10):
-        try:
-            os.write(master, frame)
-        except BlockingIOError:
-            pass
-        time.sleep(0.2)
-    os.close(master)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2
-    assert "the other end closed the line" in err and "returned no data" not in err
-    assert len([l for l in err.splitlines() if l.strip()]) == 1
-
-
 def test_messages_start_on_their_own_line_on_a_terminal(tmp_path, sim_log):
     """On a terminal the status line is redrawn with \\r; a message must not
     be glued to its end."""

@@ -209,6 +209,8 @@ def test_port_vanishing_saves_the_map_and_exits_2(tmp_path):
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2, err
     assert "port lost" in err and "map saved" in err
+    # In words, one line: not pyserial's "device reports readiness to read but returned no data".
+    assert "the other end closed the line" in err and len(err.strip().splitlines()) == 1
     assert sb.load_map(tmp_path / "map.yaml").probability.min() < 0.3
 
 
