@@ -11,6 +11,7 @@ from pathlib import Path
 from setuptools import find_packages, setup
 from setuptools.command.build_ext import build_ext
 from setuptools.command.build_py import build_py
+from setuptools.errors import CompileError, LinkError
 
 ROOT = Path(__file__).parent
 WORLD_FILES = ("*.yaml", "*.pgm", "*.csv")
@@ -37,12 +38,17 @@ class BuildExtWithSimulator(build_ext):
         out_dir = Path("python" if self.inplace else self.build_lib) / "sonarbridge"
         sources = [str(p.relative_to(ROOT)) for p in
                    sorted((ROOT / "firmware_sim").glob("*.c")) + sorted((ROOT / "src").glob("*.c"))]
-        objects = self.compiler.compile(
-            sources, output_dir=str(Path(self.build_temp) / "firmware_sim"),
-            macros=[("_POSIX_C_SOURCE", "200809L")], include_dirs=["include", "src"],
-            extra_postargs=["-std=c99", "-O2"])
-        self.compiler.link_executable(objects, "firmware_sim", output_dir=str(out_dir),
-                                      libraries=["m"])
+        try:
+            objects = self.compiler.compile(
+                sources, output_dir=str(Path(self.build_temp) / "firmware_sim"),
+                macros=[("_POSIX_C_SOURCE", "200809L")], include_dirs=["include", "src"],
+                extra_postargs=["-std=c99", "-O2"])
+            self.compiler.link_executable(objects, "firmware_sim", output_dir=str(out_dir),
+                                          libraries=["m"])
+        except (CompileError, LinkError) as exc:
+            # A host without Linux's pty/inotify calls still gets the mapper
+            # and the bridge; --simulate then says the simulator is missing.
+            self.warn(f"firmware_sim not built ({exc}): --simulate will not work")
 
 
 setup(
