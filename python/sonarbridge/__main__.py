@@ -26,7 +26,7 @@ from typing import Any, BinaryIO, NoReturn
 from . import __version__
 from .bridge import Bridge
 from .errors import SonarmapError
-from .logmeta import LogMeta, meta_path, read_meta, write_meta
+from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
 from .protocol import decoder_for
 from .rig import Rig, rig_file
@@ -210,21 +210,20 @@ def _pair(text: str, sep: str, name: str) -> tuple[float, float]:
 
 
 def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
-    """What the map will be: options first, then a replayed log's metadata,
-    then the simulator's world, then the defaults. Returns it with the
-    replayed log's metadata (None if there is none)."""
+    """What the map will be: each setting from its option, else a replayed
+    log's metadata, else the simulator's world, else the default. Returns
+    it with the replayed log's metadata (None if there is none)."""
     recorded = read_meta(args.replay) if args.replay else None
     if recorded is not None and recorded.protocol != args.protocol:
         log.warning("%s was recorded with --protocol %s", args.replay, recorded.protocol)
+    rec_grid = recorded.grid if recorded else None
     rig = Rig.named(args.rig) if args.rig else (recorded.rig if recorded else Rig.paper12())
-    method = args.method or (recorded.method if recorded else DEFAULT_METHOD)
+    method = args.method or (recorded.method if recorded else None) or DEFAULT_METHOD
     params = recorded.params if recorded and recorded.method == method else {}
-    resolution = args.resolution or (recorded.resolution_m if recorded else DEFAULT_RESOLUTION_M)
-    # Size and origin each: the option, else the recording's, else the
-    # world's, else the default size centred on 0,0.
+    resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     known: tuple[float, float, tuple[float, float]] | None = None
-    if recorded is not None:
-        known = recorded.width_m, recorded.height_m, recorded.origin
+    if rec_grid is not None:
+        known = rec_grid.width_m, rec_grid.height_m, rec_grid.origin
     elif args.simulate:
         world = load_map(world_file(args.world))
         rows, cols = world.probability.shape
@@ -251,7 +250,7 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
         raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
     source = "replay" if args.replay else "simulate" if args.simulate else "port"
-    return LogMeta(rig, method, params, resolution, cols, rows, origin, args.protocol,
+    return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), args.protocol,
                    frames, source), recorded
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,20 +30,13 @@ def meta_path(log_path: str | Path) -> Path:
 
 
 @dataclass(frozen=True)
-class LogMeta:
-    """How a log's map is made. ``frames`` caps the frames applied (the
-    recording's ``--frames``), None for all."""
+class Grid:
+    """A map's geometry: cells of resolution_m, cols x rows, lower-left corner at origin."""
 
-    rig: Rig
-    method: str
-    params: dict[str, float]
     resolution_m: float
     cols: int
     rows: int
     origin: tuple[float, float]
-    protocol: str = "native"
-    frames: int | None = None
-    source: str = ""
 
     @property
     def width_m(self) -> float:
@@ -53,17 +46,38 @@ class LogMeta:
     def height_m(self) -> float:
         return self.rows * self.resolution_m
 
+
+@dataclass(frozen=True)
+class LogMeta:
+    """How a log's map is made. What a writer does not know stays None (an
+    importer may know the rig but not the map): the replay then takes the
+    command line's value or the default. ``params`` are mapper keywords
+    (empty: the library defaults); ``frames`` caps the frames applied (the
+    recording's ``--frames``), None for all."""
+
+    rig: Rig
+    method: str | None = None
+    params: dict[str, float] = field(default_factory=dict)
+    grid: Grid | None = None
+    protocol: str = "native"
+    frames: int | None = None
+    source: str = ""
+
     def mapper(self) -> Mapper:
         """A fresh mapper with exactly this geometry, rig and parameters."""
-        return Mapper(self.width_m, self.height_m, self.resolution_m, self.origin, self.rig,
+        if self.grid is None or self.method is None:
+            raise ValueError("the log metadata has no map geometry or method")
+        g = self.grid
+        return Mapper(g.width_m, g.height_m, g.resolution_m, g.origin, self.rig,
                       method=self.method, **self.params)
 
     @classmethod
     def of(cls, mapper: Mapper, protocol: str = "native", frames: int | None = None,
            source: str = "") -> "LogMeta":
+        """Everything about a mapper, to the bit."""
         rows, cols = mapper.shape
-        return cls(mapper.rig, mapper.method, exact_params(mapper), mapper.resolution, cols, rows,
-                   mapper.origin, protocol, frames, source)
+        return cls(mapper.rig, mapper.method, exact_params(mapper),
+                   Grid(mapper.resolution, cols, rows, mapper.origin), protocol, frames, source)
 
 
 def _number(v: Any) -> float:
@@ -86,11 +100,12 @@ def exact_params(mapper: Mapper) -> dict[str, float]:
 def write_meta(log_path: str | Path, meta: LogMeta) -> Path:
     """Writes the sidecar of ``log_path`` atomically; returns its path."""
     rig = {"name": meta.rig.name, "sensor": [asdict(s) for s in meta.rig.sensors]}
+    g = meta.grid
+    grid = None if g is None else {"resolution_m": g.resolution_m, "cols": g.cols,
+                                   "rows": g.rows, "origin_m": list(g.origin)}
     doc = {"format": FORMAT, "version": VERSION, "protocol": meta.protocol,
            "source": meta.source, "method": meta.method, "params": meta.params,
-           "grid": {"resolution_m": meta.resolution_m, "cols": meta.cols, "rows": meta.rows,
-                    "origin_m": list(meta.origin)},
-           "frames": meta.frames, "rig": rig}
+           "grid": grid, "frames": meta.frames, "rig": rig}
     path = meta_path(log_path)
     write_atomically({path: (json.dumps(doc, indent=1) + "\n").encode()})
     return path
@@ -107,22 +122,25 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"log metadata {path}: {exc}") from None
     try:
-        if doc.get("format") != FORMAT or doc.get("version") != VERSION:
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
             raise ValueError(f"not {FORMAT} version {VERSION}")
-        grid = doc["grid"]
-        origin = tuple(float(v) for v in grid["origin_m"])
+        grid = None
+        if doc.get("grid") is not None:
+            g = doc["grid"]
+            origin = tuple(float(v) for v in g["origin_m"])
+            grid = Grid(float(g["resolution_m"]), int(g["cols"]), int(g["rows"]),
+                        (origin[0], origin[1]))
+            if not (grid.resolution_m > 0 and grid.cols > 0 and grid.rows > 0 and
+                    all(math.isfinite(v) for v in grid.origin)):
+                raise ValueError("impossible grid")
+        method = doc.get("method")
         frames = doc.get("frames")
-        meta = LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"), str(doc["method"]),
-                       {str(k): _number(v) for k, v in doc["params"].items()},
-                       float(grid["resolution_m"]), int(grid["cols"]), int(grid["rows"]),
-                       (origin[0], origin[1]), str(doc.get("protocol", "native")),
+        return LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"),
+                       None if method is None else str(method),
+                       {str(k): _number(v) for k, v in (doc.get("params") or {}).items()},
+                       grid, str(doc.get("protocol", "native")),
                        None if frames is None else int(frames), str(doc.get("source", "")))
-    except (KeyError, TypeError, IndexError) as exc:
+    except (KeyError, TypeError, IndexError, AttributeError) as exc:
         raise ValueError(f"log metadata {path}: missing or bad field {exc}") from None
     except ValueError as exc:
         raise ValueError(f"log metadata {path}: {exc}") from None
-    if not (meta.resolution_m > 0 and meta.cols > 0 and meta.rows > 0 and
-            all(math.isfinite(v) for v in meta.origin)):
-        raise ValueError(f"log metadata {path}: impossible grid")
-    return meta
-

@@ -40,11 +40,12 @@ class LiveView:
                         "saved as usual", self.plt.get_backend())
         self.plt.ion()
         self.rig = plan.rig
-        blank = GridMap(np.full((plan.rows, plan.cols), 0.5, np.float32), plan.resolution_m,
-                        plan.origin)
-        self.figure, self.ax = self.plt.subplots(figsize=(8, 8 * plan.rows / plan.cols + 0.8))
+        g = plan.grid
+        assert g is not None, "the bridge's plan always has a grid"
+        blank = GridMap(np.full((g.rows, g.cols), 0.5, np.float32), g.resolution_m, g.origin)
+        self.figure, self.ax = self.plt.subplots(figsize=(8, 8 * g.rows / g.cols + 0.8))
         self.image = draw_map(self.ax, blank)
-        add_scale_bar(self.ax, plan.width_m)
+        add_scale_bar(self.ax, g.width_m)
         self.cones = [Wedge((0, 0), s.z_max_m, 0, 0, alpha=0.25, color="tab:orange", visible=False)
                       for s in self.rig.sensors]
         for cone in self.cones:

@@ -313,6 +313,20 @@ def test_replayed_logits_equal_the_recorded_mapper(tmp_path):
     assert np.array_equal(m.logits(), m2.logits())
 
 
+def test_metadata_with_only_a_rig_gives_the_rig(tmp_path):
+    """What an importer may know: the rig, not the map. The replay takes
+    the rig from the sidecar and the rest from the options or defaults."""
+    from sonarbridge.logmeta import LogMeta, write_meta
+    frames = b"".join(proto.encode(proto.Frame(k, 0, 1000, 1000, 0, proto.FLAG_POSE_VALID,
+                                               (1500,) * 16)) for k in range(30))
+    (tmp_path / "p3dx.log").write_bytes(frames)
+    write_meta(tmp_path / "p3dx.log", LogMeta(sb.Rig.named("pioneer-p3dx"), source="test"))
+    res = cli("--replay", "p3dx.log", "--map-size", "8x8", "--stats-json", "s.json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "s.json").read_text())["updates"] == 30
+    assert sb.load_map(tmp_path / "map.yaml").origin == (-4.0, -4.0)
+
+
 def test_bad_metadata_is_named(tmp_path, sim_log):
     log = tmp_path / "a.log"
     log.write_bytes(sim_log.read_bytes())
