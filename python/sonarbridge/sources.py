@@ -100,6 +100,17 @@ def find_firmware_sim() -> str:
                       f"or set ${FIRMWARE_SIM_ENV} to build/firmware_sim (make)")
 
 
+def firmware_sim_main() -> None:
+    """The console script ``sonarbridge-sim``: the packaged firmware_sim
+    with the arguments given (pip users have no build/firmware_sim)."""
+    import sys
+    try:
+        exe = find_firmware_sim()
+    except SourceError as exc:
+        sys.exit(f"sonarbridge-sim: {exc}")
+    os.execv(exe, [exe, *sys.argv[1:]])
+
+
 def shipped_worlds() -> list[str]:
     """Names of the worlds that come with the package."""
     folder = resources.files("sonarbridge") / "worlds"

@@ -70,3 +70,11 @@ def test_sdist_installs_in_a_clean_venv_and_simulates_from_an_empty_folder(dist,
     assert res.returncode == 0, res.stderr
     assert json.loads((empty / "s.json").read_text())["updates"] == 50
     assert {p.name for p in empty.iterdir()} == {"x.pgm", "x.yaml", "x.png", "s.json"}
+    # The simulator itself, for a robot-less serial setup or logs of one's own.
+    world = venv / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / \
+        "site-packages" / "sonarbridge" / "worlds" / "office.yaml"
+    sim = subprocess.run(["sonarbridge-sim", "--world", str(world), "--fast", "--frames", "20",
+                          "--out", "o.log"], cwd=empty, env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert sim.returncode == 0, sim.stderr
+    assert (empty / "o.log").stat().st_size > 20 * 30
