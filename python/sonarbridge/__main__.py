@@ -339,9 +339,14 @@ def say(message: str) -> None:
     log.error(message)
 
 
-def save(bridge: Bridge, out: str) -> None:
+def save(bridge: Bridge, out: str) -> bool:
+    """Writes the map, unless nothing is in it yet: a run that mapped
+    nothing must not replace an earlier map of the same name."""
+    if bridge.stats.updates == 0:
+        return False
     paths = bridge.mapper.save(out)
     log.info("saved %s", ", ".join(str(p) for p in paths))
+    return True
 
 
 def check_outputs(args: argparse.Namespace) -> None:
@@ -414,9 +419,10 @@ def run(args: argparse.Namespace) -> int:
             try:
                 bridge.feed(source.read(), limit=plan.frames)
             except PortGone as exc:
-                save(bridge, args.out)
+                saved = save(bridge, args.out)
                 if not args.reconnect or not isinstance(source, SerialSource):
-                    say(f"port lost: {exc}; map saved to {map_paths(args.out)[0]}")
+                    say(f"port lost: {exc}; " + (f"map saved to {map_paths(args.out)[0]}" if saved
+                                                 else "nothing mapped, no map written"))
                     exit_code = 2
                     break
                 source = reconnect(args, source, exc)
@@ -455,7 +461,8 @@ def run(args: argparse.Namespace) -> int:
         view.close(hold=not interrupted)
     failure = what_happened(args, bridge, source_name)
     if failure is not None:
-        say(failure)
+        if exit_code == 0:   # a lost port has said so already
+            say(failure + "; no map written")
         return exit_code or 1
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
@@ -494,6 +501,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.protocol == "arcos":
             raise UsageError("the ARCOS protocol is not implemented yet (use --protocol native)")
         return run(args)
+    except KeyboardInterrupt:   # before the run loop: nothing to save
+        return 130
     except (UsageError, SourceError, SonarmapError, OSError, ValueError, ImportError) as exc:
         if developer:
             raise

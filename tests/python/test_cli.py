@@ -95,7 +95,7 @@ def test_a_rig_that_does_not_match_the_frames(tmp_path, sim_log):
     assert res.returncode == 1
     n = frames_in(sim_log)
     assert one_line(res) == (f"sonarbridge: {n} of {n} frames rejected: the frames carry 12 "
-                             f"ranges, the rig pioneer-p3dx has 16 sensors")
+                             f"ranges, the rig pioneer-p3dx has 16 sensors; no map written")
 
 
 def test_an_eight_sonar_log_against_the_default_rig(tmp_path):
@@ -105,7 +105,7 @@ def test_an_eight_sonar_log_against_the_default_rig(tmp_path):
     res = cli("--replay", "eight.log", cwd=tmp_path)
     assert res.returncode == 1
     assert one_line(res).endswith("30 of 30 frames rejected: the frames carry 8 ranges, "
-                                  "the rig paper12 has 12 sensors")
+                                  "the rig paper12 has 12 sensors; no map written")
 
 
 def test_a_log_of_random_bytes(tmp_path):
@@ -120,6 +120,15 @@ def test_an_empty_log(tmp_path):
     res = cli("--replay", "e.log", cwd=tmp_path)
     assert res.returncode == 1
     assert "the log is empty" in one_line(res)
+
+
+def test_a_run_that_mapped_nothing_keeps_the_earlier_map(tmp_path, sim_log):
+    assert cli("--replay", str(sim_log), "--frames", "50", cwd=tmp_path).returncode == 0
+    before = (tmp_path / "map.pgm").read_bytes()
+    (tmp_path / "e.log").write_bytes(b"")
+    res = cli("--replay", "e.log", cwd=tmp_path)
+    assert res.returncode == 1 and one_line(res).endswith("no map written")
+    assert (tmp_path / "map.pgm").read_bytes() == before
 
 
 def test_some_rejected_frames_are_reported_but_the_map_stands(tmp_path):
