@@ -45,6 +45,7 @@ DEFAULT_METHOD = "fm"
 DEFAULT_RESOLUTION_M = 0.1
 DEFAULT_MAP_SIZE = "70x70"
 DEFAULT_BAUD = 115200
+DEFAULT_PROTOCOL = "native"
 # The logits alone take 4 bytes a cell, saving as much again: refuse a map
 # that would take gigabytes because of a typo in --resolution.
 MAX_MAP_CELLS = 100_000_000
@@ -116,8 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "there, gives rig, method and map (options given here override it)")
     src.add_argument("--baud", "-b", type=_positive_int, default=None,
                      help=f"[default $SONARBRIDGE_BAUD or {DEFAULT_BAUD}]")
-    src.add_argument("--protocol", default="native", choices=["native", "arcos"],
-                     help="frame format on the wire [default %(default)s]")
+    src.add_argument("--protocol", choices=["native", "arcos"],
+                     help=f"frame format on the wire [default: a replayed log's, else "
+                          f"{DEFAULT_PROTOCOL}]")
     src.add_argument("--reconnect", action="store_true",
                      help="if the port vanishes, save the map and retry with backoff (else exit 2)")
     sim = ap.add_argument_group("simulator (--simulate)")
@@ -214,8 +216,9 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     log's metadata, else the simulator's world, else the default. Returns
     it with the replayed log's metadata (None if there is none)."""
     recorded = read_meta(args.replay) if args.replay else None
-    if recorded is not None and recorded.protocol != args.protocol:
-        log.warning("%s was recorded with --protocol %s", args.replay, recorded.protocol)
+    protocol = args.protocol or (recorded.protocol if recorded else DEFAULT_PROTOCOL)
+    if protocol == "arcos":
+        raise UsageError("the ARCOS protocol is not implemented yet (use --protocol native)")
     rec_grid = recorded.grid if recorded else None
     rig = Rig.named(args.rig) if args.rig else (recorded.rig if recorded else Rig.paper12())
     method = args.method or (recorded.method if recorded else None) or DEFAULT_METHOD
@@ -250,7 +253,7 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
         raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
     source = "replay" if args.replay else "simulate" if args.simulate else "port"
-    return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), args.protocol,
+    return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), protocol,
                    frames, source), recorded
 
 
@@ -400,11 +403,11 @@ def run(args: argparse.Namespace) -> int:
         if args.record:
             # The parameters as the mapper holds them, not the options:
             # a replay under other library defaults gets the same map.
-            write_meta(args.record, LogMeta.of(mapper, args.protocol, plan.frames, plan.source))
+            write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames, plan.source))
     except OSError:
         source.close()
         raise
-    bridge = Bridge(mapper, decoder_for(args.protocol), record)
+    bridge = Bridge(mapper, decoder_for(plan.protocol), record)
     status = StatusLine(bridge)
     SAY.status = status
     t_start = t_saved = time.monotonic()
@@ -498,8 +501,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parse_args(argv)
         logging.getLogger().setLevel(logging.WARNING - 10 * min(args.verbose, 2))
-        if args.protocol == "arcos":
-            raise UsageError("the ARCOS protocol is not implemented yet (use --protocol native)")
         return run(args)
     except KeyboardInterrupt:   # before the run loop: nothing to save
         return 130

@@ -250,7 +250,7 @@ def load_map(path: str | Path) -> GridMap:
     """Reads a map_server pair, given the YAML or the PGM with its YAML
     beside it under the same stem. Dark is occupied (negate 0)."""
     path = Path(path)
-    yaml_path = path if path.suffix in (".yaml", ".yml") else path.with_suffix(".yaml")
+    yaml_path = path if path.suffix in (".yaml", ".yml") else map_paths(path)[1]
     try:
         text = yaml_path.read_text()
     except OSError as exc:

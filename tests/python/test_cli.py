@@ -168,9 +168,23 @@ def test_out_names(tmp_path, sim_log, out, written):
     assert sb.load_map(stem.with_name(stem.name + ".yaml")).probability.size > 0
 
 
-def test_map_paths_keep_dotted_stems():
+def test_map_paths_keep_dotted_stems(tmp_path):
     assert [p.name for p in map_paths("x/run.1.fm.pgm")] == ["run.1.fm.pgm", "run.1.fm.yaml",
                                                            "run.1.fm.png"]
+    sb.save_map(tmp_path / "run.1.fm", np.zeros((3, 4), np.float32), 0.1, (0.0, 0.0))
+    for name in ("run.1.fm", "run.1.fm.pgm", "run.1.fm.yaml"):
+        assert sb.load_map(tmp_path / name).probability.shape == (3, 4)
+
+
+def test_a_replay_decodes_with_the_recorded_protocol(tmp_path, sim_log):
+    from sonarbridge.logmeta import LogMeta, write_meta
+    log = tmp_path / "a.log"
+    log.write_bytes(sim_log.read_bytes())
+    write_meta(log, LogMeta(sb.Rig.paper12(), protocol="arcos"))
+    res = cli("--replay", "a.log", cwd=tmp_path)
+    assert res.returncode == 1 and "ARCOS protocol is not implemented" in one_line(res)
+    res = cli("--replay", "a.log", "--protocol", "native", "--frames", "3", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -201,7 +215,7 @@ def test_baud_from_the_environment(tmp_path, value):
 def test_help_shows_every_default(tmp_path):
     text = cli("--help", cwd=tmp_path).stdout
     for needle in ("default fm", "default 0.1", "default paper12", "default doorway",
-                   "default map.pgm", "default 10.0", "default native", "115200", "70x70"):
+                   "default map.pgm", "default 10.0", "else native", "115200", "70x70"):
         assert needle in text, needle
 
 
