@@ -14,13 +14,15 @@ from .errors import RigError, SensorCountError, check
 MAX_SENSORS: int = lib.SM_MAX_SENSORS
 
 
-def _paper12_sensor0() -> Any:
+def _paper12() -> Any:
     c = ffi.new("sm_rig *")
     check(lib.sm_rig_paper12(c))
-    return c.sensor[0]
+    return c
 
 
-_P12 = _paper12_sensor0()
+# The rig stays referenced: c.sensor[0] alone does not keep cffi's memory alive.
+_P12_RIG = _paper12()
+_P12 = _P12_RIG.sensor[0]
 
 
 @dataclass(frozen=True)
@@ -40,30 +42,44 @@ class Sensor:
 
 
 _TOML_KEYS = {f.name for f in fields(Sensor)}
+_DEGREE_KEYS = {"yaw_deg": "yaw_rad", "cone_deg": "cone_rad",
+                "sigma_phi_deg": "sigma_phi_rad"}
 _TOP_KEYS = {"name", "defaults", "sensor", "ring"}
 _RING_KEYS = {"count", "radius_m", "first_yaw_deg"}
+_REFERENCE = Sensor(0.25, 0.0, 0.0)   # paper12's sensor 0: what a field is reset to for blame
 
 
-def sensor_problem(s: Sensor) -> str | None:
-    """What sm_rig_check() would refuse in one sensor (sonarmap.h's ranges),
-    named by its TOML key, or None."""
-    deg = math.degrees
-    for name in _TOML_KEYS:
-        if not math.isfinite(getattr(s, name)):
-            return f"{name} is not finite"
-    if not 0 < s.cone_rad <= math.pi:
-        return f"cone angle cone_deg {deg(s.cone_rad):g} is outside (0, 180]"
-    if s.z_min_m < 0:
-        return f"z_min_m {s.z_min_m:g} is negative"
-    if s.z_max_m <= s.z_min_m:
-        return f"z_max_m {s.z_max_m:g} must exceed z_min_m {s.z_min_m:g}"
-    if not 0 < s.p_max <= 1:
-        return f"p_max {s.p_max:g} is outside (0, 1]"
-    if s.sigma_phi_rad < 1e-6:
-        return f"sigma_phi_deg {deg(s.sigma_phi_rad):g} is below 1e-6 rad"
-    if s.falloff_per_m < 0:
-        return f"falloff_per_m {s.falloff_per_m:g} is negative"
-    return None
+def _check_one(s: Sensor, resolution_m: float) -> int:
+    c = ffi.new("sm_rig *")
+    c.n_sensors = 1
+    for f in _TOML_KEYS:
+        setattr(c.sensor[0], f, getattr(s, f))
+    return lib.sm_rig_check(c, resolution_m, ffi.NULL)
+
+
+def _shown(name: str, value: float) -> str:
+    """A field as a rig file writes it: angles in degrees."""
+    if name.endswith("_rad"):
+        return f"{name[:-4]}_deg = {math.degrees(value):.6g}"
+    return f"{name} = {value:.6g}"
+
+
+def sensor_fault(s: Sensor, resolution_m: float) -> tuple[int, str]:
+    """sm_rig_check()'s status for one sensor and the fields to blame:
+    those whose paper12 value would clear that status (the library says
+    what is wrong, not where). (status >= 0, "") if the sensor is fine."""
+    status = _check_one(s, resolution_m)
+    if status >= 0:
+        return status, ""
+    blamed = [_shown(f.name, getattr(s, f.name)) for f in fields(Sensor)
+              if _check_one(replace(s, **{f.name: getattr(_REFERENCE, f.name)}), resolution_m)
+              != status]
+    return status, ", ".join(blamed)
+
+
+# Resolution for checking a rig file's fields before any map exists: coarse,
+# so that only the fields, not the cone's size in cells, can fail.
+_FIELD_CHECK_RESOLUTION_M = 10.0
 
 
 def shipped_rigs() -> list[str]:
@@ -75,8 +91,6 @@ def shipped_rigs() -> list[str]:
 def rig_file(name: str) -> Path:
     """The TOML file of a shipped rig (not paper12, which is built in)."""
     return Path(str(resources.files("sonarbridge") / "rigs" / f"{name}.toml"))
-_DEGREE_KEYS = {"yaw_deg": "yaw_rad", "cone_deg": "cone_rad",
-                "sigma_phi_deg": "sigma_phi_rad"}
 
 
 def _sensor_fields(table: dict[str, Any], where: str) -> dict[str, float]:
@@ -166,9 +180,11 @@ class Rig:
                 if missing:
                     raise ValueError(f"{where} sensor {k}: needs {missing[0]}")
                 sensors.append(Sensor(**fields_k))
-                problem = sensor_problem(sensors[-1])
-                if problem:
-                    raise ValueError(f"{where} sensor {k}: {problem}")
+                status, blamed = sensor_fault(sensors[-1], _FIELD_CHECK_RESOLUTION_M)
+                if status == lib.SM_ERR_ARG:   # the library's word for a bad mount pose
+                    raise ValueError(f"{where} sensor {k}: {blamed}: the mount must be finite")
+                if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
+                    check(status, f"{where} sensor {k}: {blamed}")
         except (KeyError, TypeError) as exc:
             raise RigError(lib.SM_ERR_ARG, f"{where}: missing or bad field {exc}", own=True) from None
         except ValueError as exc:
@@ -211,12 +227,13 @@ class Rig:
         where = f"rig {self.name!r} sensor {bad[0]}" if bad[0] >= 0 else f"rig {self.name!r}"
         if bad[0] >= 0:
             s = self.sensors[bad[0]]
-            problem = sensor_problem(s)
-            if problem is None and status == lib.SM_ERR_CONE_TOO_BIG:
+            if status == lib.SM_ERR_CONE_TOO_BIG:
                 cells = lib.sm_cone_cells_bound(s.cone_rad, s.z_max_m, resolution_m)
-                problem = (f"a {math.degrees(s.cone_rad):g} degree cone to {s.z_max_m:g} m holds up "
-                           f"to {cells} cells at {resolution_m:g} m, more than SM_MAX_CONE_CELLS "
-                           f"({lib.SM_MAX_CONE_CELLS}): a coarser resolution or a shorter z_max_m")
-            if problem is not None:
-                check(status, f"{where}: {problem}")   # + the library's rule
+                check(status, f"{where}: a {math.degrees(s.cone_rad):g} degree cone to "
+                              f"{s.z_max_m:g} m holds up to {cells} cells at {resolution_m:g} m, "
+                              f"more than SM_MAX_CONE_CELLS ({lib.SM_MAX_CONE_CELLS}): use a coarser "
+                              f"resolution or a shorter z_max_m", own=True)
+            _, blamed = sensor_fault(s, resolution_m)
+            if blamed:
+                where = f"{where}: {blamed}"
         check(status, where)

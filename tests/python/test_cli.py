@@ -223,10 +223,13 @@ def test_help_shows_every_default(tmp_path):
 
 @pytest.mark.parametrize("text,needle", [
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_deg = 200\n",
-     "r.toml sensor 0: cone angle cone_deg 200 is outside (0, 180]"),
-    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\np_max = 1.5\n", "sensor 0: p_max 1.5 is outside (0, 1]"),
+     "r.toml sensor 0: cone_deg = 200: cone angle must be in (0, pi]"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\np_max = 1.5\n", "sensor 0: p_max = 1.5: p_hit model"),
+    ("[[sensor]]\nx_m = inf\ny_m = 0\nyaw_deg = 0\n", "sensor 0: x_m = inf"),
+    ("[defaults]\nz_min_m = 4\nz_max_m = 6\ncone_deg = 0\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n",
+     "sensor 0: cone_deg = 0: cone angle"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nz_max_m = 0.05\n",
-     "sensor 0: z_max_m 0.05 must exceed z_min_m 0.1"),
+     "sensor 0: z_max_m = 0.05: sensor range needs 0 <= z_min < z_max"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_dg = 30\n", "sensor 0: unknown key 'cone_dg'"),
     ("[[sensors]]\nx_m = 0\n", "unknown key 'sensors'"),
     ("[ring]\ncount = 8\nradius_m = 0.2\nfirst_yaw = 0\n", "[ring]: unknown key 'first_yaw'"),
