@@ -16,13 +16,15 @@ MAX_SENSORS: int = lib.SM_MAX_SENSORS
 PROTOCOL_TABLES = ("arcos", "mavlink")
 
 
-def _paper12_sensor0() -> Any:
+def _paper12() -> Any:
     c = ffi.new("sm_rig *")
     check(lib.sm_rig_paper12(c))
-    return c.sensor[0]
+    return c
 
 
-_P12 = _paper12_sensor0()
+# The rig stays referenced: c.sensor[0] alone does not keep cffi's memory alive.
+_P12_RIG = _paper12()
+_P12 = _P12_RIG.sensor[0]
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,53 @@ class Sensor:
 _TOML_KEYS = {f.name for f in fields(Sensor)}
 _DEGREE_KEYS = {"yaw_deg": "yaw_rad", "cone_deg": "cone_rad",
                 "sigma_phi_deg": "sigma_phi_rad"}
+_TOP_KEYS = {"name", "defaults", "sensor", "ring"}
+_RING_KEYS = {"count", "radius_m", "first_yaw_deg"}
+_REFERENCE = Sensor(0.25, 0.0, 0.0)   # paper12's sensor 0: what a field is reset to for blame
+
+
+def _check_one(s: Sensor, resolution_m: float) -> int:
+    c = ffi.new("sm_rig *")
+    c.n_sensors = 1
+    for f in _TOML_KEYS:
+        setattr(c.sensor[0], f, getattr(s, f))
+    return lib.sm_rig_check(c, resolution_m, ffi.NULL)
+
+
+def _shown(name: str, value: float) -> str:
+    """A field as a rig file writes it: angles in degrees."""
+    if name.endswith("_rad"):
+        return f"{name[:-4]}_deg = {math.degrees(value):.6g}"
+    return f"{name} = {value:.6g}"
+
+
+def sensor_fault(s: Sensor, resolution_m: float) -> tuple[int, str]:
+    """sm_rig_check()'s status for one sensor and the fields to blame:
+    those whose paper12 value would clear that status (the library says
+    what is wrong, not where). (status >= 0, "") if the sensor is fine."""
+    status = _check_one(s, resolution_m)
+    if status >= 0:
+        return status, ""
+    blamed = [_shown(f.name, getattr(s, f.name)) for f in fields(Sensor)
+              if _check_one(replace(s, **{f.name: getattr(_REFERENCE, f.name)}), resolution_m)
+              != status]
+    return status, ", ".join(blamed)
+
+
+# Resolution for checking a rig file's fields before any map exists: coarse,
+# so that only the fields, not the cone's size in cells, can fail.
+_FIELD_CHECK_RESOLUTION_M = 10.0
+
+
+def shipped_rigs() -> list[str]:
+    """The rigs known by name: paper12 and the TOML files shipped in sonarbridge/rigs."""
+    folder = resources.files("sonarbridge") / "rigs"
+    return ["paper12"] + sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def rig_file(name: str) -> Path:
+    """The TOML file of a shipped rig (not paper12, which is built in)."""
+    return Path(str(resources.files("sonarbridge") / "rigs" / f"{name}.toml"))
 
 
 def _sensor_fields(table: dict[str, Any], where: str) -> dict[str, float]:
@@ -100,17 +149,30 @@ class Rig:
         path = Path(path)
         try:
             data = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc}") from None
+        except OSError as exc:
+            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc.strerror}", own=True) from None
+        except UnicodeDecodeError:
+            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: not a TOML file (binary data)",
+                           own=True) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc}", own=True) from None
         return cls.from_dict(data, where=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "rig") -> "Rig":
         try:
+            unknown = sorted(set(data) - _TOP_KEYS)
+            if unknown:
+                raise ValueError(f"{where}: unknown key {unknown[0]!r} (known: "
+                                 f"{', '.join(sorted(_TOP_KEYS))})")
             defaults = _sensor_fields(data.get("defaults", {}), f"{where} [defaults]")
             tables: list[dict[str, Any]] = list(data.get("sensor", []))
             ring = data.get("ring")
             if ring is not None:
+                unknown = sorted(set(ring) - _RING_KEYS)
+                if unknown:
+                    raise ValueError(f"{where} [ring]: unknown key {unknown[0]!r} (known: "
+                                     f"{', '.join(sorted(_RING_KEYS))})")
                 count, radius = int(ring["count"]), float(ring["radius_m"])
                 start = math.radians(float(ring.get("first_yaw_deg", 0.0)))
                 for k in range(count):
@@ -120,13 +182,22 @@ class Rig:
             sensors = []
             for k, t in enumerate(tables):
                 fields_k = {**defaults, **_sensor_fields(t, f"{where} sensor {k}")}
+                missing = [key for key in ("x_m", "y_m", "yaw_deg") if
+                           _DEGREE_KEYS.get(key, key) not in fields_k]
+                if missing:
+                    raise ValueError(f"{where} sensor {k}: needs {missing[0]}")
                 sensors.append(Sensor(**fields_k))
+                status, blamed = sensor_fault(sensors[-1], _FIELD_CHECK_RESOLUTION_M)
+                if status == lib.SM_ERR_ARG:   # the library's word for a bad mount pose
+                    raise ValueError(f"{where} sensor {k}: {blamed}: the mount must be finite")
+                if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
+                    check(status, f"{where} sensor {k}: {blamed}")
         except (KeyError, TypeError) as exc:
-            raise RigError(lib.SM_ERR_ARG, f"{where}: missing or bad field {exc}") from None
+            raise RigError(lib.SM_ERR_ARG, f"{where}: missing or bad field {exc}", own=True) from None
         except ValueError as exc:
             if isinstance(exc, RigError):
                 raise
-            raise RigError(lib.SM_ERR_ARG, str(exc)) from None
+            raise RigError(lib.SM_ERR_ARG, str(exc), own=True) from None
         tables = {k: v for k, v in data.items() if k in PROTOCOL_TABLES and isinstance(v, dict)}
         return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables)
 
@@ -135,9 +206,12 @@ class Rig:
         """``paper12``, a rig shipped with sonarbridge (``pioneer-p3dx``), or a TOML path."""
         if name == "paper12":
             return cls.paper12()
-        shipped = resources.files("sonarbridge") / "rigs" / f"{name}.toml"
-        if shipped.is_file():
+        shipped = rig_file(name)
+        if "/" not in name and shipped.is_file():
             return cls.from_dict(tomllib.loads(shipped.read_text()), where=name)
+        if not Path(name).exists() and Path(name).suffix != ".toml":
+            raise RigError(lib.SM_ERR_ARG, f"unknown rig {name!r}: give one of "
+                           f"{', '.join(shipped_rigs())} or the path of a RIG.toml", own=True)
         return cls.from_toml(name)
 
     @staticmethod
@@ -174,5 +248,18 @@ class Rig:
         """Raises RigError naming the first impossible sensor."""
         bad = ffi.new("int32_t *")
         status = lib.sm_rig_check(self.to_c(), resolution_m, bad)
-        if status < 0:
-            check(status, f"rig {self.name!r} sensor {bad[0]}" if bad[0] >= 0 else f"rig {self.name!r}")
+        if status >= 0:
+            return
+        where = f"rig {self.name!r} sensor {bad[0]}" if bad[0] >= 0 else f"rig {self.name!r}"
+        if bad[0] >= 0:
+            s = self.sensors[bad[0]]
+            if status == lib.SM_ERR_CONE_TOO_BIG:
+                cells = lib.sm_cone_cells_bound(s.cone_rad, s.z_max_m, resolution_m)
+                check(status, f"{where}: a {math.degrees(s.cone_rad):g} degree cone to "
+                              f"{s.z_max_m:g} m holds up to {cells} cells at {resolution_m:g} m, "
+                              f"more than SM_MAX_CONE_CELLS ({lib.SM_MAX_CONE_CELLS}): use a coarser "
+                              f"resolution or a shorter z_max_m", own=True)
+            _, blamed = sensor_fault(s, resolution_m)
+            if blamed:
+                where = f"{where}: {blamed}"
+        check(status, where)

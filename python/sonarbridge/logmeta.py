@@ -1,0 +1,146 @@
+"""What a frame log was mapped with: rig, map geometry, method and
+parameters, in a sidecar ``LOG.meta.json`` beside the log, so that
+``--replay LOG`` rebuilds the recorded map bit for bit with no flags.
+
+The log itself stays the bytes that came off the wire (any decoder reads
+it, and a log cut short is still a log); the sidecar is written atomically
+when recording starts. Importers that write logs call write_meta() too.
+Format: docs/protocol.md, "Log metadata".
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .mapio import write_atomically
+from .mapper import PARAMS, Mapper
+from .rig import Rig
+
+FORMAT = "sonarbridge-log-meta"
+VERSION = 1
+
+
+def meta_path(log_path: str | Path) -> Path:
+    """The sidecar of a log: ``LOG.meta.json`` beside it."""
+    p = Path(log_path)
+    return p.with_name(p.name + ".meta.json")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A map's geometry: cells of resolution_m, cols x rows, lower-left corner at origin."""
+
+    resolution_m: float
+    cols: int
+    rows: int
+    origin: tuple[float, float]
+
+    @property
+    def width_m(self) -> float:
+        return self.cols * self.resolution_m
+
+    @property
+    def height_m(self) -> float:
+        return self.rows * self.resolution_m
+
+
+@dataclass(frozen=True)
+class LogMeta:
+    """How a log's map is made. What a writer does not know stays None (an
+    importer may know the rig but not the map): the replay then takes the
+    command line's value or the default. ``params`` are mapper keywords
+    (empty: the library defaults); ``frames`` caps the frames applied (the
+    recording's ``--frames``), None for all."""
+
+    rig: Rig
+    method: str | None = None
+    params: dict[str, float] = field(default_factory=dict)
+    grid: Grid | None = None
+    protocol: str = "native"
+    frames: int | None = None
+    source: str = ""
+
+    def mapper(self) -> Mapper:
+        """A fresh mapper with exactly this geometry, rig and parameters."""
+        if self.grid is None or self.method is None:
+            raise ValueError("the log metadata has no map geometry or method")
+        g = self.grid
+        return Mapper(g.width_m, g.height_m, g.resolution_m, g.origin, self.rig,
+                      method=self.method, **self.params)
+
+    @classmethod
+    def of(cls, mapper: Mapper, protocol: str = "native", frames: int | None = None,
+           source: str = "") -> "LogMeta":
+        """Everything about a mapper, to the bit."""
+        rows, cols = mapper.shape
+        return cls(mapper.rig, mapper.method, exact_params(mapper),
+                   Grid(mapper.resolution, cols, rows, mapper.origin), protocol, frames, source)
+
+
+def _number(v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"parameter value {v!r} is not a number")
+    return v
+
+
+def exact_params(mapper: Mapper) -> dict[str, float]:
+    """The mapper's parameters as the float32 values it holds: Mapper.params
+    rounds them to 7 digits for people, which need not read back to the
+    same float32, and a replay must get the same bits."""
+    out: dict[str, float] = {}
+    for key, (sub, fld) in PARAMS.items():
+        c = mapper._c_params
+        out[key] = getattr(getattr(c, sub) if sub else c, fld)   # int fields stay int
+    return out
+
+
+def write_meta(log_path: str | Path, meta: LogMeta) -> Path:
+    """Writes the sidecar of ``log_path`` atomically; returns its path."""
+    rig = {"name": meta.rig.name, "sensor": [asdict(s) for s in meta.rig.sensors]}
+    g = meta.grid
+    grid = None if g is None else {"resolution_m": g.resolution_m, "cols": g.cols,
+                                   "rows": g.rows, "origin_m": list(g.origin)}
+    doc = {"format": FORMAT, "version": VERSION, "protocol": meta.protocol,
+           "source": meta.source, "method": meta.method, "params": meta.params,
+           "grid": grid, "frames": meta.frames, "rig": rig}
+    path = meta_path(log_path)
+    write_atomically({path: (json.dumps(doc, indent=1) + "\n").encode()})
+    return path
+
+
+def read_meta(log_path: str | Path) -> LogMeta | None:
+    """The sidecar of ``log_path``, None if there is none; ValueError with
+    the file named if it is unreadable or inconsistent."""
+    path = meta_path(log_path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"log metadata {path}: {exc}") from None
+    try:
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
+            raise ValueError(f"not {FORMAT} version {VERSION}")
+        grid = None
+        if doc.get("grid") is not None:
+            g = doc["grid"]
+            origin = tuple(float(v) for v in g["origin_m"])
+            grid = Grid(float(g["resolution_m"]), int(g["cols"]), int(g["rows"]),
+                        (origin[0], origin[1]))
+            if not (grid.resolution_m > 0 and grid.cols > 0 and grid.rows > 0 and
+                    all(math.isfinite(v) for v in grid.origin)):
+                raise ValueError("impossible grid")
+        method = doc.get("method")
+        frames = doc.get("frames")
+        return LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"),
+                       None if method is None else str(method),
+                       {str(k): _number(v) for k, v in (doc.get("params") or {}).items()},
+                       grid, str(doc.get("protocol", "native")),
+                       None if frames is None else int(frames), str(doc.get("source", "")))
+    except (KeyError, TypeError, IndexError, AttributeError) as exc:
+        raise ValueError(f"log metadata {path}: missing or bad field {exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"log metadata {path}: {exc}") from None
