@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--baud", "-b", type=_positive_int, default=None,
                      help=f"[default $SONARBRIDGE_BAUD or {DEFAULT_BAUD}]")
     src.add_argument("--protocol", choices=list(PROTOCOLS),
-                     help=f"native frames, a Pioneer (arcos) or an ArduPilot/PX4 vehicle (mavlink) "
+                     help=f"native, arcos (a Pioneer) or mavlink (ArduPilot, PX4) "
                           f"[default: a replayed log's, else {DEFAULT_PROTOCOL}]")
     src.add_argument("--reconnect", action="store_true",
                      help="if the port vanishes, save the map and retry with backoff (else exit 2)")

@@ -48,7 +48,7 @@ class Sensor:
 _TOML_KEYS = {f.name for f in fields(Sensor)}
 _DEGREE_KEYS = {"yaw_deg": "yaw_rad", "cone_deg": "cone_rad",
                 "sigma_phi_deg": "sigma_phi_rad"}
-_TOP_KEYS = {"name", "defaults", "sensor", "ring"}
+_TOP_KEYS = {"name", "defaults", "sensor", "ring", *PROTOCOL_TABLES}
 _RING_KEYS = {"count", "radius_m", "first_yaw_deg"}
 _REFERENCE = Sensor(0.25, 0.0, 0.0)   # paper12's sensor 0: what a field is reset to for blame
 

@@ -225,7 +225,7 @@ def test_help_shows_every_default(tmp_path):
 @pytest.mark.parametrize("text,needle", [
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_deg = 200\n",
      "r.toml sensor 0: cone_deg = 200: cone angle must be in (0, pi]"),
-    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\np_max = 1.5\n", "sensor 0: p_max = 1.5: p_hit model"),
+    ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\np_max = 1.5\n", "sensor 0: p_max = 1.5: sensor model needs p_max in (0, 1]"),
     ("[[sensor]]\nx_m = inf\ny_m = 0\nyaw_deg = 0\n", "sensor 0: x_m = inf"),
     ("[defaults]\nz_min_m = 4\nz_max_m = 6\ncone_deg = 0\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n",
      "sensor 0: cone_deg = 0: cone angle"),
@@ -248,7 +248,7 @@ def test_rig_errors_name_the_field(tmp_path, sim_log, text, needle):
 def test_unknown_rig_names_the_known_ones(tmp_path, sim_log):
     res = cli("--replay", str(sim_log), "--rig", "nope", cwd=tmp_path)
     assert res.returncode == 1
-    assert "unknown rig 'nope': give one of paper12, pioneer-p3dx" in one_line(res)
+    assert "unknown rig 'nope': give one of paper12, pioneer-p3at, pioneer-p3dx, robond8" in one_line(res)
 
 
 def test_binary_rig_file_is_named(tmp_path, sim_log):
@@ -269,7 +269,7 @@ def test_world_errors(tmp_path):
     res = cli("--simulate", "--world", "c.yaml", cwd=tmp_path)
     assert res.returncode == 1 and "c.pgm: corrupt PGM header" in one_line(res)
     res = cli("--simulate", "--world", "atlantis", cwd=tmp_path)
-    assert res.returncode == 1 and "shipped worlds: doorway, office" in one_line(res)
+    assert res.returncode == 1 and "shipped worlds: doorway, eval_corridor" in one_line(res)
 
 
 def test_a_pgm_world_with_its_yaml_beside_it(tmp_path):
