@@ -261,6 +261,10 @@ def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> Se
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "calibrate":
+        from . import calibrate
+        return calibrate.main(argv[1:])
     args = parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="sonarbridge: %(message)s")

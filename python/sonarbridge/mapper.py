@@ -158,6 +158,13 @@ class Mapper:
         the mapper sees it (``sm_cone_rasterize``): flat cell indices into
         the (rows, cols) grid, distances in metres and the rig's p_hit of
         each cell, nearest first. New arrays."""
+        cells, dist, _, p_hit = self.cone_geometry(pose, sensor)
+        return cells, dist, p_hit
+
+    def cone_geometry(self, pose: Sequence[float],
+                      sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """As cone_cells, with each cell's |bearing| off the beam axis
+        (radians) before p_hit: (cells, dist_m, bearing_rad, p_hit)."""
         self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
         if not 0 <= sensor < len(self.rig):
             raise IndexError(f"sensor {sensor} of a {len(self.rig)}-sensor rig")
@@ -170,6 +177,7 @@ class Mapper:
                                         ffi.addressof(self._c_rig.sensor, sensor), sp, cone_ws))
         return (np.frombuffer(ffi.buffer(cone_ws.cell, 4 * n), np.int32).copy(),
                 np.frombuffer(ffi.buffer(cone_ws.dist_m, 4 * n), np.float32).copy(),
+                np.frombuffer(ffi.buffer(cone_ws.bearing_rad, 4 * n), np.float32).copy(),
                 np.frombuffer(ffi.buffer(cone_ws.p_hit, 4 * n), np.float32).copy())
 
     def logits(self) -> np.ndarray:

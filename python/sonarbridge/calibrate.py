@@ -1,0 +1,583 @@
+"""python -m sonarbridge calibrate LOG --rig RIG.toml -o CALIBRATED.toml
+
+Fits the sensor model to a recorded native log by maximum held-out
+likelihood (docs/calibration.md): each sensor's p_hit lobe (p_max,
+sigma_phi), its failure probabilities (p_miss, p_random) and the range
+noise sigma_m of the forward model. Alternates a map step -- K maps, each
+built by the forward-model mapper from the log without one fold of
+frames -- with a parameter step that maximises the likelihood of every
+held-out reading on the map that did not see it: closed-form EM for the
+failure probabilities, golden-section search for the rest. Stops when the
+held-out likelihood stops improving and writes a rig TOML that
+``Rig.from_toml`` and ``firmware_sim --rig`` read, with sigma_m in its
+``[model]`` table.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from .errors import SonarmapError
+from .mapper import Mapper
+from .protocol import Frame, NativeDecoder
+from .rig import Rig, Sensor
+
+FOLDS = 5                 # frame i is held out of map i % FOLDS
+MIN_READINGS = 150        # a sensor gets its own fit with this many readings ...
+MIN_ECHOES = 50           # ... of which this many echoes; the others are pooled
+FAILURE_FLOOR = 1e-4      # p_miss, p_random never 0: one odd reading must not be impossible
+BOUNDS = {"p_max": (0.05, 1.0), "sigma_phi_rad": (0.02, 2.0), "sigma_m": (0.005, 0.5)}
+LOG_SCALE = {"sigma_phi_rad", "sigma_m"}   # searched in log space
+TOL = {"p_max": 0.003, "sigma_phi_rad": 0.005, "sigma_m": 0.005}  # final bracket (log: relative)
+MAX_ITER = 8
+MIN_GAIN = 1e-3           # nats per reading: less, and the iteration stops
+_HAS_FAILURES = {"p_miss", "p_random"} <= {f.name for f in fields(Sensor)}
+
+
+class CalibrationError(ValueError):
+    """A log or rig calibration cannot use; the message is for the user."""
+
+
+@dataclass(frozen=True)
+class SensorFit:
+    """One sensor's fitted model; ``pool``: the sensors whose readings fitted it."""
+
+    p_max: float
+    sigma_phi_rad: float
+    p_miss: float
+    p_random: float
+    readings: int
+    echoes: int
+    pool: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Model:
+    """The parameters calibration fits: one SensorFit per rig sensor and the
+    forward model's range noise (a mapper parameter, ``sigma_m``)."""
+
+    sensors: tuple[SensorFit, ...]
+    sigma_m: float
+
+    def rig(self, rig: Rig) -> Rig:
+        """``rig`` with the fitted p_hit lobes and, where sm_sensor has them,
+        failure probabilities: the rig the map step maps with."""
+        out = []
+        for s, f in zip(rig.sensors, self.sensors):
+            extra = {"p_miss": f.p_miss, "p_random": f.p_random} if _HAS_FAILURES else {}
+            out.append(replace(s, p_max=f.p_max, sigma_phi_rad=f.sigma_phi_rad, **extra))
+        return Rig(tuple(out), rig.name)
+
+
+# ---- the log ---------------------------------------------------------------
+
+def load_frames(path: Path, rig: Rig) -> list[Frame]:
+    """Every valid frame of a native log with a pose; CalibrationError if the
+    file is unreadable, holds no frame, or its sensor count is not the rig's."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise CalibrationError(f"log {path}: {exc.strerror or exc}") from None
+    dec = NativeDecoder()
+    frames = [f for f in dec.feed(data) if f.pose_valid]
+    if not frames:
+        raise CalibrationError(f"log {path}: no valid native frame with a pose in {len(data)} bytes")
+    counts = {len(f.range_mm) for f in frames}
+    if counts != {len(rig)}:
+        raise CalibrationError(f"log {path}: frames carry {sorted(counts)} ranges, "
+                               f"rig {rig.name!r} has {len(rig)} sensors")
+    return frames
+
+
+def map_extent(frames: Sequence[Frame], rig: Rig, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
+    """(width_m, height_m, origin) of a grid holding every cone of the log."""
+    xy = np.array([f.pose[:2] for f in frames])
+    reach = max(math.hypot(s.x_m, s.y_m) + s.z_max_m for s in rig.sensors) + 2 * resolution_m
+    lo = np.floor((xy.min(axis=0) - reach) / resolution_m) * resolution_m
+    hi = np.ceil((xy.max(axis=0) + reach) / resolution_m) * resolution_m
+    return float(hi[0] - lo[0]), float(hi[1] - lo[1]), (float(lo[0]), float(lo[1]))
+
+
+# ---- the readings and their cones --------------------------------------------
+
+@dataclass
+class Readings:
+    """Readings with their cones as flat arrays, nearest cell first in each
+    segment: reading j owns elements start[j] .. start[j] + length[j] - 1."""
+
+    sensor: np.ndarray        # (R,) rig index
+    fold: np.ndarray          # (R,) map that did not see it
+    z_m: np.ndarray           # (R,) range, raised to z_min; inf for no echo
+    span_m: np.ndarray        # (R,) z_max - z_min of its sensor
+    start: np.ndarray         # (R,) first element
+    seg: np.ndarray           # (E,) reading of each element
+    cell: np.ndarray          # (E,) flat grid index
+    dist_m: np.ndarray        # (E,)
+    bearing_rad: np.ndarray   # (E,)
+    falloff_per_m: np.ndarray  # (E,) the rig's range falloff of p_hit (not fitted)
+
+    @property
+    def echo(self) -> np.ndarray:
+        return np.isfinite(self.z_m)
+
+    def __len__(self) -> int:
+        return self.z_m.size
+
+    def truncated(self, occupancy: np.ndarray, beyond_m: float) -> tuple["Readings", np.ndarray]:
+        """The readings with each echo's cone cut beyond z + beyond_m, and
+        their occupancy: cells past an echo change neither its likelihood
+        nor any nearer cell's survival."""
+        z = self.z_m[self.seg]
+        keep = ~np.isfinite(z) | (self.dist_m <= z + beyond_m)
+        keep[self.start] = True                     # no empty segment
+        length = np.add.reduceat(keep.astype(np.int64), self.start)
+        start = np.concatenate(([0], np.cumsum(length)[:-1])).astype(np.int64)
+        return Readings(self.sensor, self.fold, self.z_m, self.span_m, start, self.seg[keep],
+                        self.cell[keep], self.dist_m[keep], self.bearing_rad[keep],
+                        self.falloff_per_m[keep]), occupancy[keep]
+
+    def subset(self, keep: np.ndarray) -> "Readings":
+        idx = np.flatnonzero(keep)
+        length = np.diff(np.append(self.start, self.seg.size))[idx]
+        elems = np.concatenate([np.arange(s, s + n) for s, n in zip(self.start[idx], length)]) \
+            if idx.size else np.zeros(0, np.int64)
+        start = np.concatenate(([0], np.cumsum(length)[:-1])) if idx.size else np.zeros(0, np.int64)
+        return Readings(self.sensor[idx], self.fold[idx], self.z_m[idx], self.span_m[idx],
+                        start.astype(np.int64), np.repeat(np.arange(idx.size), length),
+                        self.cell[elems], self.dist_m[elems], self.bearing_rad[elems],
+                        self.falloff_per_m[elems])
+
+
+def gather_readings(frames: Sequence[Frame], rig: Rig, geometry: Mapper, folds: int) -> tuple[Readings, int]:
+    """Every reading of the log with its cone (from the mapper's own
+    rasteriser); readings whose cone misses the grid are dropped and counted."""
+    sensor, fold, z, span, cells, dist, bear, fall = [], [], [], [], [], [], [], []
+    dropped = 0
+    for i, frame in enumerate(tqdm(frames, desc="cones", unit="frame", leave=False, disable=None)):
+        for k, r in enumerate(frame.ranges_m):
+            s = rig.sensors[k]
+            c, d, b, _ = geometry.cone_geometry(frame.pose, k)
+            if c.size == 0:
+                dropped += 1
+                continue
+            sensor.append(k)
+            fold.append(i % folds)
+            z.append(math.inf if r >= s.z_max_m else max(r, s.z_min_m))
+            span.append(s.z_max_m - s.z_min_m)
+            cells.append(c), dist.append(d), bear.append(b)
+            fall.append(np.full(c.size, s.falloff_per_m))
+    length = np.array([c.size for c in cells], np.int64)
+    start = np.concatenate(([0], np.cumsum(length)[:-1])).astype(np.int64)
+    cat = (lambda xs, t: np.concatenate(xs).astype(t) if xs else np.zeros(0, t))
+    return Readings(np.array(sensor, np.int64), np.array(fold, np.int64), np.array(z, np.float64),
+                    np.array(span, np.float64), start, np.repeat(np.arange(length.size), length),
+                    cat(cells, np.int64), cat(dist, np.float64), cat(bear, np.float64),
+                    cat(fall, np.float64)), dropped
+
+
+# ---- the likelihood ----------------------------------------------------------
+
+def lobe_terms(rd: Readings, occupancy: np.ndarray, p_max: np.ndarray,
+               sigma_phi_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The part of the forward model that does not depend on the range
+    noise: log prod_j (1 - q_j) of each reading (its likelihood if no echo)
+    and, per element, log q_i + log prod_{j<i} (1 - q_j)."""
+    k = rd.sensor[rd.seg]
+    p = p_max[k] * np.exp(-0.5 * (rd.bearing_rad / sigma_phi_rad[k]) ** 2 - rd.falloff_per_m * rd.dist_m)
+    q = np.minimum(p * occupancy, 1.0 - 1e-12)
+    l1 = np.log1p(-q)
+    cs = np.cumsum(l1)
+    before = cs[rd.start] - l1[rd.start]           # sum of log(1-q) before each segment
+    ends = np.append(rd.start[1:], cs.size) - 1
+    with np.errstate(divide="ignore"):
+        return cs[ends] - before, np.log(q) + (cs - l1 - before[rd.seg])
+
+
+def echo_log_likelihood(rd: Readings, log_none: np.ndarray, log_qu: np.ndarray,
+                        sigma_m: float) -> np.ndarray:
+    """log P of every reading from lobe_terms: the no-echo term, or for an
+    echo log sum_i q_i g_i prod_{j<i} (1 - q_j) with g_i = N(z; d_i, sigma_m)."""
+    echo = rd.echo
+    if not echo.any():
+        return log_none
+    z = rd.z_m[rd.seg]
+    with np.errstate(invalid="ignore"):
+        term = log_qu - 0.5 * ((z - rd.dist_m) / sigma_m) ** 2 - math.log(sigma_m * math.sqrt(2 * math.pi))
+    term[~echo[rd.seg]] = -np.inf
+    top = np.maximum.reduceat(term, rd.start)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    total = np.add.reduceat(np.exp(term - safe[rd.seg]), rd.start)
+    with np.errstate(divide="ignore"):
+        return np.where(echo, safe + np.log(total), log_none)
+
+
+def base_log_likelihood(rd: Readings, occupancy: np.ndarray, p_max: np.ndarray,
+                        sigma_phi_rad: np.ndarray, sigma_m: float) -> np.ndarray:
+    """log P(z | cone) of the forward model (eqs. 9-12) for every reading,
+    float64, in logs however small P is. occupancy: r of each element;
+    p_max, sigma_phi_rad: per rig sensor."""
+    return echo_log_likelihood(rd, *lobe_terms(rd, occupancy, p_max, sigma_phi_rad), sigma_m)
+
+
+def mixture_terms(rd: Readings, p_miss: np.ndarray, p_random: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(log c, log w) of each reading under P' = c + w P: c = p_miss for a
+    no echo, p_random / (z_max - z_min) for an echo, w = 1 - p_miss - p_random."""
+    k = rd.sensor
+    log_c = np.where(rd.echo, np.log(p_random[k]) - np.log(rd.span_m), np.log(p_miss[k]))
+    return log_c, np.log1p(-(p_miss[k] + p_random[k]))
+
+
+def mixture_log_likelihood(rd: Readings, log_p: np.ndarray, p_miss: np.ndarray,
+                           p_random: np.ndarray) -> np.ndarray:
+    log_c, log_w = mixture_terms(rd, p_miss, p_random)
+    return np.logaddexp(log_c, log_w + log_p)
+
+
+def fit_failures(rd: Readings, log_p: np.ndarray, p_miss: float, p_random: float,
+                 iterations: int = 200) -> tuple[float, float]:
+    """EM for one pool's (p_miss, p_random) with the cone likelihoods fixed.
+    E step: the chance that a no echo is a miss, an echo a random reading;
+    M step: their means over all the pool's readings (closed form)."""
+    echo, n = rd.echo, len(rd)
+    log_span = np.log(rd.span_m)
+    for _ in range(iterations):
+        log_c = np.where(echo, math.log(p_random) - log_span, math.log(p_miss))
+        log_w = math.log1p(-(p_miss + p_random))
+        resp = np.exp(log_c - np.logaddexp(log_c, log_w + log_p))
+        new_miss = max(float(resp[~echo].sum()) / n, FAILURE_FLOOR)
+        new_random = max(float(resp[echo].sum()) / n, FAILURE_FLOOR)
+        done = abs(new_miss - p_miss) < 1e-7 and abs(new_random - p_random) < 1e-7
+        p_miss, p_random = new_miss, new_random
+        if done:
+            break
+    return p_miss, p_random
+
+
+def golden_max(f: Callable[[float], float], lo: float, hi: float, tol: float,
+               log_scale: bool) -> tuple[float, float]:
+    """Golden-section search for the maximum of f on [lo, hi] (in log space
+    if log_scale); returns (x, f(x)) of the best point evaluated."""
+    to = (math.log if log_scale else float)
+    back = (math.exp if log_scale else float)
+    a, b = to(lo), to(hi)
+    g = (math.sqrt(5) - 1) / 2
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(back(c)), f(back(d))
+    best = max((fc, c), (fd, d))
+    while b - a > tol:
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(back(c))
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(back(d))
+        best = max(best, (fc, c), (fd, d))
+    return back(best[1]), best[0]
+
+
+# ---- the two steps -----------------------------------------------------------
+
+def map_step(frames: Sequence[Frame], rig: Rig, model: Model, grid: dict, rd: Readings,
+             folds: int, epochs: int = 1, method: str = "fm") -> np.ndarray:
+    """Occupancy r of every element of rd, each on the map built from the
+    frames outside its reading's fold with the current model (`epochs`
+    passes over them)."""
+    cur = model.rig(rig)
+    logits = []
+    bar = tqdm(total=len(frames) * folds * epochs, desc="maps", unit="frame", leave=False, disable=None)
+    for f in range(folds):
+        m = Mapper(rig=cur, method=method, sigma_m=model.sigma_m, **grid)
+        for _ in range(epochs):
+            for i, frame in enumerate(frames):
+                if i % folds != f:
+                    m.update(frame.pose, frame.ranges_m)
+            bar.update(len(frames))
+        logits.append(np.asarray(m.logits(), np.float64).ravel())
+    bar.close()
+    a = np.stack(logits)[rd.fold[rd.seg], rd.cell]
+    return 1.0 / (1.0 + np.exp(-a))
+
+
+def pools(rd: Readings, n_sensors: int, min_readings: int, min_echoes: int) -> list[tuple[tuple[int, ...], np.ndarray]]:
+    """(sensors, readings mask) pairs: a sensor with min_readings readings and
+    min_echoes echoes is fitted alone; the others are fitted together, on
+    the whole rig's readings if even together they fall short."""
+    own, rest = [], []
+    for k in range(n_sensors):
+        mine = rd.sensor == k
+        enough = mine.sum() >= min_readings and (mine & rd.echo).sum() >= min_echoes
+        (own if enough else rest).append(k)
+    out = [((k,), rd.sensor == k) for k in own]
+    if rest:
+        mask = np.isin(rd.sensor, rest)
+        if mask.sum() < min_readings or (mask & rd.echo).sum() < min_echoes:
+            mask = np.ones(len(rd), bool)
+        out.append((tuple(rest), mask))
+    return out
+
+
+def nelder_mead(f: Callable[[np.ndarray], float], x0: np.ndarray, step: float,
+                tol: float, max_evals: int = 150) -> tuple[np.ndarray, float]:
+    """Maximises f from x0 by Nelder-Mead (reflect 1, expand 2, contract
+    1/2, shrink 1/2) until the simplex's values agree within tol."""
+    pts = [np.asarray(x0, float)] + [x0 + step * e for e in np.eye(len(x0))]
+    vals = [f(x) for x in pts]
+    evals = len(pts)
+    while evals < max_evals:
+        order = np.argsort(vals)[::-1]
+        pts, vals = [pts[i] for i in order], [vals[i] for i in order]
+        if vals[0] - vals[-1] < tol:
+            break
+        centre = np.mean(pts[:-1], axis=0)
+        xr = centre + (centre - pts[-1])
+        fr = f(xr)
+        evals += 1
+        if fr > vals[0]:
+            xe = centre + 2 * (centre - pts[-1])
+            fe = f(xe)
+            evals += 1
+            pts[-1], vals[-1] = (xe, fe) if fe > fr else (xr, fr)
+        elif fr > vals[-2]:
+            pts[-1], vals[-1] = xr, fr
+        else:
+            xc = centre + 0.5 * (pts[-1] - centre)
+            fc = f(xc)
+            evals += 1
+            if fc > vals[-1]:
+                pts[-1], vals[-1] = xc, fc
+            else:
+                pts = [pts[0]] + [pts[0] + 0.5 * (x - pts[0]) for x in pts[1:]]
+                vals = [vals[0]] + [f(x) for x in pts[1:]]
+                evals += len(pts) - 1
+    best = int(np.argmax(vals))
+    return pts[best], vals[best]
+
+
+def _to_unit(x: float, name: str) -> float:
+    """Bounded parameter -> unbounded search coordinate (logit of its place
+    in BOUNDS, in log space for LOG_SCALE names)."""
+    lo, hi = BOUNDS[name]
+    f = (math.log if name in LOG_SCALE else float)
+    t = min(max((f(x) - f(lo)) / (f(hi) - f(lo)), 1e-6), 1 - 1e-6)
+    return math.log(t / (1 - t))
+
+
+def _from_unit(u: float, name: str) -> float:
+    lo, hi = BOUNDS[name]
+    t = 1.0 / (1.0 + math.exp(-u))
+    if name in LOG_SCALE:
+        return math.exp(math.log(lo) + t * (math.log(hi) - math.log(lo)))
+    return lo + t * (hi - lo)
+
+
+def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model,
+                   groups: list[tuple[tuple[int, ...], np.ndarray]],
+                   sweeps: int = 2) -> Model:
+    """The model maximising the held-out likelihood on fixed maps: per pool
+    (p_max, sigma_phi) by Nelder-Mead (they trade off along a ridge) with
+    (p_miss, p_random) refitted by EM at each point, a profile likelihood;
+    then sigma_m over all readings by golden section; `sweeps` rounds."""
+    n = len(model.sensors)
+    p_max = np.array([s.p_max for s in model.sensors])
+    sig = np.array([s.sigma_phi_rad for s in model.sensors])
+    miss = np.array([s.p_miss for s in model.sensors])
+    rnd = np.array([s.p_random for s in model.sensors])
+    sigma_m = model.sigma_m
+    subsets = [(list(ks), rd.subset(mask), occupancy[np.isin(rd.seg, np.flatnonzero(mask))])
+               for ks, mask in groups]
+
+    def profile(sub: Readings, log_p: np.ndarray, k0: int) -> tuple[float, float, float]:
+        m, r = fit_failures(sub, log_p, float(miss[k0]), float(rnd[k0]))
+        return float(mixture_log_likelihood(sub, log_p, np.full(n, m), np.full(n, r)).sum()), m, r
+
+    def lobe(sub: Readings, occ: np.ndarray, pm: float, sp: float) -> tuple[np.ndarray, np.ndarray]:
+        return lobe_terms(sub, occ, np.full(n, pm), np.full(n, sp))
+
+    bar = tqdm(total=sweeps * (len(subsets) + 1), desc="parameters", unit="pool", leave=False, disable=None)
+    for _ in range(sweeps):
+        for ks, full, full_occ in subsets:
+            k0 = ks[0]
+            sub, occ = full.truncated(full_occ, 8 * sigma_m)
+
+            def score(u: np.ndarray) -> float:
+                pm, sp = _from_unit(u[0], "p_max"), _from_unit(u[1], "sigma_phi_rad")
+                return profile(sub, echo_log_likelihood(sub, *lobe(sub, occ, pm, sp), sigma_m), k0)[0]
+            u, _ = nelder_mead(score, np.array([_to_unit(p_max[k0], "p_max"),
+                                                _to_unit(sig[k0], "sigma_phi_rad")]), 0.5, 1e-3)
+            p_max[ks], sig[ks] = _from_unit(u[0], "p_max"), _from_unit(u[1], "sigma_phi_rad")
+            bar.update()
+        terms = [(ks, full, lobe(full, occ, p_max[ks[0]], sig[ks[0]])) for ks, full, occ in subsets]
+
+        def total(sm: float) -> float:
+            return sum(profile(full, echo_log_likelihood(full, *t, sm), ks[0])[0] for ks, full, t in terms)
+        sigma_m, _ = golden_max(total, *BOUNDS["sigma_m"], TOL["sigma_m"], True)
+        for ks, full, t in terms:
+            _, miss[ks], rnd[ks] = profile(full, echo_log_likelihood(full, *t, sigma_m), ks[0])
+        bar.update()
+    bar.close()
+    fits = []
+    for k in range(n):
+        used = next(tuple(int(j) for j in np.unique(rd.sensor[mask])) for g, mask in groups if k in g)
+        mine = rd.sensor == k
+        fits.append(SensorFit(float(p_max[k]), float(sig[k]), float(miss[k]), float(rnd[k]),
+                              int(mine.sum()), int((mine & rd.echo).sum()), used))
+    return Model(tuple(fits), float(sigma_m))
+
+
+def held_out_log_likelihood(rd: Readings, occupancy: np.ndarray, model: Model) -> float:
+    """Mean log P' per held-out reading under the model."""
+    p_max = np.array([s.p_max for s in model.sensors])
+    sig = np.array([s.sigma_phi_rad for s in model.sensors])
+    miss = np.array([s.p_miss for s in model.sensors])
+    rnd = np.array([s.p_random for s in model.sensors])
+    log_p = base_log_likelihood(rd, occupancy, p_max, sig, model.sigma_m)
+    return float(mixture_log_likelihood(rd, log_p, miss, rnd).mean())
+
+
+def initial_model(rig: Rig, sigma_m: float) -> Model:
+    """The rig's own p_hit (and failure terms where sm_sensor has them;
+    otherwise 0.05 and 0.02) as the starting point."""
+    return Model(tuple(SensorFit(s.p_max, s.sigma_phi_rad,
+                                 max(getattr(s, "p_miss", 0.05), 0.01),
+                                 max(getattr(s, "p_random", 0.02), 0.01), 0, 0, (k,))
+                       for k, s in enumerate(rig.sensors)), sigma_m)
+
+
+@dataclass(frozen=True)
+class Result:
+    model: Model
+    log_likelihood: float              # mean held-out log P' per reading of the model
+    history: tuple[float, ...]         # the same for each iteration's model
+    readings: int
+
+
+def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
+              folds: int = FOLDS, max_iter: int = MAX_ITER, min_gain: float = MIN_GAIN,
+              min_readings: int = MIN_READINGS, min_echoes: int = MIN_ECHOES,
+              sigma_m: float | None = None, grid: dict | None = None, epochs: int = 1,
+              report: Callable[[str], None] = print) -> Result:
+    """Alternates map and parameter steps from the rig's own model until the
+    held-out likelihood gains less than min_gain nats per reading; returns
+    the best model seen. grid: Mapper keywords (width, height, resolution,
+    origin); by default a grid around the log's poses."""
+    if folds < 2:
+        raise CalibrationError("--folds must be at least 2")
+    if len(frames) < folds:
+        raise CalibrationError(f"{len(frames)} frames: too few for {folds} folds")
+    if grid is None:
+        w, h, origin = map_extent(frames, rig, resolution_m)
+        grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
+    from .mapper import default_params
+    model = initial_model(rig, default_params("fm")["sigma_m"] if sigma_m is None else sigma_m)
+    rd, dropped = gather_readings(frames, rig, Mapper(rig=rig, **grid), folds)
+    if len(rd) == 0:
+        raise CalibrationError("no reading's cone falls on the grid")
+    if dropped:
+        report(f"calibrate: {dropped} readings left out: their cones miss the grid")
+    groups = pools(rd, len(rig), min_readings, min_echoes)
+    pooled = [g for g, mask in groups if not np.array_equal(mask, rd.sensor == g[0])]
+    report(f"calibrate: {len(frames)} frames, {len(rd)} readings ({int(rd.echo.sum())} echoes), "
+           f"{folds} folds; " + (f"sensors {list(pooled[0])} pooled (< {min_readings} readings or "
+                                 f"< {min_echoes} echoes each)" if pooled else "every sensor fitted alone"))
+    best: tuple[float, Model] | None = None
+    history: list[float] = []
+    for it in range(1, max_iter + 1):
+        occ = map_step(frames, rig, model, grid, rd, folds, epochs)
+        ll = held_out_log_likelihood(rd, occ, model)
+        history.append(ll)
+        report(f"iter {it}: held-out log-likelihood {ll:.4f} per reading " + describe(model))
+        if best is not None and ll < best[0] + min_gain:
+            if ll > best[0]:
+                best = (ll, model)
+            break
+        best = (ll, model)
+        model = parameter_step(rd, occ, model, groups)
+    assert best is not None
+    return Result(best[1], best[0], tuple(history), len(rd))
+
+
+def describe(model: Model) -> str:
+    def span(name: str) -> str:
+        v = [getattr(s, name) for s in model.sensors]
+        return f"{min(v):.3g}" if max(v) - min(v) < 5e-4 else f"{min(v):.3g}..{max(v):.3g}"
+    return (f"(sigma_m {model.sigma_m:.3g}, p_max {span('p_max')}, sigma_phi {span('sigma_phi_rad')}, "
+            f"p_miss {span('p_miss')}, p_random {span('p_random')})")
+
+
+# ---- the output ------------------------------------------------------------
+
+def rig_toml(rig: Rig, result: Result, source: str) -> str:
+    """A rig file with every sensor written out, the fitted fields replaced,
+    and sigma_m in [model]."""
+    model = result.model
+    num = (lambda v: f"{v:.10g}" if "e" not in f"{v:.10g}" else f"{v:.6f}")
+    lines = [f"# Calibrated by `python -m sonarbridge calibrate` from {source}:",
+             f"# {result.readings} readings, mean held-out log-likelihood {result.log_likelihood:.4f}"
+             " per reading (docs/calibration.md).",
+             f"name = \"{rig.name}-calibrated\"", "",
+             "# Forward-model mapper parameters fitted with the sensors (Mapper keywords).",
+             "[model]", f"sigma_m = {num(model.sigma_m)}", ""]
+    for k, (s, f) in enumerate(zip(rig.sensors, model.sensors)):
+        pool = "own fit" if f.pool == (k,) else "pooled with " + ",".join(map(str, f.pool))
+        lines += [f"[[sensor]]  # {k}: {f.readings} readings, {f.echoes} echoes, {pool}",
+                  f"x_m = {num(s.x_m)}", f"y_m = {num(s.y_m)}",
+                  f"yaw_deg = {num(math.degrees(s.yaw_rad))}", f"cone_deg = {num(math.degrees(s.cone_rad))}",
+                  f"z_min_m = {num(s.z_min_m)}", f"z_max_m = {num(s.z_max_m)}",
+                  f"p_max = {num(f.p_max)}", f"sigma_phi_rad = {num(f.sigma_phi_rad)}",
+                  f"falloff_per_m = {num(s.falloff_per_m)}",
+                  f"p_miss = {num(f.p_miss)}", f"p_random = {num(f.p_random)}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m sonarbridge calibrate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("log", metavar="LOG", help="a native log (firmware_sim --out, --record, import)")
+    ap.add_argument("--rig", required=True, help="paper12, pioneer-p3dx or RIG.toml: the log's sensors")
+    ap.add_argument("-o", "--out", required=True, metavar="CALIBRATED.toml")
+    ap.add_argument("--resolution", type=float, default=0.1, help="map cell size, metres")
+    ap.add_argument("--folds", type=int, default=FOLDS, help="frame i is held out of map i %% folds")
+    ap.add_argument("--max-iter", type=int, default=MAX_ITER)
+    ap.add_argument("--min-readings", type=int, default=MIN_READINGS,
+                    help="readings a sensor needs for its own fit (and --min-echoes echoes)")
+    ap.add_argument("--min-echoes", type=int, default=MIN_ECHOES)
+    ap.add_argument("--epochs", type=int, default=1, help="passes over the log per map")
+    ap.add_argument("--sigma-m", type=float, help="starting range noise [the mapper default]")
+    ap.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
+    return ap.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        rig = Rig.named(args.rig)
+        log = Path(args.log)
+        frames = load_frames(log, rig)
+        res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
+                        min_readings=args.min_readings, min_echoes=args.min_echoes,
+                        sigma_m=args.sigma_m, epochs=args.epochs, report=tqdm.write)
+        out = Path(args.out)
+        write_atomic(out, rig_toml(rig, res, log.name))
+        print(f"calibrate: held-out log-likelihood {res.log_likelihood:.4f} per reading "
+              f"{describe(res.model)}; wrote {out}", file=sys.stderr)
+        return 0
+    except (CalibrationError, SonarmapError, OSError, ValueError) as exc:
+        if args.traceback:
+            raise
+        print(f"sonarbridge calibrate: {exc}", file=sys.stderr)
+        return 1
