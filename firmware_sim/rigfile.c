@@ -1,13 +1,14 @@
 /* Rigs: "paper12", or a rig TOML in the subset sonarbridge reads
  * (Rig.from_toml): [defaults], [[sensor]] tables, or a [ring]; numbers
- * only; angles as *_deg or *_rad. */
+ * only; angles as *_deg or *_rad. A [model] table (mapper parameters,
+ * written by `sonarbridge calibrate`) is skipped: the simulator has its own. */
 #include <ctype.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fwsim.h"
 
-enum { SEC_TOP, SEC_DEFAULTS, SEC_SENSOR, SEC_RING };
+enum { SEC_TOP, SEC_DEFAULTS, SEC_SENSOR, SEC_RING, SEC_MODEL };
 
 /* Sets one field of a sensor from key = value; 0 if the key is unknown. */
 static int set_field(sm_sensor *s, const char *key, double v)
@@ -73,6 +74,9 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         }
         if (!strncmp(s, "[defaults]", 10)) { section = SEC_DEFAULTS; continue; }
         if (!strncmp(s, "[ring]", 6)) { section = SEC_RING; continue; }
+        if (!strncmp(s, "[model]", 7)) { section = SEC_MODEL; continue; }
+        if (section == SEC_MODEL && *s != '[')
+            continue;
         if (*s == '[') {
             snprintf(err, err_len, "rig %s:%d: unknown table %s", name, lineno, s);
             goto fail;

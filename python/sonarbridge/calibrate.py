@@ -240,13 +240,14 @@ def mixture_log_likelihood(rd: Readings, log_p: np.ndarray, p_miss: np.ndarray,
     return np.logaddexp(log_c, log_w + log_p)
 
 
-def fit_failures(rd: Readings, log_p: np.ndarray, p_miss: float, p_random: float,
-                 iterations: int = 200) -> tuple[float, float]:
-    """EM for one pool's (p_miss, p_random) with the cone likelihoods fixed.
-    E step: the chance that a no echo is a miss, an echo a random reading;
-    M step: their means over all the pool's readings (closed form)."""
-    echo, n = rd.echo, len(rd)
-    log_span = np.log(rd.span_m)
+def fit_failures(echo: np.ndarray, span_m: np.ndarray, log_p: np.ndarray, p_miss: float,
+                 p_random: float, iterations: int = 200) -> tuple[float, float]:
+    """EM for one pool's (p_miss, p_random) with the cone likelihoods log_p
+    of its readings fixed. E step: the chance that a no echo is a miss, an
+    echo a random reading; M step: their means over all the pool's
+    readings (closed form)."""
+    n = echo.size
+    log_span = np.log(span_m)
     for _ in range(iterations):
         log_c = np.where(echo, math.log(p_random) - log_span, math.log(p_miss))
         log_w = math.log1p(-(p_miss + p_random))
@@ -307,24 +308,6 @@ def map_step(frames: Sequence[Frame], rig: Rig, model: Model, grid: dict, rd: Re
     return 1.0 / (1.0 + np.exp(-a))
 
 
-def pools(rd: Readings, n_sensors: int, min_readings: int, min_echoes: int) -> list[tuple[tuple[int, ...], np.ndarray]]:
-    """(sensors, readings mask) pairs: a sensor with min_readings readings and
-    min_echoes echoes is fitted alone; the others are fitted together, on
-    the whole rig's readings if even together they fall short."""
-    own, rest = [], []
-    for k in range(n_sensors):
-        mine = rd.sensor == k
-        enough = mine.sum() >= min_readings and (mine & rd.echo).sum() >= min_echoes
-        (own if enough else rest).append(k)
-    out = [((k,), rd.sensor == k) for k in own]
-    if rest:
-        mask = np.isin(rd.sensor, rest)
-        if mask.sum() < min_readings or (mask & rd.echo).sum() < min_echoes:
-            mask = np.ones(len(rd), bool)
-        out.append((tuple(rest), mask))
-    return out
-
-
 def nelder_mead(f: Callable[[np.ndarray], float], x0: np.ndarray, step: float,
                 tol: float, max_evals: int = 150) -> tuple[np.ndarray, float]:
     """Maximises f from x0 by Nelder-Mead (reflect 1, expand 2, contract
@@ -379,57 +362,107 @@ def _from_unit(u: float, name: str) -> float:
     return lo + t * (hi - lo)
 
 
-def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model,
-                   groups: list[tuple[tuple[int, ...], np.ndarray]],
-                   sweeps: int = 2) -> Model:
-    """The model maximising the held-out likelihood on fixed maps: per pool
-    (p_max, sigma_phi) by Nelder-Mead (they trade off along a ridge) with
-    (p_miss, p_random) refitted by EM at each point, a profile likelihood;
-    then sigma_m over all readings by golden section; `sweeps` rounds."""
+@dataclass(frozen=True)
+class _Lobe:
+    """One fit: p_hit lobe, failure probabilities, log-likelihood of its readings."""
+
+    p_max: float
+    sigma_phi_rad: float
+    p_miss: float
+    p_random: float
+    log_likelihood: float
+
+
+def _score(rd: Readings, lobe: tuple[np.ndarray, np.ndarray], sigma_m: float, n: int,
+           p_miss: float, p_random: float) -> _Lobe:
+    """Total log-likelihood with (p_miss, p_random) refitted by EM: the
+    profile likelihood of the lobe and sigma_m."""
+    log_p = echo_log_likelihood(rd, *lobe, sigma_m)
+    m, r = fit_failures(rd.echo, rd.span_m, log_p, p_miss, p_random)
+    ll = float(mixture_log_likelihood(rd, log_p, np.full(n, m), np.full(n, r)).sum())
+    return _Lobe(math.nan, math.nan, m, r, ll)
+
+
+def _fit_lobe(rd: Readings, occ: np.ndarray, start: _Lobe, sigma_m: float, n: int) -> _Lobe:
+    """(p_max, sigma_phi) by Nelder-Mead on one set of readings -- they trade
+    off along a ridge, so one at a time would stall -- with the failure
+    probabilities refitted at each point."""
+    sub, sub_occ = rd.truncated(occ, 6 * sigma_m)
+
+    def at(u: np.ndarray) -> _Lobe:
+        pm, sp = _from_unit(u[0], "p_max"), _from_unit(u[1], "sigma_phi_rad")
+        fit = _score(sub, lobe_terms(sub, sub_occ, np.full(n, pm), np.full(n, sp)), sigma_m, n,
+                     start.p_miss, start.p_random)
+        return replace(fit, p_max=pm, sigma_phi_rad=sp)
+    u, _ = nelder_mead(lambda u: at(u).log_likelihood,
+                       np.array([_to_unit(start.p_max, "p_max"), _to_unit(start.sigma_phi_rad, "sigma_phi_rad")]),
+                       0.5, 0.01)
+    return at(u)
+
+
+def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model, min_readings: int,
+                   min_echoes: int, sweeps: int = 2) -> Model:
+    """The model maximising the held-out likelihood on fixed maps. Each
+    sweep fits one lobe and failure pair to all readings (the pool), then
+    to each sensor with min_readings readings and min_echoes echoes; a
+    sensor keeps its own fit if it beats the pool's on its readings by
+    more than BIC's price of its four parameters, 2 ln(readings). Then
+    sigma_m over all readings by golden section."""
     n = len(model.sensors)
-    p_max = np.array([s.p_max for s in model.sensors])
-    sig = np.array([s.sigma_phi_rad for s in model.sensors])
-    miss = np.array([s.p_miss for s in model.sensors])
-    rnd = np.array([s.p_random for s in model.sensors])
+    cur = [_Lobe(s.p_max, s.sigma_phi_rad, s.p_miss, s.p_random, math.nan) for s in model.sensors]
     sigma_m = model.sigma_m
-    subsets = [(list(ks), rd.subset(mask), occupancy[np.isin(rd.seg, np.flatnonzero(mask))])
-               for ks, mask in groups]
-
-    def profile(sub: Readings, log_p: np.ndarray, k0: int) -> tuple[float, float, float]:
-        m, r = fit_failures(sub, log_p, float(miss[k0]), float(rnd[k0]))
-        return float(mixture_log_likelihood(sub, log_p, np.full(n, m), np.full(n, r)).sum()), m, r
-
-    def lobe(sub: Readings, occ: np.ndarray, pm: float, sp: float) -> tuple[np.ndarray, np.ndarray]:
-        return lobe_terms(sub, occ, np.full(n, pm), np.full(n, sp))
-
-    bar = tqdm(total=sweeps * (len(subsets) + 1), desc="parameters", unit="pool", leave=False, disable=None)
+    own = [False] * n
+    subsets = {k: (rd.subset(rd.sensor == k), occupancy[np.isin(rd.seg, np.flatnonzero(rd.sensor == k))])
+               for k in range(n)}
+    eligible = [k for k in range(n) if len(subsets[k][0]) >= min_readings
+                and int(subsets[k][0].echo.sum()) >= min_echoes]
+    bar = tqdm(total=sweeps * (len(eligible) + 2), desc="parameters", unit="fit", leave=False, disable=None)
     for _ in range(sweeps):
-        for ks, full, full_occ in subsets:
-            k0 = ks[0]
-            sub, occ = full.truncated(full_occ, 8 * sigma_m)
-
-            def score(u: np.ndarray) -> float:
-                pm, sp = _from_unit(u[0], "p_max"), _from_unit(u[1], "sigma_phi_rad")
-                return profile(sub, echo_log_likelihood(sub, *lobe(sub, occ, pm, sp), sigma_m), k0)[0]
-            u, _ = nelder_mead(score, np.array([_to_unit(p_max[k0], "p_max"),
-                                                _to_unit(sig[k0], "sigma_phi_rad")]), 0.5, 1e-3)
-            p_max[ks], sig[ks] = _from_unit(u[0], "p_max"), _from_unit(u[1], "sigma_phi_rad")
+        pooled_start = next((c for c, o in zip(cur, own) if not o), cur[0])
+        pool = _fit_lobe(rd, occupancy, pooled_start, sigma_m, n)
+        bar.update()
+        for k in range(n):
+            own[k] = False
+            cur[k] = pool
+        for k in eligible:
+            sub, occ = subsets[k]
+            mine = _fit_lobe(sub, occ, pool, sigma_m, n)
+            # the pool's own parameters on this sensor's readings: no free parameter
+            t_sub, t_occ = sub.truncated(occ, 6 * sigma_m)
+            log_p = echo_log_likelihood(t_sub, *lobe_terms(t_sub, t_occ, np.full(n, pool.p_max),
+                                                           np.full(n, pool.sigma_phi_rad)), sigma_m)
+            theirs_ll = float(mixture_log_likelihood(t_sub, log_p, np.full(n, pool.p_miss),
+                                                     np.full(n, pool.p_random)).sum())
+            if mine.log_likelihood - theirs_ll > 2 * math.log(len(sub)):
+                own[k], cur[k] = True, mine
             bar.update()
-        terms = [(ks, full, lobe(full, occ, p_max[ks[0]], sig[ks[0]])) for ks, full, occ in subsets]
+        pm = np.array([c.p_max for c in cur])
+        sp = np.array([c.sigma_phi_rad for c in cur])
+        terms = lobe_terms(rd, occupancy, pm, sp)
+        miss = np.array([c.p_miss for c in cur])
+        rnd = np.array([c.p_random for c in cur])
 
         def total(sm: float) -> float:
-            return sum(profile(full, echo_log_likelihood(full, *t, sm), ks[0])[0] for ks, full, t in terms)
+            log_p = echo_log_likelihood(rd, *terms, sm)
+            return float(mixture_log_likelihood(rd, log_p, miss, rnd).sum())
         sigma_m, _ = golden_max(total, *BOUNDS["sigma_m"], TOL["sigma_m"], True)
-        for ks, full, t in terms:
-            _, miss[ks], rnd[ks] = profile(full, echo_log_likelihood(full, *t, sigma_m), ks[0])
+        # the failure pairs again, at the new sigma_m: the pool's jointly, the others alone
+        log_p = echo_log_likelihood(rd, *terms, sigma_m)
+        for ks in [[k for k in range(n) if not own[k]]] + [[k] for k in range(n) if own[k]]:
+            if ks:
+                keep = np.isin(rd.sensor, ks)
+                m, r = fit_failures(rd.echo[keep], rd.span_m[keep], log_p[keep],
+                                    cur[ks[0]].p_miss, cur[ks[0]].p_random)
+                for k in ks:
+                    cur[k] = replace(cur[k], p_miss=m, p_random=r)
         bar.update()
     bar.close()
     fits = []
     for k in range(n):
-        used = next(tuple(int(j) for j in np.unique(rd.sensor[mask])) for g, mask in groups if k in g)
         mine = rd.sensor == k
-        fits.append(SensorFit(float(p_max[k]), float(sig[k]), float(miss[k]), float(rnd[k]),
-                              int(mine.sum()), int((mine & rd.echo).sum()), used))
+        fits.append(SensorFit(cur[k].p_max, cur[k].sigma_phi_rad, cur[k].p_miss, cur[k].p_random,
+                              int(mine.sum()), int((mine & rd.echo).sum()),
+                              (k,) if own[k] else tuple(range(n))))
     return Model(tuple(fits), float(sigma_m))
 
 
@@ -483,26 +516,41 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         raise CalibrationError("no reading's cone falls on the grid")
     if dropped:
         report(f"calibrate: {dropped} readings left out: their cones miss the grid")
-    groups = pools(rd, len(rig), min_readings, min_echoes)
-    pooled = [g for g, mask in groups if not np.array_equal(mask, rd.sensor == g[0])]
     report(f"calibrate: {len(frames)} frames, {len(rd)} readings ({int(rd.echo.sum())} echoes), "
-           f"{folds} folds; " + (f"sensors {list(pooled[0])} pooled (< {min_readings} readings or "
-                                 f"< {min_echoes} echoes each)" if pooled else "every sensor fitted alone"))
+           f"{folds} folds")
     best: tuple[float, Model] | None = None
     history: list[float] = []
+    proposal = model
     for it in range(1, max_iter + 1):
-        occ = map_step(frames, rig, model, grid, rd, folds, epochs)
-        ll = held_out_log_likelihood(rd, occ, model)
+        # Backtracking: a proposal whose maps predict worse is pulled halfway back, twice at most.
+        for halving in range(3):
+            occ = map_step(frames, rig, proposal, grid, rd, folds, epochs)
+            ll = held_out_log_likelihood(rd, occ, proposal)
+            if best is None or ll >= best[0] + min_gain or halving == 2:
+                break
+            proposal = blend(best[1], proposal, 0.5)
         history.append(ll)
-        report(f"iter {it}: held-out log-likelihood {ll:.4f} per reading " + describe(model))
+        report(f"iter {it}: held-out log-likelihood {ll:.4f} per reading " + describe(proposal))
         if best is not None and ll < best[0] + min_gain:
             if ll > best[0]:
-                best = (ll, model)
+                best = (ll, proposal)
             break
-        best = (ll, model)
-        model = parameter_step(rd, occ, model, groups)
+        best = (ll, proposal)
+        proposal = parameter_step(rd, occ, proposal, min_readings, min_echoes)
     assert best is not None
-    return Result(best[1], best[0], tuple(history), len(rd))
+    counted = tuple(replace(f, readings=int((rd.sensor == k).sum()),
+                            echoes=int(((rd.sensor == k) & rd.echo).sum()))
+                    for k, f in enumerate(best[1].sensors))
+    return Result(replace(best[1], sensors=counted), best[0], tuple(history), len(rd))
+
+
+def blend(a: Model, b: Model, t: float) -> Model:
+    """(1 - t) a + t b, field by field; b's pools."""
+    mix = (lambda x, y: (1 - t) * x + t * y)
+    return Model(tuple(SensorFit(mix(p.p_max, q.p_max), mix(p.sigma_phi_rad, q.sigma_phi_rad),
+                                 mix(p.p_miss, q.p_miss), mix(p.p_random, q.p_random),
+                                 q.readings, q.echoes, q.pool) for p, q in zip(a.sensors, b.sensors)),
+                 mix(a.sigma_m, b.sigma_m))
 
 
 def describe(model: Model) -> str:
