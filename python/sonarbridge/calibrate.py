@@ -131,11 +131,11 @@ class Readings:
         return self.z_m.size
 
     def truncated(self, occupancy: np.ndarray, beyond_m: float) -> tuple["Readings", np.ndarray]:
-        """The readings with each echo's cone cut beyond z + beyond_m, and
-        their occupancy: cells past an echo change neither its likelihood
-        nor any nearer cell's survival."""
+        """The readings with each echo's cone cut beyond z + beyond_m and
+        without empty cells (r = 0), and their occupancy: neither changes
+        any likelihood (to exp(-beyond_m^2 / 2 sigma^2))."""
         z = self.z_m[self.seg]
-        keep = ~np.isfinite(z) | (self.dist_m <= z + beyond_m)
+        keep = (~np.isfinite(z) | (self.dist_m <= z + beyond_m)) & (occupancy > 0)
         keep[self.start] = True                     # no empty segment
         length = np.add.reduceat(keep.astype(np.int64), self.start)
         start = np.concatenate(([0], np.cumsum(length)[:-1])).astype(np.int64)
@@ -184,36 +184,53 @@ def gather_readings(frames: Sequence[Frame], rig: Rig, geometry: Mapper, folds: 
 
 # ---- the likelihood ----------------------------------------------------------
 
-def lobe_terms(rd: Readings, occupancy: np.ndarray, p_max: np.ndarray,
-               sigma_phi_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lobe_terms(rd: Readings, occupancy: np.ndarray, p_max: np.ndarray | float,
+               sigma_phi_rad: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """The part of the forward model that does not depend on the range
     noise: log prod_j (1 - q_j) of each reading (its likelihood if no echo)
-    and, per element, log q_i + log prod_{j<i} (1 - q_j)."""
-    k = rd.sensor[rd.seg]
-    p = p_max[k] * np.exp(-0.5 * (rd.bearing_rad / sigma_phi_rad[k]) ** 2 - rd.falloff_per_m * rd.dist_m)
-    q = np.minimum(p * occupancy, 1.0 - 1e-12)
+    and, per element, log q_i + log prod_{j<i} (1 - q_j). p_max and
+    sigma_phi_rad: per rig sensor, or one number for every reading."""
+    if np.ndim(p_max) or np.ndim(sigma_phi_rad):
+        k = rd.sensor[rd.seg]
+        p_max, sigma_phi_rad = np.asarray(p_max)[k], np.asarray(sigma_phi_rad)[k]
+    x = rd.bearing_rad / sigma_phi_rad
+    q = (p_max * np.exp(-0.5 * x * x)) * occupancy
+    if rd.falloff_per_m.any():
+        q *= np.exp(-rd.falloff_per_m * rd.dist_m)
+    np.minimum(q, 1.0 - 1e-12, out=q)
     l1 = np.log1p(-q)
     cs = np.cumsum(l1)
     before = cs[rd.start] - l1[rd.start]           # sum of log(1-q) before each segment
     ends = np.append(rd.start[1:], cs.size) - 1
     with np.errstate(divide="ignore"):
-        return cs[ends] - before, np.log(q) + (cs - l1 - before[rd.seg])
+        log_qu = np.log(q)
+    log_qu += cs
+    log_qu -= l1
+    log_qu -= before[rd.seg]
+    return cs[ends] - before, log_qu
+
+
+def gauss_log(rd: Readings, sigma_m: float) -> np.ndarray:
+    """log N(z; d_i, sigma_m) of every element (NaN for a no echo's)."""
+    with np.errstate(invalid="ignore"):
+        u = (rd.z_m[rd.seg] - rd.dist_m) / sigma_m
+    return -0.5 * u * u - math.log(sigma_m * math.sqrt(2 * math.pi))
 
 
 def echo_log_likelihood(rd: Readings, log_none: np.ndarray, log_qu: np.ndarray,
-                        sigma_m: float) -> np.ndarray:
+                        sigma_m: float, log_g: np.ndarray | None = None) -> np.ndarray:
     """log P of every reading from lobe_terms: the no-echo term, or for an
-    echo log sum_i q_i g_i prod_{j<i} (1 - q_j) with g_i = N(z; d_i, sigma_m)."""
+    echo log sum_i q_i g_i prod_{j<i} (1 - q_j) with g_i = N(z; d_i, sigma_m)
+    (log_g: gauss_log(rd, sigma_m), if already at hand)."""
     echo = rd.echo
     if not echo.any():
         return log_none
-    z = rd.z_m[rd.seg]
-    with np.errstate(invalid="ignore"):
-        term = log_qu - 0.5 * ((z - rd.dist_m) / sigma_m) ** 2 - math.log(sigma_m * math.sqrt(2 * math.pi))
+    term = log_qu + (gauss_log(rd, sigma_m) if log_g is None else log_g)
     term[~echo[rd.seg]] = -np.inf
     top = np.maximum.reduceat(term, rd.start)
     safe = np.where(np.isfinite(top), top, 0.0)
-    total = np.add.reduceat(np.exp(term - safe[rd.seg]), rd.start)
+    term -= safe[rd.seg]
+    total = np.add.reduceat(np.exp(term), rd.start)
     with np.errstate(divide="ignore"):
         return np.where(echo, safe + np.log(total), log_none)
 
@@ -374,10 +391,10 @@ class _Lobe:
 
 
 def _score(rd: Readings, lobe: tuple[np.ndarray, np.ndarray], sigma_m: float, n: int,
-           p_miss: float, p_random: float) -> _Lobe:
+           p_miss: float, p_random: float, log_g: np.ndarray | None = None) -> _Lobe:
     """Total log-likelihood with (p_miss, p_random) refitted by EM: the
     profile likelihood of the lobe and sigma_m."""
-    log_p = echo_log_likelihood(rd, *lobe, sigma_m)
+    log_p = echo_log_likelihood(rd, *lobe, sigma_m, log_g)
     m, r = fit_failures(rd.echo, rd.span_m, log_p, p_miss, p_random)
     ll = float(mixture_log_likelihood(rd, log_p, np.full(n, m), np.full(n, r)).sum())
     return _Lobe(math.nan, math.nan, m, r, ll)
@@ -388,15 +405,16 @@ def _fit_lobe(rd: Readings, occ: np.ndarray, start: _Lobe, sigma_m: float, n: in
     off along a ridge, so one at a time would stall -- with the failure
     probabilities refitted at each point."""
     sub, sub_occ = rd.truncated(occ, 6 * sigma_m)
+    log_g = gauss_log(sub, sigma_m)
 
     def at(u: np.ndarray) -> _Lobe:
         pm, sp = _from_unit(u[0], "p_max"), _from_unit(u[1], "sigma_phi_rad")
-        fit = _score(sub, lobe_terms(sub, sub_occ, np.full(n, pm), np.full(n, sp)), sigma_m, n,
-                     start.p_miss, start.p_random)
+        fit = _score(sub, lobe_terms(sub, sub_occ, pm, sp), sigma_m, n, start.p_miss, start.p_random,
+                     log_g)
         return replace(fit, p_max=pm, sigma_phi_rad=sp)
-    u, _ = nelder_mead(lambda u: at(u).log_likelihood,
-                       np.array([_to_unit(start.p_max, "p_max"), _to_unit(start.sigma_phi_rad, "sigma_phi_rad")]),
-                       0.5, 0.01)
+    u = np.array([_to_unit(start.p_max, "p_max"), _to_unit(start.sigma_phi_rad, "sigma_phi_rad")])
+    for step in (0.5, 0.1):  # a restart from the first answer: a simplex can stall on a ridge
+        u, _ = nelder_mead(lambda u: at(u).log_likelihood, u, step, 1e-3)
     return at(u)
 
 
@@ -406,9 +424,10 @@ def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model, min_readin
     sweep fits one lobe and failure pair to all readings (the pool), then
     to each sensor with min_readings readings and min_echoes echoes; a
     sensor keeps its own fit if it beats the pool's on its readings by
-    more than BIC's price of its four parameters, 2 ln(readings). Then
-    sigma_m over all readings by golden section."""
+    more than BIC's price of its four parameters, 2 ln(readings).
+    sigma_m (all readings, golden section) before each sweep and after."""
     n = len(model.sensors)
+    rd, occupancy = rd.truncated(occupancy, math.inf)
     cur = [_Lobe(s.p_max, s.sigma_phi_rad, s.p_miss, s.p_random, math.nan) for s in model.sensors]
     sigma_m = model.sigma_m
     own = [False] * n
@@ -416,8 +435,31 @@ def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model, min_readin
                for k in range(n)}
     eligible = [k for k in range(n) if len(subsets[k][0]) >= min_readings
                 and int(subsets[k][0].echo.sum()) >= min_echoes]
-    bar = tqdm(total=sweeps * (len(eligible) + 2), desc="parameters", unit="fit", leave=False, disable=None)
+    def fit_sigma_and_failures() -> float:
+        """sigma_m by golden section over all readings, then the failure
+        pairs at it: the pool's jointly, each own-fit sensor's alone."""
+        terms = lobe_terms(rd, occupancy, np.array([c.p_max for c in cur]),
+                           np.array([c.sigma_phi_rad for c in cur]))
+        miss = np.array([c.p_miss for c in cur])
+        rnd = np.array([c.p_random for c in cur])
+        sm, _ = golden_max(lambda x: float(mixture_log_likelihood(
+            rd, echo_log_likelihood(rd, *terms, x), miss, rnd).sum()),
+            *BOUNDS["sigma_m"], TOL["sigma_m"], True)
+        log_p = echo_log_likelihood(rd, *terms, sm)
+        for ks in [[k for k in range(n) if not own[k]]] + [[k] for k in range(n) if own[k]]:
+            if ks:
+                keep = np.isin(rd.sensor, ks)
+                m, r = fit_failures(rd.echo[keep], rd.span_m[keep], log_p[keep],
+                                    cur[ks[0]].p_miss, cur[ks[0]].p_random)
+                for k in ks:
+                    cur[k] = replace(cur[k], p_miss=m, p_random=r)
+        bar.update()
+        return sm
+
+    bar = tqdm(total=sweeps * (len(eligible) + 2) + 1, desc="parameters", unit="fit", leave=False,
+               disable=None)
     for _ in range(sweeps):
+        sigma_m = fit_sigma_and_failures()   # first: the lobe's fit leans on sigma_m
         pooled_start = next((c for c, o in zip(cur, own) if not o), cur[0])
         pool = _fit_lobe(rd, occupancy, pooled_start, sigma_m, n)
         bar.update()
@@ -429,33 +471,14 @@ def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model, min_readin
             mine = _fit_lobe(sub, occ, pool, sigma_m, n)
             # the pool's own parameters on this sensor's readings: no free parameter
             t_sub, t_occ = sub.truncated(occ, 6 * sigma_m)
-            log_p = echo_log_likelihood(t_sub, *lobe_terms(t_sub, t_occ, np.full(n, pool.p_max),
-                                                           np.full(n, pool.sigma_phi_rad)), sigma_m)
+            log_p = echo_log_likelihood(t_sub, *lobe_terms(t_sub, t_occ, pool.p_max, pool.sigma_phi_rad),
+                                        sigma_m)
             theirs_ll = float(mixture_log_likelihood(t_sub, log_p, np.full(n, pool.p_miss),
                                                      np.full(n, pool.p_random)).sum())
             if mine.log_likelihood - theirs_ll > 2 * math.log(len(sub)):
                 own[k], cur[k] = True, mine
             bar.update()
-        pm = np.array([c.p_max for c in cur])
-        sp = np.array([c.sigma_phi_rad for c in cur])
-        terms = lobe_terms(rd, occupancy, pm, sp)
-        miss = np.array([c.p_miss for c in cur])
-        rnd = np.array([c.p_random for c in cur])
-
-        def total(sm: float) -> float:
-            log_p = echo_log_likelihood(rd, *terms, sm)
-            return float(mixture_log_likelihood(rd, log_p, miss, rnd).sum())
-        sigma_m, _ = golden_max(total, *BOUNDS["sigma_m"], TOL["sigma_m"], True)
-        # the failure pairs again, at the new sigma_m: the pool's jointly, the others alone
-        log_p = echo_log_likelihood(rd, *terms, sigma_m)
-        for ks in [[k for k in range(n) if not own[k]]] + [[k] for k in range(n) if own[k]]:
-            if ks:
-                keep = np.isin(rd.sensor, ks)
-                m, r = fit_failures(rd.echo[keep], rd.span_m[keep], log_p[keep],
-                                    cur[ks[0]].p_miss, cur[ks[0]].p_random)
-                for k in ks:
-                    cur[k] = replace(cur[k], p_miss=m, p_random=r)
-        bar.update()
+    sigma_m = fit_sigma_and_failures()
     bar.close()
     fits = []
     for k in range(n):
@@ -618,7 +641,8 @@ def main(argv: list[str] | None = None) -> int:
         frames = load_frames(log, rig)
         res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
                         min_readings=args.min_readings, min_echoes=args.min_echoes,
-                        sigma_m=args.sigma_m, epochs=args.epochs, report=tqdm.write)
+                        sigma_m=args.sigma_m, epochs=args.epochs,
+                        report=lambda line: tqdm.write(line, file=sys.stderr))
         out = Path(args.out)
         write_atomic(out, rig_toml(rig, res, log.name))
         print(f"calibrate: held-out log-likelihood {res.log_likelihood:.4f} per reading "

@@ -17,11 +17,12 @@ SONAR_CONDITIONS: dict[str, list[str]] = {
 
 
 def record(fwsim: str, world_yaml: Path, seed: int, condition: str, out: Path,
-           frames: int | None = None) -> Path:
+           frames: int | None = None, extra: Sequence[str] = ()) -> Path:
     """firmware_sim --fast --out LOG with the paper's settings (its defaults:
-    sigma 0.1 m, p_max 0.8, sigma_phi 0.5 rad) plus the condition's options."""
+    sigma 0.1 m, p_max 0.8, sigma_phi 0.5 rad) plus the condition's options
+    and any extra firmware_sim arguments."""
     cmd = [fwsim, "--world", str(world_yaml), "--out", str(out), "--fast", "--seed", str(seed),
-           *SONAR_CONDITIONS[condition]]
+           *SONAR_CONDITIONS[condition], *extra]
     if frames is not None:
         cmd += ["--frames", str(frames)]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)

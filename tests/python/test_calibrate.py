@@ -1,0 +1,222 @@
+"""Calibration from a log (sonarbridge.calibrate): firmware_sim logs with
+known sonar parameters in, the parameters back out.
+
+The simulator samples each reading from the forward model on the true
+world with its own p_max, sigma_phi and range noise, then drops it with
+--dropout (p_miss) or, of the rest, replaces it by a spike with
+--crosstalk, so p_random = (1 - dropout) * crosstalk. Its spikes are
+uniform below the true range, not over [z_min, z_max]: a small model
+error that the p_random tolerance allows for."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+import sonarbridge as sb
+from sonarbridge import calibrate as cb
+from sonarbridge.experiments.logs import decode, record
+from sonarbridge.experiments.truth import load_truth
+from sonarbridge.protocol import Frame
+from conftest import ROOT
+
+FWSIM = str(ROOT / "build" / "firmware_sim")
+WORLD = ROOT / "worlds" / "doorway.yaml"
+needs_failure_mixture = pytest.mark.skipif(
+    not cb._HAS_FAILURES, reason="the mapper and firmware_sim read p_miss/p_random once "
+                                 "sm_sensor has them (failure-mixture change)")
+
+# Two simulators, both unlike the rig's starting model (paper12: p_max 0.59,
+# sigma_phi 0.464 rad, the mapper's sigma_m 0.12 m).
+SIMS = {
+    "wide": dict(p_max=0.7, sigma_phi=0.35, sigma=0.08, dropout=0.10, crosstalk=0.05),
+    "narrow": dict(p_max=0.9, sigma_phi=0.25, sigma=0.05, dropout=0.05, crosstalk=0.02),
+}
+
+
+def sim_log(tmp_path, sim, frames=200, seed=1):
+    args = ["--p-max", sim["p_max"], "--sigma-phi", sim["sigma_phi"], "--sigma", sim["sigma"],
+            "--dropout", sim["dropout"], "--crosstalk", sim["crosstalk"]]
+    return record(FWSIM, WORLD, seed, "paper", tmp_path / "sim.log", frames=frames,
+                  extra=[str(a) for a in args])
+
+
+def world_readings(frames, rig):
+    """The readings on the world's own grid and the world's true occupancy
+    of each cone cell: the map step done perfectly."""
+    truth = load_truth(WORLD)
+    w, h = truth.size_m
+    grid = dict(width=w, height=h, resolution=truth.resolution_m, origin=truth.origin_m)
+    rd, dropped = cb.gather_readings(frames, rig, sb.Mapper(rig=rig, **grid), cb.FOLDS)
+    assert dropped == 0
+    return rd, truth.occupied.ravel().astype(np.float64)[rd.cell], grid
+
+
+def test_cone_likelihood_matches_the_c_core():
+    """The numpy float64 likelihood against sm_fm_cone_ratio (float32, in
+    logs) on random cones, echoes and no-echoes, down to P ~ 1e-93."""
+    rng = np.random.default_rng(7)
+    rig = sb.Rig.paper12()
+    n_cells = [5, 40, 300, 600]
+    z = [0.7, math.inf, 1.9, math.inf]
+    cells, dist, bear, logit = [], [], [], []
+    for n in n_cells:
+        dist.append(np.sort(rng.uniform(0.1, 3.0, n)))
+        bear.append(rng.uniform(0, math.pi / 4, n))
+        logit.append(rng.normal(1.5 if n == 600 else -1.0, 2.0, n).astype(np.float32))
+    length = np.array(n_cells)
+    start = np.concatenate(([0], np.cumsum(length)[:-1]))
+    rd = cb.Readings(np.zeros(4, np.int64), np.zeros(4, np.int64), np.array(z), np.full(4, 2.9),
+                     start, np.repeat(np.arange(4), length), np.arange(length.sum()),
+                     np.concatenate(dist), np.concatenate(bear), np.zeros(length.sum()))
+    a = np.concatenate(logit).astype(np.float64)
+    s = rig.sensors[0]
+    ours = cb.base_log_likelihood(rd, 1 / (1 + np.exp(-a)), np.array([s.p_max]),
+                                  np.array([s.sigma_phi_rad]), 0.1)
+    for j in range(4):
+        p_hit = s.p_max * np.exp(-0.5 * (bear[j] / s.sigma_phi_rad) ** 2)
+        theirs, _ = sb.cone_ratio(logit[j], p_hit, dist[j], z[j], 3.0, 0.1)
+        assert ours[j] == pytest.approx(theirs, rel=1e-4, abs=1e-4), j
+    assert ours[3] < -90 * math.log(10)   # a no echo through a confident wall: far below float32
+
+
+@pytest.mark.parametrize("name", SIMS)
+def test_parameter_step_recovers_the_simulator_on_the_true_map(tmp_path, name):
+    """With the map step done perfectly (the world itself), one parameter
+    step from paper12's model recovers the simulator's sonar. Tolerances
+    from 3 seeds each (measured: p_max 0.73-0.78 for 0.7 and 0.93-1.0 for
+    0.9, the weakest, as it trades off against sigma_phi along a ridge;
+    sigma_phi within 2 %; sigma_m 4 %; p_miss 0.007; p_random 0.009 with
+    the spike model's error), about three standard errors of 2400 readings
+    (binomial: 0.006 for p_miss 0.1) and no tighter than that."""
+    sim = SIMS[name]
+    rig = sb.Rig.paper12()
+    rd, occ, _ = world_readings(decode(sim_log(tmp_path, sim)), rig)
+    model = cb.parameter_step(rd, occ, cb.initial_model(rig, 0.12), cb.MIN_READINGS, cb.MIN_ECHOES)
+    assert model.sigma_m == pytest.approx(sim["sigma"], rel=0.10)
+    for k, f in enumerate(model.sensors):
+        assert f.pool == tuple(range(len(rig))), f"sensor {k} fitted alone on identical sensors"
+        assert f.p_max == pytest.approx(sim["p_max"], abs=0.12)
+        assert f.sigma_phi_rad == pytest.approx(sim["sigma_phi"], rel=0.10)
+        assert f.p_miss == pytest.approx(sim["dropout"], abs=0.02)
+        assert f.p_random == pytest.approx((1 - sim["dropout"]) * sim["crosstalk"], abs=0.015)
+
+
+def test_a_sensor_that_differs_gets_its_own_fit(tmp_path):
+    """Sensor 4 loses a further 30 % of its readings (a test rng turns them
+    into no-echoes): only it beats the pool by BIC's margin, and its p_miss
+    is 0.1 + 0.9 * 0.3 = 0.37 (+-0.05: 200 readings, standard error 0.034)."""
+    sim = SIMS["wide"]
+    rig = sb.Rig.paper12()
+    frames = decode(sim_log(tmp_path, sim))
+    rng = np.random.default_rng(3)
+    cut = []
+    for f in frames:
+        r = list(f.range_mm)
+        if rng.random() < 0.3:
+            r[4] = 0xFFFF
+        cut.append(Frame(f.seq, f.timestamp_us, f.x_mm, f.y_mm, f.theta_urad, f.flags, tuple(r)))
+    rd, occ, _ = world_readings(cut, rig)
+    model = cb.parameter_step(rd, occ, cb.initial_model(rig, 0.12), cb.MIN_READINGS, cb.MIN_ECHOES)
+    own = [k for k, f in enumerate(model.sensors) if f.pool == (k,)]
+    assert own == [4]
+    assert model.sensors[4].p_miss == pytest.approx(0.1 + 0.9 * 0.3, abs=0.05)
+    assert model.sensors[0].p_miss == pytest.approx(0.1, abs=0.02)
+
+
+@needs_failure_mixture
+def test_calibrate_from_a_log_end_to_end(tmp_path, capsys):
+    """The whole loop with the forward-model mapper as the map step, from
+    the command line: the held-out likelihood rises, the range noise and
+    the dropout rate come back (sigma_m within 25 %, p_miss within 0.03 per
+    sensor; measured 0.079 for 0.08 and 0.085-0.106 for 0.10), and the rig
+    file it writes is read by Rig.from_toml and firmware_sim. The lobe and
+    p_random are not checked here: on the mapper's maps (sparse walls, a
+    residual occupancy in free space) their held-out optimum is not the
+    simulator's; docs/calibration.md."""
+    sim = SIMS["wide"]
+    log = sim_log(tmp_path, sim, frames=150, seed=4)
+    out = tmp_path / "calibrated.toml"
+    assert cb.main([str(log), "--rig", "paper12", "-o", str(out), "--max-iter", "3"]) == 0
+    err = capsys.readouterr().err
+    lines = [l for l in err.splitlines() if l.startswith("iter ")]
+    ll = [float(l.split("log-likelihood ")[1].split()[0]) for l in lines]
+    assert len(ll) >= 2 and max(ll[1:]) > ll[0] + 0.05
+    data = tomllib.loads(out.read_text())
+    assert data["model"]["sigma_m"] == pytest.approx(sim["sigma"], rel=0.25)
+    for k, s in enumerate(data["sensor"]):
+        assert s["p_miss"] == pytest.approx(sim["dropout"], abs=0.03), k
+    rig = sb.Rig.from_toml(out)
+    assert [s.p_miss for s in rig.sensors] == pytest.approx([s["p_miss"] for s in data["sensor"]], rel=1e-6)
+    run = subprocess.run([FWSIM, "--world", str(WORLD), "--rig", str(out), "--out", str(tmp_path / "x.log"),
+                          "--fast", "--frames", "5"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
+def fitted_result(rig):
+    fits = tuple(cb.SensorFit(0.61 + 0.01 * k, 0.3 + 0.01 * k, 0.07 + 0.001 * k, 0.015, 100, 80,
+                              (k,) if k == 2 else tuple(range(len(rig)))) for k in range(len(rig)))
+    return cb.Result(cb.Model(fits, 0.0834), 0.123, (0.1, 0.123), 100 * len(rig))
+
+
+@pytest.mark.parametrize("rig_name", ["paper12", "pioneer-p3dx"])
+def test_rig_file_round_trip(tmp_path, rig_name):
+    """What calibrate writes reads back through Rig.from_toml with the fitted
+    fields and every other field of the rig unchanged; sigma_m in [model]."""
+    rig = sb.Rig.named(rig_name)
+    res = fitted_result(rig)
+    path = tmp_path / "out.toml"
+    path.write_text(cb.rig_toml(rig, res, "test.log"))
+    data = tomllib.loads(path.read_text())
+    assert data["model"] == {"sigma_m": 0.0834}
+    assert [s["p_miss"] for s in data["sensor"]] == pytest.approx([f.p_miss for f in res.model.sensors])
+    assert [s["p_random"] for s in data["sensor"]] == pytest.approx([f.p_random for f in res.model.sensors])
+    if not cb._HAS_FAILURES:
+        pytest.skip("Rig.from_toml reads p_miss/p_random once sm_sensor has them")
+    back = sb.Rig.from_toml(path)
+    assert len(back) == len(rig)
+    for s, b, f in zip(rig.sensors, back.sensors, res.model.sensors):
+        assert b.p_max == pytest.approx(f.p_max) and b.sigma_phi_rad == pytest.approx(f.sigma_phi_rad)
+        assert b.p_miss == pytest.approx(f.p_miss) and b.p_random == pytest.approx(f.p_random)
+        for field in ("x_m", "y_m", "yaw_rad", "cone_rad", "z_min_m", "z_max_m", "falloff_per_m"):
+            assert getattr(b, field) == pytest.approx(getattr(s, field), abs=1e-6), field
+
+
+@needs_failure_mixture
+def test_firmware_sim_reads_the_rig_file(tmp_path):
+    rig = sb.Rig.paper12()
+    path = tmp_path / "out.toml"
+    path.write_text(cb.rig_toml(rig, fitted_result(rig), "test.log"))
+    run = subprocess.run([FWSIM, "--world", str(WORLD), "--rig", str(path), "--out", str(tmp_path / "x.log"),
+                          "--fast", "--frames", "3"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+
+
+def bad_inputs(tmp_path):
+    garbled = tmp_path / "garbled.log"
+    garbled.write_bytes(np.random.default_rng(1).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    log12 = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
+    return {
+        "missing": ([str(tmp_path / "nope.log"), "--rig", "paper12"], "nope.log"),
+        "garbled": ([str(garbled), "--rig", "paper12"], "no valid native frame"),
+        "rig mismatch": ([str(log12), "--rig", "pioneer-p3dx"], "16 sensors"),
+        "bad rig": ([str(log12), "--rig", str(tmp_path / "none.toml")], "rig"),
+        "too few frames": ([str(log12), "--rig", "paper12", "--folds", "30"], "too few"),
+    }
+
+
+def test_bad_input_gives_one_line_and_exit_1(tmp_path):
+    """Through `python -m sonarbridge calibrate`: the dispatch and the
+    error contract (one line on stderr, exit 1, no traceback)."""
+    for what, (args, needle) in bad_inputs(tmp_path).items():
+        run = subprocess.run([sys.executable, "-m", "sonarbridge", "calibrate", *args,
+                              "-o", str(tmp_path / "o.toml")], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 1, (what, run.stderr)
+        lines = run.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in run.stderr, (what, run.stderr)
+        assert needle in lines[0], (what, lines[0])
+        assert not (tmp_path / "o.toml").exists()
