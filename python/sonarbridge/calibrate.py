@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import SonarmapError
-from .mapper import Mapper
+from .mapper import Mapper, default_params
 from .protocol import Frame, NativeDecoder
 from .rig import Rig, Sensor
 
@@ -532,7 +532,6 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     if grid is None:
         w, h, origin = map_extent(frames, rig, resolution_m)
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
-    from .mapper import default_params
     model = initial_model(rig, default_params("fm")["sigma_m"] if sigma_m is None else sigma_m)
     rd, dropped = gather_readings(frames, rig, Mapper(rig=rig, **grid), folds)
     if len(rd) == 0:
@@ -559,7 +558,8 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
                 best = (ll, proposal)
             break
         best = (ll, proposal)
-        proposal = parameter_step(rd, occ, proposal, min_readings, min_echoes)
+        if it < max_iter:
+            proposal = parameter_step(rd, occ, proposal, min_readings, min_echoes)
     assert best is not None
     counted = tuple(replace(f, readings=int((rd.sensor == k).sum()),
                             echoes=int(((rd.sensor == k) & rd.echo).sum()))
