@@ -96,6 +96,19 @@ def load_frames(path: Path, rig: Rig) -> list[Frame]:
     return frames
 
 
+def distinct(frames: Sequence[Frame]) -> list[Frame]:
+    """The frames without exact repeats of the one before (pose and every
+    range): a robot at rest sends the same reading again and again, which
+    is one piece of evidence, not many -- and a held-out copy of a mapped
+    reading would make the range noise look smaller than it is."""
+    out: list[Frame] = []
+    for f in frames:
+        if not out or (f.x_mm, f.y_mm, f.theta_urad, f.range_mm) != (
+                out[-1].x_mm, out[-1].y_mm, out[-1].theta_urad, out[-1].range_mm):
+            out.append(f)
+    return out
+
+
 def map_extent(frames: Sequence[Frame], rig: Rig, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
     """(width_m, height_m, origin) of a grid holding every cone of the log."""
     xy = np.array([f.pose[:2] for f in frames])
@@ -527,6 +540,8 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     origin); by default a grid around the log's poses."""
     if folds < 2:
         raise CalibrationError("--folds must be at least 2")
+    given = len(frames)
+    frames = distinct(frames)
     if len(frames) < folds:
         raise CalibrationError(f"{len(frames)} frames: too few for {folds} folds")
     if grid is None:
@@ -538,7 +553,8 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         raise CalibrationError("no reading's cone falls on the grid")
     if dropped:
         report(f"calibrate: {dropped} readings left out: their cones miss the grid")
-    report(f"calibrate: {len(frames)} frames, {len(rd)} readings ({int(rd.echo.sum())} echoes), "
+    repeats = f" ({given - len(frames)} exact repeats left out)" if given > len(frames) else ""
+    report(f"calibrate: {len(frames)} frames{repeats}, {len(rd)} readings ({int(rd.echo.sum())} echoes), "
            f"{folds} folds")
     best: tuple[float, Model] | None = None
     history: list[float] = []

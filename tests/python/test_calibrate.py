@@ -225,3 +225,11 @@ def test_bad_input_gives_one_line_and_exit_1(tmp_path):
         assert len(lines) == 1 and "Traceback" not in run.stderr, (what, run.stderr)
         assert needle in lines[0], (what, lines[0])
         assert not (tmp_path / "o.toml").exists()
+
+
+def test_exact_repeats_are_one_frame():
+    """A robot at rest repeating itself: one piece of evidence, not many."""
+    f = Frame(0, 0, 100, 200, 0, 1, (500, 600))
+    g = Frame(1, 100, 100, 200, 0, 1, (500, 600))     # same pose and ranges, later
+    h = Frame(2, 200, 100, 200, 0, 1, (500, 610))     # one range differs
+    assert [x.seq for x in cb.distinct([f, g, h, h, f])] == [0, 2, 0]
