@@ -35,7 +35,7 @@ MIN_ECHOES = 50           # ... of which this many echoes; the others are pooled
 FAILURE_FLOOR = 1e-4      # p_miss, p_random never 0: one odd reading must not be impossible
 BOUNDS = {"p_max": (0.05, 1.0), "sigma_phi_rad": (0.02, 2.0), "sigma_m": (0.005, 0.5)}
 LOG_SCALE = {"sigma_phi_rad", "sigma_m"}   # searched in log space
-TOL = {"p_max": 0.003, "sigma_phi_rad": 0.005, "sigma_m": 0.005}  # final bracket (log: relative)
+SIGMA_M_TOL = 0.005       # golden-section bracket on log sigma_m: 0.5 %
 MAX_ITER = 8
 MIN_GAIN = 1e-3           # nats per reading: less, and the iteration stops
 _HAS_FAILURES = {"p_miss", "p_random"} <= {f.name for f in fields(Sensor)}
@@ -457,7 +457,7 @@ def parameter_step(rd: Readings, occupancy: np.ndarray, model: Model, min_readin
         rnd = np.array([c.p_random for c in cur])
         sm, _ = golden_max(lambda x: float(mixture_log_likelihood(
             rd, echo_log_likelihood(rd, *terms, x), miss, rnd).sum()),
-            *BOUNDS["sigma_m"], TOL["sigma_m"], True)
+            *BOUNDS["sigma_m"], SIGMA_M_TOL, True)
         log_p = echo_log_likelihood(rd, *terms, sm)
         for ks in [[k for k in range(n) if not own[k]]] + [[k] for k in range(n) if own[k]]:
             if ks:
@@ -540,6 +540,8 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     origin); by default a grid around the log's poses."""
     if folds < 2:
         raise CalibrationError("--folds must be at least 2")
+    if max_iter < 1 or epochs < 1 or min_readings < 1 or min_echoes < 0:
+        raise CalibrationError("--max-iter, --epochs and --min-readings must be at least 1")
     given = len(frames)
     frames = distinct(frames)
     if len(frames) < folds:
@@ -669,3 +671,6 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"sonarbridge calibrate: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("sonarbridge calibrate: interrupted; nothing written", file=sys.stderr)
+        return 130

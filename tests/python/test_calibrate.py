@@ -211,6 +211,8 @@ def bad_inputs(tmp_path):
         "rig mismatch": ([str(log12), "--rig", "pioneer-p3dx"], "16 sensors"),
         "bad rig": ([str(log12), "--rig", str(tmp_path / "none.toml")], "rig"),
         "too few frames": ([str(log12), "--rig", "paper12", "--folds", "30"], "too few"),
+        "no iteration": ([str(log12), "--rig", "paper12", "--max-iter", "0"], "at least 1"),
+        "bad resolution": ([str(log12), "--rig", "paper12", "--resolution", "-1"], "resolution"),
     }
 
 
