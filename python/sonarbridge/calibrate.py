@@ -37,6 +37,7 @@ BOUNDS = {"p_max": (0.05, 1.0), "sigma_phi_rad": (0.02, 2.0), "sigma_m": (0.005,
 LOG_SCALE = {"sigma_phi_rad", "sigma_m"}   # searched in log space
 SIGMA_M_TOL = 0.005       # golden-section bracket on log sigma_m: 0.5 %
 MAX_ITER = 8
+MAX_CELLS = 8_000_000     # cone cells held for scoring (about 100 bytes each)
 MIN_GAIN = 1e-3           # nats per reading: less, and the iteration stops
 _HAS_FAILURES = {"p_miss", "p_random"} <= {f.name for f in fields(Sensor)}
 
@@ -168,12 +169,23 @@ class Readings:
                         self.falloff_per_m[elems])
 
 
-def gather_readings(frames: Sequence[Frame], rig: Rig, geometry: Mapper, folds: int) -> tuple[Readings, int]:
-    """Every reading of the log with its cone (from the mapper's own
-    rasteriser); readings whose cone misses the grid are dropped and counted."""
+def scored_frames(n_frames: int, folds: int, stride: int) -> list[int]:
+    """The frames whose readings are scored: every frame, or with stride s
+    one block of `folds` consecutive frames in s, so every fold keeps its
+    share (a plain every-s-th frame could fall into one fold)."""
+    return [i for i in range(n_frames) if (i // folds) % stride == 0]
+
+
+def gather_readings(frames: Sequence[Frame], rig: Rig, geometry: Mapper, folds: int,
+                    which: Sequence[int] | None = None) -> tuple[Readings, int]:
+    """The readings of frames `which` (default all) with their cones (from
+    the mapper's own rasteriser), frame i in fold i % folds; readings whose
+    cone misses the grid are dropped and counted."""
     sensor, fold, z, span, cells, dist, bear, fall = [], [], [], [], [], [], [], []
     dropped = 0
-    for i, frame in enumerate(tqdm(frames, desc="cones", unit="frame", leave=False, disable=None)):
+    for i in tqdm(range(len(frames)) if which is None else which, desc="cones", unit="frame",
+                  leave=False, disable=None):
+        frame = frames[i]
         for k, r in enumerate(frame.ranges_m):
             s = rig.sensors[k]
             c, d, b, _ = geometry.cone_geometry(frame.pose, k)
@@ -533,6 +545,7 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
               folds: int = FOLDS, max_iter: int = MAX_ITER, min_gain: float = MIN_GAIN,
               min_readings: int = MIN_READINGS, min_echoes: int = MIN_ECHOES,
               sigma_m: float | None = None, grid: dict | None = None, epochs: int = 1,
+              max_cells: int = MAX_CELLS,
               report: Callable[[str], None] = print) -> Result:
     """Alternates map and parameter steps from the rig's own model until the
     held-out likelihood gains less than min_gain nats per reading; returns
@@ -550,7 +563,14 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         w, h, origin = map_extent(frames, rig, resolution_m)
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
     model = initial_model(rig, default_params("fm")["sigma_m"] if sigma_m is None else sigma_m)
-    rd, dropped = gather_readings(frames, rig, Mapper(rig=rig, **grid), folds)
+    geometry = Mapper(rig=rig, **grid)
+    # Memory is ~100 bytes per cone cell scored: beyond max_cells, score a sample of the frames
+    # (every frame still goes into the maps).
+    per_frame = sum(geometry.cone_geometry(frames[0].pose, k)[0].size for k in range(len(rig)))
+    stride = max(1, math.ceil(len(frames) * per_frame / max(max_cells, 1)))
+    rd, dropped = gather_readings(frames, rig, geometry, folds, scored_frames(len(frames), folds, stride))
+    if stride > 1:
+        report(f"calibrate: scoring one block of {folds} frames in {stride} (--max-cells {max_cells})")
     if len(rd) == 0:
         raise CalibrationError("no reading's cone falls on the grid")
     if dropped:
@@ -646,6 +666,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                     help="readings a sensor needs for its own fit (and --min-echoes echoes)")
     ap.add_argument("--min-echoes", type=int, default=MIN_ECHOES)
     ap.add_argument("--epochs", type=int, default=1, help="passes over the log per map")
+    ap.add_argument("--max-cells", type=int, default=MAX_CELLS,
+                    help="cone cells scored at most (memory: ~100 bytes each); beyond, a sample of frames")
     ap.add_argument("--sigma-m", type=float, help="starting range noise [the mapper default]")
     ap.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
     return ap.parse_args(argv)
@@ -659,7 +681,7 @@ def main(argv: list[str] | None = None) -> int:
         frames = load_frames(log, rig)
         res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
                         min_readings=args.min_readings, min_echoes=args.min_echoes,
-                        sigma_m=args.sigma_m, epochs=args.epochs,
+                        sigma_m=args.sigma_m, epochs=args.epochs, max_cells=args.max_cells,
                         report=lambda line: tqdm.write(line, file=sys.stderr))
         out = Path(args.out)
         write_atomic(out, rig_toml(rig, res, log.name))

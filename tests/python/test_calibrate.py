@@ -235,3 +235,10 @@ def test_exact_repeats_are_one_frame():
     g = Frame(1, 100, 100, 200, 0, 1, (500, 600))     # same pose and ranges, later
     h = Frame(2, 200, 100, 200, 0, 1, (500, 610))     # one range differs
     assert [x.seq for x in cb.distinct([f, g, h, h, f])] == [0, 2, 0]
+
+
+def test_a_long_log_is_scored_on_a_sample_with_every_fold_in_it():
+    which = cb.scored_frames(100, 5, 4)
+    assert which[:7] == [0, 1, 2, 3, 4, 20, 21]
+    assert sorted({i % 5 for i in which}) == [0, 1, 2, 3, 4]
+    assert cb.scored_frames(7, 5, 1) == list(range(7))
