@@ -39,7 +39,8 @@ log = logging.getLogger("sonarbridge")
 
 # Subcommands beside the bridge, each a module with main(argv) -> exit code,
 # dispatched before the bridge's own options are parsed.
-TOOLS = {"show": "sonarbridge.show", "import": "sonarbridge.importers"}
+TOOLS = {"show": "sonarbridge.show", "import": "sonarbridge.importers",
+         "calibrate": "sonarbridge.calibrate"}
 
 DEFAULT_WORLD = "doorway"
 DEFAULT_RIG = "paper12"
@@ -106,8 +107,9 @@ class OneLineParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="sonarbridge", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="tools: sonarbridge show MAP.yaml [--log LOG] "
-                                        "(sonarbridge show --help)")
+                                 epilog="tools (each with --help): sonarbridge show MAP.yaml "
+                                        "[--log LOG]; sonarbridge import FORMAT ... -o LOG; "
+                                        "sonarbridge calibrate LOG --rig RIG.toml -o OUT.toml")
     src = ap.add_argument_group("source (one of)")
     one = src.add_mutually_exclusive_group()
     one.add_argument("--port", "-p", default=_env("SONARBRIDGE_PORT"),
@@ -229,7 +231,9 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     rig = Rig.named(args.rig) if args.rig else (
         recorded.rig if recorded else None if derive else Rig.paper12())
     method = args.method or (recorded.method if recorded else None) or DEFAULT_METHOD
-    params = recorded.params if recorded and recorded.method == method else {}
+    # A rig file's [model] (e.g. a calibrated sigma_m), then a recording's exact parameters.
+    params = {**(rig.model if rig is not None else {}),
+              **(recorded.params if recorded and recorded.method == method else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:

@@ -48,7 +48,7 @@ class Sensor:
 _TOML_KEYS = {f.name for f in fields(Sensor)}
 _DEGREE_KEYS = {"yaw_deg": "yaw_rad", "cone_deg": "cone_rad",
                 "sigma_phi_deg": "sigma_phi_rad"}
-_TOP_KEYS = {"name", "defaults", "sensor", "ring", *PROTOCOL_TABLES}
+_TOP_KEYS = {"name", "defaults", "sensor", "ring", "model", *PROTOCOL_TABLES}
 _RING_KEYS = {"count", "radius_m", "first_yaw_deg"}
 _REFERENCE = Sensor(0.25, 0.0, 0.0)   # paper12's sensor 0: what a field is reset to for blame
 
@@ -109,6 +109,22 @@ def _sensor_fields(table: dict[str, Any], where: str) -> dict[str, float]:
     return out
 
 
+MOUNT_MAX_M = 10.0   # sonarmap.h's SM_MOUNT_MAX_M
+
+
+def _model_table(table: Any, where: str) -> dict[str, float]:
+    """[model]: mapper keywords with numbers (checked by the mapper itself)."""
+    from .mapper import PARAMS   # mapper imports this module
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} [model]: must be a table")
+    for key, value in table.items():
+        if key not in PARAMS:
+            raise ValueError(f"{where} [model]: unknown key {key!r} (known: {', '.join(PARAMS)})")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{where} [model] {key}: {value!r} is not a number")
+    return {k: float(v) for k, v in table.items()}
+
+
 @dataclass(frozen=True)
 class Rig:
     """An ordered ring of sensors; range arrays follow this order."""
@@ -118,6 +134,10 @@ class Rig:
     # Protocol tables of the rig file ([arcos], [mavlink]): how a robot's
     # own messages name these sensors. Read by arcos.py and mavlink.py.
     protocols: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    # The rig file's [model] table: mapper keywords fitted with the sensors
+    # (sonarbridge calibrate writes sigma_m there); the CLI's mappers start
+    # from them.
+    model: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.sensors) <= MAX_SENSORS:
@@ -189,7 +209,8 @@ class Rig:
                 sensors.append(Sensor(**fields_k))
                 status, blamed = sensor_fault(sensors[-1], _FIELD_CHECK_RESOLUTION_M)
                 if status == lib.SM_ERR_ARG:   # the library's word for a bad mount pose
-                    raise ValueError(f"{where} sensor {k}: {blamed}: the mount must be finite")
+                    raise ValueError(f"{where} sensor {k}: {blamed}: the mount must be finite "
+                                     f"and within {MOUNT_MAX_M:g} m")
                 if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
                     check(status, f"{where} sensor {k}: {blamed}")
         except (KeyError, TypeError) as exc:
@@ -199,7 +220,8 @@ class Rig:
                 raise
             raise RigError(lib.SM_ERR_ARG, str(exc), own=True) from None
         tables = {k: v for k, v in data.items() if k in PROTOCOL_TABLES and isinstance(v, dict)}
-        return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables)
+        return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables,
+                   _model_table(data.get("model", {}), where))
 
     @classmethod
     def named(cls, name: str) -> "Rig":
@@ -225,7 +247,8 @@ class Rig:
 
     def with_sensors(self, **changes: float) -> "Rig":
         """The same rig with fields changed on every sensor."""
-        return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name, self.protocols)
+        return Rig(tuple(replace(s, **changes) for s in self.sensors), self.name, self.protocols,
+                   self.model)
 
     def to_toml(self, comment: str = "") -> str:
         """The rig as a TOML file that ``from_toml`` reads back exactly:
@@ -234,6 +257,8 @@ class Rig:
         lines = [*head, f"name = {json.dumps(self.name)}"]
         for s in self.sensors:
             lines += ["", "[[sensor]]"] + [f"{f.name} = {getattr(s, f.name)!r}" for f in fields(Sensor)]
+        if self.model:
+            lines += ["", "[model]"] + [f"{k} = {v!r}" for k, v in self.model.items()]
         return "\n".join(lines) + "\n"
 
     def to_c(self) -> Any:
