@@ -428,3 +428,25 @@ def test_a_bigger_map_of_a_world_keeps_the_world_s_origin(tmp_path):
     assert res.returncode == 0, res.stderr
     m = sb.load_map(tmp_path / "map.yaml")
     assert m.origin == world.origin and m.probability.shape == (200, 300)
+
+
+def test_a_rig_files_model_table_sets_the_mappers_parameters(tmp_path, sim_log):
+    """calibrate writes sigma_m in [model]: the bridge's mapper takes it (as
+    its recording says), and a rig without the table keeps the default."""
+    from sonarbridge.logmeta import read_meta
+    from sonarbridge.mapper import default_params
+    rig = sb.Rig.paper12()
+    plain, fitted = tmp_path / "plain.toml", tmp_path / "fitted.toml"
+    plain.write_text(rig.to_toml())
+    fitted.write_text(rig.to_toml() + "\n[model]\nsigma_m = 0.2\n")
+    for toml, want in ((plain, default_params("fm")["sigma_m"]), (fitted, 0.2)):
+        rec = tmp_path / f"{toml.stem}.log"
+        res = cli("--replay", str(sim_log), "--rig", str(toml), "--frames", "5",
+                  "--record", str(rec), "--out", str(tmp_path / f"{toml.stem}.pgm"), cwd=tmp_path)
+        assert res.returncode == 0, res.stderr
+        assert read_meta(rec).params["sigma_m"] == pytest.approx(want, rel=1e-6)
+    assert default_params("fm")["sigma_m"] != pytest.approx(0.2)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(rig.to_toml() + "\n[model]\nsigma = 0.2\n")
+    res = cli("--replay", str(sim_log), "--rig", str(bad), cwd=tmp_path)
+    assert res.returncode == 1 and "[model]: unknown key 'sigma'" in one_line(res)
