@@ -1,5 +1,6 @@
 /* The forward sensor model: likelihood of one reading given the cone's
  * logits, its exact O(N) gradient, and the gradient-ascent update. */
+#define SM_KERNELS_HERE   /* the -Os copy of the shared helpers */
 #include "sm_internal.h"
 
 

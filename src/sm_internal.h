@@ -13,6 +13,22 @@
 
 #define SM_PI_F 3.14159265358979323846f
 
+/* Helpers that several files call: inlined into their loops on a host;
+ * under -Os (a microcontroller, where flash is dear) one out-of-line copy
+ * serves every file instead of a local copy in each. It lives in fm.c, the
+ * hottest caller, where gcc still sees its body (and its registers: the
+ * update path's stack stays as it was). */
+#ifdef __OPTIMIZE_SIZE__
+#define SM_SHARED
+int sm_in_world(float v, float res_m);
+float sm_exp_neg(float x);
+#else
+#define SM_SHARED static inline
+#endif
+#if !defined(__OPTIMIZE_SIZE__) || defined(SM_KERNELS_HERE)
+#define SM_SHARED_BODIES 1
+#endif
+
 static inline int sm_finite(float v) { return isfinite(v) != 0; }
 
 static inline int sm_grid_ready(const sm_grid *g)
@@ -49,12 +65,14 @@ static inline int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out)
     return 1;
 }
 
+#ifdef SM_SHARED_BODIES
 /* |v| within the world range of a grid at res_m (SM_WORLD_MAX_CELLS), and
  * finite. */
-static inline int sm_in_world(float v, float res_m)
+SM_SHARED int sm_in_world(float v, float res_m)
 {
     return sm_finite(v) && fabsf(v) <= (float)SM_WORLD_MAX_CELLS * res_m;
 }
+#endif
 
 /* A resolution the library accepts. */
 static inline int sm_resolution_ok(float res_m)
@@ -86,7 +104,8 @@ static inline float sm_keep_if(int c, float v)
     return v;
 }
 
-static inline float sm_exp_neg(float x)
+#ifdef SM_SHARED_BODIES
+SM_SHARED float sm_exp_neg(float x)
 {
     /* Branch-free, so gcc can vectorise the loops that call it: round(x /
      * ln2) by the 1.5 * 2^23 trick (no float-to-int conversion, so no
@@ -109,6 +128,7 @@ static inline float sm_exp_neg(float x)
     p = p * r * r + r + 1.0f;
     return sm_keep_if(x >= -87.33654f, p * scale);
 }
+#endif
 
 /* log(x): Cephes' logf on the float's own exponent and mantissa for
  * normal positive x; anything else (0, subnormal, inf, NaN) goes to logf. */
