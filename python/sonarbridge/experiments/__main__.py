@@ -2,12 +2,15 @@
 
 Records logs with firmware_sim for each world x seed x sonar condition,
 tunes both methods on world A only (random search, same budget, whole-map
-MSE), freezes them, scores every method on every log and writes
-RESULTS.md, results.json and one Fig. 4-style PNG per world to --out.
+MSE over the sonar conditions; a real log, if given, picks among the best:
+objective.py), freezes them, scores every method on every log (and the real
+log) and writes RESULTS.md, results.json and one Fig. 4-style PNG per world
+to --out.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing
 import sys
@@ -19,10 +22,13 @@ from typing import Any
 import numpy as np
 
 from ..sources import find_firmware_sim
-from .configs import VARIANTS, Config, defaults, search_samples, variant
+from .configs import EVAL_WORLDS, VARIANTS, Config, defaults, search_samples, variant
 from .figure import write_figure
-from .jobs import HELD_OUT_EVERY, eval_job, tune_job
+from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
+from .metrics import FILTERS
+from .objective import FALLOFFS_PER_M, TOP_K, pick
+from .reallog import evaluate, load_real_log
 from .report import write_results
 from .truth import load_truth
 
@@ -41,6 +47,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--budget", type=int, default=24, help="random-search samples per method")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--params", help="tuned.json to use instead of tuning")
+    ap.add_argument("--eval-worlds", action="store_true",
+                    help=f"also score on {', '.join(EVAL_WORLDS.values())} (never used for tuning)")
+    ap.add_argument("--tune-real-log", metavar="DIR",
+                    help="a real RoboND log folder: picks among the best on A (objective.py), then scored")
+    ap.add_argument("--no-variants", action="store_true", help="skip the optimiser variants")
     ap.add_argument("--quick", action="store_true",
                     help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning or variants"
                          " (uses --params or <out>/tuned.json or the library defaults)")
@@ -50,22 +61,44 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
-def tune(pool: Any, logs: list[str], yaml_path: str, budget: int) -> tuple[dict[str, Config], dict[str, Any]]:
-    """Random search per method with one budget; returns the frozen
-    configs and a record of the search for the report."""
+def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
+         real: str | None) -> tuple[dict[str, Config], dict[str, Any]]:
+    """Random search per method with one budget (objective.py): `logs`
+    are world A's tuning logs per sonar condition, `real` a real log
+    folder or None. Returns the frozen configs and a record of the search."""
     best: dict[str, Config] = {}
     record_: dict[str, Any] = {}
+    flat = [(cond, log) for cond, ls in logs.items() for log in ls]
     for k, method in enumerate(("fm", "ism")):
         samples = search_samples(method, budget, seed=1000 + k)
-        mse = pool.map(tune_job, [(log, yaml_path, c.to_json()) for c in samples for log in logs])
-        per_sample = [{f: float(np.mean([m[f] for m in mse[i * len(logs):(i + 1) * len(logs)]]))
-                       for f in mse[0]} for i in range(len(samples))]
-        scored = [(min(d.values()), min(d, key=d.get), c) for d, c in zip(per_sample, samples)]
-        score, filt, cfg = min(scored, key=lambda t: t[0])
-        cfg.filt, cfg.label = filt, f"{method} (tuned on A)"
+        mse = pool.map(tune_job, [(log, yaml_path, c.to_json()) for c in samples for _, log in flat])
+        rows = []
+        for i, cfg in enumerate(samples):
+            runs = mse[i * len(flat):(i + 1) * len(flat)]
+            filt = min(FILTERS, key=lambda f: float(np.mean([m[f] for m in runs])))
+            per_cond = {c: float(np.mean([m[filt] for (cc, _), m in zip(flat, runs) if cc == c]))
+                        for c in logs}
+            rows.append({"mse": float(np.mean(list(per_cond.values()))), "per_condition": per_cond,
+                         "config": dataclasses.replace(cfg, filt=filt)})
+        top = sorted(range(len(rows)), key=lambda i: rows[i]["mse"])[:TOP_K]
+        chosen, candidates, default_real = top[0], [], None
+        if real:
+            scores = pool.map(real_job, [(real, rows[i]["config"].to_json(), {}) for i in [*top, 0]])
+            chosen = top[pick(scores[:-1])]
+            candidates = [{"sample": i, "mse_on_A": rows[i]["mse"], "real": r} for i, r in zip(top, scores)]
+            default_real = scores[-1]
+        cfg = dataclasses.replace(rows[chosen]["config"], label=f"{method} (tuned)")
         best[method] = cfg
-        record_[method] = {"best_mse": score, "default_mse": scored[0][0], "budget": budget,
+        record_[method] = {"best_mse": rows[chosen]["mse"], "default_mse": rows[0]["mse"],
+                           "per_condition": rows[chosen]["per_condition"],
+                           "default_per_condition": rows[0]["per_condition"], "budget": budget,
+                           "sample": chosen, "candidates": candidates, "default_real": default_real,
                            "config": cfg.to_json()}
+    if real:
+        scores = pool.map(real_job, [(real, best["fm"].to_json(), {"falloff_per_m": v}) for v in FALLOFFS_PER_M])
+        i = pick(scores)
+        record_["real_rig"] = {"falloff_per_m": FALLOFFS_PER_M[i], "tried": list(FALLOFFS_PER_M),
+                               "real": scores}
     return best, record_
 
 
@@ -99,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     out, worlds_dir = Path(args.out), Path(args.worlds)
     out.mkdir(parents=True, exist_ok=True)
     fwsim = find_firmware_sim()
-    yamls = {w: str(worlds_dir / f"{stem}.yaml") for w, stem in WORLDS.items()}
+    worlds = {**WORLDS, **(EVAL_WORLDS if args.eval_worlds else {})}
+    yamls = {w: str(worlds_dir / f"{stem}.yaml") for w, stem in worlds.items()}
     seeds = [1] if args.quick else list(range(1, args.seeds + 1))
     conditions = ["paper"] if args.quick else list(SONAR_CONDITIONS)
     frames = QUICK_FRAMES if args.quick else None
@@ -107,24 +141,33 @@ def main(argv: list[str] | None = None) -> int:
         def log_path(world: str, seed: int, cond: str) -> str:
             return str(record(fwsim, Path(yamls[world]), seed, cond,
                               Path(tmp) / f"{world}_{cond}_{seed}.log", frames))
-        logs = {(w, s, c): log_path(w, s, c) for w in WORLDS for s in seeds for c in conditions}
+        logs = {(w, s, c): log_path(w, s, c) for w in worlds for s in seeds for c in conditions}
         if args.quick or args.params:
             tuned, saved = load_tuned(Path(args.params) if args.params else out / "tuned.json")
             tuning, variant_cfgs = saved.get("tuning", {}), []
             variants_record = saved.get("variants", {})
         else:
-            tune_logs = [log_path(TUNE_WORLD, s, "paper") for s in TUNE_SEEDS]
-            tuned, tuning = tune(pool, tune_logs, yamls[TUNE_WORLD], args.budget)
-            variant_cfgs, variants_record = tune_variants(pool, tune_logs, yamls[TUNE_WORLD], tuned["fm"])
+            tune_logs = {c: [log_path(TUNE_WORLD, s, c) for s in TUNE_SEEDS] for c in SONAR_CONDITIONS}
+            tuned, tuning = tune(pool, tune_logs, yamls[TUNE_WORLD], args.budget, args.tune_real_log)
+            variant_cfgs, variants_record = [], {}
+            if not args.no_variants:
+                variant_cfgs, variants_record = tune_variants(
+                    pool, [log for ls in tune_logs.values() for log in ls], yamls[TUNE_WORLD], tuned["fm"])
             (out / "tuned.json").write_text(json.dumps(
                 {"tuning": tuning, "variants": variants_record}, indent=1) + "\n")
         configs = [tuned["fm"], tuned["ism"], *variant_cfgs]
-        scorer = Config("scorer", "fm", {"sigma_m": tuned["fm"].params.get("sigma_m", 0.1)},
-                        tuned["fm"].p_max, tuned["fm"].sigma_phi_rad)
+        # The held-out forward model: the tuned one's sensor model and sigma_m.
+        scorer = dataclasses.replace(tuned["fm"], label="scorer", filt="none",
+                                     params={"sigma_m": tuned["fm"].params.get("sigma_m", 0.1)})
         keys = [(w, s, c, cfg) for (w, s, c) in logs for cfg in configs]
         runs = pool.map(eval_job, [(logs[w, s, c], yamls[w], cfg.to_json(), scorer.to_json(),
                                     s == seeds[0] and c == "paper" and cfg in configs[:2])
                                    for (w, s, c, cfg) in keys])
+    real = None
+    if args.tune_real_log and not args.quick:
+        log = real_rig_log(load_real_log(args.tune_real_log, None), tuned["fm"],
+                           {"falloff_per_m": tuning.get("real_rig", {}).get("falloff_per_m", 0.0)})
+        real = evaluate(log, {m: tuned[m].params for m in ("fm", "ism")}, out)
     scores: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = {}
     maps: dict[str, dict[str, Any]] = {}
     for (w, s, c, cfg), r in zip(keys, runs):
@@ -132,16 +175,16 @@ def main(argv: list[str] | None = None) -> int:
             maps.setdefault(w, {})[cfg.method] = r.pop("probability")
             maps[w]["route"] = r.pop("route")
         scores.setdefault(c, {}).setdefault(w, {}).setdefault(cfg.label, []).append(r)
-    figures = {w: write_figure(out / f"fig4_{WORLDS[w]}.png", load_truth(yamls[w]), m["route"],
+    figures = {w: write_figure(out / f"fig4_{worlds[w]}.png", load_truth(yamls[w]), m["route"],
                                m["fm"], m["ism"]) for w, m in maps.items()}
     elapsed = time.monotonic() - t0
     (out / "results.json").write_text(json.dumps(
         {"scores": scores, "tuning": tuning, "variants": variants_record, "seeds": seeds,
-         "held_out_every": HELD_OUT_EVERY, "elapsed_s": elapsed,
+         "held_out_every": HELD_OUT_EVERY, "elapsed_s": elapsed, "real": real,
          "configs": [c.to_json() for c in configs]}, indent=1) + "\n")
     if not args.quick:
         write_results(out / "RESULTS.md", scores, tuning, variants_record, configs, seeds,
-                      figures, elapsed, " ".join(["python -m sonarbridge.experiments", *(argv or sys.argv[1:])]))
+                      figures, real, elapsed, " ".join(["python -m sonarbridge.experiments", *(argv or sys.argv[1:])]))
     print(f"sonarbridge.experiments: {len(runs)} maps in {elapsed:.0f} s; wrote {out}")
     return 0
 

@@ -1,10 +1,11 @@
 """A mapper configuration under test: method, library parameters, the
-mapper rig's p_hit and the map filter; the tuning search spaces; and the
-scenarios they are scored in: the sonar conditions and the worlds kept
-for evaluation only."""
+mapper rig's sensor model (p_hit and failure terms) and the map filter;
+the tuning search spaces; and the scenarios they are scored in: the sonar
+conditions and the worlds kept for evaluation only."""
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
@@ -31,8 +32,15 @@ SONAR_TITLES: dict[str, str] = {
 }
 
 # Worlds never used for tuning or for choosing defaults: for final checks.
-EVAL_WORLDS: dict[str, str] = {"corridor": "eval_corridor", "office2": "eval_office",
-                               "hall": "eval_hall"}
+EVAL_WORLDS: dict[str, str] = {"eval_corridor": "eval_corridor", "eval_office": "eval_office",
+                               "eval_hall": "eval_hall"}
+
+
+_P12 = Rig.paper12().sensors[0]
+
+# Rig fields that describe how a sonar fails, not its beam's geometry: a
+# configuration tuned on paper12 carries them into a real log's rig.
+FAILURE_FIELDS = ("p_miss", "p_random")
 
 
 @dataclass
@@ -40,12 +48,19 @@ class Config:
     label: str
     method: str                                     # "fm" or "ism"
     params: dict[str, float] = field(default_factory=dict)   # Mapper keywords
-    p_max: float = Rig.paper12().sensors[0].p_max             # the mapper's p_hit model
-    sigma_phi_rad: float = Rig.paper12().sensors[0].sigma_phi_rad
+    p_max: float = _P12.p_max                        # the mapper rig's p_hit model
+    sigma_phi_rad: float = _P12.sigma_phi_rad
     filt: str = "none"
+    p_miss: float = _P12.p_miss                      # and its failure terms
+    p_random: float = _P12.p_random
+    falloff_per_m: float = _P12.falloff_per_m
 
     def rig(self) -> Rig:
-        return Rig.paper12().with_sensors(p_max=self.p_max, sigma_phi_rad=self.sigma_phi_rad)
+        return Rig.paper12().with_sensors(p_max=self.p_max, sigma_phi_rad=self.sigma_phi_rad,
+                                          falloff_per_m=self.falloff_per_m, **self.failure())
+
+    def failure(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in FAILURE_FIELDS}
 
     def mapper(self, truth: Truth) -> Mapper:
         width, height = truth.size_m
@@ -69,22 +84,35 @@ def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
 
 
+def _caps_m(rng: np.random.Generator, caps: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """Range caps: each left out (the library's +inf, no cap) half the
+    time, else uniform in [lo, hi] metres; JSON has no infinity."""
+    return {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in caps.items() if rng.random() >= 0.5}
+
+
 def _fm_sample(rng: np.random.Generator) -> Config:
+    # falloff_per_m is not searched here: the paper's and both simulators'
+    # p_hit have none, so world A cannot inform it (the corridor does).
     return Config("fm", "fm", {"learning_rate": _log_uniform(rng, 3.0, 100.0),
                                "grad_max": _log_uniform(rng, 0.01, 1.0),
                                "sigma_m": float(rng.uniform(0.05, 0.2))},
                   p_max=float(rng.uniform(0.5, 0.95)),
-                  sigma_phi_rad=float(rng.uniform(0.2, 0.7)))
+                  sigma_phi_rad=float(rng.uniform(0.2, 0.7)),
+                  p_miss=float(rng.uniform(0.02, 0.4)),
+                  p_random=_log_uniform(rng, 0.005, 0.1))
 
 
 def _ism_sample(rng: np.random.Generator) -> Config:
-    # p_max plays no part in the inverse model: sigma_phi weights its cone.
+    # p_max and the failure terms play no part in the inverse model:
+    # sigma_phi weights its cone.
     return Config("ism", "ism", {"l_occ": _log_uniform(rng, 0.1, 2.0),
                                  "l_free": -_log_uniform(rng, 0.05, 1.5),
                                  "hit_width_m": float(rng.uniform(0.05, 0.4)),
                                  "ism_logit_min": float(rng.uniform(-5.0, -0.5)),
                                  "ism_logit_max": float(rng.uniform(1.0, 5.0)),
-                                 "clear_on_no_echo": int(rng.integers(0, 2))},
+                                 "clear_on_no_echo": int(rng.integers(0, 2)),
+                                 **_caps_m(rng, {"no_echo_clear_m": (0.5, 3.0),
+                                                 "free_max_m": (1.0, 3.0)})},
                   sigma_phi_rad=float(rng.uniform(0.2, 0.7)))
 
 
@@ -108,9 +136,8 @@ VARIANTS: dict[str, tuple[str, list[float]]] = {
 
 def variant(base: Config, label: str, value: float) -> Config:
     key = VARIANTS[label][0]
-    return Config(label, base.method, {**base.params, key: value}, base.p_max,
-                  base.sigma_phi_rad, base.filt)
+    return dataclasses.replace(base, label=label, params={**base.params, key: value})
 
 
-__all__ = ["Config", "EVAL_WORLDS", "SONAR_CONDITIONS", "SONAR_TITLES", "SPACES", "VARIANTS",
+__all__ = ["Config", "EVAL_WORLDS", "FAILURE_FIELDS", "SONAR_CONDITIONS", "SONAR_TITLES", "SPACES", "VARIANTS",
            "defaults", "search_samples", "variant"]

@@ -9,9 +9,12 @@ from typing import Any
 
 import numpy as np
 
+import dataclasses
+
 from ..mapper import default_params
 from ..protocol import Frame
 from .configs import Config
+from .reallog import RealLog, SideWall, blank_map, headline, load_real_log, side_wall_reference
 from .heldout import held_out, prediction_scores
 from .logs import decode, replay
 from .metrics import FILTERS, map_scores
@@ -33,6 +36,27 @@ def _frames(log: str) -> tuple[Frame, ...]:
 @lru_cache(maxsize=8)
 def _reachable(log: str, yaml_path: str) -> np.ndarray:
     return reachable_cells(_truth(yaml_path), [f.pose for f in _frames(log)])
+
+
+@lru_cache(maxsize=2)
+def _real(folder: str) -> tuple[RealLog, SideWall]:
+    log = load_real_log(folder, None)
+    return log, side_wall_reference(log, blank_map(log, "fm", {}))
+
+
+def real_rig_log(log: RealLog, cfg: Config, rig_changes: dict[str, float]) -> RealLog:
+    """The log with the configuration's failure terms (tuned on paper12)
+    and `rig_changes` on its own rig; p_max and sigma_phi stay the rig's:
+    they belong to its beam geometry, not to paper12's 90 degree cones."""
+    return dataclasses.replace(log, rig=log.rig.with_sensors(**cfg.failure(), **rig_changes))
+
+
+def real_job(job: tuple[str, dict[str, Any], dict[str, float]]) -> dict[str, float]:
+    """A configuration's headline scores on a real log (reallog.headline)."""
+    folder, cfg_json, rig_changes = job
+    cfg = Config.from_json(cfg_json)
+    log, ref = _real(folder)
+    return headline(real_rig_log(log, cfg, rig_changes), cfg.method, cfg.params, ref)
 
 
 def tune_job(job: tuple[str, str, dict[str, Any]]) -> dict[str, float]:

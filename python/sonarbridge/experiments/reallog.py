@@ -229,6 +229,15 @@ def picture(path: Path, log: RealLog, full: Mapper, six: Mapper, ref: SideWall) 
     return path
 
 
+def headline(log: RealLog, method: str, params: dict[str, float], ref: SideWall) -> dict[str, float]:
+    """The scores the tuning reads: side-wall recall and free interiors of
+    the map without the side sonars, and the leave-one-out error."""
+    sw = side_wall_scores(ref, build_map(log, method, params, ref.others).probability())
+    loo = leave_one_out(log, method, params)
+    return {"wall_recall": sw["wall_recall"], "interior_free": sw["interior_free"],
+            "loo_mean_m": loo["mean_m"], "loo_median_m": loo["median_m"]}
+
+
 def load_params(path: str | None) -> dict[str, dict[str, float]]:
     """Mapper keywords per method: {} (library defaults), a JSON
     {"fm": {...}, "ism": {...}}, or the experiments' tuned.json."""

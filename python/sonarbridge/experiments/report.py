@@ -104,7 +104,8 @@ DISCUSSION = """\
 
 def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[str, Any],
                   variants: dict[str, Any], configs: list[Any], seeds: list[int],
-                  figures: dict[str, Any], elapsed_s: float, command: str) -> None:
+                  figures: dict[str, Any], real: dict[str, Any] | None, elapsed_s: float,
+                  command: str) -> None:
     fm, ism = configs[0].label, configs[1].label
     lines = ["# Results: forward model against inverse model (paper sec. IV, Fig. 4)", "",
              f"Regenerate with `{command}` from the repository root after `make all venv` "
