@@ -9,6 +9,11 @@ import numpy as np
 import pytest
 
 from sonarbridge.experiments.__main__ import main
+from sonarbridge.experiments.configs import Config, search_samples
+from sonarbridge.experiments.jobs import real_rig_log
+from sonarbridge.experiments.objective import pick
+from sonarbridge.experiments.reallog import RealLog
+from sonarbridge.rig import Rig
 from sonarbridge.experiments.logs import decode, record
 from sonarbridge.experiments.truth import load_truth, reachable_cells
 import ground_truth as gt
@@ -67,3 +72,42 @@ def test_reachable_cells_agree_with_the_tests_own_rasteriser(tmp_path):
     theirs = reached_cells(gt.World(truth.occupied, truth.resolution_m, truth.origin_m), poses)
     assert ours.sum() > 1000
     assert np.mean(ours != theirs) < 0.002
+
+
+def test_every_search_sample_builds_a_mapper_with_its_failure_terms():
+    """The search spaces stay inside what the library accepts (a sample
+    the C core refused would silently lose the search a slot), and the
+    failure terms reach the mapper rig rather than staying in the config."""
+    truth = load_truth(ROOT / "worlds" / "doorway.yaml")
+    for method in ("fm", "ism"):
+        for cfg in search_samples(method, 40, seed=7):
+            m = cfg.mapper(truth)
+            s = cfg.rig().sensors[0]
+            assert (s.p_miss, s.p_random) == (cfg.p_miss, cfg.p_random)
+            assert s.p_miss + s.p_random < 1.0
+            assert all(m.params[k] == pytest.approx(v, rel=1e-6) for k, v in cfg.params.items())
+    drawn = [c.params for c in search_samples("ism", 40, seed=7)[1:]]
+    assert any("no_echo_clear_m" in p for p in drawn) and any("no_echo_clear_m" not in p for p in drawn)
+
+
+def test_a_real_log_keeps_its_beam_and_takes_the_failure_terms():
+    """paper12's p_max and sigma_phi were fitted to 90 degree cones: a
+    real rig keeps its own, and takes only p_miss / p_random (and the
+    change asked for)."""
+    robond = Rig.named("robond8")
+    log = RealLog("x", (), robond)
+    cfg = Config("c", "fm", p_max=0.55, sigma_phi_rad=0.6, p_miss=0.3, p_random=0.04)
+    s = real_rig_log(log, cfg, {"falloff_per_m": 0.5}).rig.sensors[3]
+    assert (s.p_max, s.sigma_phi_rad) == (robond.sensors[3].p_max, robond.sensors[3].sigma_phi_rad)
+    assert (s.p_miss, s.p_random, s.falloff_per_m) == (0.3, 0.04, 0.5)
+
+
+def test_the_real_log_picks_by_recall_less_error_among_clean_maps():
+    """objective.pick, on hand-made scores: the cluttered map (98 % free)
+    is out however high its recall; of the rest, 0.30 - 0.1 x 1.2 = 0.18
+    beats 0.25 - 0.1 x 0.9 = 0.16; with none admissible, the best on A."""
+    s = [{"wall_recall": 0.25, "interior_free": 0.995, "loo_mean_m": 0.9},
+         {"wall_recall": 0.50, "interior_free": 0.98, "loo_mean_m": 0.5},
+         {"wall_recall": 0.30, "interior_free": 0.99, "loo_mean_m": 1.2}]
+    assert pick(s) == 2
+    assert pick([s[1], s[1]]) == 0

@@ -5,7 +5,8 @@ from typing import Any
 
 import numpy as np
 
-from .configs import SONAR_TITLES
+from .configs import EVAL_WORLDS, SONAR_TITLES
+from .objective import real_value
 
 # Score key -> (column header, format).
 COLUMNS: dict[str, tuple[str, str]] = {
@@ -44,12 +45,15 @@ def mean(scores: Scores, label: str, key: str) -> float:
 
 def params_line(cfg: dict[str, Any]) -> str:
     p = ", ".join(f"`{k}` {v:.4g}" for k, v in cfg["params"].items())
-    rig = f"`p_max` {cfg['p_max']:.3g}, `sigma_phi_rad` {cfg['sigma_phi_rad']:.3g}"
+    rig = f"`sigma_phi_rad` {cfg['sigma_phi_rad']:.3g}"
+    if cfg["method"] == "fm":   # the inverse model reads only sigma_phi of the rig
+        rig = (f"`p_max` {cfg['p_max']:.3g}, {rig}, `p_miss` {cfg.get('p_miss', 0.1):.3g}, "
+               f"`p_random` {cfg.get('p_random', 0.02):.3g}")
     return f"{p or 'library defaults'}; mapper rig {rig}; filter `{cfg['filt']}`"
 
 
 def verdicts(scores: dict[str, dict[str, Scores]], fm: str, ism: str) -> list[str]:
-    """The issue's targets, each said plainly, on the paper-condition logs."""
+    """The paper's claims, each said plainly, on the paper-condition logs."""
     paper = scores["paper"]
     out = []
     for w in ("B", "doorway"):
@@ -71,6 +75,116 @@ def verdicts(scores: dict[str, dict[str, Scores]], fm: str, ism: str) -> list[st
         out.append(f"- Held-out prediction on {w}: log-likelihood favours "
                    f"{'forward' if ll else 'inverse'}, range error favours {'forward' if re else 'inverse'}.")
     return out
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def _doors(s: Scores, label: str) -> tuple[int, int]:
+    return int(sum(r.get("door_open", 1.0) for r in s[label])), len(s[label])
+
+
+def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None, fm: str,
+              ism: str, eval_worlds: list[str]) -> list[str]:
+    """Issue 9's "Done when", each target against our figures: on the
+    worlds kept for evaluation (all must pass), the test worlds B and
+    doorway shown alongside; the real corridor."""
+    out = []
+    for cond, floor, what in (("hard", 0.70, "Harder sonar: forward F1 ≥ 0.70 and ≥ inverse + 0.05, "
+                                             "every doorway open in the forward map"),
+                              ("paper", None, "Clean sonar: forward F1 ≥ inverse + 0.05, every doorway "
+                                              "open in the forward map")):
+        if cond not in scores:
+            continue
+        rows, ok_all = [], True
+        for w, s in scores[cond].items():
+            a, b = mean(s, fm, "f1"), mean(s, ism, "f1")
+            fo, n = _doors(s, fm)
+            ok = a >= b + 0.05 and (floor is None or a >= floor) and fo == n
+            if w in eval_worlds:
+                ok_all &= ok
+            rows.append(f"{w}{'' if w in eval_worlds else ' (test)'} {a:.3f} vs {b:.3f}, doors open "
+                        f"{fo}/{n} {'✓' if ok else '✗'}")
+        out.append(f"- **{what}** — {_met(ok_all and bool(eval_worlds))} on the evaluation worlds. "
+                   f"Forward vs inverse F1: {'; '.join(rows)}.")
+    if "paper" in scores:
+        p = scores["paper"]
+        floors = [(w, f) for w, f in (("B", 0.84), ("doorway", 0.95)) if w in p]
+        txt = "; ".join(f"{w} {mean(p[w], fm, 'f1'):.3f} (≥ {f})" for w, f in floors)
+        out.append(f"- **Clean-sonar floors (item 9): forward F1 on B ≥ 0.84, on doorway ≥ 0.95** — "
+                   f"{_met(all(mean(p[w], fm, 'f1') >= f for w, f in floors))}: {txt}.")
+    if real is not None:
+        f, i = real["methods"]["fm"], real["methods"]["ism"]
+        fr, ir = f["side_wall"]["wall_recall"], i["side_wall"]["wall_recall"]
+        ff = f["side_wall"]["interior_free"]
+        fl, il = f["leave_one_out"]["mean_m"], i["leave_one_out"]["mean_m"]
+        out.append(f"- **Real corridor: side-wall recall ≥ 0.35 with ≥ 99 % of beam interiors free** — "
+                   f"{_met(fr >= 0.35 and ff >= 0.99)}: forward {fr:.3f} with {100 * ff:.1f} % free "
+                   f"(evidence ceiling {real['ceiling']['points']:.3f}).")
+        out.append(f"- **Real corridor: forward recall ≥ inverse recall** — {_met(fr >= ir)}: "
+                   f"{fr:.3f} vs {ir:.3f}.")
+        out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** — {_met(fl <= il)}: "
+                   f"mean {fl:.2f} m vs {il:.2f} m (median {f['leave_one_out']['median_m']:.2f} m vs "
+                   f"{i['leave_one_out']['median_m']:.2f} m).")
+    return out
+
+
+def tuning_lines(tuning: dict[str, Any]) -> list[str]:
+    """The search: per method, A's MSE per condition, the real-log
+    candidates and the choice; the real rig's falloff."""
+    conds = list(tuning["fm"].get("per_condition", {}))
+    head = ["method", "sample"] + [f"MSE A {c}" for c in conds] + ["MSE A mean"]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for m in ("fm", "ism"):
+        t = tuning[m]
+        for name, pc, mse in (("library defaults (before)", t.get("default_per_condition", {}), t["default_mse"]),
+                              (f"chosen (#{t.get('sample', '?')})", t.get("per_condition", {}), t["best_mse"])):
+            lines.append(f"| {m} | {name} | " + " | ".join(f"{pc.get(c, float('nan')):.4f}" for c in conds)
+                         + f" | {mse:.4f} |")
+    lines += ["", "Frozen: "] + [f"- {m}: {params_line(tuning[m]['config'])}" for m in ("fm", "ism")]
+    if any(tuning[m].get("candidates") for m in ("fm", "ism")):
+        lines += ["", "The best few on A, scored on the corridor (maps without the side sonars; "
+                  "value = recall − 0.1 × LOO mean, only if ≥ 99 % free):", "",
+                  "| method | sample | MSE A mean | wall recall | interiors free | LOO mean m | value |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for m in ("fm", "ism"):
+            t = tuning[m]
+            rows = [(f"#{c['sample']}" + (" ←" if c["sample"] == t["sample"] else ""), c["mse_on_A"], c["real"])
+                    for c in t["candidates"]]
+            if t.get("default_real"):
+                rows.append(("library defaults (before)", t["default_mse"], t["default_real"]))
+            for name, mse, r in rows:
+                lines.append(f"| {m} | {name} | {mse:.4f} | {r['wall_recall']:.3f} | {r['interior_free']:.4f} | "
+                             f"{r['loo_mean_m']:.2f} | {real_value(r):.3f} |")
+    if "real_rig" in tuning:
+        rr = tuning["real_rig"]
+        lines += ["", f"The forward model's range falloff on the real rig (robond8), chosen by the same value: "
+                  f"`falloff_per_m` {rr['falloff_per_m']}.", "",
+                  "| falloff_per_m | wall recall | interiors free | LOO mean m | value |", "| --- | --- | --- | --- | --- |"]
+        for v, r in zip(rr["tried"], rr["real"]):
+            lines.append(f"| {v} | {r['wall_recall']:.3f} | {r['interior_free']:.4f} | {r['loo_mean_m']:.2f} | "
+                         f"{real_value(r):.3f} |")
+    return lines
+
+
+def real_lines(real: dict[str, Any]) -> list[str]:
+    c = real["ceiling"]
+    lines = [f"`{real['log']}`: {real['frames']} frames, rig {real['rig']} (failure terms and falloff as "
+             f"frozen above), side sonars {real['side_sensors']}; {real['resolution_m']} m cells, "
+             f"occupied p > {real['threshold']}. Evidence ceiling: {100 * c['points']:.0f} % of the side "
+             f"echoes ({100 * c['cells']:.0f} % of their cells) lie on or next to an echo arc of the other "
+             "six sonars.", "",
+             "| method | LOO mean / median m | LOO echoes only m | wall recall points / cells | interiors free |",
+             "| --- | --- | --- | --- | --- |"]
+    for m, s in real["methods"].items():
+        loo, sw = s["leave_one_out"], s["side_wall"]
+        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | "
+                     f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.1f} % |")
+    lines += ["", "Left: map of all eight sonars; right: without the side sonars, their echoes green where "
+              "the map holds them, red where not; route blue.", "",
+              "![corridor, forward model](reallog_fm.png)", "", "![corridor, inverse model](reallog_ism.png)"]
+    return lines
 
 
 # What the numbers mean, written after reading them (the verdicts above are computed).
@@ -107,28 +221,36 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
                   figures: dict[str, Any], real: dict[str, Any] | None, elapsed_s: float,
                   command: str) -> None:
     fm, ism = configs[0].label, configs[1].label
-    lines = ["# Results: forward model against inverse model (paper sec. IV, Fig. 4)", "",
+    worlds = {w for cond in scores.values() for w in cond}
+    eval_worlds = [w for w in EVAL_WORLDS if w in worlds]
+    lines = ["# Results: forward model against inverse model (paper sec. IV, Fig. 4, and issue 9)", "",
              f"Regenerate with `{command}` from the repository root after `make all venv` "
-             f"({elapsed_s / 60:.1f} min on this machine, 2 worker processes). Metrics: "
+             f"({elapsed_s / 60:.1f} min on this machine, 2 worker processes, cores shared). Metrics: "
              "[docs/evaluation.md](../docs/evaluation.md). Each cell is mean ± std over seeds "
              f"{seeds[0]}..{seeds[-1]} (one firmware_sim log per world, seed and sonar; both methods "
              "replay the same log). Paper settings: 0.1 m cells, 0.1–3 m, 90° cones, paper12 rig, "
-             "threshold 0.7; the simulator samples with δ 0.1 m, p_max 0.8, σ_φ 0.5 rad.", "",
-             "## Targets", "", *verdicts(scores, fm, ism), "",
-             "## Tuning (world A only, then frozen)", "",
+             "threshold 0.7; the simulator samples with δ 0.1 m, p_max 0.8, σ_φ 0.5 rad. "
+             f"Worlds {', '.join(eval_worlds) or '(none)'} are kept for evaluation: never used to tune "
+             "or to choose defaults; B and doorway are the paper's test worlds.", "",
+             "## Done when (issue 9)", "", *done_when(scores, real, fm, ism, eval_worlds), "",
+             "## The paper's claims (clean sonar)", "", *verdicts(scores, fm, ism), "",
+             "## Tuning (world A and the real corridor only, then frozen)", "",
              f"Random search, {tuning['fm']['budget']} samples per method (sample 0 = the library "
-             "defaults), every filter tried on each, objective whole-map MSE averaged over the "
-             "tuning seeds 101 and 102 (never used below).", "",
-             "| method | MSE on A, defaults | MSE on A, tuned | frozen parameters |", "| --- | --- | --- | --- |"]
-    for m in ("fm", "ism"):
-        t = tuning[m]
-        lines.append(f"| {m} | {t['default_mse']:.4f} | {t['best_mse']:.4f} | {params_line(t['config'])} |")
+             "defaults before this tuning), every filter tried on each. Objective "
+             "(`python/sonarbridge/experiments/objective.py`): whole-map MSE on world A averaged over "
+             "the sonar conditions and the tuning seeds 101 and 102 (never used below) ranks the samples; "
+             "if a real log is given, the best 4 on A are scored on it and the one with the highest "
+             "side-wall recall − 0.1 × leave-one-out mean error (m) wins, among maps whose side-beam "
+             "interiors stay ≥ 99 % free (else the best on A). The real log keeps its rig's p_max and "
+             "σ_φ (its beam geometry) and takes the failure terms.", "", *tuning_lines(tuning)]
     for cond, title in SONAR_TITLES.items():
         if cond not in scores:
             continue
         lines += ["", f"## Frozen parameters, {title}", ""]
         for w, s in scores[cond].items():
             lines += [f"### World {w}", "", *table(s), ""]
+    if real is not None:
+        lines += ["## The real corridor, frozen parameters", "", *real_lines(real), ""]
     if variants:
         lines += ["## Past the paper: optimiser variants (each knob chosen on A)", ""]
         lines += [f"- {label}: `{v['knob']}` ∈ {v['tried']}, MSE on A {[round(x, 4) for x in v['mse_on_A']]}, "
