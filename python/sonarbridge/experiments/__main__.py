@@ -27,7 +27,7 @@ from .figure import write_figure
 from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
-from .objective import FALLOFFS_PER_M, TOP_K, pick
+from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
 from .reallog import evaluate, load_real_log
 from .report import write_results
 from .truth import load_truth
@@ -75,12 +75,17 @@ def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
         rows = []
         for i, cfg in enumerate(samples):
             runs = mse[i * len(flat):(i + 1) * len(flat)]
-            filt = min(FILTERS, key=lambda f: float(np.mean([m[f] for m in runs])))
-            per_cond = {c: float(np.mean([m[filt] for (cc, _), m in zip(flat, runs) if cc == c]))
+            filt = min(FILTERS, key=lambda f: float(np.mean([m["mse"][f] for m in runs])))
+
+            def per_cond(key: str) -> dict[str, float]:
+                return {c: float(np.mean([m[key][filt] for (cc, _), m in zip(flat, runs) if cc == c]))
                         for c in logs}
-            rows.append({"mse": float(np.mean(list(per_cond.values()))), "per_condition": per_cond,
-                         "config": dataclasses.replace(cfg, filt=filt)})
-        top = sorted(range(len(rows)), key=lambda i: rows[i]["mse"])[:TOP_K]
+            by_cond = per_cond("mse")
+            rows.append({"mse": float(np.mean(list(by_cond.values()))), "per_condition": by_cond,
+                         "f1_per_condition": per_cond("f1"), "config": dataclasses.replace(cfg, filt=filt)})
+        keep = CLEAN_F1_KEEP * rows[0]["f1_per_condition"]["paper"]
+        top = sorted((i for i, r in enumerate(rows) if r["f1_per_condition"]["paper"] >= keep),
+                     key=lambda i: rows[i]["mse"])[:TOP_K]
         chosen, candidates, default_real = top[0], [], None
         if real:
             scores = pool.map(real_job, [(real, rows[i]["config"].to_json(), {}) for i in [*top, 0]])
@@ -91,7 +96,12 @@ def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
         best[method] = cfg
         record_[method] = {"best_mse": rows[chosen]["mse"], "default_mse": rows[0]["mse"],
                            "per_condition": rows[chosen]["per_condition"],
-                           "default_per_condition": rows[0]["per_condition"], "budget": budget,
+                           "default_per_condition": rows[0]["per_condition"],
+                           "f1_per_condition": rows[chosen]["f1_per_condition"],
+                           "default_f1_per_condition": rows[0]["f1_per_condition"],
+                           "clean_f1_floor": keep, "admissible": len([r for r in rows
+                                                                     if r["f1_per_condition"]["paper"] >= keep]),
+                           "budget": budget,
                            "sample": chosen, "candidates": candidates, "default_real": default_real,
                            "config": cfg.to_json()}
     if real:
@@ -108,7 +118,7 @@ def tune_variants(pool: Any, logs: list[str], yaml_path: str, fm: Config) -> tup
     for label, (key, values) in VARIANTS.items():
         cfgs = [variant(fm, label, v) for v in values]
         mse = pool.map(tune_job, [(log, yaml_path, c.to_json()) for c in cfgs for log in logs])
-        means = [float(np.mean([m[fm.filt] for m in mse[i * len(logs):(i + 1) * len(logs)]]))
+        means = [float(np.mean([m["mse"][fm.filt] for m in mse[i * len(logs):(i + 1) * len(logs)]]))
                  for i in range(len(cfgs))]
         i = int(np.argmin(means))
         chosen.append(cfgs[i])

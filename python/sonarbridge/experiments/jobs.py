@@ -59,13 +59,15 @@ def real_job(job: tuple[str, dict[str, Any], dict[str, float]]) -> dict[str, flo
     return headline(real_rig_log(log, cfg, rig_changes), cfg.method, cfg.params, ref)
 
 
-def tune_job(job: tuple[str, str, dict[str, Any]]) -> dict[str, float]:
-    """Whole-map MSE of each filter (the tuning objective)."""
+def tune_job(job: tuple[str, str, dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Whole-map MSE (the tuning objective) and F1 (its clean-sonar guard),
+    each per filter."""
     log, yaml_path, cfg_json = job
     cfg, truth = Config.from_json(cfg_json), _truth(yaml_path)
     p = replay(cfg.mapper(truth), _frames(log)).probability()
     reach = _reachable(log, yaml_path)
-    return {f: map_scores(p, truth, reach, f)["mse"] for f in FILTERS}
+    scores = {f: map_scores(p, truth, reach, f) for f in FILTERS}
+    return {k: {f: s[k] for f, s in scores.items()} for k in ("mse", "f1")}
 
 
 def eval_job(job: tuple[str, str, dict[str, Any], dict[str, Any], bool]) -> dict[str, Any]:
