@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..mapper import default_params
 from ..sources import find_firmware_sim
 from .configs import EVAL_WORLDS, VARIANTS, Config, defaults, search_samples, variant
 from .figure import write_figure
@@ -102,6 +103,8 @@ def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
                            "clean_f1_floor": keep, "admissible": len([r for r in rows
                                                                      if r["f1_per_condition"]["paper"] >= keep]),
                            "budget": budget,
+                           "samples": [{"mse": r["mse"], "clean_f1": r["f1_per_condition"]["paper"]}
+                                       for r in rows],
                            "sample": chosen, "candidates": candidates, "default_real": default_real,
                            "config": cfg.to_json()}
     if real:
@@ -124,6 +127,16 @@ def tune_variants(pool: Any, logs: list[str], yaml_path: str, fm: Config) -> tup
         chosen.append(cfgs[i])
         record_[label] = {"knob": key, "tried": values, "mse_on_A": means, "chosen": values[i]}
     return chosen, record_
+
+
+def robust_ism(ism: Config) -> list[Config]:
+    """The inverse model with range_sensor_layer's clear_on_max_reading
+    off, the rest as tuned: a hand-set row for the hard-sonar comparison
+    when the search kept clearing on no-echo."""
+    if not ism.params.get("clear_on_no_echo", default_params("ism")["clear_on_no_echo"]):
+        return []
+    return [dataclasses.replace(ism, label="ism, no clearing on no-echo (hand-set)",
+                                params={**ism.params, "clear_on_no_echo": 0})]
 
 
 def load_tuned(path: Path | None) -> tuple[dict[str, Config], dict[str, Any]]:
@@ -165,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
                     pool, [log for ls in tune_logs.values() for log in ls], yamls[TUNE_WORLD], tuned["fm"])
             (out / "tuned.json").write_text(json.dumps(
                 {"tuning": tuning, "variants": variants_record}, indent=1) + "\n")
-        configs = [tuned["fm"], tuned["ism"], *variant_cfgs]
+        configs = [tuned["fm"], tuned["ism"], *robust_ism(tuned["ism"]), *variant_cfgs]
         # The held-out forward model: the tuned one's sensor model and sigma_m.
         scorer = dataclasses.replace(tuned["fm"], label="scorer", filt="none",
                                      params={"sigma_m": tuned["fm"].params.get("sigma_m", 0.1)})

@@ -1,8 +1,8 @@
 """The tuning objective (docs/evaluation.md, Tuning). Whole-map MSE on world
 A, averaged over the sonar conditions and the tuning seeds, ranks a
-method's samples whose clean-sonar F1 on A keeps CLEAN_F1_KEEP of the
-library defaults' (MSE alone, dominated by free space, let a sample trade
-clean walls for robustness); a real log, if given, picks among the TOP_K best by its
+method's samples whose clean-sonar F1 on A is at least the library
+defaults' (MSE alone, dominated by free space, let a sample trade clean
+walls for robustness); a real log, if given, picks among the TOP_K best by its
 side-wall recall less LOO_WEIGHT_PER_M times its leave-one-out error,
 among maps whose side beams stay at least FREE_MIN free. The same value
 picks the real rig's range falloff for the forward model."""
@@ -12,7 +12,7 @@ import math
 from typing import Sequence
 
 TOP_K = 4
-CLEAN_F1_KEEP = 0.98              # item 9: the clean-sonar figures must not fall
+CLEAN_F1_KEEP = 1.0               # item 9: the clean-sonar figures must not fall
 FREE_MIN = 0.99                   # the issue's "99 % of beam interiors free"
 LOO_WEIGHT_PER_M = 0.1            # 1 m of mean LOO error weighs as 10 points of recall
 FALLOFFS_PER_M = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5)
