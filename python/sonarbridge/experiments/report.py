@@ -142,6 +142,13 @@ def tuning_lines(tuning: dict[str, Any]) -> list[str]:
                               (f"chosen (#{t.get('sample', '?')})", t.get("per_condition", {}), t["best_mse"])):
             lines.append(f"| {m} | {name} | " + " | ".join(f"{pc.get(c, float('nan')):.4f}" for c in conds)
                          + f" | {mse:.4f} |")
+    if all("clean_f1_floor" in tuning[m] for m in ("fm", "ism")):
+        lines += ["", "Admissible (clean-sonar F1 on A at least the defaults'): " + "; ".join(
+            f"{m} {tuning[m]['admissible']} of {tuning[m]['budget']} samples (F1 ≥ {tuning[m]['clean_f1_floor']:.3f}; "
+            f"chosen: clean / hard / realistic F1 on A "
+            + " / ".join(f"{v:.3f}" for v in tuning[m]['f1_per_condition'].values()) + ", defaults "
+            + " / ".join(f"{v:.3f}" for v in tuning[m]['default_f1_per_condition'].values()) + ")"
+            for m in ("fm", "ism")) + "."]
     lines += ["", "Frozen: "] + [f"- {m}: {params_line(tuning[m]['config'])}" for m in ("fm", "ism")]
     if any(tuning[m].get("candidates") for m in ("fm", "ism")):
         lines += ["", "The best few on A, scored on the corridor (maps without the side sonars; "
@@ -191,28 +198,79 @@ def real_lines(real: dict[str, Any]) -> list[str]:
 DISCUSSION = """\
 ## Where we fall short, and why
 
-- **Doorway closure.** The inverse model tuned for MSE on A keeps the doorway
-  open: the search chose a weak hit (l_occ 0.28 against l_free -0.32) and
-  a low clamp (p 0.87), which is also what keeps a doorway open. The
-  library's previous ISM defaults (hit 0.5, clamp 3.5) closed it on the quick
-  doorway run. So the paper's sensor-conflict claim holds against a
-  hand-set inverse model, not against one tuned for MSE on our world A.
-- **Harder sonar.** Both methods collapse (F1 0.2-0.3), and the cause is
-  the 5 % dropped readings (each option alone on the
-  doorway world, seed 1: dropout alone takes the forward model's F1 from
-  0.95 to 0.43 and the inverse model's from 0.83 to 0.37; specular alone to
-  0.87 / 0.73; cross-talk alone 0.95 / 0.83). Both treat no echo as proof of
-  free space up to 3 m (eq. 11 has no dropout term), and one such reading
-  through a wall at lr 18.7 x clip 0.16 removes 3 logits. The forward
-  model stays ahead of the inverse model in F1 and held-out prediction
-  even so. The fix is a robust likelihood P' = (1 - e) P + e (a dropout /
-  spike term), computable in sm_fm_apply from log P without touching the
-  cone passes: not done yet.
-- **Optimiser variants.** None wins on both frozen test worlds: the joint
-  per-frame step (eqs. 18-20) is within noise of Algorithm 1 (F1 B 0.840 vs
-  0.841, doorway 0.951 vs 0.950); two steps per reading trade precision for
-  recall (F1 B +0.008, doorway -0.002, MSE worse on both); the prior pull
-  loses recall. All stay options, off by default.
+- **The tuning kept the defaults.** Under the clean-F1 guard only 2 of 32
+  forward-model samples and 1 of 32 inverse-model samples were admissible. The
+  forward model's winner (#1) is the previous defaults with p_miss 0.093 and
+  p_random 0.012 instead of 0.1 / 0.02, preferred by the corridor by 0.0004 m
+  of leave-one-out error: a change at noise level. The search varies every
+  knob at once; the samples best on mean MSE (fm #24: lr 49.9, grad_max
+  0.025, σ 0.195 m, p_miss 0.16) map hard and realistic sonar better on A but
+  lose clean F1 (doorway 0.943 over seeds 1–5, under the 0.95 floor); the
+  inverse model's samples that stop clearing on no-echo drew l_occ / l_free
+  pairs that lose 0.15 of clean F1 on A. What the random search missed, a
+  line search on world A's tuning seeds finds (`p_miss` alone, the rest
+  frozen; clean / hard / realistic F1): 0.093 → 0.935 / 0.881 / 0.374;
+  0.2 → 0.933 / 0.891 / 0.462; 0.3 → 0.934 / 0.901 / 0.554; 0.5 → 0.932 /
+  0.907 / 0.648, mean MSE 0.0327 → 0.0286. p_miss 0.3 keeps the clean F1 to
+  within 0.001 and gains 0.18 on realistic sonar: the next step, not frozen
+  here (it was found after the run, and the test worlds have not seen it).
+- **Harder sonar.** The forward model holds its walls (F1 0.74–0.89 on A, B
+  and doorway; 0.81 / 0.65 / 0.67 on eval_corridor / eval_office / eval_hall,
+  so ≥ 0.70 only on eval_corridor) far above the tuned inverse model
+  (0.08–0.25), which clears on every dropout. Against the hand-set inverse
+  model that never clears on no-echo it is ahead on A and doorway only and
+  behind on B, eval_corridor (0.811 vs 0.866), eval_office and eval_hall
+  (0.666 vs 0.773):
+  "≥ inverse + 0.05" holds against the tuned baseline, not against a robust
+  one. The forward model's loss is recall (0.56–0.75 on the evaluation worlds).
+- **Realistic sonar.** Both tuned methods collapse (forward F1 0.14–0.35,
+  inverse 0.06–0.20); the hand-set inverse model keeps 0.54–0.79 (0.20 on
+  eval_corridor). The cause is the specular escape (50 % of pings lost past
+  20° incidence, fitted to the corridor's 20° beams): on world A, tuning seed
+  101, the forward model's F1 is 0.362 with it and 0.917 with `--escape-deg
+  90 --escape-width-deg 0`; `--multipath 0` changes nothing to three decimals,
+  `--streak-fraction 0` little (0.390). A 90° cone near a wall almost always
+  meets it beyond 20° somewhere, so no-echoes are the common case, and with
+  p_miss 0.093 a run of them is explained as free space. p_miss 0.5 gives
+  0.652 on that log; a per-rig calibrated p_miss (item 6's `calibrate`, not on
+  main yet) is the principled way there.
+- **The corridor's wall recall.** 0.256 (forward) and 0.191 (inverse) against an
+  evidence ceiling of 0.374: 0.35 would need 94 % of the points any map of the
+  six sonars has an echo arc near. Without falloff 46 % of the reachable
+  points are actively cleared (p < 0.3), mostly by no-echo readings of the near-forward sonars
+  (their cone edges meet the side walls at grazing incidence and come back
+  empty) and by echoes of the ±22.5° / −7.5° sonars passing the walls' cells.
+  p_miss, p_random and σφ barely move it; the range falloff does (the
+  corridor chose 1.0 for robond8: 0.173 → 0.256), and 1.5 reaches 0.287 but
+  clutters the side beams (98.7 % free). The target is out of reach for a
+  mapper that believes its no-echoes at all; not met, not forced.
+- **The corridor's leave-one-out error.** Forward 1.41 m against inverse 1.03 m
+  (median 0.87 vs 0.08). Not because the forward model concentrates an
+  echo on few arc cells that the 0.7 cast misses: within 0.15 m of a held-out
+  echo the forward map has p > 0.7 for 66 % of echoes (median 7 such cells),
+  the inverse map for 60 % (3 cells); the cast finds nothing for 24 % vs 29 %.
+  The forward model's error is early casts: for the six front sonars 984 of
+  1620 readings meet an occupied cell more than 0.3 m before the measured
+  range (inverse: 421), 93 % of them on a side-wall cell (within a cell of a
+  side sonar's echo), a median 1.3 m early. The forward model keeps the side
+  walls that the oblique cones graze; the cone ray cast counts every cone
+  cell alike, whatever the incidence, so it predicts the wall's echo that
+  the real sonar, reflecting away, never returns. The inverse model erases
+  those walls, and so predicts the no-echoes. Per sensor (mean / median, m):
+  the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
+  1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
+  0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
+  directions on a specular corridor; an LOO predictor that models incidence
+  would be the fairer judge.
+- **The paper's doorway claim.** The inverse model keeps the doorway of the
+  doorway world open in every clean map (with its tuned weak hit), so the
+  sensor-conflict claim holds against a hand-set inverse model, not a tuned
+  one; it does close doorways elsewhere (B 2 of 3 maps, eval_office 1 of 3).
+- **Optimiser variants** were not rerun here (`--no-variants`, for time): the
+  previous run (commit d3ce367's RESULTS.md) found none winning on both test
+  worlds; all stay off by default.
+- **One corridor.** The corridor both picked and scores the defaults: its
+  figures are in-sample. No second real log with side sonars exists here.
 """
 
 
@@ -238,7 +296,9 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
              f"Random search, {tuning['fm']['budget']} samples per method (sample 0 = the library "
              "defaults before this tuning), every filter tried on each. Objective "
              "(`python/sonarbridge/experiments/objective.py`): whole-map MSE on world A averaged over "
-             "the sonar conditions and the tuning seeds 101 and 102 (never used below) ranks the samples; "
+             "the sonar conditions and the tuning seeds 101 and 102 (never used below) ranks the samples "
+             "whose clean-sonar F1 on A is at least the defaults' (item 9's floor, on tuning data; set "
+             "after a first run let a forward model through that lost 0.01 of clean F1 on doorway); "
              "if a real log is given, the best 4 on A are scored on it and the one with the highest "
              "side-wall recall − 0.1 × leave-one-out mean error (m) wins, among maps whose side-beam "
              "interiors stay ≥ 99 % free (else the best on A). The real log keeps its rig's p_max and "
