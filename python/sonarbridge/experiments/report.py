@@ -271,6 +271,11 @@ DISCUSSION = """\
   worlds; all stay off by default.
 - **One corridor.** The corridor both picked and scores the defaults: its
   figures are in-sample. No second real log with side sonars exists here.
+- **Rerunning.** The figures above were produced before the freeze, with the
+  previous defaults as sample 0; the frozen defaults are the chosen sample
+  rounded (p_miss 0.093, p_random 0.012) plus robond8's falloff, and
+  `--real-log` with the library defaults reproduces the corridor row. A rerun
+  now starts its search from the frozen defaults.
 """
 
 
