@@ -5,7 +5,8 @@ from typing import Any
 
 import numpy as np
 
-from .configs import SONAR_TITLES
+from .configs import EVAL_WORLDS, SONAR_TITLES
+from .objective import real_value
 
 # Score key -> (column header, format).
 COLUMNS: dict[str, tuple[str, str]] = {
@@ -44,12 +45,15 @@ def mean(scores: Scores, label: str, key: str) -> float:
 
 def params_line(cfg: dict[str, Any]) -> str:
     p = ", ".join(f"`{k}` {v:.4g}" for k, v in cfg["params"].items())
-    rig = f"`p_max` {cfg['p_max']:.3g}, `sigma_phi_rad` {cfg['sigma_phi_rad']:.3g}"
+    rig = f"`sigma_phi_rad` {cfg['sigma_phi_rad']:.3g}"
+    if cfg["method"] == "fm":   # the inverse model reads only sigma_phi of the rig
+        rig = (f"`p_max` {cfg['p_max']:.3g}, {rig}, `p_miss` {cfg.get('p_miss', 0.1):.3g}, "
+               f"`p_random` {cfg.get('p_random', 0.02):.3g}")
     return f"{p or 'library defaults'}; mapper rig {rig}; filter `{cfg['filt']}`"
 
 
 def verdicts(scores: dict[str, dict[str, Scores]], fm: str, ism: str) -> list[str]:
-    """The issue's targets, each said plainly, on the paper-condition logs."""
+    """The paper's claims, each said plainly, on the paper-condition logs."""
     paper = scores["paper"]
     out = []
     for w in ("B", "doorway"):
@@ -73,61 +77,245 @@ def verdicts(scores: dict[str, dict[str, Scores]], fm: str, ism: str) -> list[st
     return out
 
 
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def _doors(s: Scores, label: str) -> tuple[int, int]:
+    return int(sum(r.get("door_open", 1.0) for r in s[label])), len(s[label])
+
+
+def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None, fm: str,
+              ism: str, eval_worlds: list[str]) -> list[str]:
+    """Issue 9's "Done when", each target against our figures: on the
+    worlds kept for evaluation (all must pass), the test worlds B and
+    doorway shown alongside; the real corridor."""
+    out = []
+    for cond, floor, what in (("hard", 0.70, "Harder sonar: forward F1 ≥ 0.70 and ≥ inverse + 0.05, "
+                                             "every doorway open in the forward map"),
+                              ("paper", None, "Clean sonar: forward F1 ≥ inverse + 0.05, every doorway "
+                                              "open in the forward map")):
+        if cond not in scores:
+            continue
+        rows, ok_all = [], True
+        for w, s in scores[cond].items():
+            a, b = mean(s, fm, "f1"), mean(s, ism, "f1")
+            fo, n = _doors(s, fm)
+            ok = a >= b + 0.05 and (floor is None or a >= floor) and fo == n
+            if w in eval_worlds:
+                ok_all &= ok
+            rows.append(f"{w}{'' if w in eval_worlds else ' (test)'} {a:.3f} vs {b:.3f}, doors open "
+                        f"{fo}/{n} {'✓' if ok else '✗'}")
+        out.append(f"- **{what}** — {_met(ok_all and bool(eval_worlds))} on the evaluation worlds. "
+                   f"Forward vs inverse F1: {'; '.join(rows)}.")
+    if "paper" in scores:
+        p = scores["paper"]
+        floors = [(w, f) for w, f in (("B", 0.84), ("doorway", 0.95)) if w in p]
+        txt = "; ".join(f"{w} {mean(p[w], fm, 'f1'):.3f} (≥ {f})" for w, f in floors)
+        out.append(f"- **Clean-sonar floors (item 9): forward F1 on B ≥ 0.84, on doorway ≥ 0.95** — "
+                   f"{_met(all(mean(p[w], fm, 'f1') >= f for w, f in floors))}: {txt}.")
+    if real is not None:
+        f, i = real["methods"]["fm"], real["methods"]["ism"]
+        fr, ir = f["side_wall"]["wall_recall"], i["side_wall"]["wall_recall"]
+        ff = f["side_wall"]["interior_free"]
+        fl, il = f["leave_one_out"]["mean_m"], i["leave_one_out"]["mean_m"]
+        out.append(f"- **Real corridor: side-wall recall ≥ 0.35 with ≥ 99 % of beam interiors free** — "
+                   f"{_met(fr >= 0.35 and ff >= 0.99)}: forward {fr:.3f} with {100 * ff:.1f} % free "
+                   f"(evidence ceiling {real['ceiling']['points']:.3f}).")
+        out.append(f"- **Real corridor: forward recall ≥ inverse recall** — {_met(fr >= ir)}: "
+                   f"{fr:.3f} vs {ir:.3f}.")
+        out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** — {_met(fl <= il)}: "
+                   f"mean {fl:.2f} m vs {il:.2f} m (median {f['leave_one_out']['median_m']:.2f} m vs "
+                   f"{i['leave_one_out']['median_m']:.2f} m).")
+    return out
+
+
+def tuning_lines(tuning: dict[str, Any]) -> list[str]:
+    """The search: per method, A's MSE per condition, the real-log
+    candidates and the choice; the real rig's falloff."""
+    conds = list(tuning["fm"].get("per_condition", {}))
+    head = ["method", "sample"] + [f"MSE A {c}" for c in conds] + ["MSE A mean"]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for m in ("fm", "ism"):
+        t = tuning[m]
+        for name, pc, mse in (("library defaults (before)", t.get("default_per_condition", {}), t["default_mse"]),
+                              (f"chosen (#{t.get('sample', '?')})", t.get("per_condition", {}), t["best_mse"])):
+            lines.append(f"| {m} | {name} | " + " | ".join(f"{pc.get(c, float('nan')):.4f}" for c in conds)
+                         + f" | {mse:.4f} |")
+    if all("clean_f1_floor" in tuning[m] for m in ("fm", "ism")):
+        lines += ["", "Admissible (clean-sonar F1 on A at least the defaults'): " + "; ".join(
+            f"{m} {tuning[m]['admissible']} of {tuning[m]['budget']} samples (F1 ≥ {tuning[m]['clean_f1_floor']:.3f}; "
+            f"chosen: clean / hard / realistic F1 on A "
+            + " / ".join(f"{v:.3f}" for v in tuning[m]['f1_per_condition'].values()) + ", defaults "
+            + " / ".join(f"{v:.3f}" for v in tuning[m]['default_f1_per_condition'].values()) + ")"
+            for m in ("fm", "ism")) + "."]
+    lines += ["", "Frozen: "] + [f"- {m}: {params_line(tuning[m]['config'])}" for m in ("fm", "ism")]
+    if any(tuning[m].get("candidates") for m in ("fm", "ism")):
+        lines += ["", "The best few on A, scored on the corridor (maps without the side sonars; "
+                  "value = recall − 0.1 × LOO mean, only if ≥ 99 % free):", "",
+                  "| method | sample | MSE A mean | wall recall | interiors free | LOO mean m | value |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for m in ("fm", "ism"):
+            t = tuning[m]
+            rows = [(f"#{c['sample']}" + (" ←" if c["sample"] == t["sample"] else ""), c["mse_on_A"], c["real"])
+                    for c in t["candidates"]]
+            if t.get("default_real"):
+                rows.append(("library defaults (before)", t["default_mse"], t["default_real"]))
+            for name, mse, r in rows:
+                lines.append(f"| {m} | {name} | {mse:.4f} | {r['wall_recall']:.3f} | {r['interior_free']:.4f} | "
+                             f"{r['loo_mean_m']:.2f} | {real_value(r):.3f} |")
+    if "real_rig" in tuning:
+        rr = tuning["real_rig"]
+        lines += ["", f"The forward model's range falloff on the real rig (robond8), chosen by the same value: "
+                  f"`falloff_per_m` {rr['falloff_per_m']}.", "",
+                  "| falloff_per_m | wall recall | interiors free | LOO mean m | value |", "| --- | --- | --- | --- | --- |"]
+        for v, r in zip(rr["tried"], rr["real"]):
+            lines.append(f"| {v} | {r['wall_recall']:.3f} | {r['interior_free']:.4f} | {r['loo_mean_m']:.2f} | "
+                         f"{real_value(r):.3f} |")
+    return lines
+
+
+def real_lines(real: dict[str, Any]) -> list[str]:
+    c = real["ceiling"]
+    lines = [f"`{real['log']}`: {real['frames']} frames, rig {real['rig']} (failure terms and falloff as "
+             f"frozen above), side sonars {real['side_sensors']}; {real['resolution_m']} m cells, "
+             f"occupied p > {real['threshold']}. Evidence ceiling: {100 * c['points']:.0f} % of the side "
+             f"echoes ({100 * c['cells']:.0f} % of their cells) lie on or next to an echo arc of the other "
+             "six sonars.", "",
+             "| method | LOO mean / median m | LOO echoes only m | wall recall points / cells | interiors free |",
+             "| --- | --- | --- | --- | --- |"]
+    for m, s in real["methods"].items():
+        loo, sw = s["leave_one_out"], s["side_wall"]
+        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | "
+                     f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.1f} % |")
+    lines += ["", "Left: map of all eight sonars; right: without the side sonars, their echoes green where "
+              "the map holds them, red where not; route blue.", "",
+              "![corridor, forward model](reallog_fm.png)", "", "![corridor, inverse model](reallog_ism.png)"]
+    return lines
+
+
 # What the numbers mean, written after reading them (the verdicts above are computed).
 DISCUSSION = """\
 ## Where we fall short, and why
 
-- **Doorway closure.** The inverse model tuned for MSE on A keeps the doorway
-  open: the search chose a weak hit (l_occ 0.28 against l_free -0.32) and
-  a low clamp (p 0.87), which is also what keeps a doorway open. The
-  library's previous ISM defaults (hit 0.5, clamp 3.5) closed it on the quick
-  doorway run. So the paper's sensor-conflict claim holds against a
-  hand-set inverse model, not against one tuned for MSE on our world A.
-- **Harder sonar.** Both methods collapse (F1 0.2-0.3), and the cause is
-  the 5 % dropped readings (each option alone on the
-  doorway world, seed 1: dropout alone takes the forward model's F1 from
-  0.95 to 0.43 and the inverse model's from 0.83 to 0.37; specular alone to
-  0.87 / 0.73; cross-talk alone 0.95 / 0.83). Both treat no echo as proof of
-  free space up to 3 m (eq. 11 has no dropout term), and one such reading
-  through a wall at lr 18.7 x clip 0.16 removes 3 logits. The forward
-  model stays ahead of the inverse model in F1 and held-out prediction
-  even so. The fix is a robust likelihood P' = (1 - e) P + e (a dropout /
-  spike term), computable in sm_fm_apply from log P without touching the
-  cone passes: not done yet.
-- **Optimiser variants.** None wins on both frozen test worlds: the joint
-  per-frame step (eqs. 18-20) is within noise of Algorithm 1 (F1 B 0.840 vs
-  0.841, doorway 0.951 vs 0.950); two steps per reading trade precision for
-  recall (F1 B +0.008, doorway -0.002, MSE worse on both); the prior pull
-  loses recall. All stay options, off by default.
+- **The tuning kept the defaults.** Under the clean-F1 guard only 2 of 32
+  forward-model samples and 1 of 32 inverse-model samples were admissible. The
+  forward model's winner (#1) is the previous defaults with p_miss 0.093 and
+  p_random 0.012 instead of 0.1 / 0.02, preferred by the corridor by 0.0004 m
+  of leave-one-out error: a change at noise level. The search varies every
+  knob at once; the samples best on mean MSE (fm #24: lr 49.9, grad_max
+  0.025, σ 0.195 m, p_miss 0.16) map hard and realistic sonar better on A but
+  lose clean F1 (doorway 0.943 over seeds 1–5, under the 0.95 floor); the
+  inverse model's samples that stop clearing on no-echo drew l_occ / l_free
+  pairs that lose 0.15 of clean F1 on A. What the random search missed, a
+  line search on world A's tuning seeds finds (`p_miss` alone, the rest
+  frozen; clean / hard / realistic F1): 0.093 → 0.935 / 0.881 / 0.374;
+  0.2 → 0.933 / 0.891 / 0.462; 0.3 → 0.934 / 0.901 / 0.554; 0.5 → 0.932 /
+  0.907 / 0.648, mean MSE 0.0327 → 0.0286. p_miss 0.3 keeps the clean F1 to
+  within 0.001 and gains 0.18 on realistic sonar: the next step, not frozen
+  here (it was found after the run, and the test worlds have not seen it).
+- **Harder sonar.** The forward model holds its walls (F1 0.74–0.89 on A, B
+  and doorway; 0.81 / 0.65 / 0.67 on eval_corridor / eval_office / eval_hall,
+  so ≥ 0.70 only on eval_corridor) far above the tuned inverse model
+  (0.08–0.25), which clears on every dropout. Against the hand-set inverse
+  model that never clears on no-echo it is ahead on A and doorway only and
+  behind on B, eval_corridor (0.811 vs 0.866), eval_office and eval_hall
+  (0.666 vs 0.773):
+  "≥ inverse + 0.05" holds against the tuned baseline, not against a robust
+  one. The forward model's loss is recall (0.56–0.75 on the evaluation worlds).
+- **Realistic sonar.** Both tuned methods collapse (forward F1 0.14–0.35,
+  inverse 0.06–0.20); the hand-set inverse model keeps 0.54–0.79 (0.20 on
+  eval_corridor). The cause is the specular escape (50 % of pings lost past
+  20° incidence, fitted to the corridor's 20° beams): on world A, tuning seed
+  101, the forward model's F1 is 0.362 with it and 0.917 with `--escape-deg
+  90 --escape-width-deg 0`; `--multipath 0` changes nothing to three decimals,
+  `--streak-fraction 0` little (0.390). A 90° cone near a wall almost always
+  meets it beyond 20° somewhere, so no-echoes are the common case, and with
+  p_miss 0.093 a run of them is explained as free space. p_miss 0.5 gives
+  0.652 on that log; a per-rig calibrated p_miss (item 6's `calibrate`, not on
+  main yet) is the principled way there.
+- **The corridor's wall recall.** 0.256 (forward) and 0.191 (inverse) against an
+  evidence ceiling of 0.374: 0.35 would need 94 % of the points any map of the
+  six sonars has an echo arc near. Without falloff 46 % of the reachable
+  points are actively cleared (p < 0.3), mostly by no-echo readings of the near-forward sonars
+  (their cone edges meet the side walls at grazing incidence and come back
+  empty) and by echoes of the ±22.5° / −7.5° sonars passing the walls' cells.
+  p_miss, p_random and σφ barely move it; the range falloff does (the
+  corridor chose 1.0 for robond8: 0.173 → 0.256), and 1.5 reaches 0.287 but
+  clutters the side beams (98.7 % free). The target is out of reach for a
+  mapper that believes its no-echoes at all; not met, not forced.
+- **The corridor's leave-one-out error.** Forward 1.41 m against inverse 1.03 m
+  (median 0.87 vs 0.08). Not because the forward model concentrates an
+  echo on few arc cells that the 0.7 cast misses: within 0.15 m of a held-out
+  echo the forward map has p > 0.7 for 66 % of echoes (median 7 such cells),
+  the inverse map for 60 % (3 cells); the cast finds nothing for 24 % vs 29 %.
+  The forward model's error is early casts: for the six front sonars 984 of
+  1620 readings meet an occupied cell more than 0.3 m before the measured
+  range (inverse: 421), 93 % of them on a side-wall cell (within a cell of a
+  side sonar's echo), a median 1.3 m early. The forward model keeps the side
+  walls that the oblique cones graze; the cone ray cast counts every cone
+  cell alike, whatever the incidence, so it predicts the wall's echo that
+  the real sonar, reflecting away, never returns. The inverse model erases
+  those walls, and so predicts the no-echoes. Per sensor (mean / median, m):
+  the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
+  1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
+  0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
+  directions on a specular corridor; an LOO predictor that models incidence
+  would be the fairer judge.
+- **The paper's doorway claim.** The inverse model keeps the doorway of the
+  doorway world open in every clean map (with its tuned weak hit), so the
+  sensor-conflict claim holds against a hand-set inverse model, not a tuned
+  one; it does close doorways elsewhere (B 2 of 3 maps, eval_office 1 of 3).
+- **Optimiser variants** were not rerun here (`--no-variants`, for time): the
+  previous run (commit d3ce367's RESULTS.md) found none winning on both test
+  worlds; all stay off by default.
+- **One corridor.** The corridor both picked and scores the defaults: its
+  figures are in-sample. No second real log with side sonars exists here.
+- **Rerunning.** The figures above were produced before the freeze, with the
+  previous defaults as sample 0; the frozen defaults are the chosen sample
+  rounded (p_miss 0.093, p_random 0.012) plus robond8's falloff, and
+  `--real-log` with the library defaults reproduces the corridor row. A rerun
+  now starts its search from the frozen defaults.
 """
 
 
 def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[str, Any],
                   variants: dict[str, Any], configs: list[Any], seeds: list[int],
-                  figures: dict[str, Any], elapsed_s: float, command: str) -> None:
+                  figures: dict[str, Any], real: dict[str, Any] | None, elapsed_s: float,
+                  command: str) -> None:
     fm, ism = configs[0].label, configs[1].label
-    lines = ["# Results: forward model against inverse model (paper sec. IV, Fig. 4)", "",
+    worlds = {w for cond in scores.values() for w in cond}
+    eval_worlds = [w for w in EVAL_WORLDS if w in worlds]
+    lines = ["# Results: forward model against inverse model (paper sec. IV, Fig. 4, and issue 9)", "",
              f"Regenerate with `{command}` from the repository root after `make all venv` "
-             f"({elapsed_s / 60:.1f} min on this machine, 2 worker processes). Metrics: "
+             f"({elapsed_s / 60:.1f} min on this machine, 2 worker processes, cores shared). Metrics: "
              "[docs/evaluation.md](../docs/evaluation.md). Each cell is mean ± std over seeds "
              f"{seeds[0]}..{seeds[-1]} (one firmware_sim log per world, seed and sonar; both methods "
              "replay the same log). Paper settings: 0.1 m cells, 0.1–3 m, 90° cones, paper12 rig, "
-             "threshold 0.7; the simulator samples with δ 0.1 m, p_max 0.8, σ_φ 0.5 rad.", "",
-             "## Targets", "", *verdicts(scores, fm, ism), "",
-             "## Tuning (world A only, then frozen)", "",
+             "threshold 0.7; the simulator samples with δ 0.1 m, p_max 0.8, σ_φ 0.5 rad. "
+             f"Worlds {', '.join(eval_worlds) or '(none)'} are kept for evaluation: never used to tune "
+             "or to choose defaults; B and doorway are the paper's test worlds.", "",
+             "## Done when (issue 9)", "", *done_when(scores, real, fm, ism, eval_worlds), "",
+             "## The paper's claims (clean sonar)", "", *verdicts(scores, fm, ism), "",
+             "## Tuning (world A and the real corridor only, then frozen)", "",
              f"Random search, {tuning['fm']['budget']} samples per method (sample 0 = the library "
-             "defaults), every filter tried on each, objective whole-map MSE averaged over the "
-             "tuning seeds 101 and 102 (never used below).", "",
-             "| method | MSE on A, defaults | MSE on A, tuned | frozen parameters |", "| --- | --- | --- | --- |"]
-    for m in ("fm", "ism"):
-        t = tuning[m]
-        lines.append(f"| {m} | {t['default_mse']:.4f} | {t['best_mse']:.4f} | {params_line(t['config'])} |")
+             "defaults before this tuning), every filter tried on each. Objective "
+             "(`python/sonarbridge/experiments/objective.py`): whole-map MSE on world A averaged over "
+             "the sonar conditions and the tuning seeds 101 and 102 (never used below) ranks the samples "
+             "whose clean-sonar F1 on A is at least the defaults' (item 9's floor, on tuning data; set "
+             "after a first run let a forward model through that lost 0.01 of clean F1 on doorway); "
+             "if a real log is given, the best 4 on A are scored on it and the one with the highest "
+             "side-wall recall − 0.1 × leave-one-out mean error (m) wins, among maps whose side-beam "
+             "interiors stay ≥ 99 % free (else the best on A). The real log keeps its rig's p_max and "
+             "σ_φ (its beam geometry) and takes the failure terms.", "", *tuning_lines(tuning)]
     for cond, title in SONAR_TITLES.items():
         if cond not in scores:
             continue
         lines += ["", f"## Frozen parameters, {title}", ""]
         for w, s in scores[cond].items():
             lines += [f"### World {w}", "", *table(s), ""]
+    if real is not None:
+        lines += ["## The real corridor, frozen parameters", "", *real_lines(real), ""]
     if variants:
         lines += ["## Past the paper: optimiser variants (each knob chosen on A)", ""]
         lines += [f"- {label}: `{v['knob']}` ∈ {v['tried']}, MSE on A {[round(x, 4) for x in v['mse_on_A']]}, "
