@@ -104,3 +104,4 @@ clean: ## remove build outputs (keeps .venv)
 	rm -rf $(BUILD) python/build python/*.egg-info
 
 include mk/bench.mk
+include mk/fuzz.mk

@@ -1,0 +1,56 @@
+# Coverage-guided fuzzing (issue 12): libFuzzer harnesses in tests/fuzz/,
+# built by clang with ASan + UBSan, and their saved inputs replayed by
+# `make test` with the ordinary compiler. docs/hardening.md says how to
+# add a harness (C or, with atheris, Python).
+#
+# make fuzz FUZZ_SECONDS=60     every harness, one after another, N seconds each
+# make fuzz FUZZ_HARNESSES=decoder FUZZ_SECONDS=180
+#
+# New inputs go to $(BUILD)/fuzz/corpus/<harness> (the committed seeds in
+# tests/fuzz/corpus/<harness> are read, never written); a crash is saved as
+# $(BUILD)/fuzz/crash-<harness>-<sha1> and fails the target.
+
+FUZZ_CC      ?= clang
+FUZZ_SECONDS ?= 30
+FUZZ_HARNESSES ?= $(FUZZ_ALL)
+FUZZ_ARGS    ?=
+FUZZ_BUILD    = $(BUILD)/fuzz
+FUZZ_SAN      = -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all
+FUZZ_CFLAGS   = -g -O2 -std=c99 $(FUZZ_SAN) $(CPPFLAGS) -Itests/fuzz
+FUZZ_HDR      = tests/fuzz/fuzz.h tests/fuzz/ref_frame.h
+FUZZ_ALL      = decoder frame rig
+# Per-harness libFuzzer options. Streams past 512 bytes add no decoder
+# state (a frame is at most 96 bytes) and cost executions.
+FUZZ_OPTS_decoder = -max_len=512
+
+.PHONY: fuzz fuzz-build fuzz-replay
+
+$(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer $< $(LIB_SRC) -lm -o $@
+
+fuzz-build: $(FUZZ_HARNESSES:%=$(FUZZ_BUILD)/fuzz_%)
+
+# One harness at a time: the machine's cores are shared.
+fuzz: fuzz-build ## run each libFuzzer harness FUZZ_SECONDS seconds (clang)
+	@set -e; $(foreach h,$(FUZZ_HARNESSES), \
+	    mkdir -p $(FUZZ_BUILD)/corpus/$(h); \
+	    echo "== fuzz_$(h), $(FUZZ_SECONDS) s"; \
+	    $(FUZZ_BUILD)/fuzz_$(h) -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
+	        -timeout=10 -rss_limit_mb=2048 -artifact_prefix=$(FUZZ_BUILD)/crash-$(h)- \
+	        $(FUZZ_OPTS_$(h)) $(FUZZ_ARGS) $(FUZZ_BUILD)/corpus/$(h) tests/fuzz/corpus/$(h);)
+
+# The same harnesses on a plain main(): every committed seed and
+# regression input, with $(CC) and $(CFLAGS) (so under make sanitize too).
+$(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) $(BUILD)/libsonarmap.a
+	$(CC) $(CPPFLAGS) -Itests/fuzz $(WARN_TEST) -D_POSIX_C_SOURCE=200809L $(CFLAGS) \
+	    $< tests/fuzz/replay.c $(BUILD)/libsonarmap.a -lm -o $@
+
+fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) ## replay the fuzzers' committed inputs
+	@for h in $(FUZZ_ALL); do \
+	    $(BUILD)/replay_$$h tests/fuzz/corpus/$$h $$(ls -d tests/fuzz/regress/$$h 2>/dev/null) \
+	        || exit 1; \
+	done
+
+test-c: fuzz-replay
+
