@@ -54,3 +54,9 @@ fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) ## replay the fuzzers' committed in
 
 test-c: fuzz-replay
 
+# What the fuzzers found, as C tests (tests/c/test_hardening.c).
+$(BUILD)/test_hardening: tests/c/test_hardening.c tests/c/check.h $(BUILD)/libsonarmap.a
+	$(CC) $(CPPFLAGS) -Itests/c $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
+
+C_TESTS += $(BUILD)/test_hardening
+test-c: $(BUILD)/test_hardening

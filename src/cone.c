@@ -159,7 +159,7 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_workspace *ws)
 {
-    float sx, sy, ax, ay, z, cos_half, half, res, min_x, max_x, min_y, max_y;
+    float sx, sy, ax, ay, z, cos_half, tan_half, half, res, min_x, max_x, min_y, max_y;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
     float ex[2], ey[2];
     int32_t c0, c1, r0, r1, r, c, n = 0, e, nbins;
@@ -188,6 +188,11 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     ax = cosf(sensor_pose->theta_rad);
     ay = sinf(sensor_pose->theta_rad);
     cos_half = cosf(half);
+    /* Below 0.05 rad cosf(half) is within a few ulp of 1, and the test
+     * along >= d cos(half) then passes cells up to sqrt(2 ulp) = 3.5e-4 rad
+     * off the axis (a 1e-6 rad cone became 700 times wider); there the
+     * sine side decides: |cross| <= along tan(half). */
+    tan_half = half < 0.05f ? tanf(half) : -1.0f;
     res = grid->resolution_m;
 
     /* Bounding box: apex, both edge ends, and the arc's extreme points in
@@ -275,7 +280,8 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                 continue;
             d = sqrtf(d2);
             along = vx * ax + vy * ay;
-            if (along < d * cos_half)
+            if (tan_half < 0.0f ? along < d * cos_half
+                                : !(fabsf(vy * ax - vx * ay) <= along * tan_half))
                 continue;
             if (n >= SM_MAX_CONE_CELLS)
                 return SM_ERR_CONE_TOO_BIG;
