@@ -18,7 +18,7 @@ FUZZ_BUILD    = $(BUILD)/fuzz
 FUZZ_SAN      = -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all
 FUZZ_CFLAGS   = -g -O2 -std=c99 $(FUZZ_SAN) $(CPPFLAGS) -Itests/fuzz
 FUZZ_HDR      = tests/fuzz/fuzz.h tests/fuzz/ref_frame.h
-FUZZ_ALL      = decoder frame rig
+FUZZ_ALL      = decoder frame rig window update
 # Per-harness libFuzzer options. Streams past 512 bytes add no decoder
 # state (a frame is at most 96 bytes) and cost executions.
 FUZZ_OPTS_decoder = -max_len=512

@@ -74,6 +74,16 @@ static inline int64_t fz_int(fz *f, int64_t lo, int64_t hi)
     return lo + (int64_t)(v % span);
 }
 
+/* A window shift: mostly within two windows of side `side`, sometimes any
+ * int32 (2^29, INT32_MIN, ...). */
+static inline int32_t fz_shift(fz *f, int32_t side)
+{
+    uint8_t tag = fz_u8(f);
+    if (tag < 0xe0)
+        return (int32_t)(tag % (4 * side + 1)) - 2 * side;
+    return (int32_t)fz_u32(f);
+}
+
 static const float FZ_EDGE[] = {
     0.0f, -0.0f, INFINITY, -INFINITY, NAN, FLT_MAX, -FLT_MAX, FLT_MIN,
     1.0e-45f, -1.0e-45f, 1.0f, -1.0f, 1.0e20f, 1.0e30f, 3.0e38f, -1.0e20f,

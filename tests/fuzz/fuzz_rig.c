@@ -107,6 +107,32 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which & (1u << k))
             fz_sensor(&f, &rig.sensor[k]);
 
+    /* The rasteriser alone takes any sensor, grid and pose (it checks only
+     * what keeps its own arithmetic finite): an error code or a cone. */
+    {
+        static float small[64 * 64];
+        sm_grid g;
+        sm_pose p;
+        int32_t gw = 1 + fz_u8(&f) % 64, gh = 1 + fz_u8(&f) % 64;
+        float gres = fz_float(&f, 0.02f, 0.5f);
+        float gx = fz_float(&f, -10.0f, 10.0f), gy = fz_float(&f, -10.0f, 10.0f);
+        p.x_m = fz_float(&f, -10.0f, 10.0f);
+        p.y_m = fz_float(&f, -10.0f, 10.0f);
+        p.theta_rad = fz_float(&f, -7.0f, 7.0f);
+        if (sm_grid_init(&g, small, sizeof small / sizeof small[0], gw, gh, gres, gx, gy,
+                         0.0f) == SM_OK) {
+            rc = sm_cone_rasterize(&g, &rig.sensor[0], &p, &ws);
+            FUZZ_CHECK(rc == SM_ERR_POSE || rc == SM_ERR_ARG || rc == SM_ERR_CONE_TOO_BIG ||
+                       (rc >= 0 && rc <= SM_MAX_CONE_CELLS && rc <= gw * gh),
+                       "rasterize: %d", rc);
+            FUZZ_CHECK(ws.n_cells == (rc > 0 ? rc : 0), "n_cells %d after %d", ws.n_cells, rc);
+            /* p_hit needs a checked sensor (sm_rig_check): not looked at. */
+            for (k = 0; k < rc; k++)
+                FUZZ_CHECK(ws.cell[k] >= 0 && ws.cell[k] < gw * gh && isfinite(ws.dist_m[k]),
+                           "cell %d: %d at %g m", k, ws.cell[k], (double)ws.dist_m[k]);
+        }
+    }
+
     for (k = 0; k < SM_MAX_SENSORS; k++) {
         const sm_sensor *s = &rig.sensor[k];
         int32_t b = sm_cone_cells_bound(s->cone_rad, s->z_max_m, res);

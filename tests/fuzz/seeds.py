@@ -86,8 +86,16 @@ def frame() -> dict[str, bytes]:
 
 def rig() -> dict[str, bytes]:
     all12 = i_in(12, -1, 34)
+    def raster(w: int, h: int, res: float, gx: float, gy: float) -> bytes:
+        """The rasteriser's own grid and pose (the pose at 0, 0, 0)."""
+        return u8(w - 1) + u8(h - 1) + f(res) + f(gx) + f(gy) + f(0.0) + f(0.0) + f(0.0)
     return {
-        "paper12_0.1": f(0.1) + all12 + u32(0),
+        # issue 14, finding 3: a finite huge z_max straight into sm_cone_rasterize.
+        "issue14_cone_nan_a": f(0.1) + all12 + u32(1) + sensor(z_max=2.1e37)
+                              + raster(39, 1, 0.1, 4.25e37, 1.06e37),
+        "issue14_cone_nan_b": f(0.1) + all12 + u32(1) + sensor(cone=PI, z_max=3e38)
+                              + raster(4, 4, 1.0, 1e20, -2.0),
+        "paper12_0.1": f(0.1) + all12 + u32(0) + raster(64, 64, 0.1, -3.2, -3.2),
         # issue 14, finding 2: res^2 overflows (1e20 m) and underflows (1e-29 m).
         "issue14_bound_res_1e20": f(1e20) + all12 + u32(0),
         "issue14_bound_underflow": f(1e-29) + all12 + u32(1) + sensor(cone=1e-38, z_min=0.0, z_max=1e-38),
@@ -98,14 +106,87 @@ def rig() -> dict[str, bytes]:
                  + sensor(cone=1e-6, z_min=0.0, z_max=100.0, sigma=1e-6, falloff=0.0, p_max=1.0),
         # found by fuzz_rig: a 1e-6 rad cone rasterised 700 times too wide.
         "narrow_cone": f(0.295124) + i_in(1, -1, 34) + u32(1) + sensor(cone=1e-6)
-                       + f(0.0) + f(0.0) + f(0.1) + f(-0.2) + f(1.0),
+                       + raster(16, 16, 0.1, -0.8, -0.8) + f(0.0) + f(0.0) + f(0.1) + f(-0.2) + f(1.0),
         "four_cones": f(0.05) + i_in(4, -1, 34) + u32(0xF) + sensor(cone=0.3) + sensor(z_max=1.0)
-                      + sensor(yaw=2.0) + sensor(cone=2.5, z_max=1.5)
+                      + sensor(yaw=2.0) + sensor(cone=2.5, z_max=1.5) + raster(50, 20, 0.05, -1.0, -0.5)
                       + (f(3.0) + f(-7.0) + f(0.25) + f(-0.25) + f(0.7)) * 3,
     }
 
 
-HARNESSES = {"decoder": decoder, "frame": frame, "rig": rig}
+def shift(d: int) -> bytes:
+    """fz_shift: any int32 as raw bits (tag 0xe0)."""
+    return b"\xe0" + u32(d)
+
+
+def window() -> dict[str, bytes]:
+    def head(w: int, h: int, spare: int, res: float, ox: float = 0.0, oy: float = 0.0,
+             off: int = 0) -> bytes:
+        return u8(w - 1) + u8(h - 1) + u8(spare) + u16(off) + f(res) + f(ox) + f(oy) + f(0.0)
+    recenter = lambda dc, dr: u8(0) + shift(dc) + shift(dr)
+    follow = lambda mx, my, margin: u8(3) + f(mx) + f(my) + i_in(margin, -1, 8)
+    walk = b"".join(recenter(dc, dr) + u8(5) + u16(7 * k) + f(k - 3.5)
+                    for k, (dc, dr) in enumerate([(1, 0), (0, 1), (-3, 2), (5, -5), (16, 0),
+                                                  (-40, 17), (2, 2), (0, -1)]))
+    return {
+        # issue 14, finding 4: the origin ran to inf and NaN by +-2^29 shifts at 1e30 m ...
+        "issue14_nan_origin": head(16, 16, 16, 1e30) + recenter(1 << 29, 0)
+                              + recenter(-(1 << 29), 0) + follow(0.0, 0.0, 0),
+        # ... and the same shifts at the largest accepted resolution, and to the box's edge.
+        "issue14_nan_origin_res_max": head(16, 16, 16, 100.0) + recenter(1 << 29, 0)
+                                      + recenter(-(1 << 29), 0) + follow(0.0, 0.0, 0),
+        "world_edge": head(8, 8, 8, 0.1, 26200.0, -26200.0) + recenter(130, 0) + recenter(0, -130)
+                      + recenter(1, 0) + recenter(0, 1) + recenter(-(1 << 30), 0)
+                      + recenter(2**31 - 1, 0) + recenter(-(2**31), 0),
+        "walk_spare_rows": head(12, 9, 9, 0.1, -6.4, 3.0, off=20) + walk + follow(20.0, -5.0, 2),
+        "walk_no_spare": head(5, 7, 0, 0.05) + walk + u8(6) + u8(3) + u8(7),
+        "off_lattice": head(16, 3, 2, 0.3, 0.123, -0.077) + walk + follow(-3.0, 9.0, 0),
+    }
+
+
+def update() -> dict[str, bytes]:
+    def head(method: int, rig: bytes, w: int, h: int, spare: int, res: float,
+             ox: float = 0.0, oy: float = 0.0, params: bytes = u16(0)) -> bytes:
+        return u8(method) + params + rig + u8(w - 1) + u8(h - 1) + u8(spare) + f(res) + f(ox) + f(oy)
+    def rig(n: int | None = None, sensors: dict[int, bytes] | None = None) -> bytes:
+        sensors = sensors or {}
+        count = u8(0) if n is None else u8(1) + i_in(n, 0, 33)
+        mask = sum(1 << k for k in sensors)
+        return count + u32(mask) + b"".join(sensors[k] for k in sorted(sensors))
+    def update(mx: float, my: float, theta: float, ranges: list[float]) -> bytes:
+        return u8(0) + f(mx) + f(my) + f(theta) + b"".join(f(z) for z in ranges)
+    def recenter(dc: int, dr: int) -> bytes:
+        return u8(4) + f(0.0) + f(0.0) + f(0.0) + shift(dc) + shift(dr) + u8(0)
+    ring = [0.4, 1.0, 3.5, INF, 0.05, 2.0, 1.5, 0.9, 2.9, 3.0, 0.2, 1.2]
+    pi_cone = {0: sensor(cone=PI, z_max=3e38)}
+    return {
+        # issue 14, finding 1: 1e20 m cells, a pi cone to 3e38 m, a robot at 5e19 m, no echo.
+        "issue14_oob_fm": head(0, rig(1, pi_cone), 8, 8, 0, 1e20) + update(0.5, 0.5, 0.0, [INF]),
+        "issue14_oob_ism": head(1, rig(1, pi_cone), 8, 8, 0, 1e20) + update(0.5, 0.5, 0.0, [INF]),
+        # the largest accepted geometry of the same shape.
+        "issue14_oob_edge": head(1, rig(1, {0: sensor(cone=PI, z_max=100.0)}), 8, 8, 0, 100.0)
+                            + update(0.5, 0.5, 0.0, [INF]) + update(4.0, 4.0, 1.0, [50.0]),
+        # issue 14, finding 3: z_max 2.1e37 on a grid 4.25e37 m away.
+        "issue14_cone_nan": head(1, rig(1, {0: sensor(z_max=2.1e37)}), 32, 1, 0, 0.1, 4.25e37, 1.06e37)
+                            + update(0.0, 0.0, 0.0, [1.0]),
+        # issue 14, finding 4 through a mapper: +-2^29 shifts at 1e30 m, then an update ...
+        "issue14_nan_origin_mapper": head(1, rig(), 32, 32, 32, 1e30) + recenter(1 << 29, 0)
+                                     + recenter(-(1 << 29), 0) + update(0.0, 0.0, 0.0, [1.0] * 12),
+        # ... and at 0.5 m, where the shifts are refused.
+        "issue14_nan_origin_mapper_0.5": head(0, rig(), 32, 32, 32, 0.5) + recenter(1 << 29, 0)
+                                         + recenter(-(1 << 29), 0) + update(16, 16, 0.0, [1.0] * 12),
+        "fm_ring": head(0, rig(), 32, 32, 8, 0.1, -1.6, -1.6) + update(16, 16, 0.3, ring)
+                   + update(18, 15, 0.5, ring) + recenter(3, -2) + update(10, 20, 2.0, ring),
+        "ism_ring": head(1, rig(), 32, 24, 4, 0.1, -1.6, -1.2) + update(16, 12, 0.3, ring)
+                    + update(40, 12, -2.0, ring) + recenter(-5, 7) + update(16, 12, 7.5, ring),
+        "fm_joint": head(0, rig(4), 20, 20, 0, 0.2, params=u16(0x0080) + i_in(1, 0, 2)
+                         + i_in(400, 0, 1024)) + update(10, 10, 0.0, ring[:4]) * 2,
+        "bad_readings": head(0, rig(3), 16, 16, 0, 0.1) + update(8, 8, 0.0, [NAN, 1.0, 1.0])
+                        + update(8, 8, 0.0, [1.0, -0.5, 1.0]) + update(8, 8, NAN, [1.0] * 3)
+                        + update(INF, 8, 0.0, [1.0] * 3) + update(8, 8, 0.0, [1.0] * 3),
+    }
+
+
+HARNESSES = {"decoder": decoder, "frame": frame, "rig": rig, "window": window, "update": update}
 
 
 def main() -> None:
