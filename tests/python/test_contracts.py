@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 
 import sonarbridge as sb
 
+WORLD_M = 2**18 * 0.1  # the world box at 0.1 m cells
+
 any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
 range_like = st.one_of(st.floats(-1, 8, width=32), any_float,
                        st.sampled_from([math.inf, math.nan, 0.0, 3.0, -0.0, 1e30]))
@@ -37,11 +39,15 @@ def test_no_input_poisons_the_map(method, frames):
         except sb.SonarmapError:
             assert m.stats.rejected == rejected + 1
             assert np.array_equal(m.logits(), before), "a refused frame changed the map"
-            bad_pose = not all(math.isfinite(v) for v in pose)
+            # Robot and sensor poses must lie in the world box (SM_WORLD_MAX_CELLS
+            # cells, sonarmap.h); the sensors sit 0.25 m off the robot.
+            bad_pose = (not all(math.isfinite(v) for v in pose)
+                        or max(abs(pose[0]), abs(pose[1])) > WORLD_M - 0.26)
             bad_range = any(math.isnan(r) or r < 0 for r in ranges)
             assert bad_pose or bad_range or len(ranges) != 12
         else:
             assert all(math.isfinite(v) for v in pose) and len(ranges) == 12
+            assert max(abs(pose[0]), abs(pose[1])) <= WORLD_M, "a pose outside the world box"
             assert not any(math.isnan(r) or r < 0 for r in ranges), "a bad range was accepted"
         cells = m.logits()
         assert np.isfinite(cells).all()
