@@ -121,14 +121,18 @@ unknown:
     rig->n_sensors = n + ring_count;
     /* A sensor table's fields override the defaults; unset ones inherit. */
     for (k = 0; k < n; k++) {
-        sm_sensor s = defaults;
-        const float *src = &tables[k].x_m, *msk = &masks[k].x_m;
-        float *dst = &s.x_m;
+        /* sm_sensor is all floats: copied through arrays, not indexed
+         * past its first field. */
+        float dst[sizeof(sm_sensor) / sizeof(float)], src[sizeof dst / sizeof dst[0]],
+              msk[sizeof dst / sizeof dst[0]];
         size_t f;
-        for (f = 0; f < sizeof(sm_sensor) / sizeof(float); f++)
+        memcpy(dst, &defaults, sizeof dst);
+        memcpy(src, &tables[k], sizeof src);
+        memcpy(msk, &masks[k], sizeof msk);
+        for (f = 0; f < sizeof dst / sizeof dst[0]; f++)
             if (msk[f] != 0.0f)
                 dst[f] = src[f];
-        rig->sensor[k] = s;
+        memcpy(&rig->sensor[k], dst, sizeof dst);
     }
     for (k = 0; k < ring_count; k++) {
         double yaw = ring_first_deg * 3.14159265358979323846 / 180.0 +
