@@ -106,3 +106,4 @@ clean: ## remove build outputs (keeps .venv)
 include mk/bench.mk
 include mk/fuzz.mk
 include mk/sanitize.mk
+include mk/lint.mk
