@@ -11,19 +11,33 @@
 
 #include "sonarmap.h"
 
-/* CRC-16/CCITT-FALSE, one message bit at a time (poly x^16+x^12+x^5+1). */
+/* CRC-16/CCITT-FALSE (poly x^16+x^12+x^5+1, init 0xFFFF, MSB first): a
+ * byte table built from the bit-serial definition, one message bit at a
+ * time, on first use. */
 static inline uint16_t ref_crc(const uint8_t *p, size_t n)
 {
+    static uint16_t table[256];
+    static int ready;
     uint32_t reg = 0xFFFF;
     size_t i;
-    int bit;
-    for (i = 0; i < n; i++)
-        for (bit = 7; bit >= 0; bit--) {
-            uint32_t top = (reg >> 15) & 1u, in = (uint32_t)(p[i] >> bit) & 1u;
-            reg = (reg << 1) & 0xFFFFu;
-            if (top ^ in)
-                reg ^= 0x1021u;
+    if (!ready) {
+        int byte, bit;
+        for (byte = 0; byte < 256; byte++) {
+            uint32_t r = 0;
+            for (bit = 7; bit >= 0; bit--) {
+                uint32_t top = (r >> 15) & 1u, in = (uint32_t)(byte >> bit) & 1u;
+                r = (r << 1) & 0xFFFFu;
+                if (top ^ in)
+                    r ^= 0x1021u;
+            }
+            /* r is the register after shifting `byte` into zeros; the
+             * register's own top byte enters the same way. */
+            table[byte] = (uint16_t)r;
         }
+        ready = 1;
+    }
+    for (i = 0; i < n; i++)
+        reg = ((reg << 8) & 0xFFFFu) ^ table[((reg >> 8) ^ p[i]) & 0xFFu];
     return (uint16_t)reg;
 }
 
