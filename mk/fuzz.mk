@@ -23,6 +23,12 @@ FUZZ_ALL      = decoder frame rig window update
 # state (a frame is at most 96 bytes) and cost executions.
 FUZZ_OPTS_decoder = -max_len=512
 
+# Python harnesses (atheris; docs/hardening.md): tests/fuzz/py/fuzz_<name>.py
+# for each <name> here, seeds in tests/fuzz/corpus/<name>/. None yet: the
+# ARCOS, MAVLink and importer parsers get theirs when they land.
+PY_FUZZ_ALL  ?=
+PY_FUZZ_HARNESSES ?= $(PY_FUZZ_ALL)
+
 .PHONY: fuzz fuzz-build fuzz-replay
 
 $(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR)
@@ -39,6 +45,12 @@ fuzz: fuzz-build ## run each libFuzzer harness FUZZ_SECONDS seconds (clang)
 	    $(FUZZ_BUILD)/fuzz_$(h) -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
 	        -timeout=10 -rss_limit_mb=2048 -artifact_prefix=$(FUZZ_BUILD)/crash-$(h)- \
 	        $(FUZZ_OPTS_$(h)) $(FUZZ_ARGS) $(FUZZ_BUILD)/corpus/$(h) tests/fuzz/corpus/$(h);)
+	@set -e; $(foreach p,$(PY_FUZZ_HARNESSES), \
+	    mkdir -p $(FUZZ_BUILD)/corpus/$(p); \
+	    echo "== tests/fuzz/py/fuzz_$(p).py (atheris), $(FUZZ_SECONDS) s"; \
+	    $(VPY) tests/fuzz/py/fuzz_$(p).py -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
+	        -timeout=10 -artifact_prefix=$(FUZZ_BUILD)/crash-$(p)- $(FUZZ_OPTS_$(p)) \
+	        $(FUZZ_ARGS) $(FUZZ_BUILD)/corpus/$(p) tests/fuzz/corpus/$(p);)
 
 # The same harnesses on a plain main(): every committed seed and
 # regression input, with $(CC) and $(CFLAGS) (so under make sanitize too).
@@ -46,11 +58,14 @@ $(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) $(BUILD)/
 	$(CC) $(CPPFLAGS) -Itests/fuzz $(WARN_TEST) -D_POSIX_C_SOURCE=200809L $(CFLAGS) \
 	    $< tests/fuzz/replay.c $(BUILD)/libsonarmap.a -lm -o $@
 
-fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) ## replay the fuzzers' committed inputs
+fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) $(if $(PY_FUZZ_ALL),$(STAMP)) ## replay the fuzzers' committed inputs
 	@for h in $(FUZZ_ALL); do \
 	    $(BUILD)/replay_$$h tests/fuzz/corpus/$$h $$(ls -d tests/fuzz/regress/$$h 2>/dev/null) \
 	        || exit 1; \
 	done
+	@set -e; $(foreach p,$(PY_FUZZ_ALL), \
+	    $(VPY) tests/fuzz/py/fuzz_$(p).py -runs=0 tests/fuzz/corpus/$(p) \
+	        $$(ls -d tests/fuzz/regress/$(p) 2>/dev/null);)
 
 test-c: fuzz-replay
 
