@@ -73,10 +73,13 @@ def decoder() -> dict[str, bytes]:
                        + u32(-785398) + u8(0) + b"".join(u16(100 * k) for k in range(n)))
     script = (frame(12) + frame(12) + u8(2) + u8(5) + b"\xaa\x55\x01\x00\xaa" + frame(1)
               + u8(3) + u8(10) + u8(3) + frame(32) + u8(4) + u8(20) + u8(5) + u8(3)
-              + b"\x01\x38\x0c" + frame(12) + u8(1) + u8(3) + u8(0) + u32(5) + u32(0)
+              + b"\x01\x38\x0c" + frame(12) + u8(5) + u8(0) + frame(2) + u8(1) + u8(3) + u8(0) + u32(5) + u32(0)
               + u32(0) + u32(0) + u32(41) + u8(0) + u16(1) * 4)
     seeds["script_mixed"] = u8(0x21) + u16(99) + u32(40) + script
     seeds["script_bytewise"] = u8(0x01) + u16(3) + u32(0xFFFFFFFE) + script
+    # Large chunks: the decoder holds up to 96 bytes when a false start
+    # (a fake sync right before a frame) is rescanned.
+    seeds["script_bulk"] = u8(0xFF) + u16(5) + u32(7) + script
     return seeds
 
 
