@@ -138,3 +138,6 @@ clean: ## remove build outputs (keeps .venv)
 	rm -rf $(BUILD) python/*.egg-info
 
 include mk/bench.mk
+include mk/fuzz.mk
+include mk/sanitize.mk
+include mk/lint.mk
