@@ -29,7 +29,11 @@ int sm_rig_paper12(sm_rig *rig)
         s->p_max = 0.59f;
         s->sigma_phi_rad = 0.464f;
         s->falloff_per_m = 0.0f;
-        s->p_miss = 0.093f;
+        /* p_miss from the follow-up scan of docs/model.md section 6 (world
+         * A and the corridor only): the largest value that kept A's clean F1
+         * within 0.005, every door of A open, and the corridor's beam
+         * interiors 99 % free. */
+        s->p_miss = 0.5f;
         s->p_random = 0.012f;
     }
     return SM_OK;
