@@ -129,6 +129,8 @@ typedef struct {
 typedef struct {
     int fd;                 /* pty master or serial device, -1 if none */
     int pty_slave_fd;       /* kept open so readers never see EIO */
+    int lifeline_fd;        /* EOF here: the reader's process is gone (our
+                             * stdin under --go-on-stdin); -1 if none */
     FILE *out;              /* --out log: the bytes as sent */
     FILE *truth;            /* --truth: the clean frames */
     fw_faults faults;
@@ -141,9 +143,12 @@ int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t 
  * arrives; IN_CLOSE_*: it leaves), set up before the event can happen so
  * none slips by unseen; -1 if inotify fails. */
 int fw_link_watch_reader(const char *slave_path, uint32_t events);
-/* Blocks until the watched event; closes the watch. 0, or -1 on timeout. */
-int fw_link_wait_event(int watch_fd, double timeout_s);
-/* Sends one encoded frame through the faults; writes the truth copy. */
+/* Blocks until the watched event; closes the watch. 0, or -1 on timeout,
+ * a stop request or a cut lifeline (fd -1: none). */
+int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s);
+/* Sends one encoded frame through the faults; writes the truth copy.
+ * -1 if the line is gone, the reader is gone (fw_stop_requested is then
+ * set too) or a stop was requested while waiting for room on the line. */
 int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
 /* Waits until the reader has drained the pty (or timeout), then closes. */
 void fw_link_close(fw_link *l, double drain_timeout_s);

@@ -42,6 +42,11 @@ int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t
     }
     cfmakeraw(&tio);
     tcsetattr(l->pty_slave_fd, TCSANOW, &tio);
+    /* Our own slave descriptor means the master never sees a hang-up: a
+     * reader that dies leaves a full queue and a write that blocks for
+     * ever. Non-blocking writes wait in poll() instead, watching the stop
+     * flag and the lifeline (write_all). */
+    fcntl(m, F_SETFL, fcntl(m, F_GETFL) | O_NONBLOCK);
     l->fd = m;
     return 0;
 }
@@ -86,6 +91,20 @@ int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t 
     return 0;
 }
 
+/* 1 if the lifeline is at EOF (or broken): whoever reads us is gone. */
+static int lifeline_cut(int fd)
+{
+    char c;
+    struct pollfd p = {fd, POLLIN, 0};
+    if (fd < 0 || poll(&p, 1, 0) <= 0)
+        return 0;
+    return read(fd, &c, 1) <= 0;
+}
+
+/* The poll() timeout bounds how late a stop flag set just before poll()
+ * is seen (a signal there does not interrupt it). */
+#define WAIT_SLICE_MS 100
+
 int fw_link_watch_reader(const char *slave_path, uint32_t events)
 {
     int in = inotify_init1(IN_CLOEXEC);
@@ -96,33 +115,48 @@ int fw_link_watch_reader(const char *slave_path, uint32_t events)
     return in;
 }
 
-int fw_link_wait_event(int watch_fd, double timeout_s)
+int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s)
 {
     char buf[4096];
     double deadline = now_s() + timeout_s;
     int rc = -1;
     for (;;) {
-        struct pollfd p = {watch_fd, POLLIN, 0};
+        struct pollfd p[2] = {{watch_fd, POLLIN, 0}, {lifeline_fd, POLLIN, 0}};
         double left = deadline - now_s();
         int n;
-        if (left <= 0)
+        if (left <= 0 || fw_stop_requested)
             break;
-        n = poll(&p, 1, (int)(left * 1000) + 1);
-        if (n > 0 && read(watch_fd, buf, sizeof buf) > 0) {
+        if (lifeline_cut(lifeline_fd)) {
+            fw_stop_requested = 1;
+            break;
+        }
+        n = poll(p, lifeline_fd >= 0 ? 2 : 1, left * 1000 < WAIT_SLICE_MS ? (int)(left * 1000) + 1
+                                                                        : WAIT_SLICE_MS);
+        if (n > 0 && (p[0].revents & POLLIN) && read(watch_fd, buf, sizeof buf) > 0) {
             rc = 0;
             break;
         }
-        if (n < 0 && errno != EINTR)
+        if (n < 0 && (errno != EINTR || fw_stop_requested))
             break;
     }
     close(watch_fd);
     return rc;
 }
 
-static int write_all(int fd, const uint8_t *p, size_t n)
+static int write_all(fw_link *l, const uint8_t *p, size_t n)
 {
     while (n > 0) {
-        ssize_t w = write(fd, p, n);
+        ssize_t w;
+        if (lifeline_cut(l->lifeline_fd))
+            fw_stop_requested = 1;       /* nobody wants the rest */
+        if (fw_stop_requested)
+            return -1;
+        w = write(l->fd, p, n);
+        if (w < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+            struct pollfd q[2] = {{l->fd, POLLOUT, 0}, {l->lifeline_fd, POLLIN, 0}};
+            poll(q, l->lifeline_fd >= 0 ? 2 : 1, WAIT_SLICE_MS);
+            continue;
+        }
         if (w < 0) {
             if (errno == EINTR && !fw_stop_requested)
                 continue;
@@ -140,7 +174,7 @@ static int emit(fw_link *l, const uint8_t *p, size_t n)
         return 0;
     if (l->out && fwrite(p, 1, n, l->out) != n)
         return -1;
-    if (l->fd >= 0 && write_all(l->fd, p, n) != 0)
+    if (l->fd >= 0 && write_all(l, p, n) != 0)
         return -1;
     l->bytes_sent += n;
     return 0;
@@ -197,7 +231,8 @@ void fw_link_close(fw_link *l, double drain_timeout_s)
         int pending = 0, quiet = 0;
         if (!fw_stop_requested)
             tcdrain(l->fd);
-        while (!fw_stop_requested && quiet < 20 && now_s() < deadline &&
+        while (!fw_stop_requested && !lifeline_cut(l->lifeline_fd) && quiet < 20 &&
+               now_s() < deadline &&
                ioctl(l->pty_slave_fd, FIONREAD, &pending) == 0) {
             struct timespec ts = {0, 10 * 1000 * 1000};
             quiet = pending > 0 ? 0 : quiet + 1;

@@ -9,6 +9,9 @@
 #include <string.h>
 #include <time.h>
 #include <sys/inotify.h>
+#ifdef __linux__
+#include <sys/prctl.h>
+#endif
 #include <unistd.h>
 #include "fwsim.h"
 
@@ -160,7 +163,7 @@ int main(int argc, char **argv)
 
     fw_real_preset(&real_p);
     memset(&link, 0, sizeof link);
-    link.fd = link.pty_slave_fd = -1;
+    link.fd = link.pty_slave_fd = link.lifeline_fd = -1;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
         case O_WORLD: world_path = optarg; break;
@@ -281,14 +284,26 @@ int main(int argc, char **argv)
             return die("cannot watch the pseudo-terminal for a reader (inotify); use --no-wait");
         printf("%s\n", slave);
         fflush(stdout);
-        if (wait_reader && fw_link_wait_event(watch, wait_timeout) != 0)
+        if (wait_reader && fw_link_wait_event(watch, -1, wait_timeout) != 0)
             return die("no reader opened the pseudo-terminal in time");
         if (go_on_stdin) {
             /* The parent opens the slave, lets pyserial flush its input,
              * then says go: no frame can fall into that flush. */
             char go[16];
+            pid_t parent = getppid();
             if (fgets(go, sizeof go, stdin) == NULL)
                 return die("stdin closed before go");
+            /* The parent keeps our stdin open while it reads: its end
+             * closing (even by SIGKILL) tells us the reader is gone. On
+             * Linux its death also sends SIGTERM, should stdin be shared. */
+            link.lifeline_fd = fileno(stdin);
+#ifdef __linux__
+            prctl(PR_SET_PDEATHSIG, SIGTERM);
+            if (getppid() != parent)
+                return die("the reader died before the first frame");
+#else
+            (void)parent;
+#endif
         }
     } else if (port && fw_link_open_port(&link, port, baud, err, sizeof err) != 0) {
         return die(err);
@@ -349,7 +364,7 @@ int main(int argc, char **argv)
                (unsigned long long)link.bytes_sent);
         fflush(stdout);
         if (watch >= 0 && !fw_stop_requested)
-            fw_link_wait_event(watch, linger_s);
+            fw_link_wait_event(watch, link.lifeline_fd, linger_s);
     }
     fw_link_close(&link, 10.0);
     if (link.out)

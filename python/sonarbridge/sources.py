@@ -182,8 +182,10 @@ class SimulatorSource:
             self.proc.wait()
             raise
         assert self.proc.stdin is not None
+        # stdin stays open: it is the simulator's lifeline. Its end closing,
+        # however this process ends (SIGKILL too), stops the simulator.
         self.proc.stdin.write("go\n")
-        self.proc.stdin.close()
+        self.proc.stdin.flush()
         self.bytes_read = 0
         self.bytes_sent: int | None = None
         self._reporter = threading.Thread(target=self._read_report, daemon=True)
@@ -224,6 +226,10 @@ class SimulatorSource:
         if not self.finished():
             self.proc.terminate()  # stopped early: the simulator stops too
         self.serial.close()
+        try:
+            self.proc.stdin.close()    # type: ignore[union-attr]
+        except OSError:
+            pass                       # it is gone already (EPIPE)
         try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
