@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, BinaryIO, NoReturn
 
 from . import __version__, links
-from .bridge import Bridge
+from .bridge import Bridge, LineWatch
 from .errors import SonarmapError
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
@@ -298,8 +298,9 @@ class StatusLine:
     """One live line on a terminal; silent otherwise. Messages go through
     say(), which clears the line first, so they never run into it."""
 
-    def __init__(self, bridge: Bridge) -> None:
+    def __init__(self, bridge: Bridge, watch: LineWatch | None = None) -> None:
         self.bridge = bridge
+        self.watch = watch
         self.on = sys.stderr.isatty()
         self.t_last = time.monotonic()
         self.n_last = 0
@@ -318,6 +319,9 @@ class StatusLine:
                 f"discarded {d.bytes_discarded} gaps {d.seq_gaps} rejected "
                 f"{b.stats.rejected_inputs} | update {us:6.1f} us | "
                 f"coverage {100 * b.coverage():5.1f}%")
+        hint = self.watch.no_frame() if self.watch is not None else None
+        if hint is not None:
+            text += f" | {hint}"
         sys.stderr.write("\r" + text.ljust(self.shown))
         sys.stderr.flush()
         self.shown = len(text)
@@ -368,6 +372,20 @@ def save(bridge: Bridge, out: str) -> bool:
     return True
 
 
+def save_or_say(bridge: Bridge, out: str, said: set[str]) -> None:
+    """A periodic save. A full disk or a read-only folder is said once per
+    reason; the previous map stays whole (saves are atomic), mapping goes
+    on and the next period tries again."""
+    try:
+        save(bridge, out)
+    except OSError as exc:
+        why = (f"cannot save the map to {map_paths(out)[0]}: {exc.strerror or exc}; the "
+               f"previous map is kept, mapping goes on")
+        if why not in said:
+            said.add(why)
+            say(why)
+
+
 def check_outputs(args: argparse.Namespace) -> None:
     """Fail at start, not after an hour of mapping, if a result cannot be
     written, and never record over the log being replayed."""
@@ -392,9 +410,10 @@ def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) ->
     if b.bytes_read == 0:
         return f"{source_name}: no bytes read" + (" (the log is empty)" if args.replay else "")
     if d.frames_ok == 0:
+        settings = "--baud or --protocol" if args.port else "--protocol"
         return (f"{source_name}: no {bridge.decoder.name} frame in {b.bytes_read} bytes "
                 f"({d.crc_errors} CRC errors, {d.bad_headers} bad headers): not a "
-                f"{bridge.decoder.name} frame stream? (--protocol)")
+                f"{bridge.decoder.name} frame stream? (wrong {settings}?)")
     if b.rejected_inputs == 0 and b.skipped_no_pose > 0:
         return f"{b.skipped_no_pose} of {d.frames_ok} frames carry no valid pose: nothing mapped"
     return f"{b.rejected_inputs} of {d.frames_ok} frames rejected: {main_rejection(bridge)}"
@@ -431,7 +450,9 @@ def run(args: argparse.Namespace) -> int:
     bridge = Bridge(mapper, decoder, record)
     talker = links.talker(decoder, source)
     bridge.feed(heard, limit=plan.frames)
-    status = StatusLine(bridge)
+    watch = LineWatch(bridge, hint_baud=bool(args.port))
+    status = StatusLine(bridge, watch)
+    save_errors: set[str] = set()
     SAY.status = status
     t_start = t_saved = time.monotonic()
     exit_code = 0
@@ -455,11 +476,13 @@ def run(args: argparse.Namespace) -> int:
                 source = reconnect(args, source, exc)
                 talker = links.talker(links.restarted(decoder), source)
             now = time.monotonic()
+            for message in watch.check(now):
+                log.warning(message)
             status.tick()
             if view is not None:
                 view.update(bridge)
             if args.save_every > 0 and now - t_saved >= args.save_every:
-                save(bridge, args.out)
+                save_or_say(bridge, args.out, save_errors)
                 t_saved = now
             if plan.frames is not None and bridge.stats.updates >= plan.frames:
                 break
@@ -478,7 +501,12 @@ def run(args: argparse.Namespace) -> int:
         source.close()
         if record is not None:
             record.close()
-        save(bridge, args.out)
+        try:
+            save(bridge, args.out)
+        except OSError as exc:
+            say(f"cannot save the map to {map_paths(args.out)[0]}: {exc.strerror or exc}"
+                + ("; an earlier save of it is there" if map_paths(args.out)[1].exists() else ""))
+            exit_code = exit_code or 1
         if args.stats_json:
             summary = bridge.summary()
             summary["duration_s"] = time.monotonic() - t_start
@@ -493,10 +521,13 @@ def run(args: argparse.Namespace) -> int:
         if exit_code == 0:   # a lost port has said so already
             say(failure + "; no map written")
         return exit_code or 1
+    if watch.lost() is not None:
+        log.warning(watch.lost())
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))
-    log.info("%d frames mapped into %s", bridge.stats.updates, map_paths(args.out)[0])
+    if exit_code == 0:
+        log.info("%d frames mapped into %s", bridge.stats.updates, map_paths(args.out)[0])
     return exit_code
 
 

@@ -106,3 +106,51 @@ class Bridge:
         """Share of cells no longer at the prior."""
         cells = self.mapper.logits()
         return float(np.count_nonzero(cells != self.mapper.params["prior_logit"])) / cells.size
+
+
+# Bytes without one valid frame before the line's settings are suspect:
+# some forty of the largest native frames.
+NO_FRAME_HINT_BYTES = 4096
+LOSS_REPORT_PERIOD_S = 10.0
+
+
+class LineWatch:
+    """Says what the counters mean while it happens, so that nothing is
+    lost silently: a line carrying no valid frame (wrong baud or protocol),
+    frames lost in sequence gaps (damaged on the line, or a reader slower
+    than the line overrunning its buffers). ``check`` returns the new
+    messages, at most one about losses per LOSS_REPORT_PERIOD_S."""
+
+    def __init__(self, bridge: Bridge, hint_baud: bool) -> None:
+        self.bridge = bridge
+        self.hint_baud = hint_baud
+        self.said_no_frame = False
+        self.lost_said = 0
+        self.t_said = -LOSS_REPORT_PERIOD_S
+
+    def no_frame(self) -> str | None:
+        """The hint while no valid frame has come in NO_FRAME_HINT_BYTES."""
+        b, d = self.bridge.stats, self.bridge.decoder.stats
+        if d.frames_ok or b.bytes_read < NO_FRAME_HINT_BYTES:
+            return None
+        settings = "--baud or --protocol" if self.hint_baud else "--protocol"
+        return f"no valid frame in {b.bytes_read} bytes: wrong {settings}?"
+
+    def lost(self) -> str | None:
+        d = self.bridge.decoder.stats
+        if d.seq_lost == 0:
+            return None
+        return (f"{d.seq_lost} frames lost in {d.seq_gaps} sequence gaps (damaged on the "
+                f"line, or the reader is slower than the line: an overrun)")
+
+    def check(self, now_s: float) -> list[str]:
+        out = []
+        hint = self.no_frame()
+        if hint is not None and not self.said_no_frame:
+            self.said_no_frame = True
+            out.append(hint)
+        lost = self.bridge.decoder.stats.seq_lost
+        if lost > self.lost_said and now_s - self.t_said >= LOSS_REPORT_PERIOD_S:
+            self.lost_said, self.t_said = lost, now_s
+            out.append(self.lost() or "")
+        return out

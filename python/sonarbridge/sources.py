@@ -36,6 +36,9 @@ class Source(Protocol):
 def _open_error(port: str, exc: Exception) -> SourceError:
     err = getattr(exc, "errno", None)
     text = str(exc)
+    if err in (errno.EAGAIN, errno.EWOULDBLOCK) or "exclusively lock" in text:
+        return SourceError(f"{port} is in use by another program (another sonarbridge?); "
+                           f"stop it first (fuser -v {port})")
     if err == errno.EACCES or "Permission denied" in text:
         return SourceError(f"permission denied on {port}: add yourself to the dialout group "
                            f"(sudo usermod -aG dialout $USER, then log in again)")
@@ -63,7 +66,10 @@ class SerialSource:
     def __init__(self, port: str, baud: int = 115200) -> None:
         self.port = port
         try:
-            self.ser = serial.serial_for_url(port, baudrate=baud, timeout=READ_TIMEOUT_S)
+            # exclusive: an flock on the device (POSIX; URLs ignore it), so a
+            # second bridge on a busy port fails instead of splitting its bytes.
+            self.ser = serial.serial_for_url(port, baudrate=baud, timeout=READ_TIMEOUT_S,
+                                             exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise _open_error(port, exc) from None
 

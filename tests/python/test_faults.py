@@ -110,3 +110,176 @@ def test_sigterm_ends_a_blocked_firmware_sim_promptly():
                 sim.wait()
             os.close(fd)
             sim.stdout.close()
+
+
+# ---- one port, one bridge --------------------------------------------------
+
+def test_second_bridge_on_a_busy_port_gets_one_line(tmp_path):
+    import pty
+    master, slave = pty.openpty()
+    port = os.ttyname(slave)
+    first = bridge("--port", port, "--map-size", "10x10", "--out", str(tmp_path / "a.pgm"),
+                   "--save-every", "0")
+    try:
+        assert wait_until(lambda: opened_by(first.pid, port), 20), first.stderr.read()
+        res = subprocess.run([PY, "-m", "sonarbridge", "--port", port, "--map-size", "10x10",
+                              "--out", str(tmp_path / "b.pgm")], cwd=ROOT, env=ENV,
+                             capture_output=True, text=True, timeout=30)
+        lines = [l for l in res.stderr.splitlines() if l.strip()]
+        assert res.returncode == 1 and len(lines) == 1, res.stderr
+        assert f"{port} is in use by another program" in lines[0]
+        assert first.poll() is None   # the first one is untouched
+    finally:
+        first.terminate()
+        first.communicate(timeout=30)
+        os.close(master)
+        os.close(slave)
+
+
+# ---- the line -------------------------------------------------------------
+
+
+
+def feed_pty(master: int, chunks: list[bytes], pause_s: float = 0.0) -> None:
+    for chunk in chunks:
+        view = memoryview(chunk)
+        while view:
+            try:
+                view = view[os.write(master, view):]
+            except BlockingIOError:
+                time.sleep(0.005)
+        if pause_s:
+            time.sleep(pause_s)
+
+
+def opened_by(pid: int, path: str) -> bool:
+    fds = Path(f"/proc/{pid}/fd")
+    try:
+        return any(os.path.realpath(fds / fd) == path for fd in os.listdir(fds))
+    except OSError:
+        return False
+
+
+def port_bridge(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen, int, str]:
+    """A bridge on a fresh pty's slave, once it has the port open (and has
+    flushed its input: pyserial does so on open)."""
+    import pty
+    master, slave = pty.openpty()
+    name = os.ttyname(slave)
+    os.set_blocking(master, False)
+    proc = bridge("--port", name, "--map-size", "10x10", "--out", str(tmp_path / "map.pgm"),
+                  "--stats-json", str(tmp_path / "s.json"), *extra)
+    os.close(slave)
+    assert wait_until(lambda: opened_by(proc.pid, name), 20), proc.stderr.read()
+    time.sleep(0.3)   # past pyserial's flush on open
+    return proc, master, name
+
+
+def test_port_vanishing_mid_frame_applies_no_half_frame(tmp_path):
+    proc, master, _ = port_bridge(tmp_path, "--save-every", "0")
+    whole = frames(0, 25)
+    feed_pty(master, [b"".join(whole) + whole[0][:17]])   # and half of a 26th
+    time.sleep(0.5)
+    os.close(master)   # unplugged mid-frame
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2, err
+    assert "port lost" in err and "map saved" in err
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["updates"] == 25 and stats["frames_ok"] == 25 and stats["crc_errors"] == 0
+    assert sb.load_map(tmp_path / "map.yaml").probability.min() < 0.3
+
+
+def test_reconnect_after_a_drop_mid_frame(tmp_path):
+    """--reconnect over socket://: the peer hangs up inside frame 21; the
+    next connection sends frames 20..39. The torn frame is never applied:
+    40 frames exactly, the torn one counted as a CRC error."""
+    import socket
+    import threading
+    srv = socket.create_server(("127.0.0.1", 0))
+    port = srv.getsockname()[1]
+    batches = [b"".join(frames(0, 20)) + frames(20, 1)[0][:30], b"".join(frames(20, 20))]
+
+    def serve() -> None:
+        for data in batches:
+            conn, _ = srv.accept()
+            time.sleep(1.0)  # pyserial's socket:// flushes its input on open
+            conn.sendall(data)
+            time.sleep(0.5)
+            conn.close()
+    threading.Thread(target=serve, daemon=True).start()
+    proc = bridge("--port", f"socket://127.0.0.1:{port}", "--reconnect", "--map-size", "10x10",
+                  "--frames", "40", "--out", str(tmp_path / "m.pgm"),
+                  "--stats-json", str(tmp_path / "s.json"))
+    _, err = proc.communicate(timeout=60)
+    srv.close()
+    assert proc.returncode == 0, err
+    assert "retrying" in err
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["updates"] == 40 and stats["frames_ok"] == 40
+    assert stats["seq_lost"] == 0
+
+
+def test_baud_mismatch_is_counted_and_hinted(tmp_path):
+    """What a UART at the wrong baud delivers: bytes, none of them framed
+    (random bytes, no sync pair, stand in for it here: a pty has no baud)."""
+    rng = random.Random(3)
+    garbage = bytes(b for b in rng.randbytes(20_000) if b != proto.SYNC[0])
+    proc, master, name = port_bridge(tmp_path, "--save-every", "0")
+    feed_pty(master, [garbage])
+    time.sleep(0.8)
+    os.close(master)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "Traceback" not in err, err
+    assert "no valid frame in" in err and "wrong --baud or --protocol?" in err
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["bytes_read"] == len(garbage) == stats["bytes_discarded"]
+    assert stats["frames_ok"] == 0 and not (tmp_path / "map.pgm").exists()
+
+
+def test_overrun_is_reported_never_silent(tmp_path):
+    """A reader slower than the line (the bridge stopped with SIGSTOP) and a
+    writer that drops what does not fit, as a UART's FIFO overruns: every
+    frame not delivered whole is counted in the sequence gaps and said."""
+    proc, master, _ = port_bridge(tmp_path, "--save-every", "0")
+    sent_whole = 0
+    os.kill(proc.pid, signal.SIGSTOP)
+    try:
+        for f in frames(0, 4000):
+            try:
+                n = os.write(master, f)
+            except BlockingIOError:
+                n = 0
+            sent_whole += n == len(f)   # a torn frame is a lost one, too
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+    assert sent_whole < 4000, "the line never filled: no overrun to see"
+    feed_pty(master, frames(4000, 10))          # after the stall, a clean tail
+    sent_whole += 10
+    time.sleep(1.0)
+    os.close(master)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2, err
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["frames_ok"] == stats["updates"] == sent_whole
+    assert stats["seq_lost"] == 4010 - sent_whole and stats["seq_gaps"] >= 1
+    assert f"{4010 - sent_whole} frames lost in" in err and "overrun" in err
+    print(f"overrun: {sent_whole} of 4010 frames delivered whole, {stats['seq_lost']} lost in "
+          f"{stats['seq_gaps']} gaps, {stats['crc_errors']} CRC errors")
+
+
+def test_clock_jump_in_frame_timestamps(tmp_path):
+    """Timestamps jumping back to 0, forward by years, to the top of
+    uint64: every frame is still mapped and the update timings (the host's
+    clock, not the frames') stay sane."""
+    stamps = [1_000_000, 1_100_000, 0, 100_000, 10**15, 2**64 - 1, 5, 2**63, 7, 8]
+    data = b"".join(proto.encode(proto.Frame(k, stamps[k % len(stamps)], 0, 0, 0,
+                                             proto.FLAG_POSE_VALID, (1000,) * 12))
+                    for k in range(60))
+    proc, master, _ = port_bridge(tmp_path, "--save-every", "0", "--frames", "60")
+    feed_pty(master, [data])
+    _, err = proc.communicate(timeout=30)
+    os.close(master)
+    assert proc.returncode == 0, err
+    stats = json.loads((tmp_path / "s.json").read_text())
+    assert stats["updates"] == 60 and stats["seq_gaps"] == 0
+    assert 0 < stats["mean_update_us"] < 1e6 and 0 < stats["p99_update_us"] < 1e6
