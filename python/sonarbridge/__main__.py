@@ -29,7 +29,7 @@ from . import __version__, links
 from .bridge import Bridge, LineWatch
 from .errors import SonarmapError
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
-from .mapio import load_map, map_paths
+from .mapio import load_map, map_paths, remove_stale_temps
 from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig, rig_file
 from .sources import (PortGone, ReplaySource, SerialSource, SimulatorSource, Source, SourceError,
@@ -429,6 +429,8 @@ def run(args: argparse.Namespace) -> int:
     if recorded is not None:
         log.info("%s: map, rig and parameters from %s", args.replay, meta_path(args.replay))
     check_outputs(args)
+    if remove_stale_temps(map_paths(args.out)):
+        log.info("removed the temporaries of an interrupted save beside %s", map_paths(args.out)[0])
     source = open_source(args)
     source_name = args.replay or ("firmware_sim" if args.simulate else args.port)
     heard = b""

@@ -127,6 +127,24 @@ def _umask() -> int:
     return mask
 
 
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}.tmp."
+
+
+def remove_stale_temps(paths: list[Path] | tuple[Path, ...]) -> int:
+    """Removes the temporaries a killed writer left beside ``paths`` (a
+    SIGKILL mid-save skips write_atomically's clean-up); returns how many."""
+    removed = 0
+    for path in paths:
+        for tmp in path.parent.glob(_temp_prefix(path) + "*"):
+            try:
+                tmp.unlink()
+                removed += 1
+            except OSError:
+                pass
+    return removed
+
+
 def write_atomically(files: dict[Path, bytes]) -> list[Path]:
     """Writes every file to a temporary beside it, then renames them one
     after another: each file is the old one or the new one, never half
@@ -136,7 +154,7 @@ def write_atomically(files: dict[Path, bytes]) -> list[Path]:
     mode = 0o666 & ~_umask()  # mkstemp makes 0600; maps are for others to read
     try:
         for path, data in files.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+            fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), dir=path.parent)
             temps.append((tmp, path))
             with os.fdopen(fd, "wb") as f:
                 f.write(data)

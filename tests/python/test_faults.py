@@ -283,3 +283,76 @@ def test_clock_jump_in_frame_timestamps(tmp_path):
     stats = json.loads((tmp_path / "s.json").read_text())
     assert stats["updates"] == 60 and stats["seq_gaps"] == 0
     assert 0 < stats["mean_update_us"] < 1e6 and 0 < stats["p99_update_us"] < 1e6
+
+
+# ---- the map on disk --------------------------------------------------------
+
+def map_states(log: Path) -> set[bytes]:
+    """The PGM pixels after each frame of a recorded run, mapped in process
+    with the recording's own geometry and parameters: every state a save
+    of that run can hold."""
+    from sonarbridge.errors import SonarmapError
+    from sonarbridge.logmeta import read_meta
+    from sonarbridge.mapio import to_pixels
+    mapper = read_meta(log).mapper()
+    states = set()
+    for f in proto.NativeDecoder().feed(log.read_bytes()):
+        try:
+            mapper.update(f.pose, f.ranges_m)
+        except SonarmapError:
+            continue
+        states.add(to_pixels(mapper.probability()).tobytes())
+    return states
+
+
+def pgm_pixels(path: Path) -> bytes:
+    m = sb.load_map(path.with_suffix(".yaml"))      # the pair parses
+    rows, cols = m.probability.shape
+    return path.read_bytes()[-rows * cols:]
+
+
+def test_sigkill_during_periodic_saves_leaves_a_complete_earlier_map(tmp_path):
+    """--save-every 0.01 and 20 SIGKILLs (four bridges at a time), half at
+    random moments, half inside a save (once its temporary shows): each
+    map on disk parses and equals the map
+    after some whole number of frames of the same (seeded, lossless) run,
+    and the next run clears the temporaries a kill left behind."""
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    done = subprocess.run([PY, "-m", "sonarbridge", "--simulate", "--out", str(ref / "map.pgm"),
+                           "--record", str(ref / "run.log")], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    states = map_states(ref / "run.log")
+    assert pgm_pixels(ref / "map.pgm") in states    # the reference is the bridge's own run
+    rng = random.Random(7)
+    saves = 0
+    for batch in range(5):
+        runs = [tmp_path / f"k{batch}{i}" for i in range(4)]
+        procs = []
+        for run in runs:
+            run.mkdir()
+            procs.append(bridge("--simulate", "--rate", "1500", "--save-every", "0.01",
+                                "--out", str(run / "map.pgm")))
+        for i, (run, p) in enumerate(zip(runs, procs)):
+            wait_until(lambda: (run / "map.yaml").exists() or p.poll() is not None, 30)
+            if i % 2:   # at a random moment
+                time.sleep(rng.uniform(0.0, 0.3))
+            else:       # inside a save: as soon as a temporary shows
+                wait_until(lambda: any(n.startswith(".") for n in os.listdir(run)), 2, 0)
+            p.kill()
+        for run, p in zip(runs, procs):
+            p.communicate(timeout=30)
+            assert p.returncode == -signal.SIGKILL, "the run ended before its kill"
+            assert pgm_pixels(run / "map.pgm") in states, f"{run}: not a state of the run"
+            saves += 1
+    assert saves == 20
+    # Temporaries of interrupted saves are cleared by the next run there.
+    left = [p for run in tmp_path.glob("k*") for p in run.iterdir() if p.name.startswith(".")]
+    for run in {p.parent for p in left}:
+        again = subprocess.run([PY, "-m", "sonarbridge", "--simulate", "--frames", "5",
+                                "--out", str(run / "map.pgm")], cwd=ROOT, env=ENV,
+                               capture_output=True, text=True, timeout=60)
+        assert again.returncode == 0, again.stderr
+        assert not [p for p in run.iterdir() if p.name.startswith(".")]
+    print(f"20 kills: {len(left)} temporaries left by them, cleared by the next run")
