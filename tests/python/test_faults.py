@@ -356,3 +356,61 @@ def test_sigkill_during_periodic_saves_leaves_a_complete_earlier_map(tmp_path):
         assert again.returncode == 0, again.stderr
         assert not [p for p in run.iterdir() if p.name.startswith(".")]
     print(f"20 kills: {len(left)} temporaries left by them, cleared by the next run")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MiB tmpfs (needs root and a kernel that lets us mount)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (not root?)")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def fill(disk: Path) -> Path:
+    filler = disk / "filler"
+    with open(filler, "wb", buffering=0) as f:
+        try:
+            while True:
+                f.write(b"\0" * 4096)
+        except OSError:
+            pass
+    return filler
+
+
+@pytest.mark.parametrize("fault", ["full", "read-only"])
+def test_full_disk_or_read_only_folder(tmp_path, small_disk, fault):
+    """A real ENOSPC (the tmpfs filled) or EROFS (it remounted read-only)
+    in the middle of a run: one line says so, the previous map stays whole,
+    mapping goes on, and once the disk is back the map catches up."""
+    out = small_disk / "map.pgm"
+    proc = bridge("--simulate", "--rate", "200", "--save-every", "0.05", "--out", str(out),
+                  "--stats-json", str(tmp_path / "s.json"), "--record", str(tmp_path / "run.log"))
+    assert wait_until(lambda: (small_disk / "map.yaml").exists(), 30), proc.stderr.read()
+    time.sleep(0.1)
+    if fault == "full":
+        undo = fill(small_disk).unlink
+    else:
+        subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+        undo = lambda: subprocess.run(["mount", "-o", "remount,rw", str(small_disk)], check=True)
+    before = out.read_bytes()
+    time.sleep(0.8)                                   # some 16 periodic saves fail
+    during = out.read_bytes()
+    undo()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    lines = [l for l in err.splitlines() if "cannot save" in l]
+    why = "No space left on device" if fault == "full" else "Read-only file system"
+    assert len(lines) == 1 and why in lines[0] and "mapping goes on" in lines[0], err
+    print(lines[0])
+    assert during == before                           # the previous map, intact
+    stats = json.loads((tmp_path / "s.json").read_text())
+    frames_sent = proto.NativeDecoder().feed((tmp_path / "run.log").read_bytes())
+    assert stats["updates"] == len(frames_sent) > 0   # nothing missed while saving failed
+    states = map_states(tmp_path / "run.log")
+    assert pgm_pixels(out) in states and pgm_pixels(out) != before[-len(pgm_pixels(out)):]
