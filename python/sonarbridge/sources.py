@@ -242,6 +242,12 @@ class SimulatorSource:
             self.proc.kill()
             self.proc.wait()
         self._stderr_reader.join(timeout=5)
+        self._reporter.join(timeout=5)
+        # Closed here, not by the garbage collector: a long-lived process
+        # opening many simulators must not collect their pipes.
+        for pipe in (self.proc.stdout, self.proc.stderr):
+            if pipe is not None:
+                pipe.close()
 
 
 class ReplaySource:

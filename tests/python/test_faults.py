@@ -414,3 +414,19 @@ def test_full_disk_or_read_only_folder(tmp_path, small_disk, fault):
     assert stats["updates"] == len(frames_sent) > 0   # nothing missed while saving failed
     states = map_states(tmp_path / "run.log")
     assert pgm_pixels(out) in states and pgm_pixels(out) != before[-len(pgm_pixels(out)):]
+
+
+def test_simulator_source_leaves_no_descriptor_open():
+    """Found by tests/soak.py: each SimulatorSource left its stdout and
+    stderr pipes to the garbage collector (2 descriptors a run)."""
+    from sonarbridge.sources import SimulatorSource
+    before = len(os.listdir("/proc/self/fd"))
+    sources = []
+    for _ in range(3):
+        src = SimulatorSource(["--world", str(ROOT / "worlds" / "doorway.yaml"), "--fast",
+                               "--frames", "5"], executable=FWSIM)
+        while not src.finished():
+            src.read()
+        src.close()
+        sources.append(src)     # alive: the collector closes nothing
+    assert len(os.listdir("/proc/self/fd")) == before
