@@ -79,6 +79,7 @@ class ArcosStats(DecoderStats):
     sips_short: int = 0          # ... too short for their sonar count: dropped
     sonar_readings: int = 0
     unknown_sonar: int = 0       # sonar numbers the rig does not have: dropped
+    repeated_sonar: int = 0      # a sonar twice in one SIP: the later reading kept
     other_packets: int = 0       # good packets of other types (config, encoder, IO)
     sync_replies: int = 0
     handshake_restarts: int = 0
@@ -208,19 +209,22 @@ class ArcosDecoder:
         theta = (th % HEADING_UNITS) * (2 * math.pi / HEADING_UNITS)
         if theta > math.pi:
             theta -= 2 * math.pi
-        sensors: list[int] = []
-        ranges: list[int] = []
+        # A frame names each sensor once (as MAVLink's and native frames
+        # do); a sonar listed twice in one SIP keeps its later reading.
+        readings: dict[int, int] = {}
         for k in range(n):
             number, rng = struct.unpack_from("<BH", payload, SIP_FIXED_BYTES + 3 * k)
             stats.sonar_readings += 1
             if number >= self.n_sensors:
                 stats.unknown_sonar += 1
                 continue
-            sensors.append(number)
-            mm = round(rng * self.range_conv)
-            ranges.append(min(mm, NO_ECHO_MM))
-        if not sensors:
+            if number in readings:
+                stats.repeated_sonar += 1
+                del readings[number]
+            readings[number] = min(round(rng * self.range_conv), NO_ECHO_MM)
+        if not readings:
             return None
+        sensors, ranges = list(readings), list(readings.values())
         seq = stats.sips - 1
         stats.frames_ok += 1
         return Frame(seq & 0xFFFFFFFF, seq * SIP_CYCLE_US, round(self._xy[0] * self.dist_conv),

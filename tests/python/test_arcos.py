@@ -81,6 +81,16 @@ def test_sip_fields():
     assert dec.stats.sips == dec.stats.frames_ok == 1 and dec.stats.bytes_discarded == 0
 
 
+def test_a_sonar_twice_in_one_sip_keeps_its_later_reading():
+    """Found by tests/fuzz/py/fuzz_arcos.py: a SIP naming sonar 7 twice
+    became a frame naming it twice, one reading applied twice at one pose.
+    A frame names each sensor once; the SIP lists readings in firing order,
+    so the later one is kept, and the repeat is counted."""
+    [f], dec = decode(sip(0, 0, 0, [(0, 500), (7, 1500), (2, 900), (7, 1700)]))
+    assert f.sensors == (0, 2, 7) and f.range_mm == (500, 900, 1700)
+    assert dec.stats.repeated_sonar == 1 and dec.stats.sonar_readings == 4
+
+
 @pytest.mark.parametrize("th,deg", [(0, 0.0), (1024, 90.0), (2048, 180.0), (3072, -90.0),
                                     (-1024, -90.0), (4095, -360 / 4096), (-1, -360 / 4096)])
 def test_heading_in_4096ths_signed_or_not(th, deg):
@@ -169,8 +179,12 @@ def test_any_garbage_and_chunking_delivers_exactly_the_sips(sips, garbage, chunk
     frames, _ = decode(stream, chunk)
     # Garbage may itself hold a valid-looking packet only with ~2^-16 odds;
     # hypothesis' small binaries hold no FA FB + count + checksum by chance.
+    # Each sonar once, its last reading, in the order of the last ones.
+    last = [{n: v for n, v in r} for _, _, _, r in sips]
+    order = [sorted(d, key=lambda n, r=r: max(i for i, (m, _) in enumerate(r) if m == n))
+             for d, (_, _, _, r) in zip(last, sips)]
     assert [(f.sensors, f.range_mm) for f in frames] == \
-        [(tuple(n for n, _ in r), tuple(v for _, v in r)) for _, _, _, r in sips]
+        [(tuple(o), tuple(d[n] for n in o)) for d, o in zip(last, order)]
 
 
 class FakeRobot:
