@@ -430,3 +430,25 @@ def test_simulator_source_leaves_no_descriptor_open():
         src.close()
         sources.append(src)     # alive: the collector closes nothing
     assert len(os.listdir("/proc/self/fd")) == before
+
+
+def test_status_line_carries_the_baud_hint(capsys):
+    """On a terminal the live line says it too, until a frame arrives."""
+    from sonarbridge.__main__ import StatusLine
+    from sonarbridge.bridge import NO_FRAME_HINT_BYTES, Bridge, LineWatch
+    world = sb.load_map(ROOT / "worlds" / "doorway.yaml")
+    rows, cols = world.probability.shape
+    b = Bridge(sb.Mapper(cols * world.resolution, rows * world.resolution, world.resolution,
+                         world.origin, sb.Rig.paper12()), proto.NativeDecoder())
+    status = StatusLine(b, LineWatch(b, hint_baud=True))
+    status.on = True
+    b.feed(b"\x55" * (NO_FRAME_HINT_BYTES - 1))
+    status.tick(force=True)
+    assert "wrong --baud" not in capsys.readouterr().err
+    b.feed(b"\x55")
+    status.tick(force=True)
+    assert f"no valid frame in {NO_FRAME_HINT_BYTES} bytes: wrong --baud or --protocol?" in \
+        capsys.readouterr().err
+    b.feed(b"".join(frames(0, 1, ranges=(1500,) * 12)))
+    status.tick(force=True)
+    assert "wrong --baud" not in capsys.readouterr().err
