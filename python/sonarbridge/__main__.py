@@ -372,18 +372,19 @@ def save(bridge: Bridge, out: str) -> bool:
     return True
 
 
-def save_or_say(bridge: Bridge, out: str, said: set[str]) -> None:
-    """A periodic save. A full disk or a read-only folder is said once per
-    reason; the previous map stays whole (saves are atomic), mapping goes
-    on and the next period tries again."""
+def save_or_say(bridge: Bridge, out: str, said: set[str]) -> bool:
+    """A save while mapping. A full disk or a read-only folder is said once
+    per reason; the previous map stays whole (saves are atomic), mapping
+    goes on and the next save tries again. True if the map was written."""
     try:
-        save(bridge, out)
+        return save(bridge, out)
     except OSError as exc:
         why = (f"cannot save the map to {map_paths(out)[0]}: {exc.strerror or exc}; the "
                f"previous map is kept, mapping goes on")
         if why not in said:
             said.add(why)
             say(why)
+        return False
 
 
 def check_outputs(args: argparse.Namespace) -> None:
@@ -469,7 +470,7 @@ def run(args: argparse.Namespace) -> int:
                 talker.poll(time.monotonic())
                 bridge.feed(source.read(), limit=plan.frames)
             except PortGone as exc:
-                saved = save(bridge, args.out)
+                saved = save_or_say(bridge, args.out, save_errors)
                 if not args.reconnect or not isinstance(source, SerialSource):
                     say(f"port lost: {exc}; " + (f"map saved to {map_paths(args.out)[0]}" if saved
                                                  else "nothing mapped, no map written"))
