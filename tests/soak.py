@@ -4,8 +4,9 @@ every frame, for --frames frames (default 10^6). Asserts what hours on a
 noisy line must not do:
 
 - RSS flat: after the warm-up (the first --warmup share of the frames,
-  where the bounded timing window and the allocator settle) it grows by
-  at most --rss-bound-mib;
+  and at least until the bridge's bounded timing window is full,
+  bridge.TIMING_WINDOW frames: some 4 MiB) it grows by at most
+  --rss-bound-mib;
 - counters exact: every frame firmware_sim sent is delivered or counted
   lost, frames_ok = sent - damaged, each delivered frame is applied,
   rejected or skipped, and every byte read is decoded;
@@ -48,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--truncate", type=float, default=1e-3, help="per frame [%(default)s]")
     ap.add_argument("--method", choices=["fm", "ism"], default="fm", help="[%(default)s]")
     ap.add_argument("--warmup", type=float, default=0.1, help="share of the frames [%(default)s]")
-    ap.add_argument("--rss-bound-mib", type=float, default=16.0, help="[%(default)s]")
+    ap.add_argument("--rss-bound-mib", type=float, default=4.0, help="[%(default)s]")
     ap.add_argument("--firmware-sim", default=str(ROOT / "build" / "firmware_sim"))
     args = ap.parse_args(argv)
 
@@ -56,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import sonarbridge as sb
     from sonarbridge import protocol as proto
-    from sonarbridge.bridge import Bridge
+    from sonarbridge.bridge import TIMING_WINDOW, Bridge
     from sonarbridge.sources import SimulatorSource
 
     world = sb.load_map(ROOT / "worlds" / "doorway.yaml")
@@ -91,14 +92,20 @@ def main(argv: list[str] | None = None) -> int:
     sent, damaged = int(sim_line[1]), int(sim_line[3])
     d, b = bridge.decoder.stats, bridge.stats
     last_seq = bridge.last_frame.seq if bridge.last_frame is not None else -1
-    warm = next(rss for n, rss in samples if n >= args.warmup * args.frames)
+    warm_frames = max(args.warmup * args.frames, TIMING_WINDOW)
+    if b.updates <= warm_frames:
+        print(f"soak: {b.updates} frames mapped do not pass the warm-up ({warm_frames:.0f}): "
+              f"give more --frames", file=sys.stderr)
+        return 1
+    warm = next(rss for n, rss in samples if n >= warm_frames)
     rss_max = max(rss for _, rss in samples)
     fds_after = fd_count()
 
     print(f"soak: {sent} frames sent ({damaged} damaged by faults) in {elapsed:.1f} s, "
           f"{b.updates / elapsed:.0f} frames/s mapped")
     print(f"soak: RSS start {rss0:.1f} MiB, after warm-up {warm:.1f}, end {samples[-1][1]:.1f}, "
-          f"max {rss_max:.1f} (bound: warm-up + {args.rss_bound_mib:g})")
+          f"max {rss_max:.1f} (bound: warm-up + {args.rss_bound_mib:g}; warm-up "
+          f"{warm_frames:.0f} frames)")
     print(f"soak: frames_ok {d.frames_ok}, crc_errors {d.crc_errors}, bad_headers {d.bad_headers}, "
           f"seq_gaps {d.seq_gaps}, seq_lost {d.seq_lost}, bytes_discarded {d.bytes_discarded}, "
           f"bytes_read {b.bytes_read}, updates {b.updates}, rejected {b.rejected_inputs}, "

@@ -63,7 +63,7 @@ def frames(first: int, n: int, t0_us: int = 0, dt_us: int = 100_000,
 
 # ---- the bridge killed: its simulator must not outlive it -----------------
 
-def test_sigkilled_bridge_leaves_no_firmware_sim():
+def test_sigkilled_bridge_leaves_no_firmware_sim(tmp_path):
     """20 SIGKILLs at random moments of a run (four bridges at a time):
     every firmware_sim ends by itself within a short grace period. The
     simulator holds the pty master and a slave of its own, so it sees no
@@ -72,8 +72,8 @@ def test_sigkilled_bridge_leaves_no_firmware_sim():
     rng = random.Random(12)
     leftovers = []
     for _ in range(5):
-        procs = [bridge("--simulate", "--rate", "400", "--out", os.devnull + ".pgm",
-                        "--save-every", "0") for _ in range(4)]
+        procs = [bridge("--simulate", "--rate", "400", "--out", str(tmp_path / f"m{i}.pgm"),
+                        "--save-every", "0") for i in range(4)]
         sims: list[int] = []
         for p in procs:
             assert wait_until(lambda: children(p.pid), 20), p.stderr.read()
