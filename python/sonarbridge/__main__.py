@@ -453,7 +453,8 @@ def run(args: argparse.Namespace) -> int:
     bridge = Bridge(mapper, decoder, record)
     talker = links.talker(decoder, source)
     bridge.feed(heard, limit=plan.frames)
-    watch = LineWatch(bridge, hint_baud=bool(args.port))
+    watch = LineWatch(bridge, None if args.replay else
+                      "--baud or --protocol" if args.port else "--protocol")
     status = StatusLine(bridge, watch)
     save_errors: set[str] = set()
     SAY.status = status

@@ -121,9 +121,12 @@ class LineWatch:
     than the line overrunning its buffers). ``check`` returns the new
     messages, at most one about losses per LOSS_REPORT_PERIOD_S."""
 
-    def __init__(self, bridge: Bridge, hint_baud: bool) -> None:
+    def __init__(self, bridge: Bridge, settings: str | None) -> None:
+        """``settings``: the options to suspect when no frame comes (e.g.
+        "--baud or --protocol" on a port); None: no such hint (a replay's
+        final message says it)."""
         self.bridge = bridge
-        self.hint_baud = hint_baud
+        self.settings = settings
         self.said_no_frame = False
         self.lost_said = 0
         self.t_said = -LOSS_REPORT_PERIOD_S
@@ -131,10 +134,9 @@ class LineWatch:
     def no_frame(self) -> str | None:
         """The hint while no valid frame has come in NO_FRAME_HINT_BYTES."""
         b, d = self.bridge.stats, self.bridge.decoder.stats
-        if d.frames_ok or b.bytes_read < NO_FRAME_HINT_BYTES:
+        if self.settings is None or d.frames_ok or b.bytes_read < NO_FRAME_HINT_BYTES:
             return None
-        settings = "--baud or --protocol" if self.hint_baud else "--protocol"
-        return f"no valid frame in {b.bytes_read} bytes: wrong {settings}?"
+        return f"no valid frame in {b.bytes_read} bytes: wrong {self.settings}?"
 
     def lost(self) -> str | None:
         d = self.bridge.decoder.stats

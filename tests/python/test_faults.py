@@ -440,7 +440,7 @@ def test_status_line_carries_the_baud_hint(capsys):
     rows, cols = world.probability.shape
     b = Bridge(sb.Mapper(cols * world.resolution, rows * world.resolution, world.resolution,
                          world.origin, sb.Rig.paper12()), proto.NativeDecoder())
-    status = StatusLine(b, LineWatch(b, hint_baud=True))
+    status = StatusLine(b, LineWatch(b, "--baud or --protocol"))
     status.on = True
     b.feed(b"\x55" * (NO_FRAME_HINT_BYTES - 1))
     status.tick(force=True)
