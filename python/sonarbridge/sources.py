@@ -36,6 +36,9 @@ class Source(Protocol):
 def _open_error(port: str, exc: Exception) -> SourceError:
     err = getattr(exc, "errno", None)
     text = str(exc)
+    if err in (errno.EAGAIN, errno.EWOULDBLOCK) or "exclusively lock" in text:
+        return SourceError(f"{port} is in use by another program (another sonarbridge?); "
+                           f"stop it first (fuser -v {port})")
     if err == errno.EACCES or "Permission denied" in text:
         return SourceError(f"permission denied on {port}: add yourself to the dialout group "
                            f"(sudo usermod -aG dialout $USER, then log in again)")
@@ -63,7 +66,10 @@ class SerialSource:
     def __init__(self, port: str, baud: int = 115200) -> None:
         self.port = port
         try:
-            self.ser = serial.serial_for_url(port, baudrate=baud, timeout=READ_TIMEOUT_S)
+            # exclusive: an flock on the device (POSIX; URLs ignore it), so a
+            # second bridge on a busy port fails instead of splitting its bytes.
+            self.ser = serial.serial_for_url(port, baudrate=baud, timeout=READ_TIMEOUT_S,
+                                             exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise _open_error(port, exc) from None
 
@@ -182,8 +188,10 @@ class SimulatorSource:
             self.proc.wait()
             raise
         assert self.proc.stdin is not None
+        # stdin stays open: it is the simulator's lifeline. Its end closing,
+        # however this process ends (SIGKILL too), stops the simulator.
         self.proc.stdin.write("go\n")
-        self.proc.stdin.close()
+        self.proc.stdin.flush()
         self.bytes_read = 0
         self.bytes_sent: int | None = None
         self._reporter = threading.Thread(target=self._read_report, daemon=True)
@@ -225,11 +233,21 @@ class SimulatorSource:
             self.proc.terminate()  # stopped early: the simulator stops too
         self.serial.close()
         try:
+            self.proc.stdin.close()    # type: ignore[union-attr]
+        except OSError:
+            pass                       # it is gone already (EPIPE)
+        try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
         self._stderr_reader.join(timeout=5)
+        self._reporter.join(timeout=5)
+        # Closed here, not by the garbage collector: a long-lived process
+        # opening many simulators must not collect their pipes.
+        for pipe in (self.proc.stdout, self.proc.stderr):
+            if pipe is not None:
+                pipe.close()
 
 
 class ReplaySource:
