@@ -28,7 +28,7 @@ PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/
            pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h \
            $(wildcard worlds/*.yaml worlds/*.pgm worlds/*.csv)
 
-.PHONY: all lib test test-c test-py demo help clean install uninstall
+.PHONY: all lib test test-c test-py demo help clean soak install uninstall
 
 all: lib $(BUILD)/firmware_sim ## build the libraries and build/firmware_sim
 
@@ -136,6 +136,11 @@ help: ## list the targets
 
 clean: ## remove build outputs (keeps .venv)
 	rm -rf $(BUILD) python/*.egg-info
+
+# ---- soak: 10^6 frames with faults through the bridge (outside make test) --
+
+soak: all $(STAMP) ## 1e6 faulty frames through the bridge: RSS flat, counters exact, no fd leaked
+	$(VPY) tests/soak.py
 
 include mk/bench.mk
 include mk/fuzz.mk

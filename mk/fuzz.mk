@@ -24,9 +24,8 @@ FUZZ_ALL      = decoder frame rig window update
 FUZZ_OPTS_decoder = -max_len=512
 
 # Python harnesses (atheris; docs/hardening.md): tests/fuzz/py/fuzz_<name>.py
-# for each <name> here, seeds in tests/fuzz/corpus/<name>/. None yet: the
-# ARCOS, MAVLink and importer parsers get theirs when they land.
-PY_FUZZ_ALL  ?=
+# for each <name> here, seeds in tests/fuzz/corpus/<name>/ (tests/fuzz/py/README).
+PY_FUZZ_ALL  ?= native arcos mavlink importers
 PY_FUZZ_HARNESSES ?= $(PY_FUZZ_ALL)
 
 .PHONY: fuzz fuzz-build fuzz-replay
