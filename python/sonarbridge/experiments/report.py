@@ -198,50 +198,50 @@ def real_lines(real: dict[str, Any]) -> list[str]:
 DISCUSSION = """\
 ## Where we fall short, and why
 
-- **The tuning kept the defaults.** Under the clean-F1 guard only 2 of 32
-  forward-model samples and 1 of 32 inverse-model samples were admissible. The
-  forward model's winner (#1) is the previous defaults with p_miss 0.093 and
-  p_random 0.012 instead of 0.1 / 0.02, preferred by the corridor by 0.0004 m
-  of leave-one-out error: a change at noise level. The search varies every
-  knob at once; the samples best on mean MSE (fm #24: lr 49.9, grad_max
-  0.025, σ 0.195 m, p_miss 0.16) map hard and realistic sonar better on A but
-  lose clean F1 (doorway 0.943 over seeds 1–5, under the 0.95 floor); the
-  inverse model's samples that stop clearing on no-echo drew l_occ / l_free
-  pairs that lose 0.15 of clean F1 on A. What the random search missed, a
-  line search on world A's tuning seeds finds (`p_miss` alone, the rest
-  frozen; clean / hard / realistic F1): 0.093 → 0.935 / 0.881 / 0.374;
-  0.2 → 0.933 / 0.891 / 0.462; 0.3 → 0.934 / 0.901 / 0.554; 0.5 → 0.932 /
-  0.907 / 0.648, mean MSE 0.0327 → 0.0286. p_miss 0.3 keeps the clean F1 to
-  within 0.001 and gains 0.18 on realistic sonar: the next step, not frozen
-  here (it was found after the run, and the test worlds have not seen it).
-- **Harder sonar.** The forward model holds its walls (F1 0.74–0.89 on A, B
-  and doorway; 0.81 / 0.65 / 0.67 on eval_corridor / eval_office / eval_hall,
-  so ≥ 0.70 only on eval_corridor) far above the tuned inverse model
-  (0.08–0.25), which clears on every dropout. Against the hand-set inverse
-  model that never clears on no-echo it is ahead on A and doorway only and
-  behind on B, eval_corridor (0.811 vs 0.866), eval_office and eval_hall
-  (0.666 vs 0.773):
-  "≥ inverse + 0.05" holds against the tuned baseline, not against a robust
-  one. The forward model's loss is recall (0.56–0.75 on the evaluation worlds).
-- **Realistic sonar.** Both tuned methods collapse (forward F1 0.14–0.35,
-  inverse 0.06–0.20); the hand-set inverse model keeps 0.54–0.79 (0.20 on
-  eval_corridor). The cause is the specular escape (50 % of pings lost past
-  20° incidence, fitted to the corridor's 20° beams): on world A, tuning seed
-  101, the forward model's F1 is 0.362 with it and 0.917 with `--escape-deg
-  90 --escape-width-deg 0`; `--multipath 0` changes nothing to three decimals,
-  `--streak-fraction 0` little (0.390). A 90° cone near a wall almost always
-  meets it beyond 20° somewhere, so no-echoes are the common case, and with
-  p_miss 0.093 a run of them is explained as free space. p_miss 0.5 gives
-  0.652 on that log; a per-rig calibrated p_miss (item 6's `calibrate`, not on
-  main yet) is the principled way there.
-- **The corridor's wall recall.** 0.256 (forward) and 0.191 (inverse) against an
+- **The tuning kept the defaults; a line search then raised p_miss.** Under
+  the clean-F1 guard only 2 of 32 forward-model samples and 1 of 32
+  inverse-model samples were admissible. The forward model's winner (#1) is
+  the previous defaults with p_miss 0.093 and p_random 0.012 instead of
+  0.1 / 0.02, preferred by the corridor by 0.0004 m of leave-one-out error:
+  a change at noise level. The search varies every knob at once; the samples
+  best on mean MSE (fm #24: lr 49.9, grad_max 0.025, σ 0.195 m, p_miss 0.16)
+  map hard and realistic sonar better on A but lose clean F1; the inverse
+  model's samples that stop clearing on no-echo drew l_occ / l_free pairs
+  that lose 0.15 of clean F1 on A. What the random search missed (it drew
+  p_miss from [0.02, 0.4]), a line search along p_miss alone on tuning data
+  found (docs/model.md section 6: world A's tuning seeds under all three
+  sonars, and the corridor): 0.093 → clean / hard / realistic F1 on A
+  0.934 / 0.881 / 0.375; 0.5 → 0.931 / 0.905 / 0.648 with every door of A
+  open and the corridor's interiors 99.3 % free; 0.7 closes a door of A
+  under realistic sonar. p_miss 0.5 is frozen (tuned.json's fm config; the
+  scan is recorded beside it), and every figure in this file is with it.
+- **Harder sonar.** The forward model now holds its walls: F1 0.82–0.93 on
+  A, B and doorway, 0.90 / 0.75 / 0.80 on eval_corridor / eval_office /
+  eval_hall, so ≥ 0.70 everywhere and far above the tuned inverse model
+  (0.08–0.25), which clears on every dropout. Doors: B keeps its door open
+  in 2 of 3 maps and eval_office in 1 of 3 (clean sonar too: neither method
+  keeps every eval_office door open). Against the hand-set inverse model
+  that never clears on no-echo the forward model is ahead by ≥ 0.05 on A,
+  B, doorway and eval_office, by 0.035 on eval_corridor (0.901 vs 0.866)
+  and 0.031 on eval_hall (0.804 vs 0.773): "≥ inverse + 0.05" holds against
+  the tuned baseline everywhere, against a robust one on four worlds of six.
+- **Realistic sonar.** The forward model gets F1 0.25–0.71 (tuned inverse
+  0.06–0.20, hand-set no-clear inverse 0.20–0.79): better than the hand-set
+  inverse model on A only. The cause is the specular escape (50 % of pings
+  lost past 20° incidence, fitted to the corridor's 20° beams): on world A,
+  tuning seed 101, the forward model's F1 at the old p_miss is 0.362 with it
+  and 0.917 with `--escape-deg 90 --escape-width-deg 0`. A 90° cone near a
+  wall almost always meets it beyond 20° somewhere, so no-echoes are the
+  common case. A per-rig calibrated p_miss (`sonarbridge calibrate`) and an
+  incidence-aware p_hit are the next steps.
+- **The corridor's wall recall.** 0.268 (forward) and 0.191 (inverse) against an
   evidence ceiling of 0.374: 0.35 would need 94 % of the points any map of the
   six sonars has an echo arc near. Without falloff 46 % of the reachable
   points are actively cleared (p < 0.3), mostly by no-echo readings of the near-forward sonars
   (their cone edges meet the side walls at grazing incidence and come back
   empty) and by echoes of the ±22.5° / −7.5° sonars passing the walls' cells.
   p_miss, p_random and σφ barely move it; the range falloff does (the
-  corridor chose 1.0 for robond8: 0.173 → 0.256), and 1.5 reaches 0.287 but
+  corridor chose 1.0 for robond8: 0.173 → 0.256; p_miss 0.5 then 0.268), and 1.5 reaches 0.287 but
   clutters the side beams (98.7 % free). The target is out of reach for a
   mapper that believes its no-echoes at all; not met, not forced.
 - **The corridor's leave-one-out error.** Forward 1.41 m against inverse 1.03 m
@@ -271,11 +271,11 @@ DISCUSSION = """\
   worlds; all stay off by default.
 - **One corridor.** The corridor both picked and scores the defaults: its
   figures are in-sample. No second real log with side sonars exists here.
-- **Rerunning.** The figures above were produced before the freeze, with the
-  previous defaults as sample 0; the frozen defaults are the chosen sample
-  rounded (p_miss 0.093, p_random 0.012) plus robond8's falloff, and
-  `--real-log` with the library defaults reproduces the corridor row. A rerun
-  now starts its search from the frozen defaults.
+- **Rerunning.** These figures come from the frozen parameters
+  (`--params experiments/tuned.json`: the search's pick with p_miss 0.5, which
+  are the library defaults), so `--real-log` with the library defaults
+  reproduces the corridor row. The search itself is rerun by leaving out
+  `--params` (about 11 min); it now starts from the frozen defaults.
 """
 
 
