@@ -17,7 +17,11 @@ SAN_PY_ENV = ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
              LD_PRELOAD=$$($(SAN_CC) -print-file-name=libasan.so) PYTHONPATH=$(SAN_PY)
 # Instruction counts under a sanitizer mean nothing, and callgrind cannot
 # run a process with libasan preloaded.
-SAN_PYTEST_SKIP = --ignore=tests/python/test_instructions.py
+# Left out: callgrind cannot run under a preloaded libasan; the packaging
+# and README tests build packages and C programs in subprocesses that would
+# inherit the preload, and exercise no code the other tests do not.
+SAN_PYTEST_SKIP = --ignore=tests/python/test_instructions.py \
+                  --ignore=tests/python/test_packaging.py --ignore=tests/python/test_readme.py
 
 .PHONY: sanitize sanitize-c sanitize-py memcheck
 
@@ -28,10 +32,10 @@ sanitize-c: ## C tests and fuzz replays under ASan + UBSan
 # The extension: pip into a folder of its own, with the sanitizer flags
 # (setuptools adds CFLAGS and LDFLAGS to its compile and link lines).
 $(SAN_PY)/.stamp: $(STAMP) $(LIB_SRC) $(LIB_HDR) $(PY_SRC)
-	rm -rf $(SAN_PY) python/build python/*.egg-info
+	rm -rf $(SAN_PY) build/python *.egg-info python/*.egg-info
 	CFLAGS="$(SAN_CFLAGS)" LDFLAGS="$(SAN_FLAGS)" $(VPY) -m pip install -q \
-	    --no-build-isolation --no-deps --target $(SAN_PY) ./python
-	rm -rf python/build python/*.egg-info
+	    --no-build-isolation --no-deps --target $(SAN_PY) .
+	rm -rf build/python *.egg-info python/*.egg-info
 	$(SAN_PY_ENV) $(VPY) -c "import sonarbridge, sys; \
 	    assert sonarbridge.__file__.startswith('$(abspath $(SAN_PY))'), sonarbridge.__file__"
 	@touch $@
