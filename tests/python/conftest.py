@@ -1,3 +1,4 @@
+import signal
 import sys
 from pathlib import Path
 
@@ -5,6 +6,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 ROOT = Path(__file__).resolve().parents[2]
+
+# Several tests Ctrl-C a bridge (SIGINT) as a user would. A shell without job
+# control starts a background job with SIGINT ignored, and an ignored signal
+# stays ignored across exec: the bridges the tests start would then never
+# see it. Restore the default here, so that children start as from a terminal.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def stderr_on_a_terminal(cmd: list[str], cwd: Path, timeout: float = 60) -> tuple[int, bytes]:
