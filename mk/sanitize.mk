@@ -19,9 +19,12 @@ SAN_PY_ENV = ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
 # run a process with libasan preloaded.
 # Left out: callgrind cannot run under a preloaded libasan; the packaging
 # and README tests build packages and C programs in subprocesses that would
-# inherit the preload, and exercise no code the other tests do not.
+# inherit the preload, and exercise no code the other tests do not; the
+# view tests import matplotlib, whose own extensions abort under the preload
+# (in font_manager's import, before any of our code runs).
 SAN_PYTEST_SKIP = --ignore=tests/python/test_instructions.py \
-                  --ignore=tests/python/test_packaging.py --ignore=tests/python/test_readme.py
+                  --ignore=tests/python/test_packaging.py --ignore=tests/python/test_readme.py \
+                  --ignore=tests/python/test_view.py
 
 .PHONY: sanitize sanitize-c sanitize-py memcheck
 
