@@ -3,6 +3,7 @@ own small input files; the expected frames are worked out here from the
 format's definition, not read back from the importer."""
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -86,6 +87,17 @@ def test_robond_replays_to_the_map_of_its_frames(tmp_path):
     got = sb.load_map(tmp_path / "map.yaml").probability
     want = sb.load_map(m.save(tmp_path / "want.pgm")[1]).probability
     assert m.stats.frames == 3 and np.array_equal(got, want)
+
+
+def test_an_imported_log_replays_with_no_flags(tmp_path):
+    """The importer writes LOG.meta.json with the rig: --replay LOG alone maps
+    every frame with robond8 (the default paper12 would reject all of them)."""
+    rc, log = robond(tmp_path)
+    assert rc == 0
+    assert sb.logmeta.read_meta(log).rig.sensors == sb.Rig.named("robond8").sensors
+    stats = tmp_path / "s.json"
+    assert cli(["--replay", str(log), "--out", str(tmp_path / "m.pgm"), "--stats-json", str(stats)]) == 0
+    assert json.loads(stats.read_text())["updates"] == 3
 
 
 @pytest.mark.parametrize("poses,meas,needle", [

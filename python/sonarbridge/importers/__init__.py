@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator, Protocol, Sequence
 
 from ..errors import SonarmapError
+from ..logmeta import LogMeta, write_meta
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
 from ..rig import Rig
 
@@ -178,6 +179,9 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     origin = "geometry from the source" if rec.geometry_from_source else "the --rig given"
     rp.write_text(rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
                                           f"{origin}{'; ' + rec.note if rec.note else ''}"))
+    # The log's sidecar, as --record writes it: `--replay LOG` then takes this
+    # rig with no flags (the map geometry and method stay the replay's).
+    write_meta(out, LogMeta(rec.rig, source=f"import {name}"))
     return summary, rp, rec.dropped
 
 
