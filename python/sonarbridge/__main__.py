@@ -27,13 +27,12 @@ from typing import Any, BinaryIO, NoReturn
 
 from . import __version__, links
 from .bridge import Bridge, LineWatch
-from .errors import SonarmapError
+from .errors import USER_ERRORS, PortGone, SourceError, UsageError, one_line
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths, remove_stale_temps
 from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig, rig_file
-from .sources import (PortGone, ReplaySource, SerialSource, SimulatorSource, Source, SourceError,
-                      world_file)
+from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
 
 log = logging.getLogger("sonarbridge")
 
@@ -58,10 +57,6 @@ STATUS_PERIOD_S = 0.5
 
 class Stop(Exception):
     """SIGTERM or SIGINT: save and leave."""
-
-
-class UsageError(Exception):
-    """Options that cannot work together or values that cannot be right."""
 
 
 def _env(name: str) -> str | None:
@@ -446,7 +441,7 @@ def run(args: argparse.Namespace) -> int:
             # The parameters as the mapper holds them, not the options:
             # a replay under other library defaults gets the same map.
             write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames, plan.source))
-    except (OSError, ValueError, SourceError, SonarmapError):
+    except BaseException:
         source.close()
         raise
     view = open_view(plan) if args.view else None
@@ -565,11 +560,10 @@ def main(argv: list[str] | None = None) -> int:
         return run(args)
     except KeyboardInterrupt:   # before the run loop: nothing to save
         return 130
-    except (UsageError, SourceError, SonarmapError, OSError, ValueError, ImportError) as exc:
+    except USER_ERRORS as exc:
         if developer:
             raise
-        say(str(exc) if not isinstance(exc, OSError) or not exc.filename
-            else f"{exc.filename}: {exc.strerror}")
+        say(one_line(exc))
         return 1
 
 

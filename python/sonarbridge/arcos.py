@@ -22,6 +22,7 @@ import struct
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
+from .errors import InputError
 from .protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, DecoderStats, Frame
 
 if TYPE_CHECKING:
@@ -117,16 +118,16 @@ class ArcosDecoder:
         known = {"dist_conv_factor", "range_conv_factor", "enable_motors"}
         unknown = set(table) - known
         if unknown:
-            raise ValueError(f"rig {rig.name if rig else ''} [arcos]: unknown key(s) {', '.join(sorted(unknown))}")
+            raise InputError(f"rig {rig.name if rig else ''} [arcos]: unknown key(s) {', '.join(sorted(unknown))}")
         factors = {}
         for key in ("dist_conv_factor", "range_conv_factor"):
             v = table.get(key, 1.0)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1e3:
-                raise ValueError(f"rig {rig.name if rig else ''} [arcos] {key} must be a positive number, not {v!r}")
+                raise InputError(f"rig {rig.name if rig else ''} [arcos] {key} must be a positive number, not {v!r}")
             factors[key] = float(v)
         enable = table.get("enable_motors", True)
         if not isinstance(enable, bool):
-            raise ValueError(f"rig {rig.name if rig else ''} [arcos] enable_motors must be true or false")
+            raise InputError(f"rig {rig.name if rig else ''} [arcos] enable_motors must be true or false")
         return cls(n_sensors=len(rig) if rig is not None else 16, dist_conv=factors["dist_conv_factor"],
                    range_conv=factors["range_conv_factor"], enable_motors=enable)
 

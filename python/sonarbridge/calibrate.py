@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from .errors import SonarmapError
+from .errors import USER_ERRORS, CalibrationError, one_line
 from .mapper import Mapper, default_params
 from .protocol import Frame, NativeDecoder
 from .rig import Rig, Sensor
@@ -40,10 +40,6 @@ MAX_ITER = 8
 MAX_CELLS = 8_000_000     # cone cells held for scoring (about 100 bytes each)
 MIN_GAIN = 1e-3           # nats per reading: less, and the iteration stops
 _HAS_FAILURES = {"p_miss", "p_random"} <= {f.name for f in fields(Sensor)}
-
-
-class CalibrationError(ValueError):
-    """A log or rig calibration cannot use; the message is for the user."""
 
 
 @dataclass(frozen=True)
@@ -688,10 +684,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"calibrate: held-out log-likelihood {res.log_likelihood:.4f} per reading "
               f"{describe(res.model)}; wrote {out}", file=sys.stderr)
         return 0
-    except (CalibrationError, SonarmapError, OSError, ValueError) as exc:
+    except USER_ERRORS as exc:
         if args.traceback:
             raise
-        print(f"sonarbridge calibrate: {exc}", file=sys.stderr)
+        print(f"sonarbridge calibrate: {one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("sonarbridge calibrate: interrupted; nothing written", file=sys.stderr)

@@ -1,17 +1,33 @@
-"""libsonarmap status codes as Python exceptions: the one place they are made."""
+"""sonarbridge's exceptions, one tree, the message for people in ``args[0]``.
+
+    SonarbridgeError            the root: catch it to catch them all
+    ├── SonarmapError           a libsonarmap status (``.status``), a ValueError
+    │   └── BadPoseError, BadReadingError, SensorCountError, RigError,
+    │       ParameterError, FrameError
+    ├── InputError              a file, option or setting that cannot be right,
+    │   │                       found in Python (no C status), a ValueError
+    │   └── CalibrationError, ImportFailed, UsageError
+    ├── MissingExtra            an optional dependency is missing, an ImportError
+    └── SourceError             a port, simulator or log that cannot be opened
+        └── PortGone            or read; an open port that vanished
+
+C status codes become exceptions here only (``check``)."""
 from __future__ import annotations
 
 from ._sonarmap import ffi, lib
 
 
-class SonarmapError(ValueError):
+class SonarbridgeError(Exception):
+    """Anything sonarbridge refuses; ``str(exc)`` is one line for people."""
+
+
+class SonarmapError(SonarbridgeError, ValueError):
     """A libsonarmap call refused its input; ``status`` is the C code."""
 
-    def __init__(self, status: int, message: str | None = None, *, own: bool = False) -> None:
-        """``message`` says where, and the library's text says what; with
-        ``own`` the message already says what, and stands alone."""
+    def __init__(self, status: int, message: str | None = None) -> None:
+        """``message`` says where, and the library's text says what."""
         text = ffi.string(lib.sm_strerror(status)).decode()
-        super().__init__(message if own and message else f"{message}: {text}" if message else text)
+        super().__init__(f"{message}: {text}" if message else text)
         self.status = status
 
 
@@ -39,6 +55,48 @@ class FrameError(SonarmapError):
     """A wire frame that does not decode."""
 
 
+class InputError(SonarbridgeError, ValueError):
+    """Malformed input found in Python: a rig or map file, log metadata, a
+    protocol table, a value out of range."""
+
+
+class CalibrationError(InputError):
+    """A log or rig calibration cannot use."""
+
+
+class ImportFailed(InputError):
+    """A log an importer cannot read; the message starts with the file and
+    the line (``FILE:LINE:``) or byte offset."""
+
+
+class UsageError(InputError):
+    """Command-line options that cannot work together or cannot be right."""
+
+
+class MissingExtra(SonarbridgeError, ImportError):
+    """An optional dependency is not installed; the message says how to."""
+
+
+class SourceError(SonarbridgeError):
+    """A source could not be opened or used."""
+
+
+class PortGone(SourceError):
+    """A port that was open has vanished (unplugged, reset)."""
+
+
+# What a command line reports in one line and exit 1: ours, and the OS's
+# own word on a file or device the user named.
+USER_ERRORS = (SonarbridgeError, OSError)
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of a USER_ERRORS exception, for a person."""
+    if isinstance(exc, OSError) and exc.filename:
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
+
+
 _BY_STATUS: dict[int, type[SonarmapError]] = {
     lib.SM_ERR_POSE: BadPoseError,
     lib.SM_ERR_READING: BadReadingError,
@@ -58,9 +116,8 @@ _BY_STATUS: dict[int, type[SonarmapError]] = {
 }
 
 
-def check(status: int, message: str | None = None, *, own: bool = False) -> int:
-    """Returns a non-negative status; raises the matching error otherwise
-    (``own``: the message stands alone, see SonarmapError)."""
+def check(status: int, message: str | None = None) -> int:
+    """Returns a non-negative status; raises the matching error otherwise."""
     if status < 0:
-        raise _BY_STATUS.get(status, SonarmapError)(status, message, own=own)
+        raise _BY_STATUS.get(status, SonarmapError)(status, message)
     return status

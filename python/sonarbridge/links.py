@@ -9,7 +9,8 @@ from pathlib import Path
 from .mavlink import derive_rig, rig_toml
 from .protocol import Decoder, Talker
 from .rig import Rig
-from .sources import Source, SourceError
+from .errors import InputError, SourceError
+from .sources import Source
 
 DERIVE_TIMEOUT_S = 20.0
 
@@ -31,7 +32,7 @@ def derive_and_save_rig(source: Source, out: str) -> tuple[Rig, bytes]:
     heard meanwhile, which the bridge then maps."""
     try:
         rig, heard = derive_rig(source, getattr(source, "write", None), timeout_s=DERIVE_TIMEOUT_S)
-    except ValueError as exc:
+    except InputError as exc:
         raise SourceError(f"{exc} within {DERIVE_TIMEOUT_S:.0f} s (is the vehicle streaming to this "
                           f"port, e.g. ArduPilot SERIALn_PROTOCOL=2 and RNGFNDn_ set up?); "
                           f"or give --rig RIG.toml") from None

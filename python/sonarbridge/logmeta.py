@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .errors import InputError
 from .mapio import write_atomically
 from .mapper import PARAMS, Mapper
 from .rig import Rig
@@ -66,7 +67,7 @@ class LogMeta:
     def mapper(self) -> Mapper:
         """A fresh mapper with exactly this geometry, rig and parameters."""
         if self.grid is None or self.method is None:
-            raise ValueError("the log metadata has no map geometry or method")
+            raise InputError("the log metadata has no map geometry or method")
         g = self.grid
         return Mapper(g.width_m, g.height_m, g.resolution_m, g.origin, self.rig,
                       method=self.method, **self.params)
@@ -82,7 +83,7 @@ class LogMeta:
 
 def _number(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"parameter value {v!r} is not a number")
+        raise InputError(f"parameter value {v!r} is not a number")
     return v
 
 
@@ -112,7 +113,7 @@ def write_meta(log_path: str | Path, meta: LogMeta) -> Path:
 
 
 def read_meta(log_path: str | Path) -> LogMeta | None:
-    """The sidecar of ``log_path``, None if there is none; ValueError with
+    """The sidecar of ``log_path``, None if there is none; InputError with
     the file named if it is unreadable or inconsistent."""
     path = meta_path(log_path)
     try:
@@ -120,10 +121,10 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
     except FileNotFoundError:
         return None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"log metadata {path}: {exc}") from None
+        raise InputError(f"log metadata {path}: {exc}") from None
     try:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
-            raise ValueError(f"not {FORMAT} version {VERSION}")
+            raise InputError(f"not {FORMAT} version {VERSION}")
         grid = None
         if doc.get("grid") is not None:
             g = doc["grid"]
@@ -132,7 +133,7 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
                         (origin[0], origin[1]))
             if not (grid.resolution_m > 0 and grid.cols > 0 and grid.rows > 0 and
                     all(math.isfinite(v) for v in grid.origin)):
-                raise ValueError("impossible grid")
+                raise InputError("impossible grid")
         method = doc.get("method")
         frames = doc.get("frames")
         return LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"),
@@ -141,6 +142,6 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
                        grid, str(doc.get("protocol", "native")),
                        None if frames is None else int(frames), str(doc.get("source", "")))
     except (KeyError, TypeError, IndexError, AttributeError) as exc:
-        raise ValueError(f"log metadata {path}: missing or bad field {exc}") from None
+        raise InputError(f"log metadata {path}: missing or bad field {exc}") from None
     except ValueError as exc:
-        raise ValueError(f"log metadata {path}: {exc}") from None
+        raise InputError(f"log metadata {path}: {exc}") from None

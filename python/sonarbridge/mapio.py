@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
+
 
 @dataclass(frozen=True)
 class GridMap:
@@ -214,7 +216,7 @@ def _parse_yaml(text: str, where: Path) -> dict[str, str]:
             continue
         key, sep, value = line.partition(":")
         if not sep:
-            raise ValueError(f"map {where}: not a map_server YAML (line {line[:40]!r})")
+            raise InputError(f"map {where}: not a map_server YAML (line {line[:40]!r})")
         out[key.strip()] = value.strip().strip("'\"")
     return out
 
@@ -229,38 +231,38 @@ def _read_pgm(path: Path) -> np.ndarray:
         if data[pos:pos + 1] == b"#":
             pos = data.find(b"\n", pos)
             if pos < 0:
-                raise ValueError(f"{path}: truncated PGM header")
+                raise InputError(f"{path}: truncated PGM header")
             continue
         start = pos
         while pos < len(data) and not data[pos:pos + 1].isspace():
             pos += 1
         if start == pos:
-            raise ValueError(f"{path}: truncated PGM header")
+            raise InputError(f"{path}: truncated PGM header")
         tokens.append(data[start:pos])
     magic = tokens[0]
     if magic not in (b"P5", b"P2"):
-        raise ValueError(f"{path}: not a PGM (P5 or P2)")
+        raise InputError(f"{path}: not a PGM (P5 or P2)")
     try:
         cols, rows, maxval = (int(t) for t in tokens[1:])
     except ValueError:
-        raise ValueError(f"{path}: corrupt PGM header (width, height and maxval must be "
+        raise InputError(f"{path}: corrupt PGM header (width, height and maxval must be "
                          f"integers)") from None
     if cols < 1 or rows < 1 or not 1 <= maxval <= 65535:
-        raise ValueError(f"{path}: corrupt PGM header ({cols} x {rows}, maxval {maxval})")
+        raise InputError(f"{path}: corrupt PGM header ({cols} x {rows}, maxval {maxval})")
     if magic == b"P5":
         if maxval > 255:
-            raise ValueError(f"{path}: 16-bit PGM not supported")
+            raise InputError(f"{path}: 16-bit PGM not supported")
         if len(data) < pos + 1 + rows * cols:
-            raise ValueError(f"{path}: truncated PGM ({rows * cols} pixels announced, "
+            raise InputError(f"{path}: truncated PGM ({rows * cols} pixels announced, "
                              f"{max(0, len(data) - pos - 1)} bytes there)")
         pixels = np.frombuffer(data, np.uint8, rows * cols, pos + 1)
     elif magic == b"P2":
         try:
             pixels = np.array(data[pos:].split()[:rows * cols], dtype=np.int64)
         except ValueError:
-            raise ValueError(f"{path}: corrupt PGM (a pixel is not a number)") from None
+            raise InputError(f"{path}: corrupt PGM (a pixel is not a number)") from None
         if pixels.size != rows * cols:
-            raise ValueError(f"{path}: truncated PGM")
+            raise InputError(f"{path}: truncated PGM")
     return pixels.reshape(rows, cols).astype(np.float64) / maxval
 
 
@@ -273,9 +275,9 @@ def load_map(path: str | Path) -> GridMap:
         text = yaml_path.read_text()
     except OSError as exc:
         why = f"no {yaml_path.name} beside it" if path != yaml_path else exc.strerror
-        raise ValueError(f"map {path}: {why}") from None
+        raise InputError(f"map {path}: {why}") from None
     except UnicodeDecodeError:
-        raise ValueError(f"map {yaml_path}: not a map_server YAML (binary data)") from None
+        raise InputError(f"map {yaml_path}: not a map_server YAML (binary data)") from None
     meta = _parse_yaml(text, yaml_path)
     try:
         image = yaml_path.parent / meta["image"]
@@ -283,15 +285,15 @@ def load_map(path: str | Path) -> GridMap:
         origin = [float(v) for v in meta["origin"].strip("[]").split(",")]
         negate = int(meta.get("negate", "0"))
     except KeyError as exc:
-        raise ValueError(f"map {yaml_path}: not a map_server YAML (no {exc.args[0]!r})") from None
+        raise InputError(f"map {yaml_path}: not a map_server YAML (no {exc.args[0]!r})") from None
     except ValueError:
-        raise ValueError(f"map {yaml_path}: bad resolution, origin or negate") from None
+        raise InputError(f"map {yaml_path}: bad resolution, origin or negate") from None
     if not (resolution > 0 and math.isfinite(resolution)) or len(origin) < 2 or \
             not all(math.isfinite(v) for v in origin):
-        raise ValueError(f"map {yaml_path}: resolution must be > 0 and origin finite")
+        raise InputError(f"map {yaml_path}: resolution must be > 0 and origin finite")
     try:
         grey = _read_pgm(image)
     except OSError as exc:
-        raise ValueError(f"map {yaml_path}: image {image}: {exc.strerror}") from None
+        raise InputError(f"map {yaml_path}: image {image}: {exc.strerror}") from None
     occupancy = grey if negate else 1.0 - grey
     return GridMap(np.flipud(occupancy).astype(np.float32), resolution, (origin[0], origin[1]))

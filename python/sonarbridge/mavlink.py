@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from .errors import InputError
 from .protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, DecoderStats, Frame
 from .rig import MAX_SENSORS, Rig, Sensor
 
@@ -105,13 +106,13 @@ def _keys_from_table(table: dict[str, Any], n: int, where: str) -> list[SensorKe
     if entries is None:
         return [SensorKey(id=k) for k in range(n)]
     if not isinstance(entries, list) or len(entries) != n:
-        raise ValueError(f"{where} [mavlink] sensors: one entry per rig sensor ({n}) expected")
+        raise InputError(f"{where} [mavlink] sensors: one entry per rig sensor ({n}) expected")
     keys = []
     for k, e in enumerate(entries):
         if not isinstance(e, dict) or not set(e) <= {"id", "orientation", "sector"} or \
                 ("id" in e) == ("sector" in e) or \
                 not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255 for v in e.values()):
-            raise ValueError(f"{where} [mavlink] sensors[{k}]: give id (and orientation) or sector, 0..255")
+            raise InputError(f"{where} [mavlink] sensors[{k}]: give id (and orientation) or sector, 0..255")
         keys.append(SensorKey(e.get("id"), e.get("orientation"), e.get("sector")))
     return keys
 
@@ -119,7 +120,7 @@ def _keys_from_table(table: dict[str, Any], n: int, where: str) -> list[SensorKe
 def _number(table: dict[str, Any], key: str, default: float, rig: str) -> float:
     value = table.get(key, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"rig {rig} [mavlink] {key} must be a number, not {value!r}")
+        raise InputError(f"rig {rig} [mavlink] {key} must be a number, not {value!r}")
     return float(value)
 
 
@@ -210,14 +211,14 @@ class MavlinkDecoder:
         table = dict(rig.protocols.get("mavlink", {}))
         unknown = set(table) - {"sensors", "rate_hz", "window_ms", "pose_max_age_ms"}
         if unknown:
-            raise ValueError(f"rig {rig.name} [mavlink]: unknown key(s) {', '.join(sorted(unknown))}")
+            raise InputError(f"rig {rig.name} [mavlink]: unknown key(s) {', '.join(sorted(unknown))}")
         rate = _number(table, "rate_hz", DEFAULT_RATE_HZ, rig.name)
         if not 0 < rate <= 1000:
-            raise ValueError(f"rig {rig.name} [mavlink] rate_hz must be in (0, 1000], not {rate}")
+            raise InputError(f"rig {rig.name} [mavlink] rate_hz must be in (0, 1000], not {rate}")
         window = _number(table, "window_ms", 500.0 / rate, rig.name)
         max_age = _number(table, "pose_max_age_ms", 1000.0 / rate, rig.name)
         if window < 0 or max_age < 0:
-            raise ValueError(f"rig {rig.name} [mavlink]: window_ms and pose_max_age_ms are >= 0")
+            raise InputError(f"rig {rig.name} [mavlink]: window_ms and pose_max_age_ms are >= 0")
         return cls(keys=_keys_from_table(table, len(rig), f"rig {rig.name}"), rate_hz=rate,
                    window_ms=window, pose_max_age_ms=max_age)
 
@@ -518,9 +519,9 @@ def derived_rig(decoder: MavlinkDecoder, name: str = "mavlink-derived") -> Rig:
     ordered by id then sector, with the ``[mavlink]`` table naming them."""
     keys = sorted(decoder.seen, key=lambda k: (k.sector is not None, k.id or 0, k.sector or 0))
     if not keys:
-        raise ValueError("the vehicle sent no horizontal DISTANCE_SENSOR or body-frame OBSTACLE_DISTANCE")
+        raise InputError("the vehicle sent no horizontal DISTANCE_SENSOR or body-frame OBSTACLE_DISTANCE")
     if len(keys) > MAX_SENSORS:
-        raise ValueError(f"the vehicle reports {len(keys)} range sensors; a rig holds {MAX_SENSORS}: give --rig")
+        raise InputError(f"the vehicle reports {len(keys)} range sensors; a rig holds {MAX_SENSORS}: give --rig")
     sensors = []
     for k in keys:
         d = decoder.seen[k]

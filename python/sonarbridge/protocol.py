@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from .rig import Rig
 
 from ._sonarmap import lib
+from .errors import InputError
 
 VERSION: int = lib.SM_FRAME_VERSION
 MAX_SENSORS: int = lib.SM_FRAME_MAX_SENSORS
@@ -182,7 +183,7 @@ def decoder_for(name: str, rig: "Rig | None" = None) -> Decoder:
     try:
         make = DECODERS[name]
     except KeyError:
-        raise ValueError(f"unknown protocol {name!r}; known: {', '.join(sorted(DECODERS))}") from None
+        raise InputError(f"unknown protocol {name!r}; known: {', '.join(sorted(DECODERS))}") from None
     return make(rig)
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ._sonarmap import ffi, lib
-from .errors import RigError, SensorCountError, check
+from .errors import InputError, SensorCountError, SonarbridgeError, check
 
 MAX_SENSORS: int = lib.SM_MAX_SENSORS
 PROTOCOL_TABLES = ("arcos", "mavlink")
@@ -102,9 +102,9 @@ def _sensor_fields(table: dict[str, Any], where: str) -> dict[str, float]:
     for key, value in table.items():
         name = _DEGREE_KEYS.get(key, key)
         if name not in _TOML_KEYS:
-            raise ValueError(f"{where}: unknown key {key!r}")
+            raise InputError(f"{where}: unknown key {key!r}")
         if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise ValueError(f"{where}: {key} must be a number")
+            raise InputError(f"{where}: {key} must be a number")
         out[name] = math.radians(value) if key in _DEGREE_KEYS else float(value)
     return out
 
@@ -116,12 +116,12 @@ def _model_table(table: Any, where: str) -> dict[str, float]:
     """[model]: mapper keywords with numbers (checked by the mapper itself)."""
     from .mapper import PARAMS   # mapper imports this module
     if not isinstance(table, dict):
-        raise ValueError(f"{where} [model]: must be a table")
+        raise InputError(f"{where} [model]: must be a table")
     for key, value in table.items():
         if key not in PARAMS:
-            raise ValueError(f"{where} [model]: unknown key {key!r} (known: {', '.join(PARAMS)})")
+            raise InputError(f"{where} [model]: unknown key {key!r} (known: {', '.join(PARAMS)})")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{where} [model] {key}: {value!r} is not a number")
+            raise InputError(f"{where} [model] {key}: {value!r} is not a number")
     return {k: float(v) for k, v in table.items()}
 
 
@@ -170,12 +170,11 @@ class Rig:
         try:
             data = tomllib.loads(path.read_text())
         except OSError as exc:
-            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc.strerror}", own=True) from None
+            raise InputError(f"rig file {path}: {exc.strerror}") from None
         except UnicodeDecodeError:
-            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: not a TOML file (binary data)",
-                           own=True) from None
+            raise InputError(f"rig file {path}: not a TOML file (binary data)") from None
         except tomllib.TOMLDecodeError as exc:
-            raise RigError(lib.SM_ERR_ARG, f"rig file {path}: {exc}", own=True) from None
+            raise InputError(f"rig file {path}: {exc}") from None
         return cls.from_dict(data, where=str(path))
 
     @classmethod
@@ -183,7 +182,7 @@ class Rig:
         try:
             unknown = sorted(set(data) - _TOP_KEYS)
             if unknown:
-                raise ValueError(f"{where}: unknown key {unknown[0]!r} (known: "
+                raise InputError(f"{where}: unknown key {unknown[0]!r} (known: "
                                  f"{', '.join(sorted(_TOP_KEYS))})")
             defaults = _sensor_fields(data.get("defaults", {}), f"{where} [defaults]")
             tables: list[dict[str, Any]] = list(data.get("sensor", []))
@@ -191,7 +190,7 @@ class Rig:
             if ring is not None:
                 unknown = sorted(set(ring) - _RING_KEYS)
                 if unknown:
-                    raise ValueError(f"{where} [ring]: unknown key {unknown[0]!r} (known: "
+                    raise InputError(f"{where} [ring]: unknown key {unknown[0]!r} (known: "
                                      f"{', '.join(sorted(_RING_KEYS))})")
                 count, radius = int(ring["count"]), float(ring["radius_m"])
                 start = math.radians(float(ring.get("first_yaw_deg", 0.0)))
@@ -205,20 +204,20 @@ class Rig:
                 missing = [key for key in ("x_m", "y_m", "yaw_deg") if
                            _DEGREE_KEYS.get(key, key) not in fields_k]
                 if missing:
-                    raise ValueError(f"{where} sensor {k}: needs {missing[0]}")
+                    raise InputError(f"{where} sensor {k}: needs {missing[0]}")
                 sensors.append(Sensor(**fields_k))
                 status, blamed = sensor_fault(sensors[-1], _FIELD_CHECK_RESOLUTION_M)
                 if status == lib.SM_ERR_ARG:   # the library's word for a bad mount pose
-                    raise ValueError(f"{where} sensor {k}: {blamed}: the mount must be finite "
+                    raise InputError(f"{where} sensor {k}: {blamed}: the mount must be finite "
                                      f"and within {MOUNT_MAX_M:g} m")
                 if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
                     check(status, f"{where} sensor {k}: {blamed}")
         except (KeyError, TypeError) as exc:
-            raise RigError(lib.SM_ERR_ARG, f"{where}: missing or bad field {exc}", own=True) from None
-        except ValueError as exc:
-            if isinstance(exc, RigError):
+            raise InputError(f"{where}: missing or bad field {exc}") from None
+        except ValueError as exc:   # int("x") or float("x") on a ring field
+            if isinstance(exc, SonarbridgeError):
                 raise
-            raise RigError(lib.SM_ERR_ARG, str(exc), own=True) from None
+            raise InputError(f"{where}: {exc}") from None
         tables = {k: v for k, v in data.items() if k in PROTOCOL_TABLES and isinstance(v, dict)}
         return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables,
                    _model_table(data.get("model", {}), where))
@@ -232,8 +231,8 @@ class Rig:
         if "/" not in name and shipped.is_file():
             return cls.from_dict(tomllib.loads(shipped.read_text()), where=name)
         if not Path(name).exists() and Path(name).suffix != ".toml":
-            raise RigError(lib.SM_ERR_ARG, f"unknown rig {name!r}: give one of "
-                           f"{', '.join(shipped_rigs())} or the path of a RIG.toml", own=True)
+            raise InputError(f"unknown rig {name!r}: give one of "
+                             f"{', '.join(shipped_rigs())} or the path of a RIG.toml")
         return cls.from_toml(name)
 
     @staticmethod
@@ -283,7 +282,7 @@ class Rig:
                 check(status, f"{where}: a {math.degrees(s.cone_rad):g} degree cone to "
                               f"{s.z_max_m:g} m holds up to {cells} cells at {resolution_m:g} m, "
                               f"more than SM_MAX_CONE_CELLS ({lib.SM_MAX_CONE_CELLS}): use a coarser "
-                              f"resolution or a shorter z_max_m", own=True)
+                              f"resolution or a shorter z_max_m")
             _, blamed = sensor_fault(s, resolution_m)
             if blamed:
                 where = f"{where}: {blamed}"

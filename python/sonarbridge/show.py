@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import USER_ERRORS, InputError, MissingExtra, UsageError, one_line
 from .mapio import GridMap, load_map, scale_bar_length_m
 from .protocol import NativeDecoder
 
@@ -17,11 +18,11 @@ VIEW_HINT = "needs matplotlib: pip install 'sonarbridge[view]'"
 
 
 def pyplot() -> Any:
-    """matplotlib.pyplot, or an ImportError that says how to get it."""
+    """matplotlib.pyplot, or a MissingExtra that says how to get it."""
     try:
         import matplotlib.pyplot as plt
     except ImportError:
-        raise ImportError(f"drawing maps {VIEW_HINT}") from None
+        raise MissingExtra(f"drawing maps {VIEW_HINT}") from None
     return plt
 
 
@@ -83,7 +84,7 @@ def figure(map_path: str | Path, log: str | Path | None = None) -> Any:
     if log is not None:
         xy = track_of(log)
         if len(xy) == 0:
-            raise ValueError(f"{log}: no frame with a valid pose (is it a native frame log?)")
+            raise InputError(f"{log}: no frame with a valid pose (is it a native frame log?)")
         ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1.2, label="track")
         ax.plot(xy[:1, 0], xy[:1, 1], "o", color="tab:green", label="start")
         ax.plot(xy[-1:, 0], xy[-1:, 1], "s", color="tab:red", label="end")
@@ -106,12 +107,9 @@ def main(argv: list[str]) -> int:
         elif interactive(pyplot()):
             pyplot().show()
         else:
-            raise ValueError(f"no window to draw in (matplotlib backend {pyplot().get_backend()}, "
+            raise UsageError(f"no window to draw in (matplotlib backend {pyplot().get_backend()}, "
                              f"no display?): give --out FIG.png")
-    except OSError as exc:
-        print(f"sonarbridge show: {exc.filename}: {exc.strerror}", file=sys.stderr)
-        return 1
-    except (ImportError, ValueError) as exc:
-        print(f"sonarbridge show: {exc}", file=sys.stderr)
+    except USER_ERRORS as exc:
+        print(f"sonarbridge show: {one_line(exc)}", file=sys.stderr)
         return 1
     return 0

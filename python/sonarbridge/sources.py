@@ -14,17 +14,11 @@ from typing import Protocol
 
 import serial
 
+from .errors import PortGone, SourceError
+
 # How long one read waits for bytes; the main loop's tick.
 READ_TIMEOUT_S = 0.05
 READ_CHUNK = 4096
-
-
-class SourceError(Exception):
-    """A source could not be opened or used; the message is for people."""
-
-
-class PortGone(Exception):
-    """A port that was open has vanished (unplugged, reset)."""
 
 
 class Source(Protocol):

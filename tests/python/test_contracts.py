@@ -151,11 +151,29 @@ def test_rig_from_toml(tmp_path):
     assert len(p3dx) == 16 and p3dx.sensors[3].yaw_rad == pytest.approx(math.radians(10))
     p3dx.check(0.1)
     path.write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nbogus = 1\n")
-    with pytest.raises(sb.RigError, match="unknown key 'bogus'"):
+    with pytest.raises(sb.InputError, match="unknown key .bogus."):
         sb.Rig.from_toml(path)
     path.write_text("[[sensor]\n")
-    with pytest.raises(sb.RigError):
+    with pytest.raises(sb.InputError, match="rig file .*: "):
         sb.Rig.from_toml(path)
+
+
+def test_one_error_root_and_only_c_errors_carry_a_status(tmp_path):
+    """Every refusal is a SonarbridgeError; a C status only where the
+    library said it: a rig file's typo is not a libsonarmap code."""
+    from sonarbridge import errors
+    path = tmp_path / "r.toml"
+    path.write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nbogus = 1\n")
+    with pytest.raises(sb.SonarbridgeError) as caught:
+        sb.Rig.from_toml(path)
+    assert not hasattr(caught.value, "status") and isinstance(caught.value, ValueError)
+    with pytest.raises(sb.SonarbridgeError) as caught:
+        sb.Mapper(5.0, 5.0, 0.1, learning_rate=-1.0)
+    assert caught.value.status < 0 and isinstance(caught.value, sb.SonarmapError)
+    from sonarbridge.importers import ImportFailed
+    for cls in (ImportFailed, errors.CalibrationError, errors.UsageError, errors.SourceError,
+                errors.PortGone, errors.MissingExtra):
+        assert issubclass(cls, sb.SonarbridgeError) and not issubclass(cls, sb.SonarmapError)
 
 
 def test_saved_maps_are_readable_by_others(tmp_path):

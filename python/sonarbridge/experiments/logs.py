@@ -6,6 +6,7 @@ import subprocess
 from pathlib import Path
 from typing import Sequence
 
+from ..errors import InputError
 from ..mapper import Mapper
 from ..protocol import Frame, NativeDecoder
 from .configs import SONAR_CONDITIONS
@@ -30,7 +31,7 @@ def decode(log: Path) -> list[Frame]:
     dec = NativeDecoder()
     frames = [f for f in dec.feed(log.read_bytes()) if f.pose_valid]
     if dec.stats.crc_errors or dec.stats.bad_headers:
-        raise ValueError(f"{log}: damaged frames ({dec.stats})")
+        raise InputError(f"{log}: damaged frames ({dec.stats})")
     return frames
 
 

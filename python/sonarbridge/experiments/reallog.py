@@ -14,10 +14,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..errors import SonarmapError
+from ..errors import USER_ERRORS, InputError, one_line
 from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
 from ..mapio import png_bytes, to_pixels
-from ..mapper import Mapper
+from ..mapper import PARAMS, Mapper
 from ..protocol import Frame, NativeDecoder, encode
 from ..rig import Rig
 from .metrics import THRESHOLD
@@ -245,11 +245,20 @@ def load_params(path: str | None) -> dict[str, dict[str, float]]:
         return {"fm": {}, "ism": {}}
     try:
         d = json.loads(Path(path).read_text())
+        if "tuning" in d:
+            out = {m: dict(d["tuning"][m]["config"]["params"]) for m in ("fm", "ism")}
+        else:
+            out = {m: dict(d.get(m, {})) for m in ("fm", "ism")}
     except json.JSONDecodeError as exc:
-        raise ValueError(f"--params {path}: {exc}") from None
-    if "tuning" in d:
-        return {m: dict(d["tuning"][m]["config"]["params"]) for m in ("fm", "ism")}
-    return {m: dict(d.get(m, {})) for m in ("fm", "ism")}
+        raise InputError(f"--params {path}: {exc}") from None
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"--params {path}: missing or bad field {exc}") from None
+    for m, params in out.items():
+        for key, value in params.items():
+            if key not in PARAMS or isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputError(f"--params {path}: {m}.{key} = {value!r}: not a mapper "
+                                 f"parameter with a number (known: {', '.join(PARAMS)})")
+    return out
 
 
 def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None) -> dict[str, Any]:
@@ -295,9 +304,9 @@ def main(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         log = load_real_log(args.real_log, args.rig)
         result = evaluate(log, load_params(args.params), out)
-    except (ImportFailed, SonarmapError, OSError, ValueError, KeyError, TypeError) as exc:
+    except USER_ERRORS as exc:
         # A bad folder, rig or --params file: one line, as every CLI here.
-        print(f"sonarbridge.experiments: {exc}", file=sys.stderr)
+        print(f"sonarbridge.experiments: {one_line(exc)}", file=sys.stderr)
         return 1
     (out / "reallog.json").write_text(json.dumps(result, indent=1) + "\n")
     print("\n".join(summary_lines(result)))

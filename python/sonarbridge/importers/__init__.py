@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Protocol, Sequence
 
-from ..errors import SonarmapError
+from ..errors import USER_ERRORS, ImportFailed, SonarmapError, one_line
 from ..logmeta import LogMeta, write_meta
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
 from ..rig import Rig
@@ -34,11 +34,6 @@ PLUGINS: dict[str, str] = {
 
 MAX_RANGE_MM = NO_ECHO_MM - 1      # longest range a frame carries
 _INT32 = 2 ** 31 - 1
-
-
-class ImportFailed(Exception):
-    """Malformed or unusable input; the message is one line for people,
-    starting with the file and the line (``FILE:LINE:``) or byte offset."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,11 +198,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         summary, rp, dropped = import_to(args.format, args)
-    except (ImportFailed, SonarmapError, OSError) as exc:
+    except USER_ERRORS as exc:
         if args.traceback:
             raise
-        text = f"{exc.filename}: {exc.strerror}" if isinstance(exc, OSError) and exc.filename else str(exc)
-        print(f"sonarbridge import: {text}", file=sys.stderr)
+        print(f"sonarbridge import: {one_line(exc)}", file=sys.stderr)
         return 1
     share = 100 * summary.no_echo / max(summary.readings, 1)
     print(f"sonarbridge import: {summary.frames} frames over {summary.t_last_s - summary.t_first_s:.1f} s, "
