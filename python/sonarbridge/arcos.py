@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from .errors import InputError
-from .protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, DecoderStats, Frame
+from .protocol import (BAD_CHECK, FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, TAKEN,
+                       DecoderStats, Frame, scan_packets)
 
 if TYPE_CHECKING:
     from .rig import Rig
@@ -72,6 +73,14 @@ def command(number: int, arg: int | None = None) -> bytes:
     return packet(bytes((number, ARG_INT if arg >= 0 else ARG_NINT)) + struct.pack("<H", abs(arg)))
 
 
+def _measure(buf: bytearray, pos: int, end: int) -> int | None:
+    """A packet's size from its byte count (3..MAX_COUNT)."""
+    if end - pos < 3:
+        return None
+    count = buf[pos + 2]
+    return 3 + count if 3 <= count <= MAX_COUNT else 0
+
+
 @dataclass
 class ArcosStats(DecoderStats):
     """``frames_ok``: SIPs delivered as frames; ``crc_errors``: checksum
@@ -106,6 +115,7 @@ class ArcosDecoder:
     robot_name: str | None = None                # from the SYNC2 reply
     state: str = "sync0"                         # sync0, sync1, sync2, open, closed
     _buf: bytearray = field(default_factory=bytearray, repr=False)
+    _frames: list[Frame] = field(default_factory=list, repr=False)   # taken by this feed
     _out: bytearray = field(default_factory=bytearray, repr=False)
     _last_sent_s: float | None = field(default=None, repr=False)
     _raw_xy: tuple[int, int] | None = field(default=None, repr=False)
@@ -134,45 +144,19 @@ class ArcosDecoder:
     # ---- robot to us ------------------------------------------------------
 
     def feed(self, data: bytes) -> list[Frame]:
-        buf = self._buf
-        buf += data
-        out: list[Frame] = []
-        stats = self.stats
-        pos, end = 0, len(buf)
-        while True:
-            start = buf.find(HEADER, pos)
-            if start < 0:
-                keep = end - 1 if end > pos and buf[end - 1] == HEADER[0] else end
-                stats.bytes_discarded += keep - pos
-                pos = keep
-                break
-            stats.bytes_discarded += start - pos
-            pos = start
-            if end - pos < 3:
-                break
-            count = buf[pos + 2]
-            if not 3 <= count <= MAX_COUNT:
-                stats.bad_headers += 1
-                stats.bytes_discarded += 1
-                pos += 1
-                continue
-            size = 3 + count
-            if end - pos < size:
-                break
-            payload = bytes(buf[pos + 3:pos + size - 2])
-            if checksum(payload) != (buf[pos + size - 2] << 8) | buf[pos + size - 1]:
-                # Rescan from the byte after the false start: a real packet
-                # may begin inside the claimed length.
-                stats.crc_errors += 1
-                stats.bytes_discarded += 1
-                pos += 1
-                continue
-            pos += size
-            frame = self._packet(payload)
-            if frame is not None:
-                out.append(frame)
-        del buf[:pos]
+        self._buf += data
+        scan_packets(self._buf, self.stats, (HEADER,), _measure, self._check)
+        out, self._frames = self._frames, []
         return out
+
+    def _check(self, buf: bytearray, pos: int, size: int, end: int) -> int:
+        payload = bytes(buf[pos + 3:pos + size - 2])
+        if checksum(payload) != (buf[pos + size - 2] << 8) | buf[pos + size - 1]:
+            return BAD_CHECK
+        frame = self._packet(payload)
+        if frame is not None:
+            self._frames.append(frame)
+        return TAKEN
 
     def _packet(self, payload: bytes) -> Frame | None:
         kind = payload[0]

@@ -42,7 +42,8 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from .errors import InputError
-from .protocol import FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, DecoderStats, Frame
+from .protocol import (BAD_CHECK, BAD_HEADER, FLAG_ODOM_RESET, FLAG_POSE_VALID, NO_ECHO_MM, TAKEN,
+                       WAIT, DecoderStats, Frame, scan_packets)
 from .rig import MAX_SENSORS, Rig, Sensor
 
 if TYPE_CHECKING:
@@ -67,6 +68,31 @@ CUSTOM = mav.MAV_SENSOR_ROTATION_CUSTOM
 MESSAGES = mav.mavlink_map          # id -> message class (CRC_EXTRA, payload size)
 POSE_IDS = (mav.MAVLINK_MSG_ID_ODOMETRY, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
             mav.MAVLINK_MSG_ID_ATTITUDE)
+
+_STARTS = (bytes((STX_V1,)), bytes((STX_V2,)))
+_STARTS_SET = (STX_V1, STX_V2)
+
+
+def _measure(buf: bytearray, pos: int, end: int) -> int | None:
+    """A v1 or v2 message's size from its header; 0 for a header no
+    message of ours has (unknown incompat flags, a known id longer than
+    its message: a false start now, not after waiting for bytes that
+    would only fail the CRC)."""
+    if end - pos < 3:
+        return None
+    mlen = buf[pos + 1]
+    if buf[pos] == STX_V1:
+        size, id_at, id_bytes = V1_OVERHEAD + mlen, 5, 1
+    else:
+        incompat = buf[pos + 2]
+        if incompat & ~mav.MAVLINK_IFLAG_SIGNED:
+            return 0
+        size, id_at, id_bytes = V2_OVERHEAD + mlen + (SIGNATURE_BYTES if incompat else 0), 7, 3
+    if end - pos >= id_at + id_bytes:
+        msgtype = MESSAGES.get(int.from_bytes(buf[pos + id_at:pos + id_at + id_bytes], "little"))
+        if msgtype is not None and mlen > msgtype.unpacker.size:
+            return 0
+    return size
 
 
 @dataclass
@@ -179,6 +205,7 @@ class MavlinkDecoder:
     stats: MavlinkStats = field(default_factory=MavlinkStats)
     seen: dict[SensorKey, dict[str, float]] = field(default_factory=dict)   # for derive_rig
     _buf: bytearray = field(default_factory=bytearray, repr=False)
+    _frames: list[Frame] = field(default_factory=list, repr=False)   # taken by this feed
     _mav: Any = field(default=None, repr=False)
     _out: Any = field(default=None, repr=False)
     _seq: dict[tuple[int, int], int] = field(default_factory=dict, repr=False)
@@ -225,70 +252,28 @@ class MavlinkDecoder:
     # ---- vehicle to us ----------------------------------------------------
 
     def feed(self, data: bytes) -> list[Frame]:
-        buf = self._buf
-        buf += data
-        out: list[Frame] = []
-        stats = self.stats
-        pos, end = 0, len(buf)
-        while pos < end:
-            stx = buf[pos]
-            if stx != STX_V1 and stx != STX_V2:
-                nxt = min((i for i in (buf.find(STX_V1, pos), buf.find(STX_V2, pos)) if i >= 0),
-                          default=end)
-                stats.bytes_discarded += nxt - pos
-                pos = nxt
-                continue
-            if end - pos < 3:
-                break
-            mlen = buf[pos + 1]
-            if stx == STX_V1:
-                size, id_at, id_bytes = V1_OVERHEAD + mlen, 5, 1
-            else:
-                incompat = buf[pos + 2]
-                size, id_at, id_bytes = V2_OVERHEAD + mlen + (SIGNATURE_BYTES if incompat else 0), 7, 3
-                if incompat & ~mav.MAVLINK_IFLAG_SIGNED:
-                    size = 0
-            if size and end - pos >= id_at + id_bytes:
-                # A known id longer than its message is a false start now,
-                # not after waiting for bytes that would only fail the CRC.
-                msgtype = MESSAGES.get(int.from_bytes(buf[pos + id_at:pos + id_at + id_bytes], "little"))
-                if msgtype is not None and mlen > msgtype.unpacker.size:
-                    size = 0
-            if not size:
-                stats.bad_headers += 1
-                stats.bytes_discarded += 1
-                pos += 1
-                continue
-            if end - pos < size:
-                break
-            candidate = bytearray(buf[pos:pos + size])
-            try:
-                msg = self._mav.decode(candidate)
-            except mav.MAVError as exc:
-                if "CRC" in str(exc):
-                    stats.crc_errors += 1
-                else:
-                    stats.bad_headers += 1
-                stats.bytes_discarded += 1
-                pos += 1
-                continue
-            if isinstance(msg, mav.MAVLink_unknown):
-                # No CRC_EXTRA to check it by: believed only if another
-                # message starts right after it.
-                if end - pos == size:
-                    break
-                if buf[pos + size] not in (STX_V1, STX_V2):
-                    stats.bad_headers += 1
-                    stats.bytes_discarded += 1
-                    pos += 1
-                    continue
-                stats.unknown_messages += 1
-            else:
-                self._count(msg, stx)
-                out += self._message(msg)
-            pos += size
-        del buf[:pos]
+        self._buf += data
+        scan_packets(self._buf, self.stats, _STARTS, _measure, self._check)
+        out, self._frames = self._frames, []
         return out
+
+    def _check(self, buf: bytearray, pos: int, size: int, end: int) -> int:
+        try:
+            msg = self._mav.decode(bytearray(buf[pos:pos + size]))
+        except mav.MAVError as exc:
+            return BAD_CHECK if "CRC" in str(exc) else BAD_HEADER
+        if isinstance(msg, mav.MAVLink_unknown):
+            # No CRC_EXTRA to check it by: believed only if another
+            # message starts right after it.
+            if end - pos == size:
+                return WAIT
+            if buf[pos + size] not in _STARTS_SET:
+                return BAD_HEADER
+            self.stats.unknown_messages += 1
+        else:
+            self._count(msg, buf[pos])
+            self._frames += self._message(msg)
+        return TAKEN
 
     def _count(self, msg: Any, stx: int) -> None:
         stats = self.stats

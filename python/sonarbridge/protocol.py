@@ -87,6 +87,54 @@ class DecoderStats:
     seq_lost: int = 0
 
 
+# What a protocol's check says of a whole candidate packet (scan_packets).
+TAKEN, BAD_HEADER, BAD_CHECK, WAIT = range(4)
+
+
+def scan_packets(buf: bytearray, stats: DecoderStats, starts: tuple[bytes, ...],
+                 measure: Callable[[bytearray, int, int], int | None],
+                 check: Callable[[bytearray, int, int, int], int]) -> None:
+    """The resync loop of every byte-stream protocol; consumes from ``buf``
+    every byte decided on and keeps the rest for the next call.
+
+    ``starts``: the markers a packet may begin with. ``measure(buf, pos,
+    end)``: the packet's size from its header, 0 for a header that cannot
+    be, None while too few bytes are in. ``check(buf, pos, size, end)`` on
+    a whole candidate: TAKEN (delivered), BAD_HEADER or BAD_CHECK (counted;
+    the scan goes on from the byte after the false start, as a real packet
+    may begin inside the claimed length), or WAIT for more bytes.
+    ``stats.bytes_discarded`` counts every byte outside a taken packet."""
+    pos, end = 0, len(buf)
+    while True:
+        if not any(buf.startswith(m, pos) for m in starts):
+            found = [i for i in (buf.find(m, pos) for m in starts) if i >= 0]
+            if not found:
+                # Keep a trailing first marker byte: its partner may follow.
+                keep = end - 1 if end > pos and any(len(m) > 1 and buf[end - 1] == m[0]
+                                                    for m in starts) else end
+                stats.bytes_discarded += keep - pos
+                pos = keep
+                break
+            stats.bytes_discarded += min(found) - pos
+            pos = min(found)
+        size = measure(buf, pos, end)
+        if size is None or size and end - pos < size:
+            break
+        verdict = check(buf, pos, size, end) if size else BAD_HEADER
+        if verdict == WAIT:
+            break
+        if verdict == TAKEN:
+            pos += size
+            continue
+        if verdict == BAD_CHECK:
+            stats.crc_errors += 1
+        else:
+            stats.bad_headers += 1
+        stats.bytes_discarded += 1
+        pos += 1
+    del buf[:pos]
+
+
 class Decoder(Protocol):
     """What the bridge needs of a protocol: bytes in, frames out, counters.
     A protocol that talks back (a handshake, keep-alives, stream requests)
@@ -109,52 +157,37 @@ class NativeDecoder:
     _buf: bytearray = field(default_factory=bytearray, repr=False)
     _last_seq: int | None = field(default=None, repr=False)
 
+    _frames: list[Frame] = field(default_factory=list, repr=False)   # taken by this feed
+
     def feed(self, data: bytes) -> list[Frame]:
-        buf = self._buf
-        buf += data
-        out: list[Frame] = []
-        stats = self.stats
-        pos = 0
-        end = len(buf)
-        while True:
-            start = buf.find(SYNC, pos)
-            if start < 0:
-                # Keep a trailing first sync byte: its partner may follow.
-                keep = end - 1 if end > pos and buf[end - 1] == SYNC[0] else end
-                stats.bytes_discarded += keep - pos
-                pos = keep
-                break
-            stats.bytes_discarded += start - pos
-            pos = start
-            if end - pos < 5:
-                break
-            version, size, n = buf[pos + 2], buf[pos + 3], buf[pos + 4]
-            if version != VERSION or not 1 <= n <= MAX_SENSORS or size != HEADER_BYTES + 2 * n + 2:
-                stats.bad_headers += 1
-                stats.bytes_discarded += 1
-                pos += 1
-                continue
-            if end - pos < size:
-                break
-            crc = buf[pos + size - 2] | (buf[pos + size - 1] << 8)
-            if binascii.crc_hqx(buf[pos + 2:pos + size - 2], 0xFFFF) != crc:
-                stats.crc_errors += 1
-                stats.bytes_discarded += 1
-                pos += 1
-                continue
-            _, _, _, flags, seq, t, x, y, th = _HEAD.unpack_from(buf, pos + 2)
-            ranges = _RANGES[n].unpack_from(buf, pos + HEADER_BYTES)
-            out.append(Frame(seq, t, x, y, th, flags, ranges))
-            if self._last_seq is not None and seq != (self._last_seq + 1) & 0xFFFFFFFF:
-                stats.seq_gaps += 1
-                jump = (seq - self._last_seq - 1) & 0xFFFFFFFF
-                if jump < 0x80000000:
-                    stats.seq_lost += jump
-            self._last_seq = seq
-            stats.frames_ok += 1
-            pos += size
-        del buf[:pos]
+        self._buf += data
+        scan_packets(self._buf, self.stats, (SYNC,), self._measure, self._check)
+        out, self._frames = self._frames, []
         return out
+
+    @staticmethod
+    def _measure(buf: bytearray, pos: int, end: int) -> int | None:
+        if end - pos < 5:
+            return None
+        version, size, n = buf[pos + 2], buf[pos + 3], buf[pos + 4]
+        ok = version == VERSION and 1 <= n <= MAX_SENSORS and size == HEADER_BYTES + 2 * n + 2
+        return size if ok else 0
+
+    def _check(self, buf: bytearray, pos: int, size: int, end: int) -> int:
+        crc = buf[pos + size - 2] | (buf[pos + size - 1] << 8)
+        if binascii.crc_hqx(buf[pos + 2:pos + size - 2], 0xFFFF) != crc:
+            return BAD_CHECK
+        _, _, n, flags, seq, t, x, y, th = _HEAD.unpack_from(buf, pos + 2)
+        self._frames.append(Frame(seq, t, x, y, th, flags, _RANGES[n].unpack_from(buf, pos + HEADER_BYTES)))
+        stats = self.stats
+        if self._last_seq is not None and seq != (self._last_seq + 1) & 0xFFFFFFFF:
+            stats.seq_gaps += 1
+            jump = (seq - self._last_seq - 1) & 0xFFFFFFFF
+            if jump < 0x80000000:
+                stats.seq_lost += jump
+        self._last_seq = seq
+        stats.frames_ok += 1
+        return TAKEN
 
 
 def _native(rig: "Rig | None") -> Decoder:
