@@ -68,6 +68,20 @@ def paper12_mounts() -> list[tuple[float, float, float]]:
             for k in range(12)]
 
 
+def reached_cells(world: World, poses: list[tuple[float, float, float]]) -> np.ndarray:
+    """Cells some paper12 cone (90 degrees, 3 m) of the drive could see, up
+    to the first obstacle, from every second pose: bool (rows, cols)."""
+    seen = np.zeros(world.occupied.size, bool)
+    flat = world.occupied.ravel()
+    for pose in poses[::2]:
+        for mount in paper12_mounts():
+            idx, d, _ = cone_cells(world, *sensor_pose(pose, mount), np.pi / 2, 3.0)
+            occ = flat[idx]
+            first = d[np.argmax(occ)] if occ.any() else np.inf
+            seen[idx[d <= first + 1e-9]] = True
+    return seen.reshape(world.occupied.shape)
+
+
 def simulate(world: World, poses: list[tuple[float, float, float]], seed: int,
              cone: float = math.pi / 2, z_max: float = 3.0, sigma: float = 0.1,
              p_max: float = 0.8, sigma_phi: float = 0.5, free_margin: float = 0.2) -> Drive:

@@ -18,7 +18,6 @@ from sonarbridge.experiments.logs import decode, record
 from sonarbridge.experiments.truth import load_truth, reachable_cells
 import ground_truth as gt
 from conftest import ROOT
-from test_hil import reached_cells
 
 TUNED = ROOT / "experiments" / "tuned.json"
 
@@ -37,9 +36,9 @@ def labels(scores):
 
 
 def test_forward_model_maps_the_doorway_world_and_keeps_it_open(quick, capsys):
-    """Floors: measured F1 of the forward model on the quick doorway run
-    (0.931 at seed 1; 0.950 ± 0.011 over the full run) less a
-    margin; the doorway must stay open, which is the paper's claim."""
+    """Floor: measured F1 of the forward model on the quick doorway run
+    (0.933 at seed 1; 0.910-0.936 over seeds 1-6) less a margin; the
+    doorway must stay open, which is the paper's claim."""
     results, out = quick
     d = results["scores"]["paper"]["doorway"]
     fm, ism = labels(d)
@@ -51,13 +50,25 @@ def test_forward_model_maps_the_doorway_world_and_keeps_it_open(quick, capsys):
     assert (out / "fig4_doorway.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_forward_model_floors_on_a_and_b(quick):
-    """Floors below the measured quick-run F1 (A 0.817, B 0.831 at the frozen
-    parameters) and above the inverse model's there (0.743, 0.722)."""
+# The forward model's F1 lead over the inverse model on quick runs (300
+# frames, paper sonar, tuned.json), seeds 1-12 (measured with both
+# methods' eval_job): A 0.072 +- 0.024, B 0.107 +- 0.022, doorway
+# 0.083 +- 0.023, smallest 0.021 (A, seed 11); seed 1, the test's: 0.105,
+# 0.101, 0.114. A lead of 0.02 is under every one measured, and at seed 1
+# four standard deviations under the lead.
+MIN_LEAD_F1 = 0.02
+
+
+def test_forward_model_beats_the_inverse_model_on_every_world(quick):
+    """The paper's claim on the quick run: the forward model's F1 is above
+    the inverse model's by MIN_LEAD_F1 on A, B and the doorway; and above
+    0.75 (measured 0.845, 0.833, 0.933)."""
     s = quick[0]["scores"]["paper"]
-    for world in ("A", "B"):
-        fm, _ = labels(s[world])
-        assert s[world][fm][0]["f1"] >= 0.75, world
+    for world in ("A", "B", "doorway"):
+        fm, ism = labels(s[world])
+        f1_fm, f1_ism = s[world][fm][0]["f1"], s[world][ism][0]["f1"]
+        assert f1_fm >= f1_ism + MIN_LEAD_F1, (world, f1_fm, f1_ism)
+        assert f1_fm >= 0.75, world
 
 
 def test_reachable_cells_agree_with_the_tests_own_rasteriser(tmp_path):
@@ -69,7 +80,7 @@ def test_reachable_cells_agree_with_the_tests_own_rasteriser(tmp_path):
     poses = [f.pose for f in decode(log)]
     truth = load_truth(ROOT / "worlds" / "doorway.yaml")
     ours = reachable_cells(truth, poses)
-    theirs = reached_cells(gt.World(truth.occupied, truth.resolution_m, truth.origin_m), poses)
+    theirs = gt.reached_cells(gt.World(truth.occupied, truth.resolution_m, truth.origin_m), poses)
     assert ours.sum() > 1000
     assert np.mean(ours != theirs) < 0.002
 

@@ -124,19 +124,6 @@ def test_accepted_frames_are_the_truth(tmp_path):
     assert positions == sorted(positions) and len(got) > 0.7 * len(want)
 
 
-def reached_cells(world: gt.World, poses: list[tuple[float, float, float]]) -> np.ndarray:
-    """Cells some cone of the drive could see: up to the first obstacle."""
-    seen = np.zeros(world.occupied.size, bool)
-    flat = world.occupied.ravel()
-    for pose in poses[::2]:
-        for mount in gt.paper12_mounts():
-            idx, d, _ = gt.cone_cells(world, *gt.sensor_pose(pose, mount), np.pi / 2, 3.0)
-            occ = flat[idx]
-            first = d[np.argmax(occ)] if occ.any() else np.inf
-            seen[idx[d <= first + 1e-9]] = True
-    return seen.reshape(world.occupied.shape)
-
-
 def test_doorway_mapped_live_over_the_pty(capsys):
     """The shipped doorway world, live: occupied cells found on the cells a
     beam could reach (F1 floor 0.85; measured 0.954 for the forward model at
@@ -151,7 +138,7 @@ def test_doorway_mapped_live_over_the_pty(capsys):
     subproc = subprocess.run([FWSIM, "--world", DOORWAY, "--fast", "--seed", "1", "--out", "/dev/stdout"],
                              capture_output=True, timeout=60, check=True)
     poses = [f.pose for f in log.feed(subproc.stdout)]
-    seen = reached_cells(world, poses)
+    seen = gt.reached_cells(world, poses)
     P = bridge.mapper.probability()
     pred, occ = (P > 0.7)[seen], world.occupied[seen]
     tp = int(np.sum(pred & occ))
