@@ -52,7 +52,7 @@ class ParameterError(SonarmapError):
 
 
 class FrameError(SonarmapError):
-    """A wire frame that does not decode."""
+    """A native packet (a frame's bytes) that does not decode."""
 
 
 class InputError(SonarbridgeError, ValueError):

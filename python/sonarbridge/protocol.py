@@ -37,7 +37,8 @@ _RANGES = [struct.Struct(f"<{n}H") for n in range(MAX_SENSORS + 1)]
 
 @dataclass(frozen=True, slots=True)
 class Frame:
-    """One ring firing as sent on the wire (integers, as in ``sm_frame``)."""
+    """One firing of the ring: a pose, a time and a reading per sensor that
+    fired (integers as on the wire, as in ``sm_frame``)."""
 
     seq: int
     timestamp_us: int
@@ -149,8 +150,8 @@ class Decoder(Protocol):
 
 @dataclass
 class NativeDecoder:
-    """Incremental decoder of native frames: any chunking in, frames out.
-    After a bad frame it rescans from the byte after the false start."""
+    """Incremental decoder of native packets: any chunking in, frames out.
+    After a bad packet it rescans from the byte after the false start."""
 
     name: ClassVar[str] = "native"
     stats: DecoderStats = field(default_factory=DecoderStats)

@@ -406,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--garbage", type=float, default=0.0, help="chance per packet of 1-40 random bytes before it")
     ap.add_argument("--truncate", type=float, default=0.0, help="chance per packet of being cut short")
     ap.add_argument("--truth", help="file for the clean bytes")
-    ap.add_argument("--v1", action="store_true", help="MAVLink 1 frames")
+    ap.add_argument("--v1", action="store_true", help="MAVLink 1 messages")
     ap.add_argument("--odometry", action="store_true", help="ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE")
     ap.add_argument("--linger", type=float, default=LINGER_S)
     args, sim_args = ap.parse_known_args(argv)   # the rest is firmware_sim's
