@@ -193,12 +193,16 @@ def test_rig_file_round_trip(tmp_path, rig_name):
 
 @needs_failure_mixture
 def test_firmware_sim_reads_the_rig_file(tmp_path):
-    rig = sb.Rig.paper12()
+    """What calibrate writes drives firmware_sim: a 16-sensor rig (not
+    the default paper12's 12) gives frames of 16 ranges."""
+    rig = sb.Rig.named("pioneer-p3dx")
     path = tmp_path / "out.toml"
     path.write_text(cb.rig_toml(rig, fitted_result(rig), "test.log"))
     run = subprocess.run([FWSIM, "--world", str(WORLD), "--rig", str(path), "--out", str(tmp_path / "x.log"),
                           "--fast", "--frames", "3"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
+    frames = decode(tmp_path / "x.log")
+    assert len(frames) == 3 and all(len(f.range_mm) == 16 for f in frames)
 
 
 def bad_inputs(tmp_path):

@@ -3,12 +3,15 @@ pseudo-terminal or socket:// with the bridge as a subprocess: what a robot
 on a noisy line meets, and what the bridge must do about it."""
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
 from pathlib import Path
 
@@ -90,9 +93,22 @@ def test_sigkilled_bridge_leaves_no_firmware_sim(tmp_path):
     assert not leftovers, f"firmware_sim outlived its bridge: pids {leftovers}"
 
 
+def queued_bytes(fd: int) -> int:
+    """Bytes waiting to be read on a terminal (FIONREAD)."""
+    return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0" * 4))[0]
+
+
+def line_full(fd: int) -> bool:
+    """Bytes are queued and no more come in 50 ms: the writer is blocked."""
+    before = queued_bytes(fd)
+    time.sleep(0.05)
+    return before > 0 and queued_bytes(fd) == before
+
+
 def test_sigterm_ends_a_blocked_firmware_sim_promptly():
     """A reader that opened the slave and stopped reading: firmware_sim is
-    blocked on a full line; SIGTERM at random moments ends it within 1 s."""
+    blocked on a full line (the bytes queued on it stop growing); SIGTERM
+    at random moments after that ends it by itself within 1 s."""
     rng = random.Random(5)
     for _ in range(6):
         sim = subprocess.Popen([FWSIM, "--pty", "--fast", "--loop", "--world",
@@ -101,9 +117,15 @@ def test_sigterm_ends_a_blocked_firmware_sim_promptly():
         slave = sim.stdout.readline().strip()
         fd = os.open(slave, os.O_RDONLY | os.O_NOCTTY)   # opened, never read
         try:
+            assert wait_until(lambda: line_full(fd), 5) and sim.poll() is None, \
+                "firmware_sim never filled the line"
             time.sleep(rng.uniform(0.0, 0.3))
             sim.terminate()
-            sim.wait(timeout=1.0)
+            try:
+                sim.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                pytest.fail("firmware_sim blocked on a full line outlived SIGTERM by 1 s")
+            assert sim.returncode in (0, -signal.SIGTERM), sim.returncode
         finally:
             if sim.poll() is None:
                 sim.kill()
