@@ -39,6 +39,7 @@ from typing import BinaryIO, Protocol
 from pymavlink.dialects.v20 import common as mavc
 
 from . import arcos
+from .errors import USER_ERRORS, SourceError, one_line
 from .protocol import NO_ECHO_MM, Frame, NativeDecoder
 from .rig import Rig
 from .sources import find_firmware_sim
@@ -71,11 +72,11 @@ def native_frames(world: str, rig: str, seed: int, route: str | None = None,
             cmd += ["--frames", str(frames)]
         run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if run.returncode != 0:
-            raise RuntimeError(run.stderr.strip() or f"firmware_sim exit {run.returncode}")
+            raise SourceError(run.stderr.strip() or f"firmware_sim exit {run.returncode}")
         dec = NativeDecoder()
         got = dec.feed(out.read_bytes())
     if dec.stats.bytes_discarded or not got:
-        raise RuntimeError("firmware_sim wrote no clean frames")
+        raise SourceError("firmware_sim wrote no clean frames")
     return got
 
 
@@ -416,8 +417,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rig = Rig.named(args.rig)
         frames = native_frames(args.world, args.rig, args.seed, args.route, args.frames, tuple(sim_args))
-    except (OSError, ValueError, RuntimeError) as exc:
-        print(f"vehicle: {exc}", file=sys.stderr)
+    except USER_ERRORS as exc:
+        print(f"vehicle: {one_line(exc)}", file=sys.stderr)
         return 1
     robot: Robot = Pioneer(rig, frames) if args.protocol == "arcos" else \
         Autopilot(rig, frames, v1=args.v1, odometry=args.odometry)
