@@ -192,7 +192,15 @@ class Rig:
                 if unknown:
                     raise InputError(f"{where} [ring]: unknown key {unknown[0]!r} (known: "
                                      f"{', '.join(sorted(_RING_KEYS))})")
-                count, radius = int(ring["count"]), float(ring["radius_m"])
+                for key in ("count", "radius_m", "first_yaw_deg"):
+                    v = ring.get(key, 0.0)
+                    if isinstance(v, bool) or not isinstance(v, (int, float)):
+                        raise InputError(f"{where} [ring]: {key} must be a number, not {v!r}")
+                count, radius = ring["count"], float(ring["radius_m"])
+                if count != int(count) or not 1 <= count <= MAX_SENSORS:
+                    raise InputError(f"{where} [ring]: count must be a whole 1..{MAX_SENSORS}, "
+                                     f"not {count!r}")
+                count = int(count)
                 start = math.radians(float(ring.get("first_yaw_deg", 0.0)))
                 for k in range(count):
                     yaw = start + 2 * math.pi * k / count

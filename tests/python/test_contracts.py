@@ -184,3 +184,14 @@ def test_saved_maps_are_readable_by_others(tmp_path):
         os.umask(old)
     for name in ("m.pgm", "m.yaml", "m.png"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name
+
+
+@pytest.mark.parametrize("count,needle", [('"x"', "count must be a number"),
+                                          ("1e9", "count must be a whole 1..32"),
+                                          ("2.5", "count must be a whole"), ("0", "count must be a whole")])
+def test_a_bad_ring_count_is_named_before_any_sensor_is_made(tmp_path, count, needle):
+    """A typed 1e9 must not build a billion sensors before the size check."""
+    path = tmp_path / "r.toml"
+    path.write_text(f"[ring]\ncount = {count}\nradius_m = 0.2\n")
+    with pytest.raises(sb.InputError, match=f"r.toml \\[ring\\]: {needle}"):
+        sb.Rig.from_toml(path)
