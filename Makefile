@@ -25,7 +25,7 @@ STAMP    = $(VENV)/.sonarbridge-installed
 # What the installed package is built from (setup.py compiles the library
 # and firmware_sim into it and copies the worlds).
 PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/') \
-           pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h \
+           pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h $(SIM_SRC) sim/sim.h \
            $(wildcard worlds/*.yaml worlds/*.pgm worlds/*.csv)
 
 .PHONY: all lib test test-c test-py demo help clean soak install uninstall
@@ -34,11 +34,25 @@ all: lib $(BUILD)/firmware_sim ## build the libraries and build/firmware_sim
 
 lib: $(BUILD)/libsonarmap.so $(BUILD)/libsonarmap.a
 
+# sim/: the simulated world and sonar (host C99, over the library) that
+# firmware_sim, bench and the C tests link as build/libsim.a.
+SIM_SRC  = $(wildcard sim/*.c)
+SIM_OBJ  = $(SIM_SRC:sim/%.c=$(BUILD)/obj/sim/%.o)
+SIM_LIB  = $(BUILD)/libsim.a $(BUILD)/libsonarmap.a
+SIM_CPPFLAGS = $(CPPFLAGS) -Isim
+
+$(BUILD)/obj/sim/%.o: sim/%.c sim/sim.h include/sonarmap.h
+	@mkdir -p $(dir $@)
+	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/libsim.a: $(SIM_OBJ)
+	$(AR) rcs $@ $^
+
 # firmware_sim is a host tool: POSIX (pseudo-terminals, termios, inotify).
 FWSIM_SRC = $(wildcard firmware_sim/*.c)
-$(BUILD)/firmware_sim: $(FWSIM_SRC) firmware_sim/fwsim.h $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) $(WARN) $(CFLAGS) -D_POSIX_C_SOURCE=200809L $(FWSIM_SRC) \
-	    $(BUILD)/libsonarmap.a -lm -o $@
+$(BUILD)/firmware_sim: $(FWSIM_SRC) firmware_sim/fwsim.h sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) -D_POSIX_C_SOURCE=200809L $(FWSIM_SRC) \
+	    $(SIM_LIB) -lm -o $@
 
 $(BUILD)/obj/%.o: src/%.c $(LIB_HDR)
 	@mkdir -p $(dir $@)

@@ -1,7 +1,8 @@
 """The parts of the build pyproject.toml cannot say: the cffi extension
-compiled from include/ and src/, firmware_sim compiled into the package as
-an executable, and the shipped worlds copied into it. The repository keeps
-one copy of each (src/, firmware_sim/, worlds/); the sdist carries them
+compiled from include/ and src/, firmware_sim (with sim/, the simulated
+world and sonar) compiled into the package as an executable, and the
+shipped worlds copied into it. The repository keeps one copy of each
+(src/, sim/, firmware_sim/, worlds/); the sdist carries them
 (MANIFEST.in) and the wheel holds the built results."""
 from __future__ import annotations
 
@@ -30,18 +31,18 @@ class BuildPyWithWorlds(build_py):
 
 
 class BuildExtWithSimulator(build_ext):
-    """Builds the cffi extension, then firmware_sim (firmware_sim/*.c and
-    src/*.c) as sonarbridge/firmware_sim with the same C compiler."""
+    """Builds the cffi extension, then firmware_sim (firmware_sim/*.c,
+    sim/*.c and src/*.c) as sonarbridge/firmware_sim with the same C compiler."""
 
     def run(self) -> None:
         super().run()
         out_dir = Path("python" if self.inplace else self.build_lib) / "sonarbridge"
-        sources = [str(p.relative_to(ROOT)) for p in
-                   sorted((ROOT / "firmware_sim").glob("*.c")) + sorted((ROOT / "src").glob("*.c"))]
+        sources = [str(p.relative_to(ROOT)) for folder in ("firmware_sim", "sim", "src")
+                   for p in sorted((ROOT / folder).glob("*.c"))]
         try:
             objects = self.compiler.compile(
                 sources, output_dir=str(Path(self.build_temp) / "firmware_sim"),
-                macros=[("_POSIX_C_SOURCE", "200809L")], include_dirs=["include", "src"],
+                macros=[("_POSIX_C_SOURCE", "200809L")], include_dirs=["include", "src", "sim"],
                 extra_postargs=["-std=c99", "-O2"])
             self.compiler.link_executable(objects, "firmware_sim", output_dir=str(out_dir),
                                           libraries=["m"])

@@ -1,6 +1,7 @@
 /* firmware_sim: a stand-in for robot firmware. Private to the tool; the
- * library's API is include/sonarmap.h. Unlike the library this is a host
- * program: it may allocate (worlds are large) and use doubles. */
+ * library's API is include/sonarmap.h, the simulated world and sonar are
+ * sim/sim.h's. main.c: parse (options.c), then run (run.c: the route and
+ * the sonar), then emit (emit.c: frames onto the wire, link.c). */
 #ifndef FWSIM_H
 #define FWSIM_H
 
@@ -9,44 +10,11 @@
 #include <stdio.h>
 
 #include "sonarmap.h"
+#include "sim.h"
 
 /* Set by SIGINT/SIGTERM (main.c): stop sending, tidy up, exit. */
 #include <signal.h>
 extern volatile sig_atomic_t fw_stop_requested;
-
-/* ---- rng.c: the simulator's own deterministic generator ---- */
-typedef struct { uint64_t s; } fw_rng;
-void fw_rng_seed(fw_rng *r, uint64_t seed);
-uint64_t fw_rng_u64(fw_rng *r);
-double fw_rng_uniform(fw_rng *r);           /* [0, 1) */
-double fw_rng_normal(fw_rng *r);            /* N(0, 1) */
-
-/* ---- world.c: a ROS map_server PGM + YAML, dark = occupied ---- */
-typedef struct {
-    int32_t width, height;          /* cells */
-    float resolution_m;
-    float origin_x_m, origin_y_m;
-    uint8_t *occupied;              /* width*height, row 0 at the lowest y */
-    float *cells;                   /* geometry for the rasteriser only */
-    sm_grid grid;
-} fw_world;
-/* Loads the YAML, or a PGM with its YAML beside it. 0 or -1 with a
- * message in err. */
-int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len);
-void fw_world_free(fw_world *w);
-/* The occupancy gradient (Sobel, 3 x 3) at a cell: along a wall's normal,
- * pointing into the wall; (0, 0) for an isolated cell. */
-void fw_world_normal(const fw_world *w, int32_t cell, double *gx, double *gy);
-/* A wall's unit normal at a cell, from the principal axes of the occupied
- * cells within two cells of it (a one-cell wall has no Sobel gradient);
- * 0 where there is no one direction: a corner, a post, a blob. */
-int fw_world_wall_normal(const fw_world *w, int32_t cell, double *nx, double *ny);
-void fw_world_cell_centre(const fw_world *w, int32_t cell, double *x_m, double *y_m);
-/* Distance from (x, y) along (dx, dy) to the first occupied cell after
- * leaving the occupied cells the march starts in (within two cells), or
- * +inf past max_m, past the world's edge or if it never leaves. */
-double fw_world_march(const fw_world *w, double x_m, double y_m, double dx, double dy,
-                      double max_m);
 
 /* ---- route.c: CSV waypoints x,y in metres, driven at constant speed ---- */
 typedef struct {
@@ -62,66 +30,6 @@ void fw_route_free(fw_route *r);
 /* ---- rigfile.c: "paper12" or a rig TOML (the subset sonarbridge writes) ---- */
 int fw_rig_load(sm_rig *rig, const char *name_or_path, char *err, size_t err_len);
 
-/* ---- sonar.c: readings sampled from the forward model on the world ---- */
-typedef struct {
-    float sigma_m;                  /* range noise */
-    float p_max, sigma_phi_rad;     /* the simulator's p_hit, not the mapper's */
-    /* Harder than the paper's simulator (0: off). */
-    float specular_rad;             /* a wall seen further than this off its normal sends no echo back */
-    double crosstalk;               /* chance a reading is a spike, uniform in [z_min, true range) */
-    double dropout;                 /* chance a sensor reports no echo */
-} fw_sonar_model;
-/* --sonar realistic (realsonar.c, docs/sonar.md): failure modes of a real
- * ring on top of the forward-model ping. 0 turns an effect off. */
-typedef struct {
-    double escape_mid_rad;          /* incidence at which half the pings mirror away */
-    double escape_width_rad;        /* logistic scale of that rise */
-    double multipath;               /* chance a mirrored ping returns via a second surface */
-    double crosstalk;               /* chance a sensor reports a neighbour's ping */
-    double dropout;                 /* chance of an independent no-echo */
-    double streak_fraction;         /* share of readings lost in streaks (Markov chain) */
-    double streak_frames;           /* mean streak length, frames (>= 1) */
-    double quantum_m;               /* range quantisation step */
-    double bias_sd_m;               /* per-sensor range bias, drawn once per seed */
-} fw_real_params;
-/* The preset of --sonar realistic. */
-void fw_real_preset(fw_real_params *p);
-
-/* The realistic layer's own stream and per-sensor state (streaks, biases,
- * neighbours), so a seed fixes a run and the paper ping is the same with
- * or without it. */
-typedef struct {
-    fw_real_params p;
-    fw_rng rng;                     /* a fixed number of draws per sensor and frame */
-    fw_rng escape_rng;              /* one draw per reflecting cell of a ping */
-    double p_enter, p_stay;         /* the streak chain's transitions */
-    uint8_t in_streak[SM_MAX_SENSORS];
-    float bias_m[SM_MAX_SENSORS];
-    int32_t neighbour[SM_MAX_SENSORS][2];   /* nearest yaw either side, -1 if none */
-} fw_real_state;
-/* 0, or -1 with a message for parameters out of range. */
-int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
-                 uint64_t seed, char *err, size_t err_len);
-/* 1 if a ping reflected by `cell` mirrors away instead of echoing: more
- * likely the further the beam is off the wall's normal. u is uniform. */
-int fw_real_escapes(const fw_real_state *st, const fw_world *w, const sm_pose *sensor_pose,
-                    int32_t cell, double u);
-/* The extra path of a ping mirrored by `cell` to the surface its mirror
- * ray meets within max_m, and back the same way; +inf if none. */
-double fw_real_mirror_m(const fw_world *w, const sm_pose *sensor_pose, int32_t cell, double max_m);
-/* The frame's own pings in, the readings out: streaks, dropouts,
- * cross-talk, bias and quantisation. */
-void fw_real_frame(fw_real_state *st, const sm_rig *rig, const float *own_m,
-                   const double (*u)[4], float *ranges_m);
-
-/* One frame of ranges (metres, +inf for no echo) for a robot at `pose`.
- * The harder-sonar draws come from fault_rng, so the same seed gives the
- * same clean readings with or without them; real (NULL: the paper's
- * sonar) adds the realistic layer from its own stream. */
-void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
-                     const fw_sonar_model *model, fw_rng *rng, fw_rng *fault_rng,
-                     fw_real_state *real, sm_workspace *ws, float *ranges_m);
-
 /* ---- link.c: the wire, with faults ---- */
 typedef struct {
     double flip, drop, garbage, truncate;   /* probabilities */
@@ -134,7 +42,7 @@ typedef struct {
     FILE *out;              /* --out log: the bytes as sent */
     FILE *truth;            /* --truth: the clean frames */
     fw_faults faults;
-    fw_rng rng;             /* faults have their own stream: same readings with or without */
+    sim_rng rng;            /* faults have their own stream: same readings with or without */
     uint64_t bytes_sent, frames_sent, frames_damaged;
 } fw_link;
 int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t err_len);
@@ -152,5 +60,44 @@ int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s);
 int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
 /* Waits until the reader has drained the pty (or timeout), then closes. */
 void fw_link_close(fw_link *l, double drain_timeout_s);
+
+/* ---- options.c: the command line ---- */
+typedef struct {
+    const char *world_path, *route_path, *rig_name;
+    const char *port, *out_path, *truth_path;     /* NULL: none */
+    int use_pty, fast, loop, wait_reader, go_on_stdin;
+    long baud, max_frames;                        /* max_frames < 0: the whole route */
+    double rate_hz;                               /* 0: one frame per dt_s */
+    double speed_m_s, dt_s, wait_timeout_s, linger_s;
+    uint64_t seed;
+    sim_sonar_model model;
+    int realistic;                                /* --sonar realistic, with `real` */
+    sim_real_params real;
+    fw_faults faults;
+    char route_buf[1100];                         /* the default route's path */
+} fw_options;
+/* Fills o from argv, with the defaults of --help. -1: run; otherwise the
+ * exit status (0 after --help; the message is printed). */
+int fw_options_parse(fw_options *o, int argc, char **argv);
+
+/* ---- emit.c: frames onto the wire ---- */
+/* Opens --out, --truth and the pty or port; with --pty prints the slave
+ * and waits for the reader (or stdin's go). 0, or -1 with err. */
+int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
+                 char *err, size_t err_len);
+/* Frame k (time k * dt) of the robot at pose with its readings, encoded
+ * and sent. 0, or -1 once the line is gone. */
+int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
+                  const float *ranges_m, int32_t n_sensors);
+/* After the last frame: the "sent" line, the linger for the reader, the
+ * close and the tally on stderr. */
+void fw_emit_close(fw_link *l, const fw_options *o, const char *slave);
+
+/* ---- run.c: the drive ---- */
+/* Drives the route, sampling a frame every dt and emitting it (paced by
+ * --rate or dt unless --fast), until the route ends (or --frames, a stop
+ * request or a dead line). */
+void fw_run(const fw_options *o, const sim_world *w, const fw_route *route, const sm_rig *rig,
+            sim_sonar *sonar, fw_link *l);
 
 #endif

@@ -188,23 +188,23 @@ int fw_link_send(fw_link *l, const uint8_t *frame, size_t n)
     int damaged = 0;
     if (l->truth && fwrite(frame, 1, n, l->truth) != n)
         return -1;
-    if (f->garbage > 0 && fw_rng_uniform(&l->rng) < f->garbage) {
-        size_t g = 1 + fw_rng_u64(&l->rng) % 40;
+    if (f->garbage > 0 && sim_rng_uniform(&l->rng) < f->garbage) {
+        size_t g = 1 + sim_rng_u64(&l->rng) % 40;
         for (i = 0; i < g; i++)
-            wire[len++] = (uint8_t)fw_rng_u64(&l->rng);
+            wire[len++] = (uint8_t)sim_rng_u64(&l->rng);
     }
-    if (f->truncate > 0 && fw_rng_uniform(&l->rng) < f->truncate) {
-        keep = (size_t)(fw_rng_u64(&l->rng) % n);
+    if (f->truncate > 0 && sim_rng_uniform(&l->rng) < f->truncate) {
+        keep = (size_t)(sim_rng_u64(&l->rng) % n);
         damaged = 1;
     }
     for (i = 0; i < keep; i++) {
         uint8_t b = frame[i];
-        if (f->drop > 0 && fw_rng_uniform(&l->rng) < f->drop) {
+        if (f->drop > 0 && sim_rng_uniform(&l->rng) < f->drop) {
             damaged = 1;
             continue;
         }
-        if (f->flip > 0 && fw_rng_uniform(&l->rng) < f->flip) {
-            b ^= (uint8_t)(1u << (fw_rng_u64(&l->rng) % 8));
+        if (f->flip > 0 && sim_rng_uniform(&l->rng) < f->flip) {
+            b ^= (uint8_t)(1u << (sim_rng_u64(&l->rng) % 8));
             damaged = 1;
         }
         wire[len++] = b;

@@ -1,4 +1,4 @@
-# make lint (issue 12): cppcheck and gcc -fanalyzer on src/ and
+# make lint (issue 12): cppcheck and gcc -fanalyzer on src/, sim/ and
 # firmware_sim/; any finding fails. Suppressions, each with its reason:
 #   variableScope       cppcheck's style advice to declare a variable in
 #                       an inner block; STYLE.md's C99 declares at the top
@@ -9,9 +9,9 @@
 # No finding is suppressed inline: grep for cppcheck-suppress to audit.
 
 CPPCHECK       ?= cppcheck
-LINT_SRC        = $(LIB_SRC) $(FWSIM_SRC)
+LINT_SRC        = $(LIB_SRC) $(SIM_SRC) $(FWSIM_SRC)
 CPPCHECK_FLAGS  = --std=c99 --enable=warning,style,performance,portability \
-                  --inline-suppr --error-exitcode=1 --quiet -Iinclude -Isrc -Ifirmware_sim \
+                  --inline-suppr --error-exitcode=1 --quiet -Iinclude -Isrc -Isim -Ifirmware_sim \
                   --suppress=variableScope --suppress=missingIncludeSystem
 # gcc's static analyser (-fanalyzer: leaks, double frees, NULL and
 # out-of-bounds dereferences, uninitialised reads along every path),
@@ -27,8 +27,8 @@ lint-cppcheck:
 
 lint-analyzer:
 	@for f in $(LINT_SRC); do \
-	    gcc $(CPPFLAGS) -Ifirmware_sim $(ANALYZER_FLAGS) -c $$f -o /dev/null || exit 1; \
+	    gcc $(CPPFLAGS) -Isim -Ifirmware_sim $(ANALYZER_FLAGS) -c $$f -o /dev/null || exit 1; \
 	done
 	@echo "gcc -fanalyzer: $(words $(LINT_SRC)) files clean"
 
-lint: lint-cppcheck lint-analyzer ## cppcheck and gcc -fanalyzer on src/ and firmware_sim/
+lint: lint-cppcheck lint-analyzer ## cppcheck and gcc -fanalyzer on src/, sim/ and firmware_sim/

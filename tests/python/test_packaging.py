@@ -34,6 +34,7 @@ def test_sdist_has_what_the_build_needs_and_no_symlinks(dist):
     names = {m.name.split("/", 1)[1] for m in members if "/" in m.name}
     assert not [m.name for m in members if m.issym() or m.islnk()]
     for needed in ("include/sonarmap.h", "src/mapper.c", "src/sm_internal.h", "firmware_sim/main.c",
+                   "sim/sim.h", "sim/sonar.c",
                    "worlds/doorway.yaml", "worlds/doorway.pgm", "worlds/doorway_route.csv",
                    "python/sonarbridge/rigs/pioneer-p3dx.toml", "setup.py", "pyproject.toml"):
         assert needed in names, needed

@@ -1,11 +1,11 @@
 /* The simulator's random numbers: splitmix64, so a seed fixes every
  * reading on every platform. */
 #include <math.h>
-#include "fwsim.h"
+#include "sim.h"
 
-void fw_rng_seed(fw_rng *r, uint64_t seed) { r->s = seed ^ 0x5DEECE66Dull; }
+void sim_rng_seed(sim_rng *r, uint64_t seed) { r->s = seed ^ 0x5DEECE66Dull; }
 
-uint64_t fw_rng_u64(fw_rng *r)
+uint64_t sim_rng_u64(sim_rng *r)
 {
     uint64_t z = (r->s += 0x9E3779B97F4A7C15ull);
     z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
@@ -13,11 +13,11 @@ uint64_t fw_rng_u64(fw_rng *r)
     return z ^ (z >> 31);
 }
 
-double fw_rng_uniform(fw_rng *r) { return (double)(fw_rng_u64(r) >> 11) * 0x1.0p-53; }
+double sim_rng_uniform(sim_rng *r) { return (double)(sim_rng_u64(r) >> 11) * 0x1.0p-53; }
 
-double fw_rng_normal(fw_rng *r)
+double sim_rng_normal(sim_rng *r)
 {
     /* Box-Muller; the second value is dropped to keep the stream simple. */
-    double u1 = fw_rng_uniform(r), u2 = fw_rng_uniform(r);
+    double u1 = sim_rng_uniform(r), u2 = sim_rng_uniform(r);
     return sqrt(-2.0 * log(1.0 - u1)) * cos(6.283185307179586 * u2);
 }

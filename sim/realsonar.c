@@ -2,23 +2,19 @@
  * model's ping (docs/sonar.md has the why and where each number comes
  * from). Every draw comes from the layer's own seeded stream. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
-#include "fwsim.h"
+#include "sim.h"
 
-static const double PI = 3.14159265358979323846;
+#define PI 3.14159265358979323846
 
-void fw_real_preset(fw_real_params *p)
+void sim_real_preset(sim_real_params *p)
 {
-    const double deg = PI / 180.0;
-    p->escape_mid_rad = 20.0 * deg;
-    p->escape_width_rad = 3.0 * deg;
-    p->multipath = 0.2;
-    p->crosstalk = 0.003;
-    p->dropout = 0.002;
-    p->streak_fraction = 0.03;
-    p->streak_frames = 6.0;
-    p->quantum_m = 0.01;
-    p->bias_sd_m = 0.01;
+    static const sim_real_params preset = {
+        .escape_mid_rad = 20.0 * (PI / 180.0), .escape_width_rad = 3.0 * (PI / 180.0),
+        .multipath = 0.2, .crosstalk = 0.003, .dropout = 0.002,
+        .streak_fraction = 0.03, .streak_frames = 6.0, .quantum_m = 0.01, .bias_sd_m = 0.01};
+    *p = preset;
 }
 
 static double wrap_pi(double a)
@@ -26,7 +22,7 @@ static double wrap_pi(double a)
     return atan2(sin(a), cos(a));
 }
 
-int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
+int sim_real_init(sim_real_state *st, const sim_real_params *p, const sm_rig *rig,
                  uint64_t seed, char *err, size_t err_len)
 {
     int32_t k, j;
@@ -52,16 +48,16 @@ int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
         return -1;
     }
     st->p = *p;
-    fw_rng_seed(&st->rng, seed * 0x94D049BB133111EBull + 13u);
-    fw_rng_seed(&st->escape_rng, seed * 0xBF58476D1CE4E5B9ull + 29u);
+    sim_rng_seed(&st->rng, seed * 0x94D049BB133111EBull + 13u);
+    sim_rng_seed(&st->escape_rng, seed * 0xBF58476D1CE4E5B9ull + 29u);
     /* The two-state chain: leave a streak with 1/L per frame, enter one so
      * that the stationary share of streak frames is f. */
     st->p_stay = 1.0 - 1.0 / p->streak_frames;
     st->p_enter = p->streak_fraction / (1.0 - p->streak_fraction) / p->streak_frames;
     for (k = 0; k < rig->n_sensors; k++) {
         double best[2] = {INFINITY, INFINITY};
-        st->in_streak[k] = fw_rng_uniform(&st->rng) < p->streak_fraction;
-        st->bias_m[k] = (float)(p->bias_sd_m * fw_rng_normal(&st->rng));
+        st->in_streak[k] = sim_rng_uniform(&st->rng) < p->streak_fraction;
+        st->bias_m[k] = (float)(p->bias_sd_m * sim_rng_normal(&st->rng));
         /* Neighbours: the nearest yaw on either side, within 90 degrees
          * (a sensor facing away hears nothing of the other's echo). */
         st->neighbour[k][0] = st->neighbour[k][1] = -1;
@@ -81,13 +77,13 @@ int fw_real_init(fw_real_state *st, const fw_real_params *p, const sm_rig *rig,
 
 /* Beam direction and wall normal at a cell, both unit; 0 if either is
  * undefined (an isolated cell, or the sensor inside it). */
-static int geometry(const fw_world *w, const sm_pose *sp, int32_t cell, double u[2], double n[2],
+static int geometry(const sim_world *w, const sm_pose *sp, int32_t cell, double u[2], double n[2],
                     double *cx, double *cy)
 {
     double dx, dy, d;
-    if (!fw_world_wall_normal(w, cell, &n[0], &n[1]))
+    if (!sim_world_wall_normal(w, cell, &n[0], &n[1]))
         return 0;
-    fw_world_cell_centre(w, cell, cx, cy);
+    sim_world_cell_centre(w, cell, cx, cy);
     dx = *cx - (double)sp->x_m;
     dy = *cy - (double)sp->y_m;
     d = hypot(dx, dy);
@@ -98,10 +94,10 @@ static int geometry(const fw_world *w, const sm_pose *sp, int32_t cell, double u
     return 1;
 }
 
-int fw_real_escapes(const fw_real_state *st, const fw_world *w, const sm_pose *sp,
+int sim_real_escapes(const sim_real_state *st, const sim_world *w, const sm_pose *sp,
                     int32_t cell, double u_draw)
 {
-    const fw_real_params *p = &st->p;
+    const sim_real_params *p = &st->p;
     double u[2], n[2], cx, cy, c, incidence;
     if (!geometry(w, sp, cell, u, n, &cx, &cy))
         return 0;               /* a post or a corner cell: diffuse, it echoes */
@@ -112,19 +108,19 @@ int fw_real_escapes(const fw_real_state *st, const fw_world *w, const sm_pose *s
     return incidence > p->escape_mid_rad;
 }
 
-double fw_real_mirror_m(const fw_world *w, const sm_pose *sp, int32_t cell, double max_m)
+double sim_real_mirror_m(const sim_world *w, const sm_pose *sp, int32_t cell, double max_m)
 {
     double u[2], n[2], cx, cy, un;
     if (!geometry(w, sp, cell, u, n, &cx, &cy) || !(max_m > 0.0))
         return INFINITY;
     un = u[0] * n[0] + u[1] * n[1];
-    return fw_world_march(w, cx, cy, u[0] - 2.0 * un * n[0], u[1] - 2.0 * un * n[1], max_m);
+    return sim_world_march(w, cx, cy, u[0] - 2.0 * un * n[0], u[1] - 2.0 * un * n[1], max_m);
 }
 
-void fw_real_frame(fw_real_state *st, const sm_rig *rig, const float *own_m,
+void sim_real_frame(sim_real_state *st, const sm_rig *rig, const float *own_m,
                    const double (*u)[4], float *ranges_m)
 {
-    const fw_real_params *p = &st->p;
+    const sim_real_params *p = &st->p;
     int32_t k;
     for (k = 0; k < rig->n_sensors; k++) {
         double z = own_m[k];

@@ -1,9 +1,11 @@
-/* Worlds: a ROS map_server pair (YAML + PGM, negate 0: dark = occupied). */
+/* Worlds from a ROS map_server pair: the YAML's image, resolution, origin,
+ * negate and occupied_thresh, and an 8-bit PGM (P5 or P2). */
 #include <ctype.h>
+#include <stdio.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include "fwsim.h"
+#include "sim.h"
 
 typedef struct {
     char image[512];
@@ -30,7 +32,7 @@ static int read_yaml(const char *path, yaml_meta *m, char *err, size_t err_len)
 {
     FILE *fp = fopen(path, "r");
     char line[1024];
-    int have_image = 0, have_res = 0, have_origin = 0;
+    int have_image = 0, have_res = 0, have_origin = 0, bad_occ = 0;
     m->occupied_thresh = 0.65;
     m->negate = 0;
     if (fp == NULL) {
@@ -54,14 +56,21 @@ static int read_yaml(const char *path, yaml_meta *m, char *err, size_t err_len)
         } else if (!strcmp(key, "origin")) {
             have_origin = sscanf(val, " [ %lf , %lf", &m->origin_x, &m->origin_y) == 2;
         } else if (!strcmp(key, "negate")) {
-            m->negate = atoi(val);
+            bad_occ |= strcmp(val, "0") != 0 && strcmp(val, "1") != 0;
+            m->negate = !strcmp(val, "1");
         } else if (!strcmp(key, "occupied_thresh")) {
-            sscanf(val, "%lf", &m->occupied_thresh);
+            char *end;
+            m->occupied_thresh = strtod(val, &end);
+            bad_occ |= end == val || *end || !(m->occupied_thresh >= 0.0 && m->occupied_thresh <= 1.0);
         }
     }
     fclose(fp);
     if (!have_image || !have_res || !have_origin) {
         snprintf(err, err_len, "world %s: needs image, resolution and origin", path);
+        return -1;
+    }
+    if (bad_occ) {
+        snprintf(err, err_len, "world %s: negate must be 0 or 1 and occupied_thresh in [0, 1]", path);
         return -1;
     }
     return 0;
@@ -130,9 +139,16 @@ truncated:
     return NULL;
 }
 
-int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len)
+int sim_map_occupied(long pixel, long maxval, int negate, double occupied_thresh)
 {
-    char yaml_path[1024], image_path[1200];
+    double grey = (double)pixel / (double)maxval;
+    double p = negate ? grey : 1.0 - grey;
+    return p > occupied_thresh;
+}
+
+int sim_world_load(sim_world *w, const char *path, char *err, size_t err_len)
+{
+    char yaml_path[1024], image_path[1200], msg[256];
     const char *dot = strrchr(path, '.');
     yaml_meta m;
     long cols, rows, maxval, r, c;
@@ -153,116 +169,17 @@ int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len)
     }
     if ((px = read_pgm(image_path, &cols, &rows, &maxval, err, err_len)) == NULL)
         return -1;
-    w->width = (int32_t)cols;
-    w->height = (int32_t)rows;
-    w->resolution_m = (float)m.resolution;
-    w->origin_x_m = (float)m.origin_x;
-    w->origin_y_m = (float)m.origin_y;
-    w->occupied = malloc((size_t)(cols * rows));
-    w->cells = malloc(sizeof(float) * (size_t)(cols * rows));
-    if (!w->occupied || !w->cells) {
-        snprintf(err, err_len, "world %s: out of memory", path);
+    if (sim_world_alloc(w, (int32_t)cols, (int32_t)rows, (float)m.resolution, (float)m.origin_x,
+                        (float)m.origin_y, msg, sizeof msg) != 0) {
+        snprintf(err, err_len, "world %s: %s", path, msg);
         free(px);
-        fw_world_free(w);
         return -1;
     }
     for (r = 0; r < rows; r++)
-        for (c = 0; c < cols; c++) {
-            double grey = (double)px[(rows - 1 - r) * cols + c] / (double)maxval;
-            double occ = m.negate ? grey : 1.0 - grey;
-            w->occupied[r * cols + c] = occ > m.occupied_thresh;
-        }
+        for (c = 0; c < cols; c++)
+            w->occupied[r * cols + c] = (uint8_t)sim_map_occupied(
+                px[(rows - 1 - r) * cols + c], maxval, m.negate, m.occupied_thresh);
     free(px);
-    if (sm_grid_init(&w->grid, w->cells, (size_t)(cols * rows), w->width, w->height,
-                     w->resolution_m, w->origin_x_m, w->origin_y_m, 0.0f) != SM_OK) {
-        snprintf(err, err_len, "world %s: impossible geometry", path);
-        fw_world_free(w);
-        return -1;
-    }
     return 0;
 }
 
-void fw_world_free(fw_world *w)
-{
-    free(w->occupied);
-    free(w->cells);
-    w->occupied = NULL;
-    w->cells = NULL;
-}
-
-static int occ_at(const fw_world *w, int32_t c, int32_t r)
-{
-    return c >= 0 && r >= 0 && c < w->width && r < w->height && w->occupied[r * w->width + c];
-}
-
-void fw_world_normal(const fw_world *w, int32_t cell, double *gx, double *gy)
-{
-    int32_t c = cell % w->width, r = cell / w->width;
-    *gx = (occ_at(w, c + 1, r - 1) + 2 * occ_at(w, c + 1, r) + occ_at(w, c + 1, r + 1)) -
-          (occ_at(w, c - 1, r - 1) + 2 * occ_at(w, c - 1, r) + occ_at(w, c - 1, r + 1));
-    *gy = (occ_at(w, c - 1, r + 1) + 2 * occ_at(w, c, r + 1) + occ_at(w, c + 1, r + 1)) -
-          (occ_at(w, c - 1, r - 1) + 2 * occ_at(w, c, r - 1) + occ_at(w, c + 1, r - 1));
-}
-
-void fw_world_cell_centre(const fw_world *w, int32_t cell, double *x_m, double *y_m)
-{
-    *x_m = (double)w->origin_x_m + (cell % w->width + 0.5) * (double)w->resolution_m;
-    *y_m = (double)w->origin_y_m + (cell / w->width + 0.5) * (double)w->resolution_m;
-}
-
-double fw_world_march(const fw_world *w, double x_m, double y_m, double dx, double dy,
-                      double max_m)
-{
-    double step = 0.25 * (double)w->resolution_m, s, n = hypot(dx, dy);
-    int left = 0;
-    if (!(n > 0.0))
-        return INFINITY;
-    dx /= n;
-    dy /= n;
-    for (s = step; s <= max_m; s += step) {
-        double c = floor((x_m + s * dx - (double)w->origin_x_m) / (double)w->resolution_m);
-        double r = floor((y_m + s * dy - (double)w->origin_y_m) / (double)w->resolution_m);
-        int occ = c >= 0 && r >= 0 && c < w->width && r < w->height &&
-                  w->occupied[(int32_t)r * w->width + (int32_t)c];
-        if (c < 0 || r < 0 || c >= w->width || r >= w->height)
-            return INFINITY;        /* left the world: nothing to echo */
-        if (!occ)
-            left = 1;
-        else if (left)
-            return s;
-        else if (s > 2.0 * (double)w->resolution_m)
-            return INFINITY;        /* still inside the wall: the mirror points into it */
-    }
-    return INFINITY;
-}
-
-int fw_world_wall_normal(const fw_world *w, int32_t cell, double *nx, double *ny)
-{
-    const int R = 2;                /* a 5 x 5 window: a one-cell wall is a line in it */
-    int32_t c0 = cell % w->width, r0 = cell / w->width;
-    double n = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, a, b, h, l1, l2, th;
-    int dc, dr;
-    for (dr = -R; dr <= R; dr++)
-        for (dc = -R; dc <= R; dc++)
-            if (occ_at(w, c0 + dc, r0 + dr)) {
-                n += 1;
-                sx += dc;
-                sy += dr;
-                sxx += dc * dc;
-                syy += dr * dr;
-                sxy += dc * dr;
-            }
-    if (n < 3)
-        return 0;
-    a = sxx / n - (sx / n) * (sx / n);
-    b = syy / n - (sy / n) * (sy / n);
-    h = sxy / n - (sx / n) * (sy / n);
-    l1 = 0.5 * (a + b) + sqrt(0.25 * (a - b) * (a - b) + h * h);
-    l2 = 0.5 * (a + b) - sqrt(0.25 * (a - b) * (a - b) + h * h);
-    if (!(l1 > 0.0) || l2 > 0.25 * l1)
-        return 0;                   /* a corner or a blob: no one direction */
-    th = 0.5 * atan2(2.0 * h, a - b);
-    *nx = -sin(th);
-    *ny = cos(th);
-    return 1;
-}

@@ -1,0 +1,119 @@
+/* Emit: the frames of the drive onto the wire (link.c), and the
+ * handshakes around them: a reader on the pty, stdin's go and lifeline,
+ * and the linger after the last frame. */
+#define _GNU_SOURCE
+#include <math.h>
+#include <signal.h>
+#include <string.h>
+#include <sys/inotify.h>
+#ifdef __linux__
+#include <sys/prctl.h>
+#endif
+#include <unistd.h>
+#include "fwsim.h"
+
+/* The parent opens the slave, lets pyserial flush its input, then says
+ * go: no frame can fall into that flush. It keeps our stdin open while it
+ * reads: its end closing (even by SIGKILL) tells us the reader is gone.
+ * On Linux its death also sends SIGTERM, should stdin be shared. */
+static int wait_for_go(fw_link *l, char *err, size_t err_len)
+{
+    char go[16];
+    pid_t parent = getppid();
+    if (fgets(go, sizeof go, stdin) == NULL) {
+        snprintf(err, err_len, "stdin closed before go");
+        return -1;
+    }
+    l->lifeline_fd = fileno(stdin);
+#ifdef __linux__
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != parent) {
+        snprintf(err, err_len, "the reader died before the first frame");
+        return -1;
+    }
+#else
+    (void)parent;
+#endif
+    return 0;
+}
+
+int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
+                 char *err, size_t err_len)
+{
+    memset(l, 0, sizeof *l);
+    l->fd = l->pty_slave_fd = l->lifeline_fd = -1;
+    l->faults = o->faults;
+    if (o->out_path && (l->out = fopen(o->out_path, "wb")) == NULL) {
+        snprintf(err, err_len, "cannot open the --out file");
+        return -1;
+    }
+    if (o->truth_path && (l->truth = fopen(o->truth_path, "wb")) == NULL) {
+        snprintf(err, err_len, "cannot open the --truth file");
+        return -1;
+    }
+    sim_rng_seed(&l->rng, o->seed * 0x9E3779B97F4A7C15ull + 1u);
+    if (o->use_pty) {
+        int watch = -1;
+        if (fw_link_open_pty(l, slave, slave_len, err, err_len) != 0)
+            return -1;
+        if (o->wait_reader && (watch = fw_link_watch_reader(slave, IN_OPEN)) < 0) {
+            snprintf(err, err_len, "cannot watch the pseudo-terminal for a reader (inotify); use --no-wait");
+            return -1;
+        }
+        printf("%s\n", slave);
+        fflush(stdout);
+        if (o->wait_reader && fw_link_wait_event(watch, -1, o->wait_timeout_s) != 0) {
+            snprintf(err, err_len, "no reader opened the pseudo-terminal in time");
+            return -1;
+        }
+        if (o->go_on_stdin)
+            return wait_for_go(l, err, err_len);
+    } else if (o->port) {
+        return fw_link_open_port(l, o->port, o->baud, err, err_len);
+    }
+    return 0;
+}
+
+int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
+                  const float *ranges_m, int32_t n_sensors)
+{
+    sm_frame frame;
+    uint8_t bytes[SM_FRAME_MAX_BYTES];
+    int n;
+    if (sm_frame_from_reading(&frame, pose, ranges_m, n_sensors) != SM_OK) {
+        fprintf(stderr, "firmware_sim: a reading does not fit the frame format\n");
+        return -1;
+    }
+    frame.seq = (uint32_t)k;
+    frame.timestamp_us = (uint64_t)llround((double)k * o->dt_s * 1e6);
+    frame.flags = SM_FRAME_FLAG_POSE_VALID | SM_FRAME_FLAG_SIMULATED;
+    n = sm_frame_encode(&frame, bytes, sizeof bytes);
+    if (n < 0 || fw_link_send(l, bytes, (size_t)n) != 0) {
+        fprintf(stderr, "firmware_sim: the line went away after %ld frames\n", k);
+        return -1;
+    }
+    return 0;
+}
+
+void fw_emit_close(fw_link *l, const fw_options *o, const char *slave)
+{
+    if (o->use_pty) {
+        /* Tell the parent how many bytes are on the line, then keep the
+         * line up until the reader has taken them and closed its end:
+         * closing the master first would throw away what is in flight. */
+        int watch = fw_link_watch_reader(slave, IN_CLOSE_WRITE | IN_CLOSE_NOWRITE);
+        printf("sent %llu frames %llu bytes\n", (unsigned long long)l->frames_sent,
+               (unsigned long long)l->bytes_sent);
+        fflush(stdout);
+        if (watch >= 0 && !fw_stop_requested)
+            fw_link_wait_event(watch, l->lifeline_fd, o->linger_s);
+    }
+    fw_link_close(l, 10.0);
+    if (l->out)
+        fclose(l->out);
+    if (l->truth)
+        fclose(l->truth);
+    fprintf(stderr, "firmware_sim: %llu frames, %llu damaged by faults, %llu bytes\n",
+            (unsigned long long)l->frames_sent, (unsigned long long)l->frames_damaged,
+            (unsigned long long)l->bytes_sent);
+}
