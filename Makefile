@@ -68,9 +68,11 @@ $(BUILD)/libsonarmap.so: $(LIB_OBJ)
 
 C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/test_safety $(BUILD)/example_minimal
 
-$(BUILD)/test_core: tests/c/test_core.c tests/c/alg1.c tests/c/alg1.h $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) -Itests/c $(WARN_TEST) $(CFLAGS) tests/c/test_core.c tests/c/alg1.c \
-	    $(BUILD)/libsonarmap.a -lm -o $@
+# ref/: independent references (the paper's Algorithm 1) that the tests
+# and the bench check the library against; never part of it.
+$(BUILD)/test_core: tests/c/test_core.c ref/alg1.c ref/alg1.h sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) -Iref $(WARN_TEST) $(CFLAGS) tests/c/test_core.c ref/alg1.c \
+	    $(SIM_LIB) -lm -o $@
 
 $(BUILD)/test_frame: tests/c/test_frame.c $(BUILD)/libsonarmap.a
 	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@

@@ -1,4 +1,4 @@
-/* A mapping step through the paper's Algorithm 1 (tests/c/alg1.c, O(N^2),
+/* A mapping step through the paper's Algorithm 1 (ref/alg1.c, O(N^2),
  * double): the library rasterises and orders each cone, Algorithm 1 gives
  * P and dP/da, and the update is the library's (eq. 20: a_i += alpha *
  * clip(dP/da_i / P, +-grad_max), clamped to +-logit_max). The bench's

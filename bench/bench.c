@@ -38,8 +38,9 @@ static const bench_case CASES[] = {
 };
 #define N_CASES ((int)(sizeof CASES / sizeof CASES[0]))
 
-static float world_cells[WORLD_CELLS], map_cells[WORLD_CELLS];
+static float map_cells[WORLD_CELLS];
 static sm_workspace ws, world_ws;
+static sim_sonar sonar;
 static sm_pose poses[MAX_FRAMES];
 static float ranges[MAX_FRAMES][N_SENSORS];
 static double frame_us[MAX_FRAMES];
@@ -57,7 +58,7 @@ static int by_value(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
+static int run_case(const bench_case *bc, const sim_world *world, int32_t warmup,
                     int32_t frames, FILE *dump, double *median_us)
 {
     const int alg1 = strcmp(bc->method, "alg1") == 0;
@@ -65,7 +66,8 @@ static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
     sm_rig rig;
     sm_params params;
     sm_mapper m;
-    uint64_t rng = 0x2545F4914F6CDD1Dull;
+    sim_sonar_model paper;
+    char err[256];
     int64_t cells = 0;
     int32_t f, k;
     int rc;
@@ -80,9 +82,15 @@ static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
         fprintf(stderr, "%s: %s\n", bc->name, sm_strerror(rc));
         return rc;
     }
+    /* The simulator's paper sonar, the same stream for every case. */
+    sim_sonar_paper(&paper);
+    if (sim_sonar_init(&sonar, &paper, NULL, &rig, 0x2545F4914F6CDD1Dull, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: %s\n", bc->name, err);
+        return SM_ERR_ARG;
+    }
     for (f = 0; f < total; f++) {
         world_pose(f, &poses[f]);
-        world_readings(world, &rig, &poses[f], &world_ws, &rng, ranges[f], &cells);
+        cells += sim_sonar_sample(&sonar, world, &rig, &poses[f], &world_ws, ranges[f]);
     }
     if (dump != NULL)
         for (f = 0; f < total; f++) {
@@ -141,7 +149,8 @@ int main(int argc, char **argv)
     int32_t frames = 0, warmup = 200;
     double median[N_CASES] = {0};
     FILE *dump = NULL;
-    sm_grid world;
+    sim_world world;
+    char err[256];
     int c, i;
     for (i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--case") == 0 && i + 1 < argc)
@@ -162,8 +171,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "frames + warmup must be at most %d\n", MAX_FRAMES);
         return 2;
     }
-    if (world_build(&world, world_cells) != SM_OK)
+    if (world_build(&world, err, sizeof err) != 0) {
+        fprintf(stderr, "%s\n", err);
         return 1;
+    }
     if (dump_path != NULL && (dump = fopen(dump_path, "wb")) == NULL) {
         perror(dump_path);
         return 1;
@@ -184,5 +195,6 @@ int main(int argc, char **argv)
     ratio(median, "fm_z3", "ism_z3", "<=", 1.5);
     ratio(median, "alg1_z3", "fm_z3", ">=", 20.0);
     ratio(median, "fm_z6", "fm_z3", "<=", 5.0);
+    sim_world_free(&world);
     return 0;
 }

@@ -1,4 +1,4 @@
-/* The bench's synthetic world, route and reading sampler (see world.h). */
+/* The bench's synthetic world and route (see world.h). */
 #include <math.h>
 #include "world.h"
 
@@ -13,8 +13,8 @@
 #define WALL_M 0.2f
 #define STEP_M 0.05f
 
-static void fill_box(const sm_grid *w, float x0, float y0, float x1, float y1,
-                     float value)
+static void fill_box(const sim_world *w, float x0, float y0, float x1, float y1,
+                     uint8_t value)
 {
     int32_t c, r;
     for (r = 0; r < w->height; r++)
@@ -22,43 +22,41 @@ static void fill_box(const sm_grid *w, float x0, float y0, float x1, float y1,
             float x = ((float)c + 0.5f) * w->resolution_m;
             float y = ((float)r + 0.5f) * w->resolution_m;
             if (x >= x0 && x <= x1 && y >= y0 && y <= y1)
-                w->cells[r * w->width + c] = value;
+                w->occupied[r * w->width + c] = value;
         }
 }
 
 /* The outline of the lo .. hi square, WALL_M thick. */
-static void square_wall(const sm_grid *w, float lo, float hi)
+static void square_wall(const sim_world *w, float lo, float hi)
 {
-    fill_box(w, lo, lo, hi, lo + WALL_M, 1.0f);
-    fill_box(w, lo, hi - WALL_M, hi, hi, 1.0f);
-    fill_box(w, lo, lo, lo + WALL_M, hi, 1.0f);
-    fill_box(w, hi - WALL_M, lo, hi, hi, 1.0f);
+    fill_box(w, lo, lo, hi, lo + WALL_M, 1);
+    fill_box(w, lo, hi - WALL_M, hi, hi, 1);
+    fill_box(w, lo, lo, lo + WALL_M, hi, 1);
+    fill_box(w, hi - WALL_M, lo, hi, hi, 1);
 }
 
-int world_build(sm_grid *world, float *occupied)
+int world_build(sim_world *world, char *err, size_t err_len)
 {
     float t;
-    int rc = sm_grid_init(world, occupied, WORLD_CELLS, WORLD_COLS, WORLD_ROWS,
-                          WORLD_RES_M, 0.0f, 0.0f, 0.0f);
-    if (rc != SM_OK)
-        return rc;
+    if (sim_world_alloc(world, WORLD_COLS, WORLD_ROWS, WORLD_RES_M, 0.0f, 0.0f, err, err_len) != 0)
+        return -1;
     square_wall(world, OUTER_M, 70.0f - OUTER_M);
     square_wall(world, INNER_M, 70.0f - INNER_M);
     for (t = 20.0f; t < 50.0f; t += 10.0f) {
         /* 1 m doorways in the inner wall, one per side every 10 m. */
-        fill_box(world, t, INNER_M - 0.5f, t + 1.0f, INNER_M + 0.5f, 0.0f);
+        fill_box(world, t, INNER_M - 0.5f, t + 1.0f, INNER_M + 0.5f, 0);
         fill_box(world, 70.0f - INNER_M - 0.5f, t, 70.0f - INNER_M + 0.5f,
-                 t + 1.0f, 0.0f);
+                 t + 1.0f, 0);
     }
     for (t = 17.0f; t < 54.0f; t += 6.0f) {
         /* 0.4 m pillars along two sides of the corridor, either side of
          * the route in turn. */
         float off = ((int)t % 12 == 5) ? 1.0f : -1.0f;
-        fill_box(world, t, ROUTE_M + off - 0.2f, t + 0.4f, ROUTE_M + off + 0.2f, 1.0f);
+        fill_box(world, t, ROUTE_M + off - 0.2f, t + 0.4f, ROUTE_M + off + 0.2f, 1);
         fill_box(world, 70.0f - ROUTE_M + off - 0.2f, t, 70.0f - ROUTE_M + off + 0.2f,
-                 t + 0.4f, 1.0f);
+                 t + 0.4f, 1);
     }
-    return SM_OK;
+    return 0;
 }
 
 void world_pose(int32_t frame, sm_pose *robot)
@@ -74,46 +72,4 @@ void world_pose(int32_t frame, sm_pose *robot)
     default: robot->x_m = lo; robot->y_m = hi - along; break;
     }
     robot->theta_rad = (float)side * 1.5707963f + 0.4f * sinf(0.05f * (float)frame);
-}
-
-/* xorshift64*: the bench's own generator, uniform in [0, 1). */
-static double uniform(uint64_t *s)
-{
-    *s ^= *s >> 12;
-    *s ^= *s << 25;
-    *s ^= *s >> 27;
-    return (double)((*s * 2685821657736338717ull) >> 11) / 9007199254740992.0;
-}
-
-static double gaussian(uint64_t *s)
-{
-    double u = uniform(s), v = uniform(s);
-    return sqrt(-2.0 * log(1.0 - u)) * cos(6.283185307179586 * v);
-}
-
-void world_readings(const sm_grid *world, const sm_rig *rig,
-                    const sm_pose *robot, sm_workspace *ws, uint64_t *rng,
-                    float *ranges_m, int64_t *cells_total)
-{
-    /* The simulator's model differs from the mapper's on purpose
-     * (DESIGN.md section 4): a wider lobe, 0.1 m range noise. */
-    const double p_max = 0.95, sigma_phi_rad = 0.3, noise_m = 0.1;
-    int32_t k, i;
-    for (k = 0; k < rig->n_sensors; k++) {
-        sm_pose sp;
-        int32_t n;
-        ranges_m[k] = INFINITY;
-        sm_sensor_world_pose(&rig->sensor[k], robot, &sp);
-        n = sm_cone_rasterize(world, &rig->sensor[k], &sp, ws);
-        *cells_total += n > 0 ? n : 0;
-        for (i = 0; i < n; i++) {
-            double b = ws->bearing_rad[i];
-            double p = p_max * exp(-b * b / (2.0 * sigma_phi_rad * sigma_phi_rad));
-            if (world->cells[ws->cell[i]] > 0.5f && uniform(rng) < p) {
-                double z = ws->dist_m[i] + noise_m * gaussian(rng);
-                ranges_m[k] = (float)(z > 0.0 ? z : 0.0);
-                break;
-            }
-        }
-    }
 }
