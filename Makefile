@@ -74,8 +74,8 @@ $(BUILD)/test_core: tests/c/test_core.c ref/alg1.c ref/alg1.h sim/sim.h $(SIM_LI
 	$(CC) $(SIM_CPPFLAGS) -Iref $(WARN_TEST) $(CFLAGS) tests/c/test_core.c ref/alg1.c \
 	    $(SIM_LIB) -lm -o $@
 
-$(BUILD)/test_frame: tests/c/test_frame.c $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
+$(BUILD)/test_frame: tests/c/test_frame.c sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(SIM_LIB) -lm -o $@
 
 $(BUILD)/test_safety: tests/c/test_safety.c tests/c/check.h $(BUILD)/libsonarmap.a
 	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@

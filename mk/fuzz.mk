@@ -16,7 +16,7 @@ FUZZ_HARNESSES ?= $(FUZZ_ALL)
 FUZZ_ARGS    ?=
 FUZZ_BUILD    = $(BUILD)/fuzz
 FUZZ_SAN      = -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all
-FUZZ_CFLAGS   = -g -O2 -std=c99 $(FUZZ_SAN) $(CPPFLAGS) -Itests/fuzz
+FUZZ_CFLAGS   = -g -O2 -std=c99 $(FUZZ_SAN) $(SIM_CPPFLAGS) -Itests/fuzz
 FUZZ_HDR      = tests/fuzz/fuzz.h tests/fuzz/ref_frame.h
 FUZZ_ALL      = decoder frame rig window update
 # Per-harness libFuzzer options. Streams past 512 bytes add no decoder
@@ -30,9 +30,10 @@ PY_FUZZ_HARNESSES ?= $(PY_FUZZ_ALL)
 
 .PHONY: fuzz fuzz-build fuzz-replay
 
-$(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR)
+# sim/ for its generator (the decoder harness chunks its stream with it).
+$(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR) $(SIM_SRC) sim/sim.h
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer $< $(LIB_SRC) -lm -o $@
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer $< $(LIB_SRC) $(SIM_SRC) -lm -o $@
 
 fuzz-build: $(FUZZ_HARNESSES:%=$(FUZZ_BUILD)/fuzz_%)
 
@@ -53,9 +54,9 @@ fuzz: fuzz-build ## run each libFuzzer harness FUZZ_SECONDS seconds (clang)
 
 # The same harnesses on a plain main(): every committed seed and
 # regression input, with $(CC) and $(CFLAGS) (so under make sanitize too).
-$(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) -Itests/fuzz $(WARN_TEST) -D_POSIX_C_SOURCE=200809L $(CFLAGS) \
-	    $< tests/fuzz/replay.c $(BUILD)/libsonarmap.a -lm -o $@
+$(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) -Itests/fuzz $(WARN_TEST) -D_POSIX_C_SOURCE=200809L $(CFLAGS) \
+	    $< tests/fuzz/replay.c $(SIM_LIB) -lm -o $@
 
 fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) $(if $(PY_FUZZ_ALL),$(STAMP)) ## replay the fuzzers' committed inputs
 	@for h in $(FUZZ_ALL); do \

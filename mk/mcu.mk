@@ -108,8 +108,8 @@ mcu-test: mcu $(MCU_BUILD)/scenario.host.txt $(MCU_BUILD)/scenario.qemu.txt ## r
 
 # ---- hooks into make test ----------------------------------------------
 
-$(BUILD)/test_window: tests/c/test_window.c $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
+$(BUILD)/test_window: tests/c/test_window.c sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(SIM_LIB) -lm -o $@
 
 C_TESTS += $(BUILD)/test_window
 test-c: $(BUILD)/test_window

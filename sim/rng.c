@@ -1,9 +1,13 @@
-/* The simulator's random numbers: splitmix64, so a seed fixes every
- * reading on every platform. */
+/* The one generator of the simulation and the C tests: splitmix64, so a
+ * seed fixes every reading on every platform. */
 #include <math.h>
 #include "sim.h"
 
-void sim_rng_seed(sim_rng *r, uint64_t seed) { r->s = seed ^ 0x5DEECE66Dull; }
+void sim_rng_seed(sim_rng *r, uint64_t seed)
+{
+    const sim_rng seeded = SIM_RNG_INIT(seed);
+    *r = seeded;
+}
 
 uint64_t sim_rng_u64(sim_rng *r)
 {

@@ -13,6 +13,8 @@
 /* ---- rng.c: the one deterministic generator ----------------------------
  * splitmix64: a seed fixes every draw on every platform. */
 typedef struct { uint64_t s; } sim_rng;
+/* A seeded state, for static initialisers: static sim_rng r = SIM_RNG_INIT(7); */
+#define SIM_RNG_INIT(seed) {(uint64_t)(seed) ^ 0x5DEECE66Dull}
 void sim_rng_seed(sim_rng *r, uint64_t seed);
 uint64_t sim_rng_u64(sim_rng *r);
 double sim_rng_uniform(sim_rng *r);         /* [0, 1) */

@@ -9,17 +9,11 @@
 #include "sonarmap.h"
 #include "check.h"
 #include "alg1.h"
+#include "sim.h"
 
-
-/* xorshift64*: the tests' own generator, independent of the library. */
-static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
-static double uniform(void)
-{
-    rng_state ^= rng_state >> 12;
-    rng_state ^= rng_state << 25;
-    rng_state ^= rng_state >> 27;
-    return (double)((rng_state * 2685821657736338717ull) >> 11) / 9007199254740992.0;
-}
+/* The simulation's generator (sim/rng.c), independent of the library. */
+static sim_rng rng = SIM_RNG_INIT(0x9E3779B97F4A7C15ull);
+static double uniform(void) { return sim_rng_uniform(&rng); }
 
 static float f_logit[SM_MAX_CONE_CELLS], f_p[SM_MAX_CONE_CELLS],
     f_d[SM_MAX_CONE_CELLS], f_grad[SM_MAX_CONE_CELLS];

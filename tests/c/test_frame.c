@@ -6,6 +6,7 @@
 
 #include "sonarmap.h"
 #include "check.h"
+#include "sim.h"
 
 static size_t from_hex(const char *hex, uint8_t *out, size_t cap)
 {
@@ -164,14 +165,9 @@ static void test_vectors(const char *path)
     printf("frame vectors: %d read from %s\n", n_vectors, path);
 }
 
-static uint64_t rng = 0x2545F4914F6CDD1Dull;
-static uint32_t next(void)
-{
-    rng ^= rng << 13;
-    rng ^= rng >> 7;
-    rng ^= rng << 17;
-    return (uint32_t)(rng >> 11);
-}
+/* The simulation's generator (sim/rng.c). */
+static sim_rng rng = SIM_RNG_INIT(0x2545F4914F6CDD1Dull);
+static uint32_t next(void) { return (uint32_t)(sim_rng_u64(&rng) >> 32); }
 
 /* Good frames with random garbage between them, fed in random chunks:
  * every frame comes out, in order, and nothing else does unless the

@@ -9,16 +9,11 @@
 
 #include "sonarmap.h"
 #include "check.h"
+#include "sim.h"
 
-/* xorshift32: the test's own generator. */
-static uint32_t rng = 2463534242u;
-static uint32_t next(void)
-{
-    rng ^= rng << 13;
-    rng ^= rng >> 17;
-    rng ^= rng << 5;
-    return rng;
-}
+/* The simulation's generator (sim/rng.c). */
+static sim_rng rng = SIM_RNG_INIT(2463534242u);
+static uint32_t next(void) { return (uint32_t)(sim_rng_u64(&rng) >> 32); }
 static int32_t between(int32_t lo, int32_t hi) { return lo + (int32_t)(next() % (uint32_t)(hi - lo + 1)); }
 
 /* ---- random shifts against a naive model ------------------------------ */
@@ -207,7 +202,7 @@ static void drive(float res_m, float tol, const char *name)
     sm_grid_init(&global, global_cells, sizeof global_cells / sizeof global_cells[0], bw, bh,
                  res_m, BIG_ORIGIN_M, BIG_ORIGIN_M, params.prior_logit);
     last_view = win.grid.cells;
-    rng = 12345u;
+    sim_rng_seed(&rng, 12345u);
     for (frame = 0; frame < n_frames; frame++) {
         float s = 0.1f * (float)frame;
         sm_pose pose = {5.0f + s * cosf(heading), 5.0f + s * sinf(heading), heading};
@@ -266,9 +261,11 @@ int main(void)
      * centres from different origins, an ulp apart; a cell on a cone's
      * edge can then fall in one cone and not the other, and 360 frames of
      * gradient steps carry that to a few hundredths of a logit (measured
-     * 0.03 of a range of +-9; p moves by less than 0.0125). */
+     * 0.004-0.054 over nine seeds of the readings, of a range of +-9; a
+     * misplaced shift moves whole walls, several logits). 0.1 logit: p
+     * moves by less than 0.025. */
     drive(0.125f, 0.0f, "0.125 m, bit-exact");
-    drive(0.1f, 0.05f, "0.1 m");
+    drive(0.1f, 0.1f, "0.1 m");
     printf("%d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;
 }

@@ -10,6 +10,7 @@
  * bytes -- the corruption stream of issue 12. */
 #include "fuzz.h"
 #include "ref_frame.h"
+#include "sim.h"
 
 #define STREAM_MAX 8192
 #define FRAMES_MAX (STREAM_MAX / 34 + 1)
@@ -60,7 +61,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     sm_decoder dec;
     sm_frame frame, want;
     uint8_t mode = fz_u8(&f), enc[SM_FRAME_MAX_BYTES];
-    uint32_t rng = fz_u16(&f) * 2654435761u + 1u;
+    sim_rng rng = SIM_RNG_INIT(fz_u16(&f));    /* the chunking, from the input */
     size_t max_chunk = 1 + (size_t)(mode >> 1) * (mode >> 1) / 16, len, fed = 0;
     size_t n_got = 0, p, kept_bytes = 0;
     uint64_t crc = 0, bad = 0, gaps = 0, lost = 0, seen = 0;
@@ -77,10 +78,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_CHECK(sm_decoder_init(&dec) == SM_OK, "init");
     while (fed < len) {
         size_t chunk, used = 0, off = 0;
-        rng ^= rng << 13;
-        rng ^= rng >> 17;
-        rng ^= rng << 5;
-        chunk = rng % (max_chunk + 1);          /* 0 is a valid chunk too */
+        chunk = (size_t)(sim_rng_u64(&rng) % (max_chunk + 1));  /* 0 is a valid chunk too */
         if (chunk > len - fed)
             chunk = len - fed;
         for (;;) {
