@@ -66,7 +66,8 @@ $(BUILD)/libsonarmap.so: $(LIB_OBJ)
 
 # ---- tests -----------------------------------------------------------------
 
-C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/test_safety $(BUILD)/example_minimal
+C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/test_safety $(BUILD)/example_minimal \
+          $(BUILD)/test_sim
 
 # ref/: independent references (the paper's Algorithm 1) that the tests
 # and the bench check the library against; never part of it.
@@ -75,6 +76,9 @@ $(BUILD)/test_core: tests/c/test_core.c ref/alg1.c ref/alg1.h sim/sim.h $(SIM_LI
 	    $(SIM_LIB) -lm -o $@
 
 $(BUILD)/test_frame: tests/c/test_frame.c sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(SIM_LIB) -lm -o $@
+
+$(BUILD)/test_sim: tests/c/test_sim.c tests/c/check.h sim/sim.h $(SIM_LIB)
 	$(CC) $(SIM_CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(SIM_LIB) -lm -o $@
 
 $(BUILD)/test_safety: tests/c/test_safety.c tests/c/check.h $(BUILD)/libsonarmap.a

@@ -13,6 +13,10 @@ from pathlib import Path
 import numpy as np
 
 
+# map_server's occupied_thresh where a world's YAML leaves it out.
+OCCUPIED_THRESH = 0.65
+
+
 @dataclass(frozen=True)
 class GridMap:
     """An occupancy map: probabilities (rows, cols), row 0 at the lowest y."""
@@ -20,10 +24,14 @@ class GridMap:
     probability: np.ndarray
     resolution: float
     origin: tuple[float, float]
+    occupied_thresh: float = OCCUPIED_THRESH
 
     @property
     def occupied(self) -> np.ndarray:
-        return self.probability > 0.5
+        """map_server's rule (docs/sonar.md, "Reading a world"), as sim/rosmap.c's
+        sim_map_occupied: occupied iff p > occupied_thresh; free and unknown
+        cells are both not occupied."""
+        return self.probability > self.occupied_thresh
 
 
 def png_bytes(image: np.ndarray) -> bytes:
@@ -266,7 +274,9 @@ def _read_pgm(path: Path) -> np.ndarray:
 
 def load_map(path: str | Path) -> GridMap:
     """Reads a map_server pair, given the YAML or the PGM with its YAML
-    beside it under the same stem. Dark is occupied (negate 0)."""
+    beside it under the same stem: p = 1 - pixel / maxval (negate 0, dark
+    is occupied) or pixel / maxval (negate 1), in double as firmware_sim
+    reads it, and the YAML's occupied_thresh (0.65 if absent)."""
     path = Path(path)
     yaml_path = path if path.suffix in (".yaml", ".yml") else map_paths(path)[1]
     try:
@@ -281,11 +291,14 @@ def load_map(path: str | Path) -> GridMap:
         image = yaml_path.parent / meta["image"]
         resolution = float(meta["resolution"])
         origin = [float(v) for v in meta["origin"].strip("[]").split(",")]
-        negate = int(meta.get("negate", "0"))
+        negate = meta.get("negate", "0")
+        occupied_thresh = float(meta.get("occupied_thresh", OCCUPIED_THRESH))
     except KeyError as exc:
         raise ValueError(f"map {yaml_path}: not a map_server YAML (no {exc.args[0]!r})") from None
     except ValueError:
-        raise ValueError(f"map {yaml_path}: bad resolution, origin or negate") from None
+        raise ValueError(f"map {yaml_path}: bad resolution, origin or occupied_thresh") from None
+    if negate not in ("0", "1") or not 0.0 <= occupied_thresh <= 1.0:
+        raise ValueError(f"map {yaml_path}: negate must be 0 or 1 and occupied_thresh in [0, 1]")
     if not (resolution > 0 and math.isfinite(resolution)) or len(origin) < 2 or \
             not all(math.isfinite(v) for v in origin):
         raise ValueError(f"map {yaml_path}: resolution must be > 0 and origin finite")
@@ -293,5 +306,5 @@ def load_map(path: str | Path) -> GridMap:
         grey = _read_pgm(image)
     except OSError as exc:
         raise ValueError(f"map {yaml_path}: image {image}: {exc.strerror}") from None
-    occupancy = grey if negate else 1.0 - grey
-    return GridMap(np.flipud(occupancy).astype(np.float32), resolution, (origin[0], origin[1]))
+    occupancy = grey if negate == "1" else 1.0 - grey
+    return GridMap(np.flipud(occupancy), resolution, (origin[0], origin[1]), occupied_thresh)

@@ -61,7 +61,7 @@ def test_clearance_sees_a_wall_across_a_segment():
 @pytest.mark.parametrize("yaml_path", WORLDS, ids=[p.stem for p in WORLDS])
 def test_every_route_segment_is_clear_of_walls(yaml_path):
     world = load_map(yaml_path)
-    occupied = world.probability > 0.5
+    occupied = world.occupied
     route = rows_of(yaml_path.with_name(yaml_path.stem + "_route.csv"))
     assert len(route) >= 2
     bad = []
@@ -80,7 +80,7 @@ def test_every_doorway_is_open_between_two_jambs(yaml_path):
     """A doorway box is free in the image, and the wall goes on past both
     of its ends (else it is not a door but the end of a wall)."""
     world = load_map(yaml_path)
-    occ = world.probability > 0.5
+    occ = world.occupied
     for box in rows_of(yaml_path.with_name(yaml_path.stem + "_doors.csv")):
         c0, r0, c1, r1 = (round(v / world.resolution) for v in box)
         assert not occ[r0:r1, c0:c1].any(), box
@@ -89,3 +89,26 @@ def test_every_doorway_is_open_between_two_jambs(yaml_path):
         else:
             jambs = occ[r0 - 1, c0:c1], occ[r1, c0:c1]
         assert all(j.all() for j in jambs), box
+
+
+OCCUPANCY = ROOT / "tests" / "data" / "occupancy"
+
+
+def expected_occupancy() -> list[tuple[str, str]]:
+    lines = (OCCUPANCY / "expected.txt").read_text().splitlines()
+    return [tuple(line.split()) for line in lines if line.strip() and not line.startswith("#")]
+
+
+@pytest.mark.parametrize("name,want", expected_occupancy(), ids=[n for n, _ in expected_occupancy()])
+def test_occupancy_rule_at_the_threshold_edges(name, want):
+    """map_server's rule (docs/sonar.md), on fixtures with pixels on and
+    either side of occupied_thresh, against the hand-worked expected.txt
+    that tests/c/test_sim.c holds firmware_sim's reader (sim/rosmap.c) to:
+    C and Python classify every cell alike."""
+    if want == "error":
+        with pytest.raises(ValueError, match="negate must be 0 or 1"):
+            load_map(OCCUPANCY / name)
+        return
+    world = load_map(OCCUPANCY / name)
+    assert world.occupied.shape == (1, len(want))
+    assert "".join("1" if v else "0" for v in world.occupied[0]) == want

@@ -59,7 +59,7 @@ def load_truth(yaml_path: str | Path) -> Truth:
     if doors_csv.is_file():
         rows = [r for r in csv.reader(doors_csv.read_text().splitlines()) if r and not r[0].startswith("#")]
         boxes = [[float(v) for v in r] for r in rows[1:]]
-    return Truth(path.stem, path, world.probability > 0.5, world.resolution, world.origin,
+    return Truth(path.stem, path, world.occupied, world.resolution, world.origin,
                  tuple(_door(b, world.resolution) for b in boxes))
 
 

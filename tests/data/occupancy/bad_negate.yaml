@@ -1,0 +1,5 @@
+image: steps.pgm
+resolution: 0.1
+origin: [0, 0, 0.0]
+negate: 2
+occupied_thresh: 0.65

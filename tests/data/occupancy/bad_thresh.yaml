@@ -1,0 +1,5 @@
+image: steps.pgm
+resolution: 0.1
+origin: [0, 0, 0.0]
+negate: 0
+occupied_thresh: 1.5
