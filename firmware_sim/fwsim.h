@@ -29,6 +29,8 @@ void fw_route_free(fw_route *r);
 
 /* ---- rigfile.c: "paper12" or a rig TOML (the subset sonarbridge writes) ---- */
 int fw_rig_load(sm_rig *rig, const char *name_or_path, char *err, size_t err_len);
+/* The rig as a TOML of [[sensor]] tables with every field (--print-rig). */
+void fw_rig_print(const sm_rig *rig, const char *name, FILE *out);
 
 /* ---- link.c: the wire, with faults ---- */
 typedef struct {
@@ -66,6 +68,7 @@ typedef struct {
     const char *world_path, *route_path, *rig_name;
     const char *port, *out_path, *truth_path;     /* NULL: none */
     int use_pty, fast, loop, wait_reader, go_on_stdin;
+    int print_rig;                                /* --print-rig: print it, send nothing */
     long baud, max_frames;                        /* max_frames < 0: the whole route */
     double rate_hz;                               /* 0: one frame per dt_s */
     double speed_m_s, dt_s, wait_timeout_s, linger_s;

@@ -43,6 +43,12 @@ int main(int argc, char **argv)
     int rc = fw_options_parse(&opt, argc, argv);
     if (rc >= 0)
         return rc;
+    if (opt.print_rig) {
+        if (fw_rig_load(&rig, opt.rig_name, err, sizeof err) != 0)
+            return die(err);
+        fw_rig_print(&rig, opt.rig_name, stdout);
+        return 0;
+    }
     if (sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
         return die(err);
     if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0 ||

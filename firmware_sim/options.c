@@ -16,6 +16,8 @@ static const char usage[] =
     "                    [--flip P] [--drop P] [--garbage P] [--truncate P] [--truth FILE]\n"
     "                    [--no-wait | --go-on-stdin] [--wait-timeout S] [--linger S]\n"
     "                    [--protocol native] [--sonar paper|realistic [realistic options]]\n"
+    "       firmware_sim [--rig paper12|RIG.toml] --print-rig\n"
+    "                    prints the rig as read: every field of every sensor, as TOML\n"
     "Drives the route (default: <world stem>_route.csv) at --speed (0.5 m/s), one ring\n"
     "firing every --dt (0.1 s), each reading sampled from the forward model on the world\n"
     "with the simulator's own p_hit (--p-max 0.8, --sigma-phi 0.5 rad) and range noise\n"
@@ -101,7 +103,7 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
            O_FRAMES, O_LOOP, O_SEED, O_SPEED, O_DT, O_SIGMA, O_PMAX, O_SIGPHI, O_FLIP,
            O_DROP, O_GARBAGE, O_TRUNC, O_TRUTH, O_NOWAIT, O_WAITTO, O_LINGER, O_GOSTDIN, O_PROTO,
            O_HELP, O_SPECULAR, O_CROSSTALK, O_DROPOUT, O_SONAR, O_ESCAPE, O_ESCWIDTH,
-           O_MULTIPATH, O_NBXTALK, O_RDROP, O_STREAKF, O_STREAKN, O_QUANTUM, O_BIAS };
+           O_MULTIPATH, O_NBXTALK, O_RDROP, O_STREAKF, O_STREAKN, O_QUANTUM, O_BIAS, O_PRINTRIG };
     static const struct option opts[] = {
         {"world", 1, 0, O_WORLD}, {"route", 1, 0, O_ROUTE}, {"rig", 1, 0, O_RIG},
         {"pty", 0, 0, O_PTY}, {"port", 1, 0, O_PORT}, {"baud", 1, 0, O_BAUD},
@@ -118,7 +120,7 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         {"multipath", 1, 0, O_MULTIPATH}, {"neighbour-crosstalk", 1, 0, O_NBXTALK},
         {"random-dropout", 1, 0, O_RDROP}, {"streak-fraction", 1, 0, O_STREAKF},
         {"streak-frames", 1, 0, O_STREAKN}, {"quantum-m", 1, 0, O_QUANTUM},
-        {"bias-sd-m", 1, 0, O_BIAS}, {0, 0, 0, 0}};
+        {"bias-sd-m", 1, 0, O_BIAS}, {"print-rig", 0, 0, O_PRINTRIG}, {0, 0, 0, 0}};
     int bad = 0, real_opts = 0, hard_opts = 0, c;
     memset(o, 0, sizeof *o);
     o->rig_name = "paper12";
@@ -197,6 +199,7 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
                 bad = 1;
             }
             break;
+        case O_PRINTRIG: o->print_rig = 1; break;
         case O_HELP: fputs(usage, stdout); return 0;
         default: bad = 1;
         }
@@ -205,6 +208,8 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         fputs(usage, stderr);
         return 2;
     }
+    if (o->print_rig)
+        return -1;
     if (o->world_path == NULL)
         return refuse("--world is required");
     if (real_opts && !o->realistic)

@@ -31,7 +31,7 @@ from .errors import SonarmapError
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths, remove_stale_temps
 from .protocol import PROTOCOLS, decoder_for
-from .rig import Rig, rig_file
+from .rig import Rig
 from .sources import (PortGone, ReplaySource, SerialSource, SimulatorSource, Source, SourceError,
                       world_file)
 
@@ -268,20 +268,12 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
                    frames, source), recorded
 
 
-def rig_for_sim(args: argparse.Namespace) -> str:
-    """firmware_sim takes paper12 or a TOML path; shipped rigs are files."""
-    name = args.rig or DEFAULT_RIG
-    if name == "paper12" or Path(name).is_file():
-        return name
-    return str(rig_file(name))
-
-
 def open_source(args: argparse.Namespace) -> Source:
     if args.replay:
         return ReplaySource(args.replay)
     if args.simulate:
         sim = ["--world", world_file(args.world), "--seed", str(args.seed),
-               "--rig", rig_for_sim(args)]
+               "--rig", Rig.file_of(args.rig or DEFAULT_RIG)]
         if args.route:
             sim += ["--route", args.route]
         sim += ["--rate", str(args.rate)] if args.rate else ["--fast"]

@@ -97,6 +97,17 @@ def rig_file(name: str) -> Path:
     return Path(str(resources.files("sonarbridge") / "rigs" / f"{name}.toml"))
 
 
+def rig_source(name: str) -> str:
+    """What a --rig name means, resolved in this one place: ``paper12``
+    (built in), the file of a shipped rig for a bare name such as
+    ``pioneer-p3dx``, otherwise the path as given. ``Rig.named`` reads it;
+    firmware_sim's --rig takes it as it is (its reader is firmware_sim/rigfile.c)."""
+    if name == "paper12":
+        return name
+    shipped = rig_file(name)
+    return str(shipped) if "/" not in name and shipped.is_file() else name
+
+
 def _sensor_fields(table: dict[str, Any], where: str) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, value in table.items():
@@ -226,11 +237,11 @@ class Rig:
     @classmethod
     def named(cls, name: str) -> "Rig":
         """``paper12``, a rig shipped with sonarbridge (``pioneer-p3dx``), or a TOML path."""
-        if name == "paper12":
+        source = rig_source(name)
+        if source == "paper12":
             return cls.paper12()
-        shipped = rig_file(name)
-        if "/" not in name and shipped.is_file():
-            return cls.from_dict(tomllib.loads(shipped.read_text()), where=name)
+        if source != name:      # a shipped rig, named by its name in messages
+            return cls.from_dict(tomllib.loads(Path(source).read_text()), where=name)
         if not Path(name).exists() and Path(name).suffix != ".toml":
             raise RigError(lib.SM_ERR_ARG, f"unknown rig {name!r}: give one of "
                            f"{', '.join(shipped_rigs())} or the path of a RIG.toml", own=True)
@@ -238,12 +249,8 @@ class Rig:
 
     @staticmethod
     def file_of(name: str) -> str:
-        """What firmware_sim's --rig takes for a name: ``paper12``, or the
-        TOML file of a shipped rig or path."""
-        if name == "paper12" or Path(name).is_file():
-            return name
-        shipped = resources.files("sonarbridge") / "rigs" / f"{name}.toml"
-        return str(shipped) if shipped.is_file() else name
+        """What firmware_sim's --rig takes for a name (see rig_source)."""
+        return rig_source(name)
 
     def with_sensors(self, **changes: float) -> "Rig":
         """The same rig with fields changed on every sensor."""

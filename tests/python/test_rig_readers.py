@@ -1,0 +1,101 @@
+"""The two rig readers, one per language: Rig.named / Rig.from_toml (the
+bridge, the mapper) and firmware_sim/rigfile.c (the simulator, which users
+run with --rig RIG.toml themselves). firmware_sim --print-rig shows what
+it read; every field of every sensor must equal, in float32, what Python
+read from the same name, and a file one refuses the other refuses too."""
+from __future__ import annotations
+
+import subprocess
+import tomllib
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sonarbridge as sb
+from sonarbridge.rig import Rig, rig_source, shipped_rigs
+from conftest import ROOT
+
+FWSIM = str(ROOT / "build" / "firmware_sim")
+
+# Tables and forms a rig file may use that the shipped rigs do not all show.
+WRITTEN = {
+    "ring": "[defaults]\ncone_deg = 25\nz_max_m = 4.5\n"
+            "[ring]\ncount = 8\nradius_m = 0.2\nfirst_yaw_deg = 22.5\n",
+    "tables_and_ring": 'name = "mixed"\n[defaults]\nz_min_m = 0.2\np_max = 0.7\n'
+                       "[[sensor]]\nx_m = 0.1\ny_m = -0.05\nyaw_rad = -0.5\nsigma_phi_deg = 9\n"
+                       "[[sensor]]\nx_m = -0.1\ny_m = 0.05\nyaw_deg = 180\nz_max_m = 2.5\n"
+                       "[ring]\ncount = 3\nradius_m = 0.3\n",
+    "mount_in_defaults": "[defaults]\ny_m = 0.0\n[[sensor]]\nx_m = 0.2\nyaw_deg = 0\n",
+    "bridge_tables": "[arcos]\ndist_conv_factor = 1.0\n[model]\nsigma_m = 0.08\n"
+                     "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 10\n",
+}
+
+REFUSED = {
+    "no y_m": "[[sensor]]\nx_m = 0.2\nyaw_deg = 0\n",
+    "no yaw": "[[sensor]]\nx_m = 0.2\ny_m = 0\n",
+    "ring without radius": "[ring]\ncount = 4\n",
+    "unknown key": "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\ncolour = 3\n",
+    "unknown table": "[extras]\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    "not a number": '[[sensor]]\nx_m = "front"\ny_m = 0\nyaw_deg = 0\n',
+    "no sensor": 'name = "empty"\n',
+}
+
+
+def c_reading(name: str) -> Rig:
+    run = subprocess.run([FWSIM, "--rig", rig_source(name), "--print-rig"],
+                         capture_output=True, text=True, timeout=30)
+    assert run.returncode == 0, run.stderr
+    return Rig.from_dict(tomllib.loads(run.stdout), where="--print-rig")
+
+
+def as_float32(rig: Rig) -> np.ndarray:
+    return np.array([[getattr(s, f.name) for f in fields(sb.Sensor)] for s in rig.sensors],
+                    np.float32)
+
+
+def written(tmp_path: Path, key: str, text: str) -> str:
+    path = tmp_path / f"{key.replace(' ', '_')}.toml"
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize("name", shipped_rigs() + [str(ROOT / "worlds" / "robond8.toml")])
+def test_shipped_rigs_read_alike(name):
+    np.testing.assert_array_equal(as_float32(c_reading(name)), as_float32(Rig.named(name)))
+
+
+@pytest.mark.parametrize("key", WRITTEN)
+def test_written_rigs_read_alike(tmp_path, key):
+    path = written(tmp_path, key, WRITTEN[key])
+    python = Rig.named(path)
+    np.testing.assert_array_equal(as_float32(c_reading(path)), as_float32(python))
+
+
+def test_what_to_toml_writes_reads_alike(tmp_path):
+    """A rig Python writes back (sonarbridge calibrate, the importers) is
+    read by firmware_sim to the same float32 values."""
+    rig = Rig.named("pioneer-p3dx").with_sensors(p_max=0.61, sigma_phi_rad=0.2)
+    path = written(tmp_path, "written", rig.to_toml("test"))
+    np.testing.assert_array_equal(as_float32(c_reading(path)), as_float32(rig))
+
+
+@pytest.mark.parametrize("key", REFUSED)
+def test_a_rig_one_reader_refuses_the_other_refuses(tmp_path, key):
+    path = written(tmp_path, key, REFUSED[key])
+    with pytest.raises(sb.SonarmapError):
+        Rig.named(path)
+    run = subprocess.run([FWSIM, "--rig", path, "--print-rig"], capture_output=True, text=True,
+                         timeout=30)
+    assert run.returncode == 1 and run.stderr.startswith("firmware_sim: rig "), run.stderr
+    assert len(run.stderr.splitlines()) == 1
+
+
+def test_a_bare_name_means_the_shipped_rig_for_both(tmp_path, monkeypatch):
+    """A local file called like a shipped rig does not change what either
+    reads: the name resolves once (rig_source), for the mapper and the simulator."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "pioneer-p3dx").write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n")
+    assert len(Rig.named("pioneer-p3dx")) == 16
+    assert len(c_reading("pioneer-p3dx")) == 16
