@@ -4,9 +4,7 @@ frame; LOCAL_POSITION_NED + ATTITUDE + 12 DISTANCE_SENSOR per frame), in
 4096-byte reads. Run: .venv/bin/python bench/robots_decode_speed.py"""
 from __future__ import annotations
 
-import statistics
-import time
-
+from decode_speed import frames_per_s   # bench/, beside this script
 from sonarbridge.protocol import FLAG_POSE_VALID, Frame, decoder_for
 from sonarbridge.rig import Rig
 from sonarbridge.vehicles import Autopilot, Pioneer
@@ -28,19 +26,9 @@ def main(n_frames: int = 5_000, repeats: int = 7, chunk: int = 4096) -> None:
     autopilot = Autopilot(rig, frames)
     autopilot.intervals = {132: 1e5, 32: 1e5, 30: 1e5}
     for name, data in (("arcos", stream(pioneer, n_frames)), ("mavlink", stream(autopilot, n_frames))):
-        rates = []
-        for _ in range(repeats):
-            dec = decoder_for(name, rig)
-            t0 = time.perf_counter()
-            got = 0
-            for at in range(0, len(data), chunk):
-                got += len(dec.feed(data[at:at + chunk]))
-            rates.append(got / (time.perf_counter() - t0))
-            assert got == n_frames and dec.stats.bytes_discarded == 0
-        print(f"{name} reader, 12 sensors, {len(data) / n_frames:.0f} bytes a frame, {chunk}-byte reads: "
-              f"median {statistics.median(rates):,.0f} frames/s over {repeats} runs of {n_frames} "
-              f"(min {min(rates):,.0f}, max {max(rates):,.0f})")
-
+        line = frames_per_s(lambda: decoder_for(name, rig), data, n_frames, repeats, chunk)
+        print(f"{name} reader, 12 sensors, {len(data) / n_frames:.0f} bytes a frame, "
+              f"{chunk}-byte reads: {line}")
 
 if __name__ == "__main__":
     main()
