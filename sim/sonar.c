@@ -6,6 +6,25 @@
 #include <string.h>
 #include "sim.h"
 
+/* The cells of the cone just rasterised, nearest first, with their
+ * distances and the lobe's p_hit: the one place the workspace is read. */
+typedef struct {
+    const int32_t *cell;
+    const float *dist_m;
+    const float *p_hit;
+    int32_t n_cells;
+} sim_cone;
+
+static sim_cone cone_of(const sm_workspace *ws, int n)
+{
+    sim_cone c;
+    c.cell = ws->cell;
+    c.dist_m = ws->dist_m;
+    c.p_hit = ws->p_hit;
+    c.n_cells = n > 0 ? n : 0;
+    return c;
+}
+
 /* 1 if the beam from (sx, sy) meets occupied cell `cell` further than
  * max_rad from the wall's normal (the occupancy gradient): a smooth wall
  * at a grazing angle mirrors the pulse away. An isolated cell echoes. */
@@ -26,16 +45,16 @@ static int grazing(const sim_world *w, int32_t cell, double sx, double sy, doubl
 /* The paper's ping: the first reflecting cell's distance plus noise,
  * unless (specular_rad) that wall mirrors the pulse away. */
 static float paper_ping(const sim_world *w, const sm_sensor *s, const sm_pose *sp,
-                        const sim_sonar_model *model, sim_rng *rng, const sm_workspace *ws, int n)
+                        const sim_sonar_model *model, sim_rng *rng, const sim_cone *cone)
 {
     int i;
-    for (i = 0; i < n; i++) {
+    for (i = 0; i < cone->n_cells; i++) {
         double z;
-        if (!w->occupied[ws->cell[i]] || !(sim_rng_uniform(rng) < (double)ws->p_hit[i]))
+        if (!w->occupied[cone->cell[i]] || !(sim_rng_uniform(rng) < (double)cone->p_hit[i]))
             continue;
-        z = (double)ws->dist_m[i] + (double)model->sigma_m * sim_rng_normal(rng);
+        z = (double)cone->dist_m[i] + (double)model->sigma_m * sim_rng_normal(rng);
         if (model->specular_rad > 0.0f &&
-            grazing(w, ws->cell[i], (double)sp->x_m, (double)sp->y_m, (double)model->specular_rad))
+            grazing(w, cone->cell[i], (double)sp->x_m, (double)sp->y_m, (double)model->specular_rad))
             return INFINITY;    /* mirrored away: no echo */
         if (z < 0.0)
             z = 0.0;
@@ -50,18 +69,18 @@ static float paper_ping(const sim_world *w, const sm_sensor *s, const sm_pose *s
  * and the earlier of that and a direct echo is heard. */
 static float real_ping(const sim_world *w, const sm_sensor *s, const sm_pose *sp,
                        const sim_sonar_model *model, sim_rng *rng, sim_real_state *real,
-                       const sm_workspace *ws, int n, double u_multipath)
+                       const sim_cone *cone, double u_multipath)
 {
     double z = INFINITY, noise;
     int i, mirrored = 0;
-    for (i = 0; i < n; i++) {
-        double d = (double)ws->dist_m[i];
-        if (!w->occupied[ws->cell[i]] || !(sim_rng_uniform(rng) < (double)ws->p_hit[i]))
+    for (i = 0; i < cone->n_cells; i++) {
+        double d = (double)cone->dist_m[i];
+        if (!w->occupied[cone->cell[i]] || !(sim_rng_uniform(rng) < (double)cone->p_hit[i]))
             continue;
         noise = (double)model->sigma_m * sim_rng_normal(rng);
-        if (sim_real_escapes(real, w, sp, ws->cell[i], sim_rng_uniform(&real->escape_rng))) {
+        if (sim_real_escapes(real, w, sp, cone->cell[i], sim_rng_uniform(&real->escape_rng))) {
             if (!mirrored++ && u_multipath < real->p.multipath)
-                z = d + noise + sim_real_mirror_m(w, sp, ws->cell[i], (double)s->z_max_m - d);
+                z = d + noise + sim_real_mirror_m(w, sp, cone->cell[i], (double)s->z_max_m - d);
             continue;
         }
         z = fmin(z, d + noise);
@@ -106,7 +125,8 @@ int64_t sim_sonar_sample(sim_sonar *so, const sim_world *w, const sm_rig *rig,
         sm_sensor s = rig->sensor[k];
         sm_pose sp;
         double u_multipath = 0.0;
-        int n, j;
+        sim_cone cone;
+        int j;
         ranges_m[k] = INFINITY;
         s.p_max = model->p_max;
         s.sigma_phi_rad = model->sigma_phi_rad;
@@ -119,10 +139,10 @@ int64_t sim_sonar_sample(sim_sonar *so, const sim_world *w, const sm_rig *rig,
         }
         if (sm_sensor_world_pose(&s, pose, &sp) != SM_OK)
             continue;
-        n = sm_cone_rasterize(&w->grid, &s, &sp, ws);
-        visited += n > 0 ? n : 0;
-        ranges_m[k] = real ? real_ping(w, &s, &sp, model, rng, real, ws, n, u_multipath)
-                           : paper_ping(w, &s, &sp, model, rng, ws, n);
+        cone = cone_of(ws, sm_cone_rasterize(&w->grid, &s, &sp, ws));
+        visited += cone.n_cells;
+        ranges_m[k] = real ? real_ping(w, &s, &sp, model, rng, real, &cone, u_multipath)
+                           : paper_ping(w, &s, &sp, model, rng, &cone);
         /* Both draws always happen, so one option does not shift the other's stream. */
         {
             double drop = sim_rng_uniform(fault_rng), spike = sim_rng_uniform(fault_rng);
