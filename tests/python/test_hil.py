@@ -144,7 +144,7 @@ def test_doorway_mapped_live_over_the_pty(capsys):
     doorway's passage open."""
     bridge, src = run_in_process(["--seed", "1"])
     truth = sb.load_map(DOORWAY)
-    world = gt.World(truth.probability > 0.5, truth.resolution, truth.origin)
+    world = gt.World(truth.occupied, truth.resolution, truth.origin)
     poses = []
     log = proto.NativeDecoder()
     # The drive, from the poses the frames carried.
