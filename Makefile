@@ -25,7 +25,7 @@ STAMP    = $(VENV)/.sonarbridge-installed
 # What the installed package is built from (setup.py compiles the library
 # and firmware_sim into it and copies the worlds).
 PY_SRC   = $(shell find python -name '*.py' -o -name '*.toml' | grep -v '/build/') \
-           pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h \
+           pyproject.toml setup.py MANIFEST.in $(FWSIM_SRC) firmware_sim/fwsim.h $(SIM_SRC) sim/sim.h \
            $(wildcard worlds/*.yaml worlds/*.pgm worlds/*.csv)
 
 .PHONY: all lib test test-c test-py demo help clean soak install uninstall
@@ -34,11 +34,25 @@ all: lib $(BUILD)/firmware_sim ## build the libraries and build/firmware_sim
 
 lib: $(BUILD)/libsonarmap.so $(BUILD)/libsonarmap.a
 
+# sim/: the simulated world and sonar (host C99, over the library) that
+# firmware_sim, bench and the C tests link as build/libsim.a.
+SIM_SRC  = $(wildcard sim/*.c)
+SIM_OBJ  = $(SIM_SRC:sim/%.c=$(BUILD)/obj/sim/%.o)
+SIM_LIB  = $(BUILD)/libsim.a $(BUILD)/libsonarmap.a
+SIM_CPPFLAGS = $(CPPFLAGS) -Isim
+
+$(BUILD)/obj/sim/%.o: sim/%.c sim/sim.h include/sonarmap.h
+	@mkdir -p $(dir $@)
+	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/libsim.a: $(SIM_OBJ)
+	$(AR) rcs $@ $^
+
 # firmware_sim is a host tool: POSIX (pseudo-terminals, termios, inotify).
 FWSIM_SRC = $(wildcard firmware_sim/*.c)
-$(BUILD)/firmware_sim: $(FWSIM_SRC) firmware_sim/fwsim.h $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) $(WARN) $(CFLAGS) -D_POSIX_C_SOURCE=200809L $(FWSIM_SRC) \
-	    $(BUILD)/libsonarmap.a -lm -o $@
+$(BUILD)/firmware_sim: $(FWSIM_SRC) firmware_sim/fwsim.h sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) -D_POSIX_C_SOURCE=200809L $(FWSIM_SRC) \
+	    $(SIM_LIB) -lm -o $@
 
 $(BUILD)/obj/%.o: src/%.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
@@ -52,14 +66,20 @@ $(BUILD)/libsonarmap.so: $(LIB_OBJ)
 
 # ---- tests -----------------------------------------------------------------
 
-C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/test_safety $(BUILD)/example_minimal
+C_TESTS = $(BUILD)/test_core $(BUILD)/test_frame $(BUILD)/test_safety $(BUILD)/example_minimal \
+          $(BUILD)/test_sim
 
-$(BUILD)/test_core: tests/c/test_core.c tests/c/alg1.c tests/c/alg1.h $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) -Itests/c $(WARN_TEST) $(CFLAGS) tests/c/test_core.c tests/c/alg1.c \
-	    $(BUILD)/libsonarmap.a -lm -o $@
+# ref/: independent references (the paper's Algorithm 1) that the tests
+# and the bench check the library against; never part of it.
+$(BUILD)/test_core: tests/c/test_core.c ref/alg1.c ref/alg1.h sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) -Iref $(WARN_TEST) $(CFLAGS) tests/c/test_core.c ref/alg1.c \
+	    $(SIM_LIB) -lm -o $@
 
-$(BUILD)/test_frame: tests/c/test_frame.c $(BUILD)/libsonarmap.a
-	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
+$(BUILD)/test_frame: tests/c/test_frame.c sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(SIM_LIB) -lm -o $@
+
+$(BUILD)/test_sim: tests/c/test_sim.c tests/c/check.h sim/sim.h $(SIM_LIB)
+	$(CC) $(SIM_CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(SIM_LIB) -lm -o $@
 
 $(BUILD)/test_safety: tests/c/test_safety.c tests/c/check.h $(BUILD)/libsonarmap.a
 	$(CC) $(CPPFLAGS) $(WARN_TEST) $(CFLAGS) $< $(BUILD)/libsonarmap.a -lm -o $@
