@@ -61,7 +61,7 @@ def written(tmp_path: Path, key: str, text: str) -> str:
     return str(path)
 
 
-@pytest.mark.parametrize("name", shipped_rigs() + [str(ROOT / "worlds" / "robond8.toml")])
+@pytest.mark.parametrize("name", shipped_rigs() + [str(ROOT / "python" / "sonarbridge" / "rigs" / "robond8.toml")])
 def test_shipped_rigs_read_alike(name):
     np.testing.assert_array_equal(as_float32(c_reading(name)), as_float32(Rig.named(name)))
 
@@ -84,7 +84,7 @@ def test_what_to_toml_writes_reads_alike(tmp_path):
 @pytest.mark.parametrize("key", REFUSED)
 def test_a_rig_one_reader_refuses_the_other_refuses(tmp_path, key):
     path = written(tmp_path, key, REFUSED[key])
-    with pytest.raises(sb.SonarmapError):
+    with pytest.raises(sb.SonarbridgeError):
         Rig.named(path)
     run = subprocess.run([FWSIM, "--rig", path, "--print-rig"], capture_output=True, text=True,
                          timeout=30)
