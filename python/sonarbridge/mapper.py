@@ -27,6 +27,7 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "prior_weight": ("fm", "prior_weight"),
     "joint_frame": ("fm", "joint_frame"),
     "failure_vs_evidence": ("fm", "failure_vs_evidence"),
+    "specular_rad": ("fm", "specular_rad"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
