@@ -5,7 +5,7 @@
  * which a one-cell wall has although its gradient is zero. */
 #include "sm_internal.h"
 
-#define SM_NORMAL_HALF 3          /* window half-width in cells: 7 x 7 */
+#define SM_NORMAL_HALF 5          /* window half-width in cells: 11 x 11 */
 #define SM_NORMAL_MASS_MIN 1.5f   /* evidence (in cells) below which no surface is seen */
 #define SM_LINEAR_DIFFUSE 0.6f    /* linearity at or below: diffuse (minor axis >= 1/4 major) */
 #define SM_SPECULAR_FLOOR 0.1f    /* p_hit factor of a clear surface well past the angle */
@@ -24,16 +24,16 @@ static float evidence(float a, float a0, float r0)
 }
 
 int sm_surface_normal(const sm_grid *grid, int32_t cell, float prior_logit,
-                      float *nx, float *ny, float *linearity, float *offset)
+                      float *nx, float *ny, float *linearity)
 {
     float r0, m = 0.0f, sx = 0.0f, sy = 0.0f, sxx = 0.0f, syy = 0.0f, sxy = 0.0f;
     float cxx, cyy, cxy, tr, diff, axis;
     int32_t col, row, dc, dr;
-    if (!sm_grid_ready(grid) || nx == NULL || ny == NULL || linearity == NULL || offset == NULL)
+    if (!sm_grid_ready(grid) || nx == NULL || ny == NULL || linearity == NULL)
         return grid != NULL && grid->magic != SM_GRID_MAGIC ? SM_ERR_NOT_INIT : SM_ERR_NULL;
     if (cell < 0 || cell / grid->width >= grid->height || !sm_finite(prior_logit))
         return SM_ERR_ARG;
-    *nx = *ny = *linearity = *offset = 0.0f;
+    *nx = *ny = *linearity = 0.0f;
     r0 = 1.0f / (1.0f + expf(-prior_logit));
     col = cell % grid->width;
     row = cell / grid->width;
@@ -67,24 +67,7 @@ int sm_surface_normal(const sm_grid *grid, int32_t cell, float prior_logit,
     *nx = -sinf(axis);
     *ny = cosf(axis);
     *linearity = sm_clampf(diff / tr, 0.0f, 1.0f);
-    /* The cell's distance from that line through the centroid, in cells. */
-    *offset = fabsf(sx * *nx + sy * *ny);
     return SM_OK;
-}
-
-/* Is `cell` at least as occupied as its two neighbours along the normal
- * (non-maximum suppression, as an edge detector thins its edges)? */
-static int ridge(const sm_grid *grid, int32_t cell, float nx, float ny)
-{
-    int32_t col = cell % grid->width, row = cell / grid->width, k;
-    int32_t dc = (int32_t)lrintf(1.4142f * nx), dr = (int32_t)lrintf(1.4142f * ny);
-    for (k = -1; k <= 1; k += 2) {
-        int32_t c = col + k * dc, r = row + k * dr;
-        if (c >= 0 && c < grid->width && r >= 0 && r < grid->height &&
-            grid->cells[r * grid->width + c] > grid->cells[cell])
-            return 0;
-    }
-    return 1;
 }
 
 int sm_incidence_scale(const sm_grid *grid, const sm_pose *sensor_pose,
@@ -103,23 +86,22 @@ int sm_incidence_scale(const sm_grid *grid, const sm_pose *sensor_pose,
         !sm_finite(sensor_pose->y_m) || !(critical_rad >= 0.0f && critical_rad <= 0.5f * SM_PI_F) ||
         !sm_finite(prior_logit) || isnan(z_m))
         return SM_ERR_ARG;
+    for (i = 0; i < n; i++)
+        if (cell[i] < 0 || cell[i] / grid->width >= grid->height)
+            return SM_ERR_ARG;   /* before any p_hit moves */
     if (critical_rad == 0.0f)
         return SM_OK;   /* off */
     r0 = 1.0f / (1.0f + expf(-prior_logit));
     /* Cells sorted by distance: only those the beam passed before its echo. */
     for (i = 0; i < n && dist_m[i] < before_m; i++) {
-        float own, nx, ny, lin, off, bx, by, len, cos_inc, inc, past, f;
+        float own, nx, ny, lin, bx, by, len, cos_inc, inc, past, f;
         int32_t c = cell[i];
-        if (c < 0 || c / grid->width >= grid->height)
-            return SM_ERR_ARG;
         own = evidence(grid->cells[c], prior_logit, r0);
         if (own <= 0.0f)
             continue;   /* free or unknown: no surface to mirror off */
-        sm_surface_normal(grid, c, prior_logit, &nx, &ny, &lin, &off);
-        if (lin <= SM_LINEAR_DIFFUSE || off >= 1.0f)
-            continue;   /* corner, post, blob: echoes from any side; or beside the surface */
-        if (!ridge(grid, c, nx, ny))
-            continue;   /* the blur in front of or behind the surface, not the surface */
+        sm_surface_normal(grid, c, prior_logit, &nx, &ny, &lin);
+        if (lin <= SM_LINEAR_DIFFUSE)
+            continue;   /* corner, post, blob: echoes from any side */
         bx = grid->origin_x_m + ((float)(c % grid->width) + 0.5f) * grid->resolution_m - sensor_pose->x_m;
         by = grid->origin_y_m + ((float)(c / grid->width) + 0.5f) * grid->resolution_m - sensor_pose->y_m;
         len = sqrtf(bx * bx + by * by);
@@ -129,8 +111,8 @@ int sm_incidence_scale(const sm_grid *grid, const sm_pose *sensor_pose,
         inc = acosf(sm_clampf(cos_inc, 0.0f, 1.0f));
         past = sm_clampf((inc - critical_rad) / SM_SPECULAR_RAMP_RAD, 0.0f, 1.0f);
         f = 1.0f - past * (1.0f - SM_SPECULAR_FLOOR);
-        /* Weighted by how sure the map is of the surface and its line. */
-        f = 1.0f - own * ((lin - SM_LINEAR_DIFFUSE) / (1.0f - SM_LINEAR_DIFFUSE)) * (1.0f - off) * (1.0f - f);
+        /* Weighted by how sure the map is that the cell is a surface. */
+        f = 1.0f - own * (1.0f - f);
         p_hit[i] *= f;
     }
     return SM_OK;
