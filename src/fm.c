@@ -80,7 +80,7 @@ static void copy_cells(float *to, const float *from, int32_t m)
  * echo, past the distance where g does (every later g and T is 0). Those
  * cells get dP/da = 0; *n_live (may be NULL) gets the cells before the
  * stop, the only ones whose r_buf, s_buf are sure to be set. */
-static float cone_passes(const float *logit, const float *p_hit, const float *echo_f,
+static float cone_passes(const float *logit, const float *p_hit,
                          const float *dist_m, int32_t n, float z_m,
                          int free_end, float sigma_m, float tiny, float *dP_da,
                          float *r_buf, float *s_buf, int32_t *n_live)
@@ -137,9 +137,6 @@ static float cone_passes(const float *logit, const float *p_hit, const float *ec
         } else {
             memset(b_d, 0, sizeof b_d);
         }
-        if (echo_f != NULL)   /* the share f echoes back; 1 - f escapes: no echo */
-            for (j = 0; j < m; j++)
-                b_d[j] = echo_f[b + j] * b_d[j] + (free_end ? 1.0f - echo_f[b + j] : 0.0f);
         cells(terms_cells, m, b_p, b_r, b_s, b_d);
         for (j = m - 1; j >= 0; j--) {
             i = b + j;
@@ -182,7 +179,7 @@ static void cell_rs(const float *logit, const float *r_buf, const float *s_buf,
 /* The log-domain pass of sm_fm_cone_ratio (see the header). ratio[]
  * first holds the log of each cell's term of P, then the result.
  * Returns log P. */
-static float ratio_in_logs(const float *logit, const float *p_hit, const float *echo_f,
+static float ratio_in_logs(const float *logit, const float *p_hit,
                            const float *dist_m, int32_t n, float z_m,
                            int free_end, float sigma_m, const float *r_buf,
                            const float *s_buf, float *ratio)
@@ -199,12 +196,6 @@ static float ratio_in_logs(const float *logit, const float *p_hit, const float *
         ratio[i] = (echo && p > 0.0f && r > 0.0f)
                        ? log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k
                        : -INFINITY;
-        if (echo_f != NULL && echo_f[i] < 1.0f) {
-            float esc = free_end && p > 0.0f && r > 0.0f
-                            ? log_u + sm_log(p) + sm_log(r) + sm_log(1.0f - echo_f[i]) : -INFINITY;
-            float t = ratio[i] + sm_log(echo_f[i]), hi = fmaxf(t, esc);
-            ratio[i] = hi == -INFINITY ? hi : hi + logf(sm_exp_neg(t - hi) + sm_exp_neg(esc - hi));
-        }
         top = fmaxf(top, ratio[i]);
         log_u += sm_log((1.0f - p) + p * s);
     }
@@ -233,13 +224,13 @@ static float ratio_in_logs(const float *logit, const float *p_hit, const float *
 
 /* (1/P) dP/da into ratio[], log P returned; r_buf, s_buf, ratio: n floats.
  * *n_live (may be NULL): ratio[i] is 0 from there on. */
-static float cone_ratio(const float *logit, const float *p_hit, const float *echo_f,
+static float cone_ratio(const float *logit, const float *p_hit,
                         const float *dist_m, int32_t n, float z_m,
                         int free_end, float sigma_m, float *ratio,
                         float *r_buf, float *s_buf, int32_t *n_live)
 {
     int32_t i, live;
-    float p = cone_passes(logit, p_hit, echo_f, dist_m, n, z_m, free_end, sigma_m,
+    float p = cone_passes(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
                           SM_RATIO_TINY, ratio, r_buf, s_buf, &live);
     if (p >= SM_P_LINEAR_MIN && sm_finite(p)) {
         float inv_p = 1.0f / p;
@@ -254,7 +245,7 @@ static float cone_ratio(const float *logit, const float *p_hit, const float *ech
     if (n_live != NULL)
         *n_live = n;
     /* The buffers hold only the live cells: sigmoids afresh. */
-    return ratio_in_logs(logit, p_hit, echo_f, dist_m, n, z_m, free_end, sigma_m,
+    return ratio_in_logs(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
                          NULL, NULL, ratio);
 }
 
@@ -331,8 +322,7 @@ static void lse_add(float *top, float *sum, float t)
  * cells the map knows nothing about neither block the beam nor contradict
  * it. Hit terms more than 10 sigma from z (under e^-50 of a peak) are
  * left out; cells at or below the prior block nothing, so cost no log. */
-static float evidence_log_p(const float *logit, const float *p_hit, const float *echo_f,
-                            const float *dist_m,
+static float evidence_log_p(const float *logit, const float *p_hit, const float *dist_m,
                             int32_t n, float z_m, int free_end, float sigma_m, float a0)
 {
     const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
@@ -347,11 +337,8 @@ static float evidence_log_p(const float *logit, const float *p_hit, const float 
         if (!(p > 0.0f) || !(hit || blocks))
             continue;
         sigmoid2(logit[i], &r, &s);
-        if (hit && p * r > 0.0f && (echo_f == NULL || echo_f[i] > 0.0f))
-            lse_add(&top, &sum, log_u + sm_log(p * r) + log_eta - e +
-                                    (echo_f != NULL ? sm_log(echo_f[i]) : 0.0f));
-        if (free_end && echo_f != NULL && echo_f[i] < 1.0f && p * r > 0.0f)
-            lse_add(&top, &sum, log_u + sm_log(p * r) + sm_log(1.0f - echo_f[i]));
+        if (hit && p * r > 0.0f)
+            lse_add(&top, &sum, log_u + sm_log(p * r) + log_eta - e);
         if (blocks)
             log_u += sm_log(1.0f - p * ((r - r0) / s0));
     }
@@ -368,7 +355,7 @@ int sm_fm_cone_gradient(const float *logit, const float *p_hit,
     int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
                         dP_da, likelihood);
     if (rc == SM_OK)
-        *likelihood = cone_passes(logit, p_hit, NULL, dist_m, n, z_m, z_m >= z_max_m,
+        *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
                                   sigma_m, 0.0f, dP_da, NULL, NULL, NULL);
     return rc;
 }
@@ -381,7 +368,7 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
     int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
                         ratio, log_likelihood);
     if (rc == SM_OK)
-        *log_likelihood = cone_ratio(logit, p_hit, NULL, dist_m, n, z_m, z_m >= z_max_m,
+        *log_likelihood = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
                                      sigma_m, ratio, NULL, NULL, NULL);
     return rc;
 }
@@ -405,7 +392,7 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
                     ratio, log_likelihood);
     if (rc != SM_OK)
         return rc;
-    log_p = cone_ratio(logit, p_hit, NULL, dist_m, n, z_m, z_m >= sensor->z_max_m,
+    log_p = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= sensor->z_max_m,
                        sigma_m, ratio, NULL, NULL, &live);
     mixture_logs(sensor, z_m, &log_c, &log_w);
     *log_likelihood = responsibility(log_p, log_c, log_w, ratio, live);
@@ -421,10 +408,6 @@ static float fm_step(const sm_fm_params *fm, float prior_logit, float a, float r
         step -= fm->prior_weight * (a - prior_logit);
     return sm_clampf(a + fm->learning_rate * step, -fm->logit_max, fm->logit_max);
 }
-
-/* The echo share of each cone cell (sm_incidence_scale's factors, which the
- * mapper leaves in ws->bearing_rad), or NULL with the slant term off. */
-#define ECHO_F(fm, ws) ((fm)->specular_rad > 0.0f ? (const float *)(ws)->bearing_rad : NULL)
 
 float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
 {
@@ -449,7 +432,7 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
 {
     float log_c, log_w;
     if (fm->failure_vs_evidence)
-        log_p = evidence_log_p(ws->logit, ws->p_hit, ECHO_F(fm, ws), ws->dist_m, ws->n_cells, z_m,
+        log_p = evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
                                z_m >= sensor->z_max_m, fm->sigma_m, prior_logit);
     mixture_logs(sensor, z_m, &log_c, &log_w);
     responsibility(log_p, log_c, log_w, ws->grad, live);
@@ -465,7 +448,7 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
         for (i = 0; i < n; i++)
             ws->logit[i] = grid->cells[ws->cell[i]];
         /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
-        log_p = cone_ratio(ws->logit, ws->p_hit, ECHO_F(fm, ws), ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
+        log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
                            fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
                            &live);
         if (log_p == -INFINITY) {
@@ -489,7 +472,7 @@ void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_l
     int32_t i, live;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
-    log_p = cone_ratio(ws->logit, ws->p_hit, ECHO_F(fm, ws), ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
+    log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
                        fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad, &live);
     if (log_p == -INFINITY) {
         stats->underflow++;

@@ -232,16 +232,10 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             m->stats.empty_cones++;
             continue;
         }
-        if (m->params.method == SM_METHOD_FM && m->params.fm.specular_rad > 0.0f) {
-            /* Each cell's echo share, into bearing_rad (the forward model reads
-             * no bearing); cannot fail: cone and pose checked. */
-            int32_t i;
-            for (i = 0; i < m->ws->n_cells; i++)
-                m->ws->bearing_rad[i] = 1.0f;
+        if (m->params.method == SM_METHOD_FM)   /* cannot fail: cone and pose checked */
             sm_incidence_scale(&m->grid, &m->ws->sensor_pose[k], m->ws->cell, m->ws->dist_m,
-                               m->ws->bearing_rad, m->ws->n_cells, z, m->params.fm.specular_rad,
+                               m->ws->p_hit, m->ws->n_cells, z, m->params.fm.specular_rad,
                                m->params.prior_logit);
-        }
         if (joint)
             sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, box);
         else if (m->params.method == SM_METHOD_FM)
