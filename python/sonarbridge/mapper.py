@@ -208,16 +208,18 @@ class Mapper:
                 np.frombuffer(ffi.buffer(cone_ws.bearing_rad, 4 * n), np.float32).copy(),
                 np.frombuffer(ffi.buffer(cone_ws.p_hit, 4 * n), np.float32).copy())
 
-    def incidence_factors(self, pose: Sequence[float], sensor: int, critical_rad: float) -> np.ndarray:
+    def incidence_factors(self, pose: Sequence[float], sensor: int, critical_rad: float,
+                          z_m: float = math.inf) -> np.ndarray:
         """Per cell of ``cone_cells(pose, sensor)``: the factor
-        ``sm_incidence_scale`` gives its p_hit on this map for a no-echo
-        (1: reflects back; down to 0.1: a surface met beyond critical_rad)."""
+        ``sm_incidence_scale`` gives its p_hit on this map for a reading
+        z_m (inf: no echo); 1: reflects back, down to 0.1: a surface met
+        beyond critical_rad."""
         cells, dist, _, _ = self.cone_geometry(pose, sensor)
         f = np.ones(cells.size, np.float32)
         check(lib.sm_incidence_scale(ffi.addressof(self._m, "grid"), self._cone_pose,
                                      ffi.from_buffer("int32_t[]", cells), ffi.from_buffer("float[]", dist),
                                      ffi.from_buffer("float[]", f, require_writable=True), cells.size,
-                                     math.inf, critical_rad, self._c_params.prior_logit))
+                                     z_m, critical_rad, self._c_params.prior_logit))
         return f
 
     def logits(self) -> np.ndarray:

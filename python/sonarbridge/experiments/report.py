@@ -1,6 +1,7 @@
 """experiments/RESULTS.md from the scores: tables of mean +- std over seeds."""
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -127,6 +128,12 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
         out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** — {_met(fl <= il)}: "
                    f"mean {fl:.2f} m vs {il:.2f} m (median {f['leave_one_out']['median_m']:.2f} m vs "
                    f"{i['leave_one_out']['median_m']:.2f} m).")
+        if "leave_one_out_incidence" in f:
+            fa, ia = f["leave_one_out_incidence"], i["leave_one_out_incidence"]
+            out.append(f"- **The same with the incidence-aware cast** (surfaces met beyond "
+                       f"{math.degrees(real['loo_critical_rad']):.0f}° passed, docs/evaluation.md) — "
+                       f"{_met(fa['mean_m'] <= ia['mean_m'])}: mean {fa['mean_m']:.2f} m vs {ia['mean_m']:.2f} m "
+                       f"(median {fa['median_m']:.2f} m vs {ia['median_m']:.2f} m).")
     return out
 
 
@@ -182,11 +189,14 @@ def real_lines(real: dict[str, Any]) -> list[str]:
              f"occupied p > {real['threshold']}. Evidence ceiling: {100 * c['points']:.0f} % of the side "
              f"echoes ({100 * c['cells']:.0f} % of their cells) lie on or next to an echo arc of the other "
              "six sonars.", "",
-             "| method | LOO mean / median m | LOO echoes only m | wall recall points / cells | interiors free |",
-             "| --- | --- | --- | --- | --- |"]
+             "| method | LOO mean / median m | LOO echoes only m | LOO incidence-aware mean / median m "
+             "| wall recall points / cells | interiors free |",
+             "| --- | --- | --- | --- | --- | --- |"]
     for m, s in real["methods"].items():
         loo, sw = s["leave_one_out"], s["side_wall"]
-        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | "
+        inc = s.get("leave_one_out_incidence")
+        inc_txt = f"{inc['mean_m']:.2f} / {inc['median_m']:.2f}" if inc else "–"
+        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | {inc_txt} | "
                      f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.1f} % |")
     lines += ["", "Left: map of all eight sonars; right: without the side sonars, their echoes green where "
               "the map holds them, red where not; route blue.", "",
