@@ -232,7 +232,8 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             m->stats.empty_cones++;
             continue;
         }
-        if (m->params.method == SM_METHOD_FM)   /* cannot fail: cone and pose checked */
+        if (m->params.method == SM_METHOD_FM && m->params.fm.specular_rad > 0.0f)
+            /* Cannot fail: cone and pose checked. */
             sm_incidence_scale(&m->grid, &m->ws->sensor_pose[k], m->ws->cell, m->ws->dist_m,
                                m->ws->p_hit, m->ws->n_cells, z, m->params.fm.specular_rad,
                                m->params.prior_logit);

@@ -242,8 +242,11 @@ DISCUSSION = """\
   tuning seed 101, the forward model's F1 at the old p_miss is 0.362 with it
   and 0.917 with `--escape-deg 90 --escape-width-deg 0`. A 90° cone near a
   wall almost always meets it beyond 20° somewhere, so no-echoes are the
-  common case. A per-rig calibrated p_miss (`sonarbridge calibrate`) and an
-  incidence-aware p_hit are the next steps.
+  common case. A per-rig calibrated p_miss (`sonarbridge calibrate`) is the
+  next step. An incidence-aware p_hit from map normals (`specular_rad`,
+  docs/model.md section 3) was measured and does not pay (A realistic 0.630 →
+  0.600 at 40°): the walls the escape erases are cleared before the map holds
+  a normal for them.
 - **The corridor's wall recall.** 0.268 (forward) and 0.191 (inverse) against an
   evidence ceiling of 0.374: 0.35 would need 94 % of the points any map of the
   six sonars has an echo arc near. Without falloff 46 % of the reachable
@@ -270,8 +273,12 @@ DISCUSSION = """\
   the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
   1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
   0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
-  directions on a specular corridor; an LOO predictor that models incidence
-  would be the fairer judge.
+  directions on a specular corridor. The incidence-aware cast (docs/evaluation.md:
+  surfaces the map shows met beyond 40° are passed, for both methods) halves
+  the forward model's median (0.87 → 0.41 m) but not its mean (1.38 m), and
+  raises the inverse model's mean to 1.22 m: forward ≤ inverse holds for
+  neither judge; at 20–75° the forward mean stays 1.36–1.40 m and the inverse
+  1.03–1.28 m.
 - **The paper's doorway claim.** The inverse model keeps the doorway of the
   doorway world open in every clean map (with its tuned weak hit), so the
   sensor-conflict claim holds against a hand-set inverse model, not a tuned
