@@ -357,7 +357,7 @@ typedef struct sm_fm_params {
     float *frame_step;     /* joint_frame's sums, caller-owned; NULL when joint_frame = 0 */
     size_t n_frame_step;   /* floats in frame_step */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
-    float specular_rad;    /* critical incidence of sm_incidence_scale, [0, pi/2]; 0: off */
+    float specular_rad;    /* critical incidence of sm_incidence_scale, [0, pi/2]; 0: off (default) */
 } sm_fm_params;
 
 /* Surfaces at a slant (docs/model.md section 3). The surface normal at
@@ -366,7 +366,9 @@ typedef struct sm_fm_params {
  * unit normal (sign arbitrary); *linearity = (l1 - l2) / (l1 + l2) of the
  * axes in [0, 1], 1 for a straight wall. Under 1.5 cells of evidence, or
  * a single point: all three 0. Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT
- * or SM_ERR_ARG (cell off the grid, prior not finite). */
+ * or SM_ERR_ARG (cell off the grid, prior not finite). Both functions
+ * are left out of size-optimised (-Os, microcontroller) builds: there they
+ * return SM_ERR_ARG and sm_params_check refuses specular_rad > 0. */
 int sm_surface_normal(const sm_grid *grid, int32_t cell, float prior_logit,
                       float *nx, float *ny, float *linearity);
 

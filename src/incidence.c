@@ -5,6 +5,8 @@
  * which a one-cell wall has although its gradient is zero. */
 #include "sm_internal.h"
 
+#ifndef __OPTIMIZE_SIZE__
+
 #define SM_NORMAL_HALF 5          /* window half-width in cells: 11 x 11 */
 #define SM_NORMAL_MASS_MIN 1.5f   /* evidence (in cells) below which no surface is seen */
 #define SM_LINEAR_DIFFUSE 0.6f    /* linearity at or below: diffuse (minor axis >= 1/4 major) */
@@ -117,3 +119,24 @@ int sm_incidence_scale(const sm_grid *grid, const sm_pose *sensor_pose,
     }
     return SM_OK;
 }
+
+#else
+/* The size-optimised (microcontroller) build leaves the slant term out: off
+ * by default and not paying (docs/model.md), it would take 1.3 KB of the
+ * mapper's 13 KiB flash budget (mcu/budget.py). */
+int sm_surface_normal(const sm_grid *grid, int32_t cell, float prior_logit,
+                      float *nx, float *ny, float *linearity)
+{
+    (void)grid, (void)cell, (void)prior_logit, (void)nx, (void)ny, (void)linearity;
+    return SM_ERR_ARG;
+}
+
+int sm_incidence_scale(const sm_grid *grid, const sm_pose *sensor_pose,
+                       const int32_t *cell, const float *dist_m, float *p_hit,
+                       int32_t n, float z_m, float critical_rad, float prior_logit)
+{
+    (void)grid, (void)sensor_pose, (void)cell, (void)dist_m, (void)p_hit, (void)n, (void)z_m;
+    (void)critical_rad, (void)prior_logit;
+    return SM_ERR_ARG;
+}
+#endif

@@ -72,7 +72,7 @@ int sm_params_check(const sm_params *params)
         !sm_finite(fm->prior_weight) || fm->prior_weight < 0.0f ||
         (fm->joint_frame != 0 && fm->joint_frame != 1) ||
         (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1) ||
-        !(fm->specular_rad >= 0.0f && fm->specular_rad <= 0.5f * SM_PI_F))
+        !(fm->specular_rad >= 0.0f && fm->specular_rad <= SM_SPECULAR_MAX_RAD))
         return SM_ERR_PARAM;
     if (fm->joint_frame &&
         (fm->frame_step == NULL || fm->n_frame_step == 0 || fm->steps_per_reading != 1))
