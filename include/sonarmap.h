@@ -357,37 +357,7 @@ typedef struct sm_fm_params {
     float *frame_step;     /* joint_frame's sums, caller-owned; NULL when joint_frame = 0 */
     size_t n_frame_step;   /* floats in frame_step */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
-    float specular_rad;    /* critical incidence of sm_incidence_scale, [0, pi/2]; 0: off (default) */
 } sm_fm_params;
-
-/* Surfaces at a slant (docs/model.md section 3). The surface normal at
- * `cell`: principal axes of the occupancy beyond prior_logit,
- * max(0, r - r0) / (1 - r0), in the 11 x 11 window around it. *nx, *ny:
- * unit normal (sign arbitrary); *linearity = (l1 - l2) / (l1 + l2) of the
- * axes in [0, 1], 1 for a straight wall. Under 1.5 cells of evidence, or
- * a single point: all three 0. Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT
- * or SM_ERR_ARG (cell off the grid, prior not finite). Both functions
- * are left out of size-optimised (-Os, microcontroller) builds: there they
- * return SM_ERR_ARG and sm_params_check refuses specular_rad > 0. */
-int sm_surface_normal(const sm_grid *grid, int32_t cell, float prior_logit,
-                      float *nx, float *ny, float *linearity);
-
-/* Scales p_hit[] of the cone cells cell[] (n of them, nearest first with
- * distances dist_m[], as sm_cone_rasterize leaves them) seen from
- * sensor_pose, in place: a cell above the prior on a line (linearity
- * > 0.6; corners and posts echo from any side) met at an incidence beyond
- * critical_rad reflects less, down to 0.1 x p_hit 10 degrees past it,
- * weighted by the cell's occupancy beyond the prior. Only cells more than
- * 3 cells before the echo z_m change (+inf: no echo, every cell): the
- * echo came from a surface near z. The factors come from the map, so the
- * forward-model step holds them constant (its gradient is unchanged).
- * critical_rad 0: nothing changes. Returns SM_OK, SM_ERR_NULL,
- * SM_ERR_NOT_INIT or SM_ERR_ARG (n outside [0, SM_MAX_CONE_CELLS], a cell
- * off the grid, critical_rad outside [0, pi/2], pose or prior not finite,
- * z NaN). */
-int sm_incidence_scale(const sm_grid *grid, const sm_pose *sensor_pose,
-                       const int32_t *cell, const float *dist_m, float *p_hit,
-                       int32_t n, float z_m, float critical_rad, float prior_logit);
 
 /* Inverse-model update on the same cone: cells nearer than z - width/2 get
  * l_free * w, cells within width/2 of z get l_occ * w, cells beyond are

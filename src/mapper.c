@@ -28,7 +28,6 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.prior_weight = 0.0f;
     params->fm.joint_frame = 0;
     params->fm.failure_vs_evidence = 1;
-    params->fm.specular_rad = 0.0f;
     params->fm.frame_step = NULL;
     params->fm.n_frame_step = 0;
     /* Tuned by the same search, budget and data as the forward model: no
@@ -71,8 +70,7 @@ int sm_params_check(const sm_params *params)
     if (fm->steps_per_reading < 1 || fm->steps_per_reading > 16 ||
         !sm_finite(fm->prior_weight) || fm->prior_weight < 0.0f ||
         (fm->joint_frame != 0 && fm->joint_frame != 1) ||
-        (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1) ||
-        !(fm->specular_rad >= 0.0f && fm->specular_rad <= SM_SPECULAR_MAX_RAD))
+        (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1))
         return SM_ERR_PARAM;
     if (fm->joint_frame &&
         (fm->frame_step == NULL || fm->n_frame_step == 0 || fm->steps_per_reading != 1))
@@ -232,11 +230,6 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             m->stats.empty_cones++;
             continue;
         }
-        if (m->params.method == SM_METHOD_FM && m->params.fm.specular_rad > 0.0f)
-            /* Cannot fail: cone and pose checked. */
-            sm_incidence_scale(&m->grid, &m->ws->sensor_pose[k], m->ws->cell, m->ws->dist_m,
-                               m->ws->p_hit, m->ws->n_cells, z, m->params.fm.specular_rad,
-                               m->params.prior_logit);
         if (joint)
             sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, box);
         else if (m->params.method == SM_METHOD_FM)

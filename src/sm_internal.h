@@ -31,13 +31,6 @@ float sm_exp_neg(float x);
 
 static inline int sm_finite(float v) { return isfinite(v) != 0; }
 
-/* Largest fm.specular_rad: 0 where src/incidence.c is left out (-Os). */
-#ifdef __OPTIMIZE_SIZE__
-#define SM_SPECULAR_MAX_RAD 0.0f
-#else
-#define SM_SPECULAR_MAX_RAD (0.5f * SM_PI_F)
-#endif
-
 static inline int sm_grid_ready(const sm_grid *g)
 {
     return g != NULL && g->magic == SM_GRID_MAGIC && g->cells != NULL;

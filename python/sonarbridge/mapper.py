@@ -27,7 +27,6 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "prior_weight": ("fm", "prior_weight"),
     "joint_frame": ("fm", "joint_frame"),
     "failure_vs_evidence": ("fm", "failure_vs_evidence"),
-    "specular_rad": ("fm", "specular_rad"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),
@@ -200,27 +199,12 @@ class Mapper:
         if self._cone_ws is None:  # its own scratch: the mapper's holds the last update
             self._cone_ws = ffi.new("sm_workspace *")
         cone_ws = self._cone_ws
-        self._cone_pose = sp   # for incidence_factors
         n = check(lib.sm_cone_rasterize(ffi.addressof(self._m, "grid"),
                                         ffi.addressof(self._c_rig.sensor, sensor), sp, cone_ws))
         return (np.frombuffer(ffi.buffer(cone_ws.cell, 4 * n), np.int32).copy(),
                 np.frombuffer(ffi.buffer(cone_ws.dist_m, 4 * n), np.float32).copy(),
                 np.frombuffer(ffi.buffer(cone_ws.bearing_rad, 4 * n), np.float32).copy(),
                 np.frombuffer(ffi.buffer(cone_ws.p_hit, 4 * n), np.float32).copy())
-
-    def incidence_factors(self, pose: Sequence[float], sensor: int, critical_rad: float,
-                          z_m: float = math.inf) -> np.ndarray:
-        """Per cell of ``cone_cells(pose, sensor)``: the factor
-        ``sm_incidence_scale`` gives its p_hit on this map for a reading
-        z_m (inf: no echo); 1: reflects back, down to 0.1: a surface met
-        beyond critical_rad."""
-        cells, dist, _, _ = self.cone_geometry(pose, sensor)
-        f = np.ones(cells.size, np.float32)
-        check(lib.sm_incidence_scale(ffi.addressof(self._m, "grid"), self._cone_pose,
-                                     ffi.from_buffer("int32_t[]", cells), ffi.from_buffer("float[]", dist),
-                                     ffi.from_buffer("float[]", f, require_writable=True), cells.size,
-                                     z_m, critical_rad, self._c_params.prior_logit))
-        return f
 
     def logits(self) -> np.ndarray:
         """The grid's logits, (rows, cols), row 0 at the lowest y. A

@@ -26,11 +26,6 @@ RESOLUTION_M = 0.1
 INTERIOR_MARGIN_M = 0.3     # beam interior ends this far before the echo
 ARC_HALF_WIDTH_M = RESOLUTION_M   # an echo arc: cone cells within one cell of the range
 SIDE_TOLERANCE_RAD = math.radians(1.0)
-# The incidence-aware cone cast (docs/evaluation.md): a cell on a surface the
-# beam meets beyond this is passed (it mirrors the pulse away). 40 degrees:
-# flat walls echo Polaroid-type transducers up to about +-42 degrees only
-# (Cao and Borenstein 2002); set before any score was seen, never tuned.
-LOO_CRITICAL_RAD = math.radians(40.0)
 SCALE = 4                   # picture pixels per cell side
 
 
@@ -108,14 +103,10 @@ def side_sensors(rig: Rig) -> list[int]:
             if abs(abs(math.remainder(s.yaw_rad, 2 * math.pi)) - math.pi / 2) < SIDE_TOLERANCE_RAD]
 
 
-def leave_one_out(log: RealLog, method: str, params: dict[str, float],
-                  critical_rad: float = 0.0) -> dict[str, Any]:
+def leave_one_out(log: RealLog, method: str, params: dict[str, float]) -> dict[str, Any]:
     """Each sensor predicted by cone ray cast on the map of all others;
     a no-echo reading and a cast that meets no occupied cell both count
-    as z_max. Absolute errors in metres, per sensor and combined. With
-    critical_rad > 0 the cast passes cells the map shows as a surface met
-    beyond that incidence (any cell whose p_hit Mapper.incidence_factors lowers),
-    for both methods alike."""
+    as z_max. Absolute errors in metres, per sensor and combined."""
     n = len(log.rig)
     per_sensor: list[dict[str, float]] = []
     all_err: list[float] = []
@@ -127,9 +118,6 @@ def leave_one_out(log: RealLog, method: str, params: dict[str, float],
         err, err_echo = [], []
         for f in log.frames:
             cells, dist, _ = m.cone_cells(f.pose, k)
-            if critical_rad > 0:
-                keep = m.incidence_factors(f.pose, k, critical_rad) >= 1.0
-                cells, dist = cells[keep], dist[keep]
             z = min(f.ranges_m[k], z_max)
             e = abs(min(first_occupied(p, cells, dist), z_max) - z)
             err.append(e)
@@ -283,14 +271,11 @@ def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None
         "log": log.name, "frames": len(log.frames), "rig": log.rig.name, "sensors": n,
         "side_sensors": ref.side, "resolution_m": RESOLUTION_M, "threshold": THRESHOLD,
         "interior_margin_m": INTERIOR_MARGIN_M, "arc_half_width_m": ARC_HALF_WIDTH_M,
-        "loo_critical_rad": LOO_CRITICAL_RAD,
         "ceiling": ceiling(ref), "methods": {}}
     for method in ("fm", "ism"):
         full = build_map(log, method, params[method], range(n))
         six = build_map(log, method, params[method], ref.others)
         result["methods"][method] = {"params": full.params, "leave_one_out": leave_one_out(log, method, params[method]),
-                                     "leave_one_out_incidence": leave_one_out(log, method, params[method],
-                                                                              LOO_CRITICAL_RAD),
                                      "side_wall": side_wall_scores(ref, six.probability())}
         if out is not None:
             picture(out / f"reallog_{method}.png", log, full, six, ref)
@@ -304,10 +289,8 @@ def summary_lines(r: dict[str, Any]) -> list[str]:
              f"evidence ceiling {100 * c['points']:.0f} % of side echoes ({100 * c['cells']:.0f} % of their cells)"]
     for m, s in r["methods"].items():
         loo, sw = s["leave_one_out"], s["side_wall"]
-        inc = s["leave_one_out_incidence"]
         lines.append(f"  {m}: leave-one-out |error| mean {loo['mean_m']:.2f} m, median {loo['median_m']:.2f} m "
-                     f"(echoes only {loo['echo_mean_m']:.2f} m; incidence-aware cast {inc['mean_m']:.2f} m, "
-                     f"median {inc['median_m']:.2f} m); wall recall {100 * sw['wall_recall']:.0f} % "
+                     f"(echoes only {loo['echo_mean_m']:.2f} m); wall recall {100 * sw['wall_recall']:.0f} % "
                      f"({100 * sw['wall_recall_cells']:.0f} % of cells), beam interiors free "
                      f"{100 * sw['interior_free']:.1f} %")
     return lines

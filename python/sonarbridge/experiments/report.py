@@ -1,7 +1,6 @@
 """experiments/RESULTS.md from the scores: tables of mean +- std over seeds."""
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -128,12 +127,6 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
         out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** — {_met(fl <= il)}: "
                    f"mean {fl:.2f} m vs {il:.2f} m (median {f['leave_one_out']['median_m']:.2f} m vs "
                    f"{i['leave_one_out']['median_m']:.2f} m).")
-        if "leave_one_out_incidence" in f:
-            fa, ia = f["leave_one_out_incidence"], i["leave_one_out_incidence"]
-            out.append(f"- **The same with the incidence-aware cast** (surfaces met beyond "
-                       f"{math.degrees(real['loo_critical_rad']):.0f}° passed, docs/evaluation.md) — "
-                       f"{_met(fa['mean_m'] <= ia['mean_m'])}: mean {fa['mean_m']:.2f} m vs {ia['mean_m']:.2f} m "
-                       f"(median {fa['median_m']:.2f} m vs {ia['median_m']:.2f} m).")
     return out
 
 
@@ -189,14 +182,11 @@ def real_lines(real: dict[str, Any]) -> list[str]:
              f"occupied p > {real['threshold']}. Evidence ceiling: {100 * c['points']:.0f} % of the side "
              f"echoes ({100 * c['cells']:.0f} % of their cells) lie on or next to an echo arc of the other "
              "six sonars.", "",
-             "| method | LOO mean / median m | LOO echoes only m | LOO incidence-aware mean / median m "
-             "| wall recall points / cells | interiors free |",
-             "| --- | --- | --- | --- | --- | --- |"]
+             "| method | LOO mean / median m | LOO echoes only m | wall recall points / cells | interiors free |",
+             "| --- | --- | --- | --- | --- |"]
     for m, s in real["methods"].items():
         loo, sw = s["leave_one_out"], s["side_wall"]
-        inc = s.get("leave_one_out_incidence")
-        inc_txt = f"{inc['mean_m']:.2f} / {inc['median_m']:.2f}" if inc else "–"
-        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | {inc_txt} | "
+        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | "
                      f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.1f} % |")
     lines += ["", "Left: map of all eight sonars; right: without the side sonars, their echoes green where "
               "the map holds them, red where not; route blue.", "",
@@ -243,10 +233,9 @@ DISCUSSION = """\
   and 0.917 with `--escape-deg 90 --escape-width-deg 0`. A 90° cone near a
   wall almost always meets it beyond 20° somewhere, so no-echoes are the
   common case. A per-rig calibrated p_miss (`sonarbridge calibrate`) is the
-  next step. An incidence-aware p_hit from map normals (`specular_rad`,
-  docs/model.md section 3) was measured and does not pay (A realistic 0.630 →
-  0.600 at 40°): the walls the escape erases are cleared before the map holds
-  a normal for them.
+  next step. An incidence-aware p_hit from map normals was measured and does
+  not pay (A realistic 0.630 → 0.600 at 40°, docs/model.md section 3): the
+  walls the escape erases are cleared before the map holds a normal for them.
 - **The corridor's wall recall.** 0.268 (forward) and 0.191 (inverse) against an
   evidence ceiling of 0.374: 0.35 would need 94 % of the points any map of the
   six sonars has an echo arc near. Without falloff 46 % of the reachable
@@ -273,12 +262,10 @@ DISCUSSION = """\
   the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
   1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
   0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
-  directions on a specular corridor. The incidence-aware cast (docs/evaluation.md:
-  surfaces the map shows met beyond 40° are passed, for both methods) halves
-  the forward model's median (0.87 → 0.41 m) but not its mean (1.38 m), and
-  raises the inverse model's mean to 1.22 m: forward ≤ inverse holds for
-  neither judge; at 20–75° the forward mean stays 1.36–1.40 m and the inverse
-  1.03–1.28 m.
+  directions on a specular corridor. A cast that passes surfaces the map shows
+  met beyond 40° (measured, docs/model.md section 3) halves the forward model's
+  median (0.87 → 0.41 m) but not its mean (1.38 m) and raises the inverse
+  model's to 1.22 m: forward ≤ inverse holds for neither judge.
 - **The paper's doorway claim.** The inverse model keeps the doorway of the
   doorway world open in every clean map (with its tuned weak hit), so the
   sensor-conflict claim holds against a hand-set inverse model, not a tuned
