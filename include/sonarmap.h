@@ -329,33 +329,16 @@ typedef enum sm_method {
     SM_METHOD_ISM = 1      /* inverse sensor model, log-odds (baseline) */
 } sm_method;
 
-/* Forward-model update: a_i += learning_rate * clip(d log P'/da_i, +-grad_max),
- * then |a_i| <= logit_max, with P' the sensor's failure mixture
- * (sm_fm_cone_mixture; with p_miss = p_random = 0 it is (1/P) dP/da_i,
- * Algorithm 1). With failure_vs_evidence = 1 the step's factor w P / P'
- * takes P from the map's evidence only (cells at the prior do not block
- * the beam), so unexplored space is still mapped (docs/model.md). Three optional changes to the paper's
- * Algorithm 1 (experiments/RESULTS.md measures each; all off by default):
- *   - steps_per_reading > 1: that many gradient steps on each reading,
- *     the cone's likelihood re-evaluated before each;
- *   - prior_weight > 0: a Gaussian prior on each logit, so every step on
- *     a cone cell also adds -learning_rate * prior_weight * (a_i - prior);
- *   - joint_frame = 1: eqs. 18-20 taken literally -- the ratios
- *     (1/P_k) dP_k/da_i of all sensors of a frame are summed on the
- *     frame's starting map, then one clipped step is taken per cell. Needs
- *     frame_step: a caller-owned buffer of at least width*height floats
- *     (the sums; sm_mapper_init zeroes it, updates leave it zeroed), to
- *     outlive the mapper. steps_per_reading must then be 1. */
+/* Forward-model update: a_i += learning_rate * clip(d log P'/da_i,
+ * +-grad_max), then |a_i| <= logit_max, P' the sensor's failure mixture
+ * (sm_fm_cone_mixture; Algorithm 1 when p_miss = p_random = 0). With
+ * failure_vs_evidence = 1, cells at the prior do not block the beam in the
+ * mixture's weight, so unexplored space is still mapped (docs/model.md). */
 typedef struct sm_fm_params {
     float sigma_m;         /* range noise delta of the model (paper: 0.05) */
     float learning_rate;   /* alpha (paper: 30) */
     float grad_max;        /* clip of (1/P) dP/da, > 0 */
     float logit_max;       /* logit clamp, in (0, 80]; 9 keeps sigmoid off 0 and 1 */
-    int32_t steps_per_reading; /* 1 (Algorithm 1) .. 16 */
-    float prior_weight;    /* >= 0; 0: no prior term (Algorithm 1) */
-    int32_t joint_frame;   /* 0: sensor after sensor (Algorithm 1); 1: one step per frame */
-    float *frame_step;     /* joint_frame's sums, caller-owned; NULL when joint_frame = 0 */
-    size_t n_frame_step;   /* floats in frame_step */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
 } sm_fm_params;
 
@@ -393,9 +376,7 @@ typedef struct sm_params {
  * are filled either way). Returns SM_OK, SM_ERR_NULL or SM_ERR_METHOD. */
 int sm_params_default(sm_params *params, int32_t method);
 
-/* Checks every field of `params` (for joint_frame, that frame_step is
- * given; its size against the grid is checked by sm_mapper_init, which
- * returns SM_ERR_BUFFER if it is short). Returns SM_OK, SM_ERR_NULL,
+/* Checks every field of `params`. Returns SM_OK, SM_ERR_NULL,
  * SM_ERR_METHOD or SM_ERR_PARAM. */
 int sm_params_check(const sm_params *params);
 

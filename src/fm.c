@@ -399,13 +399,10 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
     return SM_OK;
 }
 
-/* One gradient step on a cell: Algorithm 1's clipped ratio, plus the
- * optional prior's pull, then the clamp. */
-static float fm_step(const sm_fm_params *fm, float prior_logit, float a, float ratio)
+/* One gradient step on a cell: Algorithm 1's clipped ratio, then the clamp. */
+static float fm_step(const sm_fm_params *fm, float a, float ratio)
 {
     float step = sm_clampf(ratio, -fm->grad_max, fm->grad_max);
-    if (fm->prior_weight > 0.0f)
-        step -= fm->prior_weight * (a - prior_logit);
     return sm_clampf(a + fm->learning_rate * step, -fm->logit_max, fm->logit_max);
 }
 
@@ -442,60 +439,21 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats)
 {
     const int32_t n = ws->n_cells;
-    int32_t i, live, step;
-    for (step = 0; step < fm->steps_per_reading; step++) {
-        float log_p;
-        for (i = 0; i < n; i++)
-            ws->logit[i] = grid->cells[ws->cell[i]];
-        /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
-        log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
-                           fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
-                           &live);
-        if (log_p == -INFINITY) {
-            /* Nothing in the cone can explain the reading. */
-            stats->underflow++;
-            return;
-        }
-        weigh(fm, prior_logit, sensor, z_m, ws, log_p, live);
-        /* Cells past `live` have ratio 0: they keep their logits. */
-        for (i = 0; i < live; i++)
-            grid->cells[ws->cell[i]] = fm_step(fm, prior_logit, ws->logit[i], ws->grad[i]);
-    }
-}
-
-void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                      const sm_sensor *sensor, float z_m, sm_workspace *ws,
-                      sm_stats *stats, int32_t *box)
-{
-    const int32_t n = ws->n_cells;
-    float log_p;
     int32_t i, live;
+    float log_p;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
+    /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
     log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
-                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad, &live);
+                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
+                       &live);
     if (log_p == -INFINITY) {
+        /* Nothing in the cone can explain the reading. */
         stats->underflow++;
         return;
     }
     weigh(fm, prior_logit, sensor, z_m, ws, log_p, live);
-    for (i = 0; i < live; i++) {
-        int32_t c = ws->cell[i];
-        fm->frame_step[c] += ws->grad[i];
-        box[0] = c < box[0] ? c : box[0];
-        box[1] = c > box[1] ? c : box[1];
-    }
-}
-
-void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                       int32_t lo, int32_t hi)
-{
-    int32_t c;
-    for (c = lo; c <= hi; c++) {
-        /* A cell no cone reached holds exactly 0: skip it (and its prior pull). */
-        if (fm->frame_step[c] != 0.0f) {
-            grid->cells[c] = fm_step(fm, prior_logit, grid->cells[c], fm->frame_step[c]);
-            fm->frame_step[c] = 0.0f;
-        }
-    }
+    /* Cells past `live` have ratio 0: they keep their logits. */
+    for (i = 0; i < live; i++)
+        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], ws->grad[i]);
 }

@@ -24,12 +24,7 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.learning_rate = 18.7f;
     params->fm.grad_max = 0.16f;
     params->fm.logit_max = 9.0f;
-    params->fm.steps_per_reading = 1;
-    params->fm.prior_weight = 0.0f;
-    params->fm.joint_frame = 0;
     params->fm.failure_vs_evidence = 1;
-    params->fm.frame_step = NULL;
-    params->fm.n_frame_step = 0;
     /* Tuned by the same search, budget and data as the forward model: no
      * sample kept the clean F1, so it still clears on no-echo and loses
      * its walls to dropouts (docs/model.md); OctoMap's would be
@@ -67,13 +62,7 @@ int sm_params_check(const sm_params *params)
         !pos(fm->learning_rate) || !pos(fm->grad_max) ||
         !pos(fm->logit_max) || fm->logit_max > 80.0f)
         return SM_ERR_PARAM;
-    if (fm->steps_per_reading < 1 || fm->steps_per_reading > 16 ||
-        !sm_finite(fm->prior_weight) || fm->prior_weight < 0.0f ||
-        (fm->joint_frame != 0 && fm->joint_frame != 1) ||
-        (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1))
-        return SM_ERR_PARAM;
-    if (fm->joint_frame &&
-        (fm->frame_step == NULL || fm->n_frame_step == 0 || fm->steps_per_reading != 1))
+    if (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1)
         return SM_ERR_PARAM;
     if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
         !pos(-ism->logit_min) || !pos(ism->logit_max) ||
@@ -106,9 +95,6 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
         return SM_ERR_GRID;
     if ((rc = sm_rig_check(rig, resolution_m, NULL)) != SM_OK)
         return rc;
-    if (params->method == SM_METHOD_FM && params->fm.joint_frame &&
-        (width < 1 || height < 1 || params->fm.n_frame_step / (size_t)width < (size_t)height))
-        return width < 1 || height < 1 ? SM_ERR_GRID : SM_ERR_BUFFER;
     if ((rc = sm_grid_init(&grid, cells, n_cells, width, height, resolution_m,
                            origin_x_m, origin_y_m, params->prior_logit)) != SM_OK)
         return rc;
@@ -121,8 +107,6 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
         mapper->last_pose[k] = (sm_pose){NAN, NAN, NAN};
     mapper->magic = SM_MAPPER_MAGIC;
     ws->n_cells = 0;
-    if (params->method == SM_METHOD_FM && params->fm.joint_frame)
-        memset(params->fm.frame_step, 0, sizeof(float) * (size_t)width * (size_t)height);
     return SM_OK;
 }
 
@@ -179,8 +163,7 @@ SM_NOINLINE static int moved(sm_mapper *m, const sm_sensor *s, const sm_pose *ro
 static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
-    int32_t k, box[2] = {INT32_MAX, -1};
-    int joint;
+    int32_t k;
     int rc;
     if (m == NULL)
         return SM_ERR_NULL;
@@ -200,7 +183,6 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         m->stats.rejected++;
         return rc;
     }
-    joint = m->params.method == SM_METHOD_FM && m->params.fm.joint_frame;
     for (k = 0; k < n; k++) {
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k], reach;
@@ -230,16 +212,12 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             m->stats.empty_cones++;
             continue;
         }
-        if (joint)
-            sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, box);
-        else if (m->params.method == SM_METHOD_FM)
+        if (m->params.method == SM_METHOD_FM)
             sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, s, z,
                         m->ws, &m->stats);
         else
             sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);
     }
-    if (joint && box[1] >= 0)
-        sm_fm_apply_frame(&m->grid, &m->params.fm, m->params.prior_logit, box[0], box[1]);
     m->stats.frames++;
     return SM_OK;
 }

@@ -230,14 +230,6 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats);
-/* joint_frame: adds the cone's (1/P) dP/da to fm->frame_step and grows
- * the box [box[0], box[1]] (grid indices, first and last touched cell) ... */
-void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                      const sm_sensor *sensor, float z_m, sm_workspace *ws,
-                      sm_stats *stats, int32_t *box);
-/* ... then one clipped step per cell of the box, zeroing the sums. */
-void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                       int32_t lo, int32_t hi);
 void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
                   const sm_sensor *sensor, float z_m, sm_workspace *ws);
 

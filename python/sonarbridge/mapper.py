@@ -23,9 +23,6 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "learning_rate": ("fm", "learning_rate"),
     "grad_max": ("fm", "grad_max"),
     "logit_max": ("fm", "logit_max"),
-    "steps_per_reading": ("fm", "steps_per_reading"),
-    "prior_weight": ("fm", "prior_weight"),
-    "joint_frame": ("fm", "joint_frame"),
     "failure_vs_evidence": ("fm", "failure_vs_evidence"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
@@ -38,7 +35,7 @@ PARAMS: dict[str, tuple[str | None, str]] = {
 }
 
 
-_INT_FIELDS = ("clear_on_no_echo", "steps_per_reading", "joint_frame", "failure_vs_evidence")
+_INT_FIELDS = ("clear_on_no_echo", "failure_vs_evidence")
 
 
 def default_params(method: str = "fm") -> dict[str, float]:
@@ -54,8 +51,8 @@ def _get(c: Any, key: str) -> float:
     return int(v) if field in _INT_FIELDS else float(f"{v:.7g}")
 
 
-def _c_params(method: str, params: dict[str, float], frame_step: np.ndarray | None = None) -> Any:
-    """A checked sm_params; frame_step is joint_frame's buffer (kept alive by the caller)."""
+def _c_params(method: str, params: dict[str, float]) -> Any:
+    """A checked sm_params."""
     if method not in METHODS:
         raise ParameterError(lib.SM_ERR_METHOD, f"method must be one of {sorted(METHODS)}, not {method!r}")
     c = ffi.new("sm_params *")
@@ -65,16 +62,13 @@ def _c_params(method: str, params: dict[str, float], frame_step: np.ndarray | No
             raise TypeError(f"unknown mapper parameter {key!r}; known: {', '.join(PARAMS)}")
         sub, field = PARAMS[key]
         setattr(getattr(c, sub) if sub else c, field, value)
-    if frame_step is not None:
-        c.fm.frame_step = ffi.from_buffer("float[]", frame_step, require_writable=True)
-        c.fm.n_frame_step = frame_step.size
     status = lib.sm_params_check(c)
     if status < 0:
-        check(status, _params_culprit(method, params, c))
+        check(status, _params_culprit(method, params))
     return c
 
 
-def _params_culprit(method: str, params: dict[str, float], c: Any) -> str:
+def _params_culprit(method: str, params: dict[str, float]) -> str:
     """Which of the given parameters the library refuses: each is tried
     alone on the defaults (the library says only that one is wrong)."""
     bad = []
@@ -83,7 +77,6 @@ def _params_culprit(method: str, params: dict[str, float], c: Any) -> str:
         lib.sm_params_default(alone, METHODS[method])
         sub, field = PARAMS[key]
         setattr(getattr(alone, sub) if sub else alone, field, value)
-        alone.fm.frame_step, alone.fm.n_frame_step = c.fm.frame_step, c.fm.n_frame_step
         if lib.sm_params_check(alone) < 0:
             bad.append(f"{key} = {value!r}")
     if bad:
@@ -130,9 +123,7 @@ class Mapper:
         self._cells = np.zeros((rows, cols), dtype=np.float32)
         self._ws = ffi.new("sm_workspace *")
         self._cone_ws: Any = None
-        # joint_frame sums a frame's steps in a caller-owned buffer: ours.
-        self._frame_step = np.zeros(rows * cols, np.float32) if params.get("joint_frame") else None
-        self._c_params = _c_params(method, params, self._frame_step)
+        self._c_params = _c_params(method, params)
         self._c_rig = self.rig.to_c()
         self._m = ffi.new("sm_mapper *")
         self._pose = ffi.new("sm_pose *")

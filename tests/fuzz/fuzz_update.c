@@ -13,7 +13,7 @@
 #define SIDE_MAX 32
 #define BUF_MAX (SIDE_MAX * SIDE_MAX * 2)
 
-static float buf[BUF_MAX], before[BUF_MAX], frame_step[SIDE_MAX * SIDE_MAX];
+static float buf[BUF_MAX], before[BUF_MAX];
 static sm_workspace ws;
 
 static void fuzz_params(fz *f, sm_params *p)
@@ -24,13 +24,7 @@ static void fuzz_params(fz *f, sm_params *p)
     if (which & 0x0004) p->fm.learning_rate = fz_float(f, 0.0f, 100.0f);
     if (which & 0x0008) p->fm.grad_max = fz_float(f, 0.0f, 10.0f);
     if (which & 0x0010) p->fm.logit_max = fz_float(f, 0.0f, 90.0f);
-    if (which & 0x0020) p->fm.steps_per_reading = (int32_t)fz_int(f, 0, 17);
-    if (which & 0x0040) p->fm.prior_weight = fz_float(f, 0.0f, 2.0f);
-    if (which & 0x0080) {
-        p->fm.joint_frame = (int32_t)fz_int(f, 0, 2);
-        p->fm.frame_step = frame_step;
-        p->fm.n_frame_step = (size_t)fz_int(f, 0, SIDE_MAX * SIDE_MAX);
-    }
+    if (which & 0x0020) p->fm.failure_vs_evidence = (int32_t)fz_int(f, 0, 2);
     if (which & 0x0100) p->ism.l_occ = fz_float(f, 0.0f, 3.0f);
     if (which & 0x0200) p->ism.l_free = fz_float(f, -3.0f, 0.0f);
     if (which & 0x0400) p->ism.hit_width_m = fz_float(f, 0.0f, 0.5f);
@@ -56,10 +50,6 @@ static void check_map(const sm_mapper *m)
         FUZZ_CHECK(isfinite(m->grid.cells[i]) && m->grid.cells[i] >= lo &&
                    m->grid.cells[i] <= hi, "cell %zu = %g outside [%g, %g]", i,
                    (double)m->grid.cells[i], (double)lo, (double)hi);
-    if (m->params.method == SM_METHOD_FM && m->params.fm.joint_frame)
-        for (i = 0; i < n; i++)
-            FUZZ_CHECK(frame_step[i] == 0.0f, "frame_step[%zu] left at %g", i,
-                       (double)frame_step[i]);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)

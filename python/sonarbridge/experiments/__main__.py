@@ -24,7 +24,7 @@ import numpy as np
 
 from ..mapper import default_params
 from ..sources import find_firmware_sim
-from .configs import EVAL_WORLDS, VARIANTS, Config, defaults, search_samples, variant
+from .configs import EVAL_WORLDS, Config, defaults, search_samples
 from .figure import write_figure
 from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
@@ -58,9 +58,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help=f"also score on {', '.join(EVAL_WORLDS.values())} (never used for tuning)")
     ap.add_argument("--tune-real-log", metavar="DIR",
                     help="a real RoboND log folder: picks among the best on A (objective.py), then scored")
-    ap.add_argument("--no-variants", action="store_true", help="skip the optimiser variants")
     ap.add_argument("--quick", action="store_true",
-                    help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning or variants"
+                    help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning"
                          " (uses --params or <out>/tuned.json or the library defaults)")
     real = ap.add_argument_group("a real log, no ground truth (docs/evaluation.md, Real logs)")
     real.add_argument("--real-log", metavar="DIR", help="RoboND folder or native LOG: score it, nothing else")
@@ -124,20 +123,6 @@ def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
     return best, record_
 
 
-def tune_variants(pool: Any, logs: list[str], yaml_path: str, fm: Config) -> tuple[list[Config], dict[str, Any]]:
-    """Each improvement's own knob on world A, the rest frozen at fm's."""
-    chosen, record_ = [], {}
-    for label, (key, values) in VARIANTS.items():
-        cfgs = [variant(fm, label, v) for v in values]
-        mse = pool.map(tune_job, [(log, yaml_path, c.to_json()) for c in cfgs for log in logs])
-        means = [float(np.mean([m["mse"][fm.filt] for m in mse[i * len(logs):(i + 1) * len(logs)]]))
-                 for i in range(len(cfgs))]
-        i = int(np.argmin(means))
-        chosen.append(cfgs[i])
-        record_[label] = {"knob": key, "tried": values, "mse_on_A": means, "chosen": values[i]}
-    return chosen, record_
-
-
 def robust_ism(ism: Config) -> list[Config]:
     """The inverse model with range_sensor_layer's clear_on_max_reading
     off, the rest as tuned: a hand-set row for the hard-sonar comparison
@@ -176,8 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         logs = {(w, s, c): log_path(w, s, c) for w in worlds for s in seeds for c in conditions}
         if args.quick or args.params:
             tuned, saved = load_tuned(Path(args.params) if args.params else Path(FULL_OUT) / "tuned.json")
-            tuning, variant_cfgs = saved.get("tuning", {}), []
-            variants_record = saved.get("variants", {})
+            tuning = saved.get("tuning", {})
         else:
             tune_logs = {c: [log_path(TUNE_WORLD, s, c) for s in TUNE_SEEDS] for c in SONAR_CONDITIONS}
             tuned, tuning = tune(pool, tune_logs, yamls[TUNE_WORLD], args.budget, args.tune_real_log)
@@ -211,11 +195,11 @@ def main(argv: list[str] | None = None) -> int:
                                m["fm"], m["ism"]) for w, m in maps.items()}
     elapsed = time.monotonic() - t0
     (out / "results.json").write_text(json.dumps(
-        {"scores": scores, "tuning": tuning, "variants": variants_record, "seeds": seeds,
+        {"scores": scores, "tuning": tuning, "seeds": seeds,
          "held_out_every": HELD_OUT_EVERY, "elapsed_s": elapsed, "real": real,
          "configs": [c.to_json() for c in configs]}, indent=1) + "\n")
     if not args.quick:
-        write_results(out / "RESULTS.md", scores, tuning, variants_record, configs, seeds,
+        write_results(out / "RESULTS.md", scores, tuning, configs, seeds,
                       figures, real, elapsed, " ".join(["python -m sonarbridge.experiments", *(argv or sys.argv[1:])]))
     print(f"sonarbridge.experiments: {len(runs)} maps in {elapsed:.0f} s; wrote {out}")
     return 0

@@ -5,7 +5,6 @@ conditions and the worlds kept for evaluation only."""
 from __future__ import annotations
 
 import math
-import dataclasses
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
@@ -125,19 +124,5 @@ def search_samples(method: str, budget: int, seed: int) -> list[Config]:
     return [defaults(method)] + [SPACES[method](rng) for _ in range(budget - 1)]
 
 
-# Improvements over plain Algorithm 1: an sm_fm_params option each, with
-# the values of its knob tried on world A (the best one is frozen).
-VARIANTS: dict[str, tuple[str, list[float]]] = {
-    "fm + several steps per reading": ("steps_per_reading", [2, 3, 5]),
-    "fm + prior pull": ("prior_weight", [0.0003, 0.001, 0.003]),
-    "fm + joint frame step": ("joint_frame", [1]),
-}
-
-
-def variant(base: Config, label: str, value: float) -> Config:
-    key = VARIANTS[label][0]
-    return dataclasses.replace(base, label=label, params={**base.params, key: value})
-
-
-__all__ = ["Config", "EVAL_WORLDS", "FAILURE_FIELDS", "SONAR_CONDITIONS", "SONAR_TITLES", "SPACES", "VARIANTS",
-           "defaults", "search_samples", "variant"]
+__all__ = ["Config", "EVAL_WORLDS", "FAILURE_FIELDS", "SONAR_CONDITIONS", "SONAR_TITLES", "SPACES",
+           "defaults", "search_samples"]

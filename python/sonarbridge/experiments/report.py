@@ -266,9 +266,9 @@ DISCUSSION = """\
   doorway world open in every clean map (with its tuned weak hit), so the
   sensor-conflict claim holds against a hand-set inverse model, not a tuned
   one; it does close doorways elsewhere (B 2 of 3 maps, eval_office 1 of 3).
-- **Optimiser variants** were not rerun here (`--no-variants`, for time): the
-  previous run (commit d3ce367's RESULTS.md) found none winning on both test
-  worlds; all stay off by default.
+- **Optimiser variants** (`steps_per_reading`, `prior_weight`, `joint_frame`):
+  the last run that scored them (commit d3ce367's RESULTS.md) found none
+  winning on both test worlds; they were removed from the library since.
 - **One corridor.** The corridor both picked and scores the defaults: its
   figures are in-sample. No second real log with side sonars exists here.
 - **Rerunning.** These figures come from the frozen parameters
@@ -280,7 +280,7 @@ DISCUSSION = """\
 
 
 def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[str, Any],
-                  variants: dict[str, Any], configs: list[Any], seeds: list[int],
+                  configs: list[Any], seeds: list[int],
                   figures: dict[str, Any], real: dict[str, Any] | None, elapsed_s: float,
                   command: str) -> None:
     fm, ism = configs[0].label, configs[1].label
@@ -316,10 +316,6 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
             lines += [f"### World {w}", "", *table(s), ""]
     if real is not None:
         lines += ["## The real corridor, frozen parameters", "", *real_lines(real), ""]
-    if variants:
-        lines += ["## Past the paper: optimiser variants (each knob chosen on A)", ""]
-        lines += [f"- {label}: `{v['knob']}` ∈ {v['tried']}, MSE on A {[round(x, 4) for x in v['mse_on_A']]}, "
-                  f"chose {v['chosen']}." for label, v in variants.items()]
     lines += ["", DISCUSSION]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
