@@ -18,6 +18,7 @@ int alg1_map_frame(sm_mapper *m, const sm_pose *robot, const float *ranges_m)
         const sm_sensor *s = &m->rig.sensor[k];
         double z = ranges_m[k], P;
         sm_pose sp;
+        sm_cone cone;
         int n;
         if (z >= s->z_max_m)
             z = INFINITY;
@@ -25,12 +26,13 @@ int alg1_map_frame(sm_mapper *m, const sm_pose *robot, const float *ranges_m)
             z = s->z_min_m;
         sm_sensor_world_pose(s, robot, &sp);
         n = sm_cone_rasterize(&m->grid, s, &sp, ws);
+        sm_workspace_cone(ws, &cone);
         if (n < 0)
             return n;
         for (i = 0; i < n; i++) {
-            a[i] = cells[ws->cell[i]];
-            p_hit[i] = ws->p_hit[i];
-            dist_m[i] = ws->dist_m[i];
+            a[i] = cells[cone.cell[i]];
+            p_hit[i] = cone.p_hit[i];
+            dist_m[i] = cone.dist_m[i];
         }
         P = alg1_cone(a, p_hit, dist_m, n, z, s->z_max_m, fm->sigma_m, dP_da, scratch);
         if (!(P > 0.0))
@@ -38,7 +40,7 @@ int alg1_map_frame(sm_mapper *m, const sm_pose *robot, const float *ranges_m)
         for (i = 0; i < n; i++) {
             double step = fmax(-fm->grad_max, fmin(fm->grad_max, dP_da[i] / P));
             double v = a[i] + fm->learning_rate * step;
-            cells[ws->cell[i]] = (float)fmax(-fm->logit_max, fmin(fm->logit_max, v));
+            cells[cone.cell[i]] = (float)fmax(-fm->logit_max, fmin(fm->logit_max, v));
         }
     }
     return SM_OK;

@@ -74,8 +74,9 @@ static int run_case(const bench_case *bc, const sm_grid *world, int32_t warmup,
         rig.sensor[k].z_max_m = bc->z_max_m;
     sm_params_default(&params, strcmp(bc->method, "ism") == 0 ? SM_METHOD_ISM
                                                               : SM_METHOD_FM);
-    rc = sm_mapper_init(&m, map_cells, WORLD_CELLS, WORLD_COLS, WORLD_ROWS,
-                        WORLD_RES_M, 0.0f, 0.0f, &rig, &params, &ws);
+    rc = sm_mapper_init(&m, &(sm_grid_config){.cells = map_cells, .n_cells = WORLD_CELLS,
+            .width = WORLD_COLS, .height = WORLD_ROWS, .resolution_m = WORLD_RES_M}, &rig,
+            &params, &ws);
     if (rc != SM_OK) {
         fprintf(stderr, "%s: %s\n", bc->name, sm_strerror(rc));
         return rc;

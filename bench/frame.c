@@ -37,8 +37,8 @@ int main(int argc, char **argv)
     /* The same frame from one pose FRAMES times: the cost of an update,
      * not of the motion gate that would skip all but the first. */
     params.min_travel_m = params.min_turn_rad = 0.0f;
-    rc = sm_mapper_init(&m, cells, SIDE * SIDE, SIDE, SIDE, 0.1f, 0.0f, 0.0f,
-                        &rig, &params, &ws);
+    rc = sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = SIDE * SIDE,
+            .width = SIDE, .height = SIDE, .resolution_m = 0.1f}, &rig, &params, &ws);
     for (f = 0; f < FRAMES && rc == SM_OK; f++)
         rc = sm_mapper_update(&m, &pose, ranges_m, 12);
     if (rc != SM_OK) {

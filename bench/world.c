@@ -38,8 +38,9 @@ static void square_wall(const sm_grid *w, float lo, float hi)
 int world_build(sm_grid *world, float *occupied)
 {
     float t;
-    int rc = sm_grid_init(world, occupied, WORLD_CELLS, WORLD_COLS, WORLD_ROWS,
-                          WORLD_RES_M, 0.0f, 0.0f, 0.0f);
+    int rc = sm_grid_init(world, &(sm_grid_config){.cells = occupied,
+            .n_cells = WORLD_CELLS, .width = WORLD_COLS, .height = WORLD_ROWS,
+            .resolution_m = WORLD_RES_M}, 0.0f);
     if (rc != SM_OK)
         return rc;
     square_wall(world, OUTER_M, 70.0f - OUTER_M);
@@ -101,16 +102,18 @@ void world_readings(const sm_grid *world, const sm_rig *rig,
     int32_t k, i;
     for (k = 0; k < rig->n_sensors; k++) {
         sm_pose sp;
+        sm_cone cone;
         int32_t n;
         ranges_m[k] = INFINITY;
         sm_sensor_world_pose(&rig->sensor[k], robot, &sp);
         n = sm_cone_rasterize(world, &rig->sensor[k], &sp, ws);
+        sm_workspace_cone(ws, &cone);
         *cells_total += n > 0 ? n : 0;
         for (i = 0; i < n; i++) {
-            double b = ws->bearing_rad[i];
+            double b = cone.bearing_rad[i];
             double p = p_max * exp(-b * b / (2.0 * sigma_phi_rad * sigma_phi_rad));
-            if (world->cells[ws->cell[i]] > 0.5f && uniform(rng) < p) {
-                double z = ws->dist_m[i] + noise_m * gaussian(rng);
+            if (world->cells[cone.cell[i]] > 0.5f && uniform(rng) < p) {
+                double z = cone.dist_m[i] + noise_m * gaussian(rng);
                 ranges_m[k] = (float)(z > 0.0 ? z : 0.0);
                 break;
             }

@@ -9,6 +9,8 @@ static sm_workspace ws;          /* scratch for one update, yours */
 
 int main(void)
 {
+    const sm_grid_config grid = {.cells = cells, .n_cells = 200 * 200,
+                                 .width = 200, .height = 200, .resolution_m = 0.1f};
     sm_mapper mapper;
     sm_rig rig;
     sm_params params;
@@ -19,8 +21,7 @@ int main(void)
 
     sm_rig_paper12(&rig);
     sm_params_default(&params, SM_METHOD_FM);
-    rc = sm_mapper_init(&mapper, cells, 200 * 200, 200, 200, 0.1f,
-                        0.0f, 0.0f, &rig, &params, &ws);
+    rc = sm_mapper_init(&mapper, &grid, &rig, &params, &ws);
     if (rc == SM_OK)
         rc = sm_mapper_update(&mapper, &pose, ranges_m, 12);
     if (rc != SM_OK) {

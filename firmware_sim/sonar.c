@@ -35,14 +35,16 @@ static float real_ping(const fw_world *w, const sm_sensor *s, const sm_pose *sp,
 {
     double z = INFINITY, noise;
     int i, mirrored = 0;
+    sm_cone cone;
+    (void)sm_workspace_cone(ws, &cone);
     for (i = 0; i < n; i++) {
-        double d = (double)ws->dist_m[i];
-        if (!w->occupied[ws->cell[i]] || !(fw_rng_uniform(rng) < (double)ws->p_hit[i]))
+        double d = (double)cone.dist_m[i];
+        if (!w->occupied[cone.cell[i]] || !(fw_rng_uniform(rng) < (double)cone.p_hit[i]))
             continue;
         noise = (double)model->sigma_m * fw_rng_normal(rng);
-        if (fw_real_escapes(real, w, sp, ws->cell[i], fw_rng_uniform(&real->escape_rng))) {
+        if (fw_real_escapes(real, w, sp, cone.cell[i], fw_rng_uniform(&real->escape_rng))) {
             if (!mirrored++ && u_multipath < real->p.multipath)
-                z = d + noise + fw_real_mirror_m(w, sp, ws->cell[i], (double)s->z_max_m - d);
+                z = d + noise + fw_real_mirror_m(w, sp, cone.cell[i], (double)s->z_max_m - d);
             continue;
         }
         z = fmin(z, d + noise);
@@ -63,6 +65,7 @@ void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
         sm_sensor s = rig->sensor[k];
         sm_pose sp;
         double u_multipath = 0.0;
+        sm_cone cone;
         int n, j;
         ranges_m[k] = INFINITY;
         s.p_max = model->p_max;
@@ -77,17 +80,18 @@ void fw_sonar_sample(const fw_world *w, const sm_rig *rig, const sm_pose *pose,
         if (sm_sensor_world_pose(&s, pose, &sp) != SM_OK)
             continue;
         n = sm_cone_rasterize(&w->grid, &s, &sp, ws);
+        (void)sm_workspace_cone(ws, &cone);
         if (real) {
             ranges_m[k] = real_ping(w, &s, &sp, model, rng, real, ws, n, u_multipath);
             n = 0;
         }
         for (i = 0; i < n; i++) {
-            if (!w->occupied[ws->cell[i]])
+            if (!w->occupied[cone.cell[i]])
                 continue;
-            if (fw_rng_uniform(rng) < (double)ws->p_hit[i]) {
-                double z = (double)ws->dist_m[i] + (double)model->sigma_m * fw_rng_normal(rng);
+            if (fw_rng_uniform(rng) < (double)cone.p_hit[i]) {
+                double z = (double)cone.dist_m[i] + (double)model->sigma_m * fw_rng_normal(rng);
                 if (model->specular_rad > 0.0f &&
-                    grazing(w, ws->cell[i], (double)sp.x_m, (double)sp.y_m, (double)model->specular_rad))
+                    grazing(w, cone.cell[i], (double)sp.x_m, (double)sp.y_m, (double)model->specular_rad))
                     break;  /* mirrored away: no echo */
                 if (z < 0.0)
                     z = 0.0;

@@ -173,8 +173,10 @@ int fw_world_load(fw_world *w, const char *path, char *err, size_t err_len)
             w->occupied[r * cols + c] = occ > m.occupied_thresh;
         }
     free(px);
-    if (sm_grid_init(&w->grid, w->cells, (size_t)(cols * rows), w->width, w->height,
-                     w->resolution_m, w->origin_x_m, w->origin_y_m, 0.0f) != SM_OK) {
+    if (sm_grid_init(&w->grid, &(sm_grid_config){.cells = w->cells,
+            .n_cells = (size_t)(cols * rows), .width = w->width, .height = w->height,
+            .resolution_m = w->resolution_m, .origin_x_m = w->origin_x_m,
+            .origin_y_m = w->origin_y_m}, 0.0f) != SM_OK) {
         snprintf(err, err_len, "world %s: impossible geometry", path);
         fw_world_free(w);
         return -1;

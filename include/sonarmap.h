@@ -130,24 +130,29 @@ typedef struct sm_grid {
     uint32_t magic;        /* set by sm_grid_init(); detects uninitialised use */
 } sm_grid;
 
-/* Binds `cells` (capacity n_cells floats) to `grid` and sets every cell to
- * prior_logit. width, height >= 1 and width*height <= n_cells and < 2^31;
- * resolution in [SM_RESOLUTION_MIN_M, SM_RESOLUTION_MAX_M]; both corners
- * within the world range (SM_WORLD_MAX_CELLS); prior finite.
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n_cells too small) or
- * SM_ERR_GRID (geometry); on failure `grid` and `cells` are untouched. */
-int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
-                 int32_t width, int32_t height, float resolution_m,
-                 float origin_x_m, float origin_y_m, float prior_logit);
+/* Where a grid lives and what it covers (littlefs' lfs_config: fill it with
+ * designated initialisers). The cells stay the caller's. */
+typedef struct sm_grid_config {
+    float *cells;          /* width*height logits, owned by the caller */
+    size_t n_cells;        /* capacity of cells, in floats */
+    int32_t width;         /* cells along x, >= 1 */
+    int32_t height;        /* cells along y, >= 1; width*height < 2^31 */
+    float resolution_m;    /* cell side, [SM_RESOLUTION_MIN_M, SM_RESOLUTION_MAX_M] */
+    float origin_x_m;      /* world x of the lower-left corner */
+    float origin_y_m;      /* world y of the lower-left corner */
+} sm_grid_config;
 
-/* Sets every cell back to prior_logit (finite). Returns SM_OK,
- * SM_ERR_NULL, SM_ERR_NOT_INIT or SM_ERR_ARG. */
+/* Binds cfg->cells to `grid` and sets every cell to prior_logit (finite).
+ * Both corners must lie in the world range (SM_WORLD_MAX_CELLS).
+ * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n_cells too small) or
+ * SM_ERR_GRID (geometry); on failure `grid` and the cells are untouched. */
+int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit);
+
 int sm_grid_fill(sm_grid *grid, float prior_logit);
 
-/* World point -> cell. Writes col/row of the cell containing (x, y), even
- * when it lies outside the grid. Returns SM_OK if the cell is inside,
- * SM_ERR_ARG if outside, or if (x, y) is not finite or more than 2^30
- * cells away (col/row then untouched), SM_ERR_NULL or SM_ERR_NOT_INIT. */
+/* World point -> col/row of the grid cell containing it. Returns SM_OK,
+ * SM_ERR_NULL, SM_ERR_NOT_INIT or SM_ERR_ARG (outside the grid or not
+ * finite); col/row are written only on SM_OK. */
 int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
                           int32_t *col, int32_t *row);
 
@@ -223,26 +228,31 @@ typedef struct sm_pose {
 
 /* ---- Workspace -------------------------------------------------------- */
 
-/* Scratch memory for one update, owned by the caller: declare one
- * `static sm_workspace ws;` per mapper (40 * SM_MAX_CONE_CELLS +
- * 2 * (SM_MAX_DIST_BINS + 1), rounded up to 4, + 12 * SM_MAX_SENSORS + 4
- * bytes, checked by make mcu-report: about 168 KiB by default). Its contents after a call are those of the last cone, for
- * inspection; nothing carries over between calls. */
+/* Bytes of one workspace: 40 per cone cell, 2 per distance bin (rounded up
+ * to 4), 12 per sensor, and 4 (docs/limits.md, checked by mcu/budget.py). */
+#define SM_WORKSPACE_WORDS (10 * SM_MAX_CONE_CELLS + (SM_MAX_DIST_BINS + 2) / 2 + 3 * SM_MAX_SENSORS + 1)
+#define SM_WORKSPACE_BYTES (4 * SM_WORKSPACE_WORDS)
+
+/* Scratch memory for one update, owned by the caller and opaque: declare
+ * one `static sm_workspace ws;` per mapper. Nothing carries over between
+ * calls; sm_workspace_cone() shows the last cone. */
 typedef struct sm_workspace {
-    int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */
-    float dist_m[SM_MAX_CONE_CELLS];      /* distance from the sensor */
-    float bearing_rad[SM_MAX_CONE_CELLS]; /* |angle| off the beam axis */
-    float p_hit[SM_MAX_CONE_CELLS];       /* p_hit of the cell */
-    float logit[SM_MAX_CONE_CELLS];       /* logits gathered from the grid */
-    float grad[SM_MAX_CONE_CELLS];        /* dP/da of the last cone */
-    int32_t tmp_cell[SM_MAX_CONE_CELLS];  /* counting-sort staging */
-    float tmp_dist_m[SM_MAX_CONE_CELLS];
-    float tmp_bearing_rad[SM_MAX_CONE_CELLS]; /* (holds |cross| while sorting) */
-    float tmp_along_m[SM_MAX_CONE_CELLS]; /* along the axis, while sorting */
-    uint16_t bin_count[SM_MAX_DIST_BINS + 1];
-    sm_pose sensor_pose[SM_MAX_SENSORS];  /* world pose of each sensor, last frame */
-    int32_t n_cells;                      /* cells of the last cone */
+    uint32_t opaque[SM_WORKSPACE_WORDS];
 } sm_workspace;
+
+/* A cone as the rasteriser left it in a workspace: n_cells cells in beam
+ * order. The pointers look into the workspace, valid until its next use. */
+typedef struct sm_cone {
+    const int32_t *cell;        /* grid index of each cell */
+    const float *dist_m;        /* distance from the sensor */
+    const float *bearing_rad;   /* |angle| off the beam axis */
+    const float *p_hit;         /* the sensor's p_hit of the cell */
+    int32_t n_cells;
+} sm_cone;
+
+/* Fills *cone with the last cone rasterised in ws (by sm_cone_rasterize or
+ * an update; 0 cells before any). Returns n_cells or SM_ERR_NULL. */
+int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone);
 
 /* ---- Poses and the cone rasteriser ----------------------------------- */
 
@@ -261,14 +271,14 @@ float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad);
 /* Collects the cells of one cone: every grid cell whose centre lies within
  * z_max of the sensor and within half the cone angle of its axis, clipped
  * to the grid, sorted by distance, ties broken by |bearing| and then by
- * cell index. Fills ws->cell, dist_m, bearing_rad, p_hit and n_cells.
- * A cone that leaves the grid is clipped, not rejected.
+ * cell index, into ws (read it with sm_workspace_cone). A cone that
+ * leaves the grid is clipped, not rejected.
  * Returns the number of cells (>= 0), or SM_ERR_NULL, SM_ERR_NOT_INIT,
  * SM_ERR_POSE (sensor pose not finite or outside the world range),
  * SM_ERR_ARG (z_max outside [0, SM_RANGE_MAX_M], cone angle outside
  * (0, pi]) or SM_ERR_CONE_TOO_BIG (more than SM_MAX_CONE_CELLS cells;
  * sm_rig_check() rules this out in advance);
- * on failure ws->n_cells is 0. Check the rest of the sensor with
+ * on failure ws holds an empty cone. Check the rest of the sensor with
  * sm_rig_check(). */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws);
@@ -408,14 +418,11 @@ typedef struct sm_mapper {
     uint32_t magic;
 } sm_mapper;
 
-/* Sets up a mapper on a width x height grid (see sm_grid_init) with
- * every cell at params->prior_logit. The rig is copied and checked with
- * sm_rig_check() against the resolution; params with sm_params_check().
- * Returns SM_OK or the first failing code; on failure `mapper` and
- * `cells` are untouched. */
-int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
-                   int32_t width, int32_t height, float resolution_m,
-                   float origin_x_m, float origin_y_m, const sm_rig *rig,
+/* Sets up a mapper on the grid `grid` describes (as sm_grid_init), every
+ * cell at params->prior_logit; copies the rig and params after
+ * sm_rig_check() and sm_params_check(). Returns SM_OK or the first
+ * failing code; on failure `mapper` and the cells are untouched. */
+int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *rig,
                    const sm_params *params, sm_workspace *ws);
 
 /* Applies one frame: robot pose and one range per sensor, in rig order,
@@ -493,7 +500,7 @@ int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame);
  * with SM_FRAME_NO_ECHO_MM as +inf. Returns n_sensors, or SM_ERR_NULL,
  * SM_ERR_SENSOR_COUNT or SM_ERR_BUFFER (cap < n_sensors). */
 int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
-                        float *ranges_m, int32_t cap);
+                        float *ranges_m, size_t cap);
 
 /* Mapper-style inputs -> frame fields (pose, ranges; rounds to mm and
  * microradians; ranges of 65.535 m and more, and +inf, become no echo).

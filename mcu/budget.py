@@ -195,9 +195,10 @@ def symbol_sizes(nm: str, obj: str) -> dict[str, int]:
 
 
 def workspace_formula(c: int, b: int, s: int) -> int:
-    # cell, dist, bearing, p_hit, logit, grad, tmp_cell, tmp_dist,
-    # tmp_bearing, tmp_along: 10 arrays of 4-byte values; bin_count: uint16[B + 1],
-    # padded to 4; sensor_pose: 3 floats a sensor; n_cells: 4.
+    # cell, dist, bearing, p_hit, logit, grad, and the sort's 4 staging
+    # arrays (which the forward model's r and 1 - r share): 10 arrays of
+    # 4-byte values; bin_count: uint16[B + 1], padded to 4; sensor_pose:
+    # 3 floats a sensor; n_cells: 4 (src/sm_internal.h, sm_ws).
     return 40 * c + (2 * (b + 1) + 3) // 4 * 4 + 12 * s + 4
 
 
@@ -234,11 +235,13 @@ def report(a: argparse.Namespace) -> int:
         c, b, s = (sz["sm_value_max_cone_cells"], sz["sm_value_max_dist_bins"],
                    sz["sm_value_max_sensors"])
         want, got = workspace_formula(c, b, s), sz["sm_sizeof_workspace"]
+        layout = sz["sm_sizeof_workspace_layout"]
+        same = want == got == layout
         print(f"  SM_MAX_CONE_CELLS={c} SM_MAX_DIST_BINS={b} SM_MAX_SENSORS={s}: "
-              f"formula {want}, sizeof {got} ({got / 1024:.1f} KiB)"
-              f"{'' if want == got else '  MISMATCH'}")
-        if want != got:
-            bad.append(f"workspace formula {want} != sizeof {got} ({obj})")
+              f"formula {want}, sizeof {got} ({got / 1024:.1f} KiB), private layout {layout}"
+              f"{'' if same else '  MISMATCH'}")
+        if not same:
+            bad.append(f"workspace formula {want}, sizeof {got}, layout {layout} differ ({obj})")
         print(f"    sm_mapper {sz['sm_sizeof_mapper']}, sm_decoder {sz['sm_sizeof_decoder']}, "
               f"sm_frame {sz['sm_sizeof_frame']}, sm_rig {sz['sm_sizeof_rig']} bytes")
     if a.firmware:

@@ -50,13 +50,13 @@ $(MCU_BUILD)/mcu/%.o: mcu/%.c $(MCU_PLAT_HDR) include/sonarmap.h
 $(MCU_BUILD)/libsonarmap.a: $(MCU_OBJ)
 	$(MCU_AR) rcs $@ $^
 
-$(MCU_BUILD)/sizes.o: mcu/sizes.c include/sonarmap.h
+$(MCU_BUILD)/sizes.o: mcu/sizes.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
-	$(MCU_CC) $(CPPFLAGS) $(MCU_ARCH) $(WARN) $(MCU_LIMITS) -c $< -o $@
+	$(MCU_CC) $(CPPFLAGS) -Isrc $(MCU_ARCH) $(WARN) $(MCU_LIMITS) -c $< -o $@
 
-$(MCU_BUILD)/sizes_default.o: mcu/sizes.c include/sonarmap.h
+$(MCU_BUILD)/sizes_default.o: mcu/sizes.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
-	$(MCU_CC) $(CPPFLAGS) $(MCU_ARCH) $(WARN) -c $< -o $@
+	$(MCU_CC) $(CPPFLAGS) -Isrc $(MCU_ARCH) $(WARN) -c $< -o $@
 
 $(MCU_BUILD)/firmware.elf: examples/firmware/main.c $(MCU_BUILD)/mcu/startup.o \
         $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld

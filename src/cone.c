@@ -45,12 +45,12 @@ static int dist_bin(float d, float inv_bin, int32_t nbins, int32_t *bin)
     return 1;
 }
 
-/* Counting sort by distance bin from the tmp_ arrays into the output
+/* Counting sort by distance bin from the staging arrays into the output
  * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
  * pass that only moves cells within a bin. About one bin per cell keeps
  * that pass short and the sort O(n). The scan has counted the cells of
  * each bin b into bin_count[b + 1]. */
-static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
+static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
 {
     int32_t i, b, total;
     for (b = 0, total = 0; b < nbins; b++) {
@@ -61,12 +61,12 @@ static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
         int32_t at;
         /* The scan binned every one of these distances, so this succeeds. */
         b = 0;
-        (void)dist_bin(ws->tmp_dist_m[i], inv_bin, nbins, &b);
+        (void)dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins, &b);
         at = ws->bin_count[b]++;
-        ws->cell[at] = ws->tmp_cell[i];
-        ws->dist_m[at] = ws->tmp_dist_m[i];
-        ws->bearing_rad[at] = ws->tmp_bearing_rad[i];
-        ws->p_hit[at] = ws->tmp_along_m[i];
+        ws->cell[at] = ws->u.sort.cell[i];
+        ws->dist_m[at] = ws->u.sort.dist_m[i];
+        ws->bearing_rad[at] = ws->u.sort.cross_m[i];
+        ws->p_hit[at] = ws->u.sort.along_m[i];
     }
     for (i = 1; i < n; i++) {
         int32_t c = ws->cell[i], j = i;
@@ -151,13 +151,26 @@ static void cut_half_plane(float nx, float ny, float vy, float margin,
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
-    if (sensor == NULL)
+    if (sensor == NULL || ws == NULL)
         return SM_ERR_NULL;
-    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, ws);
+    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, sm_ws_of(ws));
+}
+
+int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
+{
+    const sm_ws *w = (const sm_ws *)(const void *)ws;
+    if (ws == NULL || cone == NULL)
+        return SM_ERR_NULL;
+    cone->cell = w->cell;
+    cone->dist_m = w->dist_m;
+    cone->bearing_rad = w->bearing_rad;
+    cone->p_hit = w->p_hit;
+    cone->n_cells = w->n_cells;
+    return w->n_cells;
 }
 
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
-                   const sm_pose *sensor_pose, float reach_m, sm_workspace *ws)
+                   const sm_pose *sensor_pose, float reach_m, sm_ws *ws)
 {
     float sx, sy, ax, ay, z, cos_half, tan_half, half, res, min_x, max_x, min_y, max_y;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
@@ -285,10 +298,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                 continue;
             if (n >= SM_MAX_CONE_CELLS)
                 return SM_ERR_CONE_TOO_BIG;
-            ws->tmp_cell[n] = r * grid->width + c;
-            ws->tmp_dist_m[n] = d;
-            ws->tmp_bearing_rad[n] = fabsf(vy * ax - vx * ay);
-            ws->tmp_along_m[n] = along;
+            ws->u.sort.cell[n] = r * grid->width + c;
+            ws->u.sort.dist_m[n] = d;
+            ws->u.sort.cross_m[n] = fabsf(vy * ax - vx * ay);
+            ws->u.sort.along_m[n] = along;
             if (!dist_bin(d, inv_bin, nbins, &e))
                 return SM_ERR_ARG;
             ws->bin_count[e + 1]++;

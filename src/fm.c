@@ -424,7 +424,7 @@ float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
  * line: its frame sits beside cone_ratio's, not on top of it (the update's
  * stack budget, mcu/budget.py). */
 SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
-                              const sm_sensor *sensor, float z_m, sm_workspace *ws,
+                              const sm_sensor *sensor, float z_m, sm_ws *ws,
                               float log_p, int32_t live)
 {
     float log_c, log_w;
@@ -436,17 +436,15 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
 }
 
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                 const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats)
+                 const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
     const int32_t n = ws->n_cells;
     int32_t i, live;
     float log_p;
     for (i = 0; i < n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
-    /* The sort's staging arrays are free now: they hold r_i and 1 - r_i. */
     log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
-                       fm->sigma_m, ws->grad, ws->tmp_dist_m, ws->tmp_bearing_rad,
-                       &live);
+                       fm->sigma_m, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);
     if (log_p == -INFINITY) {
         /* Nothing in the cone can explain the reading. */
         stats->underflow++;

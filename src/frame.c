@@ -132,7 +132,7 @@ int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame)
 }
 
 int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
-                        float *ranges_m, int32_t cap)
+                        float *ranges_m, size_t cap)
 {
     int32_t k, n;
     if (frame == NULL || pose == NULL || ranges_m == NULL)
@@ -140,7 +140,7 @@ int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
     n = frame->n_sensors;
     if (n < 1 || n > SM_FRAME_MAX_SENSORS)
         return SM_ERR_SENSOR_COUNT;
-    if (cap < n)
+    if (cap < (size_t)n)
         return SM_ERR_BUFFER;
     pose->x_m = (float)frame->x_mm * 1.0e-3f;
     pose->y_m = (float)frame->y_mm * 1.0e-3f;

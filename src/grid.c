@@ -13,28 +13,27 @@ int sm_grid_corners_ok(float origin_x_m, float origin_y_m, int32_t width,
            sm_in_world(origin_y_m + (float)height * resolution_m, resolution_m);
 }
 
-int sm_grid_init(sm_grid *grid, float *cells, size_t n_cells,
-                 int32_t width, int32_t height, float resolution_m,
-                 float origin_x_m, float origin_y_m, float prior_logit)
+int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit)
 {
     size_t i, n;
-    if (grid == NULL || cells == NULL)
+    if (grid == NULL || cfg == NULL || cfg->cells == NULL)
         return SM_ERR_NULL;
-    if (width < 1 || height < 1 || !sm_resolution_ok(resolution_m) ||
-        !sm_finite(prior_logit) || (int64_t)width * height > INT32_MAX ||
-        !sm_grid_corners_ok(origin_x_m, origin_y_m, width, height, resolution_m))
+    if (cfg->width < 1 || cfg->height < 1 || !sm_resolution_ok(cfg->resolution_m) ||
+        !sm_finite(prior_logit) || (int64_t)cfg->width * cfg->height > INT32_MAX ||
+        !sm_grid_corners_ok(cfg->origin_x_m, cfg->origin_y_m, cfg->width, cfg->height,
+                            cfg->resolution_m))
         return SM_ERR_GRID;
-    n = (size_t)width * (size_t)height;
-    if (n > n_cells)
+    n = (size_t)cfg->width * (size_t)cfg->height;
+    if (n > cfg->n_cells)
         return SM_ERR_BUFFER;
     for (i = 0; i < n; i++)
-        cells[i] = prior_logit;
-    grid->cells = cells;
-    grid->width = width;
-    grid->height = height;
-    grid->resolution_m = resolution_m;
-    grid->origin_x_m = origin_x_m;
-    grid->origin_y_m = origin_y_m;
+        cfg->cells[i] = prior_logit;
+    grid->cells = cfg->cells;
+    grid->width = cfg->width;
+    grid->height = cfg->height;
+    grid->resolution_m = cfg->resolution_m;
+    grid->origin_x_m = cfg->origin_x_m;
+    grid->origin_y_m = cfg->origin_y_m;
     grid->magic = SM_GRID_MAGIC;
     return SM_OK;
 }
@@ -54,26 +53,32 @@ int sm_grid_fill(sm_grid *grid, float prior_logit)
     return SM_OK;
 }
 
+int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, int32_t *row)
+{
+    int32_t c, r;
+    if (!sm_to_i32(floorf((x_m - grid->origin_x_m) / grid->resolution_m),
+                   -SM_I32_SAFE, SM_I32_SAFE, &c) ||
+        !sm_to_i32(floorf((y_m - grid->origin_y_m) / grid->resolution_m),
+                   -SM_I32_SAFE, SM_I32_SAFE, &r))
+        return 0;
+    *col = c;
+    *row = r;
+    return 1;
+}
+
 int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
                           int32_t *col, int32_t *row)
 {
-    float fx, fy;
     int32_t c, r;
     if (grid == NULL || col == NULL || row == NULL)
         return SM_ERR_NULL;
     if (!sm_grid_ready(grid))
         return SM_ERR_NOT_INIT;
-    if (!sm_finite(x_m) || !sm_finite(y_m))
-        return SM_ERR_ARG;
-    fx = floorf((x_m - grid->origin_x_m) / grid->resolution_m);
-    fy = floorf((y_m - grid->origin_y_m) / grid->resolution_m);
-    if (!sm_to_i32(fx, -SM_I32_SAFE, SM_I32_SAFE, &c) ||
-        !sm_to_i32(fy, -SM_I32_SAFE, SM_I32_SAFE, &r))
+    if (!sm_grid_point_cell(grid, x_m, y_m, &c, &r) ||
+        c < 0 || c >= grid->width || r < 0 || r >= grid->height)
         return SM_ERR_ARG;
     *col = c;
     *row = r;
-    if (c < 0 || c >= grid->width || r < 0 || r >= grid->height)
-        return SM_ERR_ARG;
     return SM_OK;
 }
 

@@ -11,7 +11,7 @@ static float free_end_m(const sm_ism_params *ism, float z_m, float z_max_m)
 }
 
 void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
-                  const sm_sensor *sensor, float z_m, sm_workspace *ws)
+                  const sm_sensor *sensor, float z_m, sm_ws *ws)
 {
     const int32_t n = ws->n_cells;
     const int no_echo = z_m >= sensor->z_max_m;

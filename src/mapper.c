@@ -78,27 +78,23 @@ int sm_params_check(const sm_params *params)
     return SM_OK;
 }
 
-int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
-                   int32_t width, int32_t height, float resolution_m,
-                   float origin_x_m, float origin_y_m, const sm_rig *rig,
+int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *rig,
                    const sm_params *params, sm_workspace *ws)
 {
-    sm_grid grid;
+    sm_grid g;
     int32_t k;
     int rc;
-    if (mapper == NULL || cells == NULL || rig == NULL || params == NULL ||
-        ws == NULL)
+    if (mapper == NULL || grid == NULL || rig == NULL || params == NULL || ws == NULL)
         return SM_ERR_NULL;
     if ((rc = sm_params_check(params)) != SM_OK)
         return rc;
-    if (!sm_resolution_ok(resolution_m))
+    if (!sm_resolution_ok(grid->resolution_m))
         return SM_ERR_GRID;
-    if ((rc = sm_rig_check(rig, resolution_m, NULL)) != SM_OK)
+    if ((rc = sm_rig_check(rig, grid->resolution_m, NULL)) != SM_OK)
         return rc;
-    if ((rc = sm_grid_init(&grid, cells, n_cells, width, height, resolution_m,
-                           origin_x_m, origin_y_m, params->prior_logit)) != SM_OK)
+    if ((rc = sm_grid_init(&g, grid, params->prior_logit)) != SM_OK)
         return rc;
-    mapper->grid = grid;
+    mapper->grid = g;
     mapper->rig = *rig;
     mapper->params = *params;
     mapper->ws = ws;
@@ -106,7 +102,7 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
     for (k = 0; k < SM_MAX_SENSORS; k++)
         mapper->last_pose[k] = (sm_pose){NAN, NAN, NAN};
     mapper->magic = SM_MAPPER_MAGIC;
-    ws->n_cells = 0;
+    sm_ws_of(ws)->n_cells = 0;
     return SM_OK;
 }
 
@@ -116,7 +112,7 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
                        const int32_t *index, const float *ranges_m, int32_t n)
 {
     int32_t k;
-    sm_pose *sp = m->ws->sensor_pose;
+    sm_pose *sp = sm_ws_of(m->ws)->sensor_pose;
     for (k = 0; k < n; k++) {
         int32_t s = index != NULL ? index[k] : k;
         int rc;
@@ -163,6 +159,7 @@ SM_NOINLINE static int moved(sm_mapper *m, const sm_sensor *s, const sm_pose *ro
 static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
+    sm_ws *ws;
     int32_t k;
     int rc;
     if (m == NULL)
@@ -183,6 +180,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         m->stats.rejected++;
         return rc;
     }
+    ws = sm_ws_of(m->ws);
     for (k = 0; k < n; k++) {
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k], reach;
@@ -208,15 +206,15 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         if (reach < 0.0f)
             continue; /* this reading moves nothing */
         /* rig_check bounded every cone, so this cannot fail here. */
-        if (sm_cone_within(&m->grid, s, &m->ws->sensor_pose[k], reach, m->ws) <= 0) {
+        if (sm_cone_within(&m->grid, s, &ws->sensor_pose[k], reach, ws) <= 0) {
             m->stats.empty_cones++;
             continue;
         }
         if (m->params.method == SM_METHOD_FM)
             sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, s, z,
-                        m->ws, &m->stats);
+                        ws, &m->stats);
         else
-            sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);
+            sm_ism_apply(&m->grid, &m->params.ism, s, z, ws);
     }
     m->stats.frames++;
     return SM_OK;

@@ -31,6 +31,38 @@ float sm_exp_neg(float x);
 
 static inline int sm_finite(float v) { return isfinite(v) != 0; }
 
+/* The layout behind sm_workspace. The rasteriser's sort stages its cells
+ * in `sort`; once a cone is in beam order the forward model keeps r_i and
+ * 1 - r_i of its cells in `rs` over the same memory. */
+typedef struct sm_ws {
+    int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */
+    float dist_m[SM_MAX_CONE_CELLS];      /* distance from the sensor */
+    float bearing_rad[SM_MAX_CONE_CELLS]; /* |angle| off the beam axis */
+    float p_hit[SM_MAX_CONE_CELLS];       /* p_hit of the cell */
+    float logit[SM_MAX_CONE_CELLS];       /* logits gathered from the grid */
+    float grad[SM_MAX_CONE_CELLS];        /* d log P'/da of the last cone */
+    union {
+        struct {                          /* cells in scan order, while sorting */
+            int32_t cell[SM_MAX_CONE_CELLS];
+            float dist_m[SM_MAX_CONE_CELLS];
+            float cross_m[SM_MAX_CONE_CELLS]; /* |offset| across the axis */
+            float along_m[SM_MAX_CONE_CELLS]; /* offset along the axis */
+        } sort;
+        struct {
+            float r[SM_MAX_CONE_CELLS];   /* sigmoid(logit) */
+            float s[SM_MAX_CONE_CELLS];   /* 1 - sigmoid(logit), without cancellation */
+        } rs;
+    } u;
+    uint16_t bin_count[SM_MAX_DIST_BINS + 1]; /* counting sort's bins */
+    sm_pose sensor_pose[SM_MAX_SENSORS];  /* world pose of each sensor, this frame */
+    int32_t n_cells;                      /* cells of the last cone */
+} sm_ws;
+
+/* sm_workspace is this layout's storage; it must hold it exactly. */
+typedef char sm_ws_fits[sizeof(sm_ws) == sizeof(sm_workspace) ? 1 : -1];
+
+static inline sm_ws *sm_ws_of(sm_workspace *ws) { return (sm_ws *)(void *)ws; }
+
 static inline int sm_grid_ready(const sm_grid *g)
 {
     return g != NULL && g->magic == SM_GRID_MAGIC && g->cells != NULL;
@@ -79,6 +111,10 @@ static inline int sm_resolution_ok(float res_m)
 {
     return res_m >= SM_RESOLUTION_MIN_M && res_m <= SM_RESOLUTION_MAX_M;
 }
+
+/* The cell of a world point, inside the grid or not: 0 if the point is
+ * not finite or more than 2^30 cells away (grid.c). */
+int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, int32_t *row);
 
 /* 1 if a width x height grid at origin (x, y) has both corners in the
  * world range (grid.c); sm_grid_init and sm_grid_recenter hold to it. */
@@ -224,13 +260,13 @@ float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
 /* sm_cone_rasterize() cut at reach_m (<= z_max): the same cells in the same
  * order, without those farther than reach_m (cone.c). */
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
-                   const sm_pose *sensor_pose, float reach_m, sm_workspace *ws);
+                   const sm_pose *sensor_pose, float reach_m, sm_ws *ws);
 
 /* One reading of one sensor into the grid, cone already in ws (fm.c,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                 const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats);
+                 const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats);
 void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
-                  const sm_sensor *sensor, float z_m, sm_workspace *ws);
+                  const sm_sensor *sensor, float z_m, sm_ws *ws);
 
 #endif

@@ -156,11 +156,7 @@ int sm_grid_follow(sm_grid *grid, float *buffer, size_t n_buffer,
         return SM_ERR_NOT_INIT;
     if (!sm_finite(x_m) || !sm_finite(y_m) || margin_cells < 0)
         return SM_ERR_ARG;
-    /* SM_ERR_ARG for a point off the window still writes col and row;
-     * only a point beyond 2^30 cells leaves them unwritten. */
-    col = row = INT32_MIN;
-    (void)sm_grid_world_to_cell(grid, x_m, y_m, &col, &row);
-    if (col == INT32_MIN || row == INT32_MIN)
+    if (!sm_grid_point_cell(grid, x_m, y_m, &col, &row))
         return SM_ERR_ARG;
     return sm_grid_recenter(grid, buffer, n_buffer,
                             follow_shift(col, grid->width / 2, margin_cells),

@@ -39,14 +39,17 @@ static void map_frame(const sm_frame *frame)
 
 int main(void)
 {
+    /* The robot starts at the window's centre, (0, 0) of odometry. */
+    const sm_grid_config grid = {.cells = cells, .n_cells = sizeof cells / sizeof cells[0],
+                                 .width = WIN, .height = WIN, .resolution_m = RES_M,
+                                 .origin_x_m = -0.5f * WIN * RES_M,
+                                 .origin_y_m = -0.5f * WIN * RES_M};
     sm_rig rig;
     sm_params params;
     sm_rig_paper12(&rig);
     sm_params_default(&params, SM_METHOD_FM);
-    /* The robot starts at the window's centre, (0, 0) of odometry. */
-    if (sm_mapper_init(&mapper, cells, sizeof cells / sizeof cells[0], WIN, WIN, RES_M,
-                       -0.5f * WIN * RES_M, -0.5f * WIN * RES_M, &rig, &params,
-                       &ws) != SM_OK || sm_decoder_init(&decoder) != SM_OK) {
+    if (sm_mapper_init(&mapper, &grid, &rig, &params, &ws) != SM_OK ||
+        sm_decoder_init(&decoder) != SM_OK) {
         mcu_write("sonarmap: init failed\n");
         mcu_exit(1);
     }

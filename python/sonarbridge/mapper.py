@@ -132,10 +132,12 @@ class Mapper:
         bad = ffi.new("int32_t *")
         if lib.sm_rig_check(self._c_rig, self.resolution, bad) < 0:
             self.rig.check(self.resolution)  # raises with the sensor named
-        check(lib.sm_mapper_init(self._m, ffi.from_buffer("float[]", self._cells, require_writable=True),
-                                 self._cells.size, cols, rows, self.resolution,
-                                 self.origin[0], self.origin[1], self._c_rig,
-                                 self._c_params, self._ws), "mapper")
+        grid = ffi.new("sm_grid_config *", {
+            "cells": ffi.from_buffer("float[]", self._cells, require_writable=True),
+            "n_cells": self._cells.size, "width": cols, "height": rows,
+            "resolution_m": self.resolution, "origin_x_m": self.origin[0],
+            "origin_y_m": self.origin[1]})
+        check(lib.sm_mapper_init(self._m, grid, self._c_rig, self._c_params, self._ws), "mapper")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -192,10 +194,12 @@ class Mapper:
         cone_ws = self._cone_ws
         n = check(lib.sm_cone_rasterize(ffi.addressof(self._m, "grid"),
                                         ffi.addressof(self._c_rig.sensor, sensor), sp, cone_ws))
-        return (np.frombuffer(ffi.buffer(cone_ws.cell, 4 * n), np.int32).copy(),
-                np.frombuffer(ffi.buffer(cone_ws.dist_m, 4 * n), np.float32).copy(),
-                np.frombuffer(ffi.buffer(cone_ws.bearing_rad, 4 * n), np.float32).copy(),
-                np.frombuffer(ffi.buffer(cone_ws.p_hit, 4 * n), np.float32).copy())
+        cone = ffi.new("sm_cone *")
+        lib.sm_workspace_cone(cone_ws, cone)
+        return (np.frombuffer(ffi.buffer(cone.cell, 4 * n), np.int32).copy(),
+                np.frombuffer(ffi.buffer(cone.dist_m, 4 * n), np.float32).copy(),
+                np.frombuffer(ffi.buffer(cone.bearing_rad, 4 * n), np.float32).copy(),
+                np.frombuffer(ffi.buffer(cone.p_hit, 4 * n), np.float32).copy())
 
     def logits(self) -> np.ndarray:
         """The grid's logits, (rows, cols), row 0 at the lowest y. A

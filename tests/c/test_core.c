@@ -272,6 +272,7 @@ static void test_mixture_when_P_underflows(void)
 static float cells[200 * 150];
 static float before_cells[200 * 150];
 static sm_workspace ws;
+static sm_cone last; /* the last cone in ws (sm_workspace_cone) */
 
 static void test_rasteriser(void)
 {
@@ -280,7 +281,9 @@ static void test_rasteriser(void)
     sm_rig rig;
     int trial;
     sm_rig_paper12(&rig);
-    CHECK(sm_grid_init(&g, cells, 200 * 150, 200, 150, 0.1f, -3.0f, -2.0f, 0.0f) == SM_OK, "init");
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 200 * 150,
+            .width = 200, .height = 150, .resolution_m = 0.1f, .origin_x_m = -3.0f,
+            .origin_y_m = -2.0f}, 0.0f) == SM_OK, "init");
     for (trial = 0; trial < 300; trial++) {
         sm_pose sp;
         int n, r, c, expected = 0, i, ok_sorted = 1, ok_in = 1;
@@ -296,6 +299,7 @@ static void test_rasteriser(void)
         sp.y_m = (float)(-3.0 + uniform() * 17.0);
         sp.theta_rad = (float)(uniform() * 20.0 - 10.0);
         n = sm_cone_rasterize(&g, &s, &sp, &ws);
+        sm_workspace_cone(&ws, &last);
         if (sm_cone_cells_bound(s.cone_rad, s.z_max_m, 0.1f) <= SM_MAX_CONE_CELLS)
             CHECK(n >= 0, "rasterize rc %d", n);
         if (n < 0)
@@ -315,19 +319,19 @@ static void test_rasteriser(void)
         CHECK(n >= expected, "trial %d n %d < brute force %d", trial, n, expected);
         CHECK(n <= sm_cone_cells_bound(s.cone_rad, s.z_max_m, 0.1f), "bound");
         for (i = 0; i < n; i++) {
-            int cc = ws.cell[i] % 200, rr = ws.cell[i] / 200;
+            int cc = last.cell[i] % 200, rr = last.cell[i] / 200;
             double x = -3.0 + (cc + 0.5) * 0.1f - sp.x_m;
             double y = -2.0 + (rr + 0.5) * 0.1f - sp.y_m;
             double d = sqrt(x * x + y * y);
             double b = fabs(remainder(atan2(y, x) - sp.theta_rad, 2.0 * 3.14159265358979));
             if (d > zmax + 1e-4 || (d > 1e-6 && b > half + 1e-4) ||
-                fabs(d - ws.dist_m[i]) > 1e-4)
+                fabs(d - last.dist_m[i]) > 1e-4)
                 ok_in = 0;
-            if (i > 0 && (ws.dist_m[i] < ws.dist_m[i - 1] ||
-                          (ws.dist_m[i] == ws.dist_m[i - 1] &&
-                           (ws.bearing_rad[i] < ws.bearing_rad[i - 1] ||
-                            (ws.bearing_rad[i] == ws.bearing_rad[i - 1] &&
-                             ws.cell[i] <= ws.cell[i - 1])))))
+            if (i > 0 && (last.dist_m[i] < last.dist_m[i - 1] ||
+                          (last.dist_m[i] == last.dist_m[i - 1] &&
+                           (last.bearing_rad[i] < last.bearing_rad[i - 1] ||
+                            (last.bearing_rad[i] == last.bearing_rad[i - 1] &&
+                             last.cell[i] <= last.cell[i - 1])))))
                 ok_sorted = 0;
         }
         CHECK(ok_in, "trial %d: a cell outside the cone", trial);
@@ -342,7 +346,8 @@ static void test_rasteriser(void)
         s = rig.sensor[0];
         s.z_max_m = 0.0f;
         n = sm_cone_rasterize(&g, &s, &sp, &ws);
-        CHECK(n == 1 && ws.cell[0] == 7 * 200 + 10 && ws.dist_m[0] == 0.0f,
+        sm_workspace_cone(&ws, &last);
+        CHECK(n == 1 && last.cell[0] == 7 * 200 + 10 && last.dist_m[0] == 0.0f,
               "z_max 0 on a cell centre: n %d", n);
     }
 }
@@ -360,7 +365,8 @@ static void test_bad_input(void)
     const float bad[] = {NAN, -0.5f, -INFINITY};
     sm_rig_paper12(&rig);
     sm_params_default(&prm, SM_METHOD_FM);
-    rc = sm_mapper_init(&m, cells, 200 * 150, 200, 150, 0.1f, 0.0f, 0.0f, &rig, &prm, &ws);
+    rc = sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = 200 * 150,
+            .width = 200, .height = 150, .resolution_m = 0.1f}, &rig, &prm, &ws);
     CHECK(rc == SM_OK, "init %d", rc);
     for (k = 0; k < 12; k++)
         ranges[k] = 1.0f + 0.1f * k;
@@ -391,7 +397,7 @@ static void test_bad_input(void)
     {
         sm_sensor nan_sensor = rig.sensor[0];
         nan_sensor.z_max_m = NAN;
-        CHECK(sm_cone_rasterize(&m.grid, &nan_sensor, &pose, &ws) == SM_ERR_ARG && ws.n_cells == 0,
+        CHECK(sm_cone_rasterize(&m.grid, &nan_sensor, &pose, &ws) == SM_ERR_ARG && sm_workspace_cone(&ws, &last) == 0,
               "a NaN z_max is refused, not turned into an index");
     }
     {
@@ -469,14 +475,16 @@ static void test_no_echo_on_fresh_map(void)
     for (k = 0; k < 12; k++)
         rig.sensor[k].p_miss = rig.sensor[k].p_random = 0.0f;
     sm_params_default(&prm, SM_METHOD_FM);
-    CHECK(sm_mapper_init(&m, cells, 200 * 150, 200, 150, 0.1f, 0.0f, 0.0f, &rig, &prm, &ws) == SM_OK, "init");
+    CHECK(sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = 200 * 150,
+            .width = 200, .height = 150, .resolution_m = 0.1f}, &rig,
+            &prm, &ws) == SM_OK, "init");
     for (k = 0; k < 12; k++)
         ranges[k] = INFINITY;
     CHECK(sm_mapper_update(&m, &pose, ranges, 12) == SM_OK, "update");
     CHECK(m.stats.underflow == 0, "underflow %llu", (unsigned long long)m.stats.underflow);
-    n = ws.n_cells; /* the last cone */
+    n = sm_workspace_cone(&ws, &last); /* the last cone */
     for (k = 0; k < n; k++)
-        lowered += cells[ws.cell[k]] < -0.1f;
+        lowered += cells[last.cell[k]] < -0.1f;
     CHECK(n > 500 && lowered == n, "%d of %d cells of the last cone lowered", lowered, n);
 }
 
@@ -490,7 +498,8 @@ static int mapper_on(sm_mapper *m, int method, float travel, float turn)
     sm_params_default(&prm, method);
     prm.min_travel_m = travel;
     prm.min_turn_rad = turn;
-    return sm_mapper_init(m, cells, 200 * 150, 200, 150, 0.1f, 0.0f, 0.0f, &rig, &prm, &ws);
+    return sm_mapper_init(m, &(sm_grid_config){.cells = cells, .n_cells = 200 * 150,
+            .width = 200, .height = 150, .resolution_m = 0.1f}, &rig, &prm, &ws);
 }
 
 /* Applies a frame; returns 1 if the map changed. */
@@ -576,13 +585,16 @@ static int ism_caps_hold(float clear_m, float free_max_m, float z, int *n_free, 
     prm.ism.no_echo_clear_m = clear_m;
     prm.ism.free_max_m = free_max_m;
     prm.ism.hit_width_m = w;
-    CHECK(sm_mapper_init(&m, cells, 200 * 150, 200, 150, 0.1f, 0.0f, 0.0f, &rig, &prm, &ws) == SM_OK, "init");
+    CHECK(sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = 200 * 150,
+            .width = 200, .height = 150, .resolution_m = 0.1f}, &rig,
+            &prm, &ws) == SM_OK, "init");
     CHECK(sm_mapper_update(&m, &pose, &z, 1) == SM_OK, "update");
     sm_sensor_world_pose(&rig.sensor[0], &pose, &sp);
     n = sm_cone_rasterize(&m.grid, &rig.sensor[0], &sp, &ws);
+    sm_workspace_cone(&ws, &last);
     *n_free = *n_occ = 0;
     for (i = 0; i < n; i++) {
-        float d = ws.dist_m[i], a = cells[ws.cell[i]];
+        float d = last.dist_m[i], a = cells[last.cell[i]];
         int echo = z < 3.0f, want_free, want_occ;
         /* 1e-4 m of slack either side of each boundary for float rounding. */
         if (fabsf(d - fminf(echo ? z - w / 2 : clear_m, free_max_m)) < 1e-4f ||

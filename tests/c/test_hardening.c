@@ -10,6 +10,7 @@
 
 static float cells[64 * 64];
 static sm_workspace ws;
+static sm_cone last; /* the last cone in ws (sm_workspace_cone) */
 
 /* fuzz_rig: a 1e-6 rad cone took cells 3.5e-4 rad off its axis, because
  * cosf(half) rounds to 1 and along >= d cos(half) no longer separates
@@ -26,24 +27,28 @@ static void test_narrow_cone(void)
     s = rig.sensor[0];
     s.cone_rad = 1.0e-6f;
     CHECK(sm_rig_check(&(sm_rig){1, {s}}, 0.1f, NULL) == SM_OK, "a 1e-6 rad cone is valid");
-    sm_grid_init(&g, cells, 64 * 64, 64, 64, 0.1f, 0.0f, 0.0f, 0.0f);
+    sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 64 * 64, .width = 64,
+            .height = 64, .resolution_m = 0.1f}, 0.0f);
     n = sm_cone_rasterize(&g, &s, &p, &ws);
+    sm_workspace_cone(&ws, &last);
     CHECK(n >= 0 && n <= 1, "only the apex cell can be in it: %d cells", (int)n);
     for (i = 0; i < n; i++)
-        CHECK(ws.dist_m[i] < 1e-6f, "cell %d at %g m", (int)i, (double)ws.dist_m[i]);
+        CHECK(last.dist_m[i] < 1e-6f, "cell %d at %g m", (int)i, (double)last.dist_m[i]);
     /* Straight along the row, the row's centres up to z_max are inside:
      * the apex and 30 cells (0.1 .. 3.0 m). */
     p.theta_rad = 0.0f;
     n = sm_cone_rasterize(&g, &s, &p, &ws);
+    sm_workspace_cone(&ws, &last);
     CHECK(n == 31, "on the axis: %d cells, want 31", (int)n);
     /* A cone of 0.1 rad, at the edge of the sine test, still takes its
      * row and nothing 0.06 rad off it. */
     s.cone_rad = 0.1f;
     p.theta_rad = 0.06f;
     n = sm_cone_rasterize(&g, &s, &p, &ws);
+    sm_workspace_cone(&ws, &last);
     for (i = 0; i < n; i++) {
-        int32_t row = ws.cell[i] / 64;
-        CHECK(ws.dist_m[i] < 1e-6f || row != 32, "0.06 rad off a 0.05 rad half-angle, "
+        int32_t row = last.cell[i] / 64;
+        CHECK(last.dist_m[i] < 1e-6f || row != 32, "0.06 rad off a 0.05 rad half-angle, "
               "cell %d of row 32 taken", (int)i);
     }
 }

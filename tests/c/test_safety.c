@@ -13,6 +13,7 @@
 
 static float cells[64 * 64 * 2];
 static sm_workspace ws;
+static sm_cone last; /* the last cone in ws (sm_workspace_cone) */
 
 static int finite_map(const float *c, size_t n)
 {
@@ -39,11 +40,13 @@ static void test_mapper_oob_geometry(void)
     sm_params_default(&p, SM_METHOD_ISM);
     CHECK(sm_rig_check(&rig, 1e20f, NULL) == SM_ERR_ARG, "rig at 1e20 m");
     CHECK(sm_rig_check(&rig, 0.1f, NULL) == SM_ERR_Z_RANGE, "z_max 3e38 at 0.1 m");
-    CHECK(sm_mapper_init(&m, cells, 64, 8, 8, 1e20f, 0.0f, 0.0f, &rig, &p, &ws) == SM_ERR_GRID,
+    CHECK(sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = 64, .width = 8,
+            .height = 8, .resolution_m = 1e20f}, &rig, &p, &ws) == SM_ERR_GRID,
           "mapper at 1e20 m");
     /* The largest accepted geometry of the same shape maps and stays finite. */
     rig.sensor[0].z_max_m = SM_RANGE_MAX_M;
-    CHECK(sm_mapper_init(&m, cells, 64, 8, 8, SM_RESOLUTION_MAX_M, 0.0f, 0.0f, &rig, &p, &ws)
+    CHECK(sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = 64, .width = 8,
+            .height = 8, .resolution_m = SM_RESOLUTION_MAX_M}, &rig, &p, &ws)
               == SM_OK, "mapper at the largest resolution and range");
     pose.x_m = pose.y_m = 50.0f;
     CHECK(sm_mapper_update(&m, &pose, z, 1) == SM_OK, "no echo at the edge of the ranges");
@@ -82,13 +85,19 @@ static void test_cone_huge_z(void)
     sm_rig_paper12(&rig);
     s = rig.sensor[0];
     s.z_max_m = 2.1e37f;
-    CHECK(sm_grid_init(&g, cells, 64 * 64, 39, 1, 0.1f, 4.25e37f, 1.06e37f, 0.0f) == SM_ERR_GRID,
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 64 * 64,
+            .width = 39, .height = 1, .resolution_m = 0.1f, .origin_x_m = 4.25e37f,
+            .origin_y_m = 1.06e37f}, 0.0f) == SM_ERR_GRID,
           "grid at 4e37 m");
-    CHECK(sm_grid_init(&g, cells, 64 * 64, 4, 4, 1.0f, 1e20f, -2.0f, 0.0f) == SM_ERR_GRID,
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 64 * 64,
+            .width = 4, .height = 4, .resolution_m = 1.0f, .origin_x_m = 1e20f,
+            .origin_y_m = -2.0f}, 0.0f) == SM_ERR_GRID,
           "grid at 1e20 m");
     /* On a valid grid the sensor itself is refused. */
-    CHECK(sm_grid_init(&g, cells, 64 * 64, 64, 64, 0.1f, -3.2f, -3.2f, 0.0f) == SM_OK, "grid");
-    CHECK(sm_cone_rasterize(&g, &s, &p, &ws) == SM_ERR_ARG && ws.n_cells == 0, "z_max 2.1e37");
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 64 * 64,
+            .width = 64, .height = 64, .resolution_m = 0.1f, .origin_x_m = -3.2f,
+            .origin_y_m = -3.2f}, 0.0f) == SM_OK, "grid");
+    CHECK(sm_cone_rasterize(&g, &s, &p, &ws) == SM_ERR_ARG && sm_workspace_cone(&ws, &last) == 0, "z_max 2.1e37");
     s.z_max_m = 3e38f;
     s.cone_rad = 3.14159265f;
     CHECK(sm_cone_rasterize(&g, &s, &p, &ws) == SM_ERR_ARG, "z_max 3e38");
@@ -109,8 +118,10 @@ static void test_recenter_origin_overflow(void)
     const size_t nb = sizeof cells / sizeof cells[0];
     float limit = (float)SM_WORLD_MAX_CELLS * 1.0f;
     int32_t c, r;
-    CHECK(sm_grid_init(&g, cells, nb, 64, 64, 1e30f, 0.0f, 0.0f, 0.0f) == SM_ERR_GRID, "1e30 m");
-    CHECK(sm_grid_init(&g, cells, nb, 64, 64, 1.0f, 0.0f, 0.0f, 0.0f) == SM_OK, "grid");
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = nb, .width = 64,
+            .height = 64, .resolution_m = 1e30f}, 0.0f) == SM_ERR_GRID, "1e30 m");
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = nb, .width = 64,
+            .height = 64, .resolution_m = 1.0f}, 0.0f) == SM_OK, "grid");
     CHECK(sm_grid_recenter(&g, cells, nb, 1 << 29, 0, 0.0f, NULL, NULL) == SM_ERR_ARG &&
           g.origin_x_m == 0.0f, "2^29 cells: refused, origin kept");
     CHECK(sm_grid_recenter(&g, cells, nb, 0, -(1 << 29), 0.0f, NULL, NULL) == SM_ERR_ARG &&
@@ -138,9 +149,12 @@ static void test_recenter_mapper(void)
     const size_t nb = sizeof cells / sizeof cells[0];
     sm_rig_paper12(&rig);
     sm_params_default(&p, SM_METHOD_ISM);
-    CHECK(sm_mapper_init(&m, cells, nb, 64, 64, 1e30f, 0.0f, 0.0f, &rig, &p, &ws) == SM_ERR_GRID,
+    CHECK(sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = nb, .width = 64,
+            .height = 64, .resolution_m = 1e30f}, &rig, &p, &ws) == SM_ERR_GRID,
           "mapper at 1e30 m");
-    CHECK(sm_mapper_init(&m, cells, nb, 64, 64, 0.1f, -3.2f, -3.2f, &rig, &p, &ws) == SM_OK, "mapper");
+    CHECK(sm_mapper_init(&m, &(sm_grid_config){.cells = cells, .n_cells = nb, .width = 64,
+            .height = 64, .resolution_m = 0.1f, .origin_x_m = -3.2f, .origin_y_m = -3.2f},
+            &rig, &p, &ws) == SM_OK, "mapper");
     CHECK(sm_grid_recenter(&m.grid, cells, nb, 1 << 29, 0, 0.0f, NULL, NULL) == SM_ERR_ARG, "shift");
     CHECK(sm_mapper_update(&m, &pose, z, 12) == SM_OK && finite_map(m.grid.cells, 64 * 64), "update");
     /* Poses beyond the world range are refused, the map untouched. */

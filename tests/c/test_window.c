@@ -65,7 +65,8 @@ static void test_random_shifts(void)
         out_log log;
         int32_t step, c, r, errors = 0;
         memset(&log, 0, sizeof log);
-        CHECK(sm_grid_init(&g, buf, n_buf, W, H, 0.5f, 0.0f, 0.0f, PRIOR) == SM_OK, "init");
+        CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = buf, .n_cells = n_buf,
+                .width = W, .height = H, .resolution_m = 0.5f}, PRIOR) == SM_OK, "init");
         for (r = 0; r < H; r++)
             for (c = 0; c < W; c++)
                 g.cells[r * W + c] = label(c, r);
@@ -111,7 +112,8 @@ static void test_one_shift(void)
     out_log log;
     int32_t c, r, kept = 0, prior = 0, handed = 0;
     memset(&log, 0, sizeof log);
-    sm_grid_init(&g, buf, W * H, W, H, 1.0f, 0.0f, 0.0f, PRIOR);
+    sm_grid_init(&g, &(sm_grid_config){.cells = buf, .n_cells = W * H, .width = W,
+            .height = H, .resolution_m = 1.0f}, PRIOR);
     for (r = 0; r < H; r++)
         for (c = 0; c < W; c++)
             g.cells[r * W + c] = label(c, r);
@@ -136,7 +138,9 @@ static void test_contract(void)
 {
     static float buf[W * H + W], other[W * H];
     sm_grid g, before;
-    sm_grid_init(&g, buf, W * H, W, H, 0.1f, 1.0f, 2.0f, 0.0f);
+    sm_grid_init(&g, &(sm_grid_config){.cells = buf, .n_cells = W * H, .width = W,
+            .height = H, .resolution_m = 0.1f, .origin_x_m = 1.0f, .origin_y_m = 2.0f},
+            0.0f);
     before = g;
     CHECK(sm_grid_recenter(NULL, buf, W * H, 1, 0, 0.0f, NULL, NULL) == SM_ERR_NULL, "null grid");
     CHECK(sm_grid_recenter(&g, NULL, W * H, 1, 0, 0.0f, NULL, NULL) == SM_ERR_NULL, "null buffer");
@@ -197,15 +201,20 @@ static void drive(float res_m, float tol, const char *name)
     int32_t compactions = 0;
     sm_rig_paper12(&rig);
     sm_params_default(&params, SM_METHOD_FM);
-    CHECK(sm_mapper_init(&big, big_cells, sizeof big_cells / sizeof big_cells[0], bw, bh,
-                         res_m, BIG_ORIGIN_M, BIG_ORIGIN_M, &rig, &params, &ws_big) == SM_OK,
+    CHECK(sm_mapper_init(&big, &(sm_grid_config){.cells = big_cells,
+            .n_cells = sizeof big_cells / sizeof big_cells[0], .width = bw, .height = bh,
+            .resolution_m = res_m, .origin_x_m = BIG_ORIGIN_M, .origin_y_m = BIG_ORIGIN_M},
+            &rig, &params, &ws_big) == SM_OK,
           "%s: big map", name);
-    CHECK(sm_mapper_init(&win, win_buf, sizeof win_buf / sizeof win_buf[0], WIN, WIN, res_m,
-                         BIG_ORIGIN_M + (float)start_col * res_m,
-                         BIG_ORIGIN_M + (float)start_row * res_m,
-                         &rig, &params, &ws_win) == SM_OK, "%s: window", name);
-    sm_grid_init(&global, global_cells, sizeof global_cells / sizeof global_cells[0], bw, bh,
-                 res_m, BIG_ORIGIN_M, BIG_ORIGIN_M, params.prior_logit);
+    CHECK(sm_mapper_init(&win, &(sm_grid_config){.cells = win_buf,
+            .n_cells = sizeof win_buf / sizeof win_buf[0], .width = WIN, .height = WIN,
+            .resolution_m = res_m, .origin_x_m = BIG_ORIGIN_M + (float)start_col * res_m,
+            .origin_y_m = BIG_ORIGIN_M + (float)start_row * res_m}, &rig,
+            &params, &ws_win) == SM_OK, "%s: window", name);
+    sm_grid_init(&global, &(sm_grid_config){.cells = global_cells,
+            .n_cells = sizeof global_cells / sizeof global_cells[0], .width = bw,
+            .height = bh, .resolution_m = res_m, .origin_x_m = BIG_ORIGIN_M,
+            .origin_y_m = BIG_ORIGIN_M}, params.prior_logit);
     last_view = win.grid.cells;
     rng = 12345u;
     for (frame = 0; frame < n_frames; frame++) {

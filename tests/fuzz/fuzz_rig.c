@@ -11,6 +11,7 @@
 
 static float cells[SIDE_MAX * SIDE_MAX];
 static sm_workspace ws;
+static sm_cone last; /* the last cone in ws (sm_workspace_cone) */
 
 static int sensor_in_ranges(const sm_sensor *s)
 {
@@ -41,8 +42,10 @@ static void check_cone(fz *f, const sm_sensor *s, float res, int32_t bound)
     oy = fz_float(f, -1000.0f, 1000.0f);
     if (!(fabs(ox) <= 1000.0 && fabs(oy) <= 1000.0))
         ox = oy = 0.0;
-    if (sm_grid_init(&g, cells, sizeof cells / sizeof cells[0], side, side, res,
-                     (float)ox, (float)oy, 0.0f) != SM_OK)
+    if (sm_grid_init(&g, &(sm_grid_config){.cells = cells,
+            .n_cells = sizeof cells / sizeof cells[0], .width = side, .height = side,
+            .resolution_m = res, .origin_x_m = (float)ox, .origin_y_m = (float)oy},
+            0.0f) != SM_OK)
         return;
     /* The sensor within a cell of the centre (the update harness covers
      * poses anywhere). */
@@ -54,13 +57,14 @@ static void check_cone(fz *f, const sm_sensor *s, float res, int32_t bound)
     p.x_m = g.origin_x_m + res * (0.5f * (float)side + p.x_m);
     p.y_m = g.origin_y_m + res * (0.5f * (float)side + p.y_m);
     n = sm_cone_rasterize(&g, s, &p, &ws);
+    sm_workspace_cone(&ws, &last);
     FUZZ_CHECK(n >= 0, "accepted cone rasterises to %d", n);
     FUZZ_CHECK(n <= bound && n <= SM_MAX_CONE_CELLS, "cone of %d cells, bound %d", n, bound);
-    FUZZ_CHECK(ws.n_cells == n, "n_cells");
+    FUZZ_CHECK(last.n_cells == n, "n_cells");
     /* float32 places cells to about 1e-7 of the coordinates' size. */
     md = 1e-5 * (fabs(ox) + fabs(oy) + (double)s->z_max_m + res);
     for (i = 0; i < n; i++) {
-        int32_t k = ws.cell[i];
+        int32_t k = last.cell[i];
         double cx, cy, d, a;
         FUZZ_CHECK(k >= 0 && k < side * side, "cell index %d", k);
         cx = (double)g.origin_x_m + ((double)(k % side) + 0.5) * res - p.x_m;
@@ -71,10 +75,10 @@ static void check_cone(fz *f, const sm_sensor *s, float res, int32_t bound)
                    (double)s->z_max_m);
         FUZZ_CHECK(d <= md || a <= half + 1e-5 + md / d, "cell %d off the cone: %g > %g (d %g, md %g, res %g, z_max %g)",
                    i, a, half, d, md, (double)res, (double)s->z_max_m);
-        FUZZ_CHECK(fabs(ws.dist_m[i] - d) <= md, "dist_m %g, true %g", ws.dist_m[i], d);
-        FUZZ_CHECK(i == 0 || ws.dist_m[i] >= ws.dist_m[i - 1], "not in beam order at %d", i);
-        FUZZ_CHECK(isfinite(ws.p_hit[i]) && ws.p_hit[i] >= 0.0f && ws.p_hit[i] <= 1.0f,
-                   "p_hit %g", ws.p_hit[i]);
+        FUZZ_CHECK(fabs(last.dist_m[i] - d) <= md, "dist_m %g, true %g", last.dist_m[i], d);
+        FUZZ_CHECK(i == 0 || last.dist_m[i] >= last.dist_m[i - 1], "not in beam order at %d", i);
+        FUZZ_CHECK(isfinite(last.p_hit[i]) && last.p_hit[i] >= 0.0f && last.p_hit[i] <= 1.0f,
+                   "p_hit %g", last.p_hit[i]);
     }
     /* Every cell clearly inside must be there. */
     for (r = 0; r < side; r++)
@@ -119,17 +123,19 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         p.x_m = fz_float(&f, -10.0f, 10.0f);
         p.y_m = fz_float(&f, -10.0f, 10.0f);
         p.theta_rad = fz_float(&f, -7.0f, 7.0f);
-        if (sm_grid_init(&g, small, sizeof small / sizeof small[0], gw, gh, gres, gx, gy,
-                         0.0f) == SM_OK) {
+        if (sm_grid_init(&g, &(sm_grid_config){.cells = small,
+                .n_cells = sizeof small / sizeof small[0], .width = gw, .height = gh,
+                .resolution_m = gres, .origin_x_m = gx, .origin_y_m = gy}, 0.0f) == SM_OK) {
             rc = sm_cone_rasterize(&g, &rig.sensor[0], &p, &ws);
+            sm_workspace_cone(&ws, &last);
             FUZZ_CHECK(rc == SM_ERR_POSE || rc == SM_ERR_ARG || rc == SM_ERR_CONE_TOO_BIG ||
                        (rc >= 0 && rc <= SM_MAX_CONE_CELLS && rc <= gw * gh),
                        "rasterize: %d", rc);
-            FUZZ_CHECK(ws.n_cells == (rc > 0 ? rc : 0), "n_cells %d after %d", ws.n_cells, rc);
+            FUZZ_CHECK(last.n_cells == (rc > 0 ? rc : 0), "n_cells %d after %d", last.n_cells, rc);
             /* p_hit needs a checked sensor (sm_rig_check): not looked at. */
             for (k = 0; k < rc; k++)
-                FUZZ_CHECK(ws.cell[k] >= 0 && ws.cell[k] < gw * gh && isfinite(ws.dist_m[k]),
-                           "cell %d: %d at %g m", k, ws.cell[k], (double)ws.dist_m[k]);
+                FUZZ_CHECK(last.cell[k] >= 0 && last.cell[k] < gw * gh && isfinite(last.dist_m[k]),
+                           "cell %d: %d at %g m", k, last.cell[k], (double)last.dist_m[k]);
         }
     }
 

@@ -86,7 +86,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         buf[i] = 1234.5f;
     memset(&m, 0xa5, sizeof m);
     m_before = m;
-    rc = sm_mapper_init(&m, buf, n_buf, w, h, res, ox, oy, &rig, &params, &ws);
+    rc = sm_mapper_init(&m, &(sm_grid_config){.cells = buf, .n_cells = n_buf, .width = w,
+            .height = h, .resolution_m = res, .origin_x_m = ox, .origin_y_m = oy}, &rig,
+            &params, &ws);
     if (rc != SM_OK) {
         FUZZ_CHECK(memcmp(&m, &m_before, sizeof m) == 0, "mapper written on error %d", rc);
         for (i = 0; i < BUF_MAX; i++)

@@ -104,7 +104,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
     for (i = 0; i < BUF_MAX; i++)
         buf[i] = -1000.0f - (float)i;   /* outside the view: must never be read as map */
-    rc = sm_grid_init(&g, buf + off, n_buf - off, w, h, res, ox, oy, prior);
+    rc = sm_grid_init(&g, &(sm_grid_config){.cells = buf + off, .n_cells = n_buf - off,
+            .width = w, .height = h, .resolution_m = res, .origin_x_m = ox,
+            .origin_y_m = oy}, prior);
     if (rc != SM_OK) {
         for (i = 0; i < BUF_MAX; i++)
             FUZZ_CHECK(buf[i] == -1000.0f - (float)i, "init failed (%d) but wrote", rc);

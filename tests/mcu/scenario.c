@@ -165,8 +165,10 @@ int main(void)
     int rc;
     sm_rig_paper12(&rig);
     sm_params_default(&params, SM_METHOD_FM);
-    rc = sm_mapper_init(&mapper, cells, sizeof cells / sizeof cells[0], WIN, WIN, 0.1f,
-                        -5.4f, -6.9f, &rig, &params, &ws);
+    rc = sm_mapper_init(&mapper, &(sm_grid_config){.cells = cells,
+            .n_cells = sizeof cells / sizeof cells[0], .width = WIN, .height = WIN,
+            .resolution_m = 0.1f, .origin_x_m = -5.4f, .origin_y_m = -6.9f}, &rig,
+            &params, &ws);
     if (rc != SM_OK || sm_decoder_init(&decoder) != SM_OK) {
         mcu_write("init failed\n");
         return 1;
