@@ -264,10 +264,6 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone);
 int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
                          sm_pose *out);
 
-/* p_hit of `sensor` for a cell at distance dist_m and bearing bearing_rad
- * off the axis (the formula of sm_sensor). Returns 0 for a NULL sensor. */
-float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad);
-
 /* Collects the cells of one cone: every grid cell whose centre lies within
  * z_max of the sensor and within half the cone angle of its axis, clipped
  * to the grid, sorted by distance, ties broken by |bearing| and then by

@@ -88,50 +88,27 @@ static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
     }
 }
 
-/* Bearing (from |cross| in *br and along in *ph) and p_hit (sm_sensor_p_hit's
- * formula with the kernels' exp, into *ph) of one cell, in place. */
-static void bearing_p_hit1(float *br, float *ph, float p_max, float k_phi)
-{
-    float b = sm_atan2_pos(*br, *ph);
-    *br = b;
-    *ph = p_max * sm_exp_neg(-b * b * k_phi);
-}
-
-/* Both kernels on m cells; the _block forms on SM_BLOCK cells, loops gcc
- * vectorises. Falloff: ph[] *= exp(-falloff d). */
-static void bearing_p_hit(float *restrict br, float *restrict ph, int32_t m,
-                          float p_max, float k_phi)
+/* Bearing and p_hit of m cells, in place: br[] holds |cross| and ph[]
+ * along on entry (the sort's sides), the bearing and p_max * sm_lobe on
+ * return. */
+static inline void bearing_p_hit(float *restrict br, float *restrict ph, float p_max,
+                                 float k_phi, int32_t m)
 {
     int32_t j;
-    for (j = 0; j < m; j++)
-        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
+    for (j = 0; j < m; j++) {
+        br[j] = sm_atan2_pos(br[j], ph[j]);
+        ph[j] = p_max * sm_lobe(br[j], k_phi);
+    }
 }
 
-static void falloff(float *restrict ph, const float *restrict d, int32_t m,
-                    float falloff_per_m)
+/* ph[] *= exp(-falloff d): p_hit's range falloff (sm_sensor). */
+static inline void falloff(float *restrict ph, const float *restrict d, float falloff_per_m,
+                           int32_t m)
 {
     int32_t j;
     for (j = 0; j < m; j++)
         ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
 }
-
-#if SM_USE_BLOCKS
-static void bearing_p_hit_block(float *restrict br, float *restrict ph,
-                                float p_max, float k_phi)
-{
-    int32_t j;
-    for (j = 0; j < SM_BLOCK; j++)
-        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
-}
-
-static void falloff_block(float *restrict ph, const float *restrict d,
-                          float falloff_per_m)
-{
-    int32_t j;
-    for (j = 0; j < SM_BLOCK; j++)
-        ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
-}
-#endif
 
 /* Narrows the offsets [*lo, *hi] along x (metres from the sensor) of one
  * row, vy from the sensor, to n . v >= -margin: the half-plane inside one
@@ -309,21 +286,13 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
         }
     }
     sort_cone(ws, n, inv_bin, nbins);
-    /* Bearings and p_hit in whole blocks (vectorised), then the rest. */
-    k_phi = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
-    c = 0;
-#if SM_USE_BLOCKS
-    for (; c + SM_BLOCK <= n; c += SM_BLOCK)
-        bearing_p_hit_block(&ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
-#endif
-    bearing_p_hit(&ws->bearing_rad[c], &ws->p_hit[c], n - c, sensor->p_max, k_phi);
-    if (sensor->falloff_per_m > 0.0f) {
-        c = 0;
-#if SM_USE_BLOCKS
-        for (; c + SM_BLOCK <= n; c += SM_BLOCK)
-            falloff_block(&ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
-#endif
-        falloff(&ws->p_hit[c], &ws->dist_m[c], n - c, sensor->falloff_per_m);
+    /* Bearings and p_hit, in blocks (vectorised). */
+    k_phi = sm_k_phi(sensor);
+    for (c = 0; c < n; c += SM_BLOCK) {
+        e = n - c < SM_BLOCK ? n - c : SM_BLOCK;
+        cells(bearing_p_hit, e, &ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
+        if (sensor->falloff_per_m > 0.0f)
+            cells(falloff, e, &ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
     }
     ws->n_cells = n;
     return n;

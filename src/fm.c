@@ -56,14 +56,12 @@ static void copy_cells(float *to, const float *from, int32_t m)
         to[j] = from[j];
 }
 
-/* A kernel on a block: the constant trip count where the block is whole,
- * so gcc compiles the vectorised loop there. */
-#if SM_USE_BLOCKS
-#define cells(fn, m, ...) \
-    ((m) == SM_BLOCK ? fn(__VA_ARGS__, SM_BLOCK) : fn(__VA_ARGS__, (m)))
-#else
-#define cells(fn, m, ...) fn(__VA_ARGS__, (m))
-#endif
+static void scale_cells(float *restrict v, float f, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
+        v[j] *= f;
+}
 
 /* Forward pass first (U_i into dP_da[i]; r_i, s_i into the buffers if
  * given), then a backward pass that builds T_{i+1} and finishes
@@ -80,11 +78,13 @@ static void copy_cells(float *to, const float *from, int32_t m)
  * echo, past the distance where g does (every later g and T is 0). Those
  * cells get dP/da = 0; *n_live (may be NULL) gets the cells before the
  * stop, the only ones whose r_buf, s_buf are sure to be set. */
-static float cone_passes(const float *logit, const float *p_hit,
-                         const float *dist_m, int32_t n, float z_m,
-                         int free_end, float sigma_m, float tiny, float *dP_da,
+static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
                          float *r_buf, float *s_buf, int32_t *n_live)
 {
+    const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
+    const float z_m = c->z_m, sigma_m = c->sigma_m;
+    const int32_t n = c->n;
+    const int free_end = c->free_end;
     const float eta = 1.0f / sqrtf(2.0f * SM_PI_F * sigma_m * sigma_m);
     const float k = 1.0f / (2.0f * sigma_m * sigma_m);
     const int echo = sm_finite(z_m);
@@ -149,41 +149,22 @@ static float cone_passes(const float *logit, const float *p_hit,
     return t;
 }
 
-/* ratio[0 .. n) *= f, whole blocks vectorised. */
-static void scale_block(float *restrict ratio, float f)
-{
-    int32_t j;
-    for (j = 0; j < SM_BLOCK; j++)
-        ratio[j] *= f;
-}
-
 /* Below this the linear passes lose P to underflow: use logs. */
 #define SM_P_LINEAR_MIN 1.0e-20f
 
-/* cone_ratio's flush level (see cone_passes): what it drops moves the
+/* sm_fm_cone_log_ratio's flush level (see cone_passes): what it drops moves the
  * ratio (1/P) dP/da by under n eta 1e-30 / P <= n eta 1e-10. */
 #define SM_RATIO_TINY 1.0e-30f
-
-/* r_i and 1 - r_i from the buffers of the linear passes, or afresh. */
-static void cell_rs(const float *logit, const float *r_buf, const float *s_buf,
-                    int32_t i, float *r, float *s)
-{
-    if (r_buf != NULL) {
-        *r = r_buf[i];
-        *s = s_buf[i];
-    } else {
-        sigmoid2(logit[i], r, s);
-    }
-}
 
 /* The log-domain pass of sm_fm_cone_ratio (see the header). ratio[]
  * first holds the log of each cell's term of P, then the result.
  * Returns log P. */
-static float ratio_in_logs(const float *logit, const float *p_hit,
-                           const float *dist_m, int32_t n, float z_m,
-                           int free_end, float sigma_m, const float *r_buf,
-                           const float *s_buf, float *ratio)
+SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
 {
+    const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
+    const float z_m = c->z_m, sigma_m = c->sigma_m;
+    const int32_t n = c->n;
+    const int free_end = c->free_end;
     const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
     const float k = 1.0f / (2.0f * sigma_m * sigma_m);
     const int echo = sm_finite(z_m);
@@ -191,7 +172,7 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
     int32_t i;
     for (i = 0; i < n; i++) {
         float p = p_hit[i], r, s, dz = z_m - dist_m[i];
-        cell_rs(logit, r_buf, s_buf, i, &r, &s);
+        sigmoid2(logit[i], &r, &s);
         /* log p + log r, not log q: p r underflows to 0 for a subnormal p. */
         ratio[i] = (echo && p > 0.0f && r > 0.0f)
                        ? log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k
@@ -214,7 +195,7 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
     tail = sm_exp_neg(l_free - top) / total;
     for (i = n - 1; i >= 0; i--) {
         float p = p_hit[i], r, s, w = ratio[i] / total, keep;
-        cell_rs(logit, r_buf, s_buf, i, &r, &s);
+        sigmoid2(logit[i], &r, &s);
         keep = (1.0f - p) + p * s;
         ratio[i] = s * w - (keep > 0.0f ? p * r * s / keep : 0.0f) * tail;
         tail += w;
@@ -222,55 +203,28 @@ static float ratio_in_logs(const float *logit, const float *p_hit,
     return top + logf(total);
 }
 
-/* (1/P) dP/da into ratio[], log P returned; r_buf, s_buf, ratio: n floats.
- * *n_live (may be NULL): ratio[i] is 0 from there on. */
-static float cone_ratio(const float *logit, const float *p_hit,
-                        const float *dist_m, int32_t n, float z_m,
-                        int free_end, float sigma_m, float *ratio,
-                        float *r_buf, float *s_buf, int32_t *n_live)
+float sm_fm_cone_log_ratio(const sm_fm_cone *c, float *ratio, float *r_buf, float *s_buf,
+                          int32_t *n_live)
 {
     int32_t i, live;
-    float p = cone_passes(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
-                          SM_RATIO_TINY, ratio, r_buf, s_buf, &live);
+    float p = cone_passes(c, SM_RATIO_TINY, ratio, r_buf, s_buf, &live);
     if (p >= SM_P_LINEAR_MIN && sm_finite(p)) {
         float inv_p = 1.0f / p;
-        for (i = 0; i + SM_BLOCK <= live; i += SM_BLOCK)
-            scale_block(ratio + i, inv_p);
-        for (; i < live; i++)
-            ratio[i] *= inv_p;
+        for (i = 0; i < live; i += SM_BLOCK)
+            cells(scale_cells, live - i < SM_BLOCK ? live - i : SM_BLOCK, ratio + i, inv_p);
         if (n_live != NULL)
             *n_live = live;
         return logf(p);
     }
     if (n_live != NULL)
-        *n_live = n;
+        *n_live = c->n;
     /* The buffers hold only the live cells: sigmoids afresh. */
-    return ratio_in_logs(logit, p_hit, dist_m, n, z_m, free_end, sigma_m,
-                         NULL, NULL, ratio);
+    return ratio_in_logs(c, ratio);
 }
 
-/* Validation shared by the two public cone functions. */
-static int check_cone(const float *logit, const float *p_hit,
-                      const float *dist_m, int32_t n, float z_m,
-                      float z_max_m, float sigma_m, const float *out,
-                      const float *scalar_out)
+float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da)
 {
-    int32_t i;
-    if (logit == NULL || p_hit == NULL || dist_m == NULL || out == NULL ||
-        scalar_out == NULL)
-        return SM_ERR_NULL;
-    if (n < 0 || n > SM_MAX_CONE_CELLS)
-        return SM_ERR_BUFFER;
-    if (isnan(z_m) || z_m < 0.0f)
-        return SM_ERR_READING;
-    if (!sm_finite(z_max_m) || !(z_max_m > 0.0f) || !sm_finite(sigma_m) ||
-        !(sigma_m >= SM_SIGMA_MIN_M))
-        return SM_ERR_ARG;
-    for (i = 0; i < n; i++)
-        if (!sm_finite(logit[i]) || !sm_finite(dist_m[i]) ||
-            !(p_hit[i] >= 0.0f && p_hit[i] <= 1.0f))
-            return SM_ERR_ARG;
-    return SM_OK;
+    return cone_passes(c, 0.0f, dP_da, NULL, NULL, NULL);
 }
 
 /* The failure mixture P' = c + w P of a reading (docs/model.md), in logs:
@@ -305,6 +259,13 @@ static float responsibility(float log_p, float log_c, float log_w, float *ratio,
     return log_mix;
 }
 
+float sm_fm_mixture(const sm_sensor *sensor, float z_m, float log_p, float *ratio, int32_t live)
+{
+    float log_c, log_w;
+    mixture_logs(sensor, z_m, &log_c, &log_w);
+    return responsibility(log_p, log_c, log_w, ratio, live);
+}
+
 /* A running log-sum-exp: exp(*top) * *sum += exp(t). */
 static void lse_add(float *top, float *sum, float t)
 {
@@ -322,9 +283,12 @@ static void lse_add(float *top, float *sum, float t)
  * cells the map knows nothing about neither block the beam nor contradict
  * it. Hit terms more than 10 sigma from z (under e^-50 of a peak) are
  * left out; cells at or below the prior block nothing, so cost no log. */
-static float evidence_log_p(const float *logit, const float *p_hit, const float *dist_m,
-                            int32_t n, float z_m, int free_end, float sigma_m, float a0)
+static float evidence_log_p(const sm_fm_cone *c, float a0)
 {
+    const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
+    const float z_m = c->z_m, sigma_m = c->sigma_m;
+    const int32_t n = c->n;
+    const int free_end = c->free_end;
     const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
     const float k = 1.0f / (2.0f * sigma_m * sigma_m);
     const int echo = sm_finite(z_m);
@@ -345,58 +309,6 @@ static float evidence_log_p(const float *logit, const float *p_hit, const float 
     if (free_end && log_u > -INFINITY)
         lse_add(&top, &sum, log_u);
     return top == -INFINITY ? -INFINITY : top + logf(sum);
-}
-
-int sm_fm_cone_gradient(const float *logit, const float *p_hit,
-                        const float *dist_m, int32_t n, float z_m,
-                        float z_max_m, float sigma_m, float *dP_da,
-                        float *likelihood)
-{
-    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
-                        dP_da, likelihood);
-    if (rc == SM_OK)
-        *likelihood = cone_passes(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                                  sigma_m, 0.0f, dP_da, NULL, NULL, NULL);
-    return rc;
-}
-
-int sm_fm_cone_ratio(const float *logit, const float *p_hit,
-                     const float *dist_m, int32_t n, float z_m,
-                     float z_max_m, float sigma_m, float *ratio,
-                     float *log_likelihood)
-{
-    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
-                        ratio, log_likelihood);
-    if (rc == SM_OK)
-        *log_likelihood = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= z_max_m,
-                                     sigma_m, ratio, NULL, NULL, NULL);
-    return rc;
-}
-
-int sm_fm_cone_mixture(const float *logit, const float *p_hit,
-                       const float *dist_m, int32_t n, float z_m,
-                       const sm_sensor *sensor, float sigma_m, float *ratio,
-                       float *log_likelihood)
-{
-    float log_c, log_w, log_p;
-    int32_t live;
-    int rc;
-    if (sensor == NULL)
-        return SM_ERR_NULL;
-    if (!(sensor->z_min_m >= 0.0f && sensor->z_max_m > sensor->z_min_m &&
-          sm_finite(sensor->z_max_m)))
-        return SM_ERR_Z_RANGE;
-    if (!sm_failure_ok(sensor))
-        return SM_ERR_P_HIT;
-    rc = check_cone(logit, p_hit, dist_m, n, z_m, sensor->z_max_m, sigma_m,
-                    ratio, log_likelihood);
-    if (rc != SM_OK)
-        return rc;
-    log_p = cone_ratio(logit, p_hit, dist_m, n, z_m, z_m >= sensor->z_max_m,
-                       sigma_m, ratio, NULL, NULL, &live);
-    mixture_logs(sensor, z_m, &log_c, &log_w);
-    *log_likelihood = responsibility(log_p, log_c, log_w, ratio, live);
-    return SM_OK;
 }
 
 /* One gradient step on a cell: Algorithm 1's clipped ratio, then the clamp. */
@@ -421,36 +333,32 @@ float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
 
 /* Turns the base model's (1/P) dP/da of a reading, in ws->grad with log P
  * given, into d log P'/da under the sensor's failure mixture. Kept out of
- * line: its frame sits beside cone_ratio's, not on top of it (the update's
- * stack budget, mcu/budget.py). */
+ * line: its frame sits beside the passes', not on top of them. */
 SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
-                              const sm_sensor *sensor, float z_m, sm_ws *ws,
+                              const sm_sensor *sensor, const sm_fm_cone *c, sm_ws *ws,
                               float log_p, int32_t live)
 {
-    float log_c, log_w;
     if (fm->failure_vs_evidence)
-        log_p = evidence_log_p(ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
-                               z_m >= sensor->z_max_m, fm->sigma_m, prior_logit);
-    mixture_logs(sensor, z_m, &log_c, &log_w);
-    responsibility(log_p, log_c, log_w, ws->grad, live);
+        log_p = evidence_log_p(c, prior_logit);
+    (void)sm_fm_mixture(sensor, c->z_m, log_p, ws->grad, live);
 }
 
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
-    const int32_t n = ws->n_cells;
+    const sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m, fm->sigma_m,
+                          z_m >= sensor->z_max_m};
     int32_t i, live;
     float log_p;
-    for (i = 0; i < n; i++)
+    for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
-    log_p = cone_ratio(ws->logit, ws->p_hit, ws->dist_m, n, z_m, z_m >= sensor->z_max_m,
-                       fm->sigma_m, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);
+    log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);
     if (log_p == -INFINITY) {
         /* Nothing in the cone can explain the reading. */
         stats->underflow++;
         return;
     }
-    weigh(fm, prior_logit, sensor, z_m, ws, log_p, live);
+    weigh(fm, prior_logit, sensor, &c, ws, log_p, live);
     /* Cells past `live` have ratio 0: they keep their logits. */
     for (i = 0; i < live; i++)
         grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], ws->grad[i]);

@@ -18,7 +18,7 @@ void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
     const float near_m = free_end_m(ism, z_m, sensor->z_max_m);
     const float occ_from_m = z_m - 0.5f * ism->hit_width_m;
     const float far_m = z_m + 0.5f * ism->hit_width_m;
-    const float k = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
+    const float k_phi = sm_k_phi(sensor);
     int32_t i;
     if (no_echo && !ism->clear_on_no_echo)
         return;
@@ -33,7 +33,7 @@ void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
             break; /* beam order: every later cell is farther still */
         else
             continue; /* capped free space before the echo arc: untouched */
-        *a = sm_clampf(*a + l * sm_exp_neg(-b * b * k), ism->logit_min, ism->logit_max);
+        *a = sm_clampf(*a + l * sm_lobe(b, k_phi), ism->logit_min, ism->logit_max);
     }
 }
 

@@ -143,15 +143,3 @@ int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
     out->theta_rad = wrap_angle(theta + sensor->yaw_rad);
     return SM_OK;
 }
-
-float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad)
-{
-    float p;
-    if (sensor == NULL)
-        return 0.0f;
-    p = sensor->p_max * expf(-bearing_rad * bearing_rad /
-                             (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad));
-    if (sensor->falloff_per_m > 0.0f)
-        p *= expf(-sensor->falloff_per_m * dist_m);
-    return p;
-}

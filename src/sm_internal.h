@@ -166,6 +166,19 @@ SM_SHARED float sm_exp_neg(float x)
 }
 #endif
 
+/* The angular lobe of a sensor's p_hit, exp(-phi^2 k_phi) with k_phi =
+ * sm_k_phi() = 1 / (2 sigma_phi^2) (sm_sensor): the rasteriser's p_hit is
+ * p_max times it (and the falloff), the inverse model weighs by it. */
+static inline float sm_k_phi(const sm_sensor *s)
+{
+    return 1.0f / (2.0f * s->sigma_phi_rad * s->sigma_phi_rad);
+}
+
+static inline float sm_lobe(float bearing_rad, float k_phi)
+{
+    return sm_exp_neg(-bearing_rad * bearing_rad * k_phi);
+}
+
 /* log(x): Cephes' logf on the float's own exponent and mantissa for
  * normal positive x; anything else (0, subnormal, inf, NaN) goes to logf. */
 static inline float sm_log(float x)
@@ -247,6 +260,16 @@ static inline float sm_atan2_pos(float y, float x)
 #define SM_BLOCK 32
 #endif
 
+/* A kernel fn(..., m) on a block of m <= SM_BLOCK cells: called with the
+ * constant SM_BLOCK where the block is whole, so gcc -O2 compiles the
+ * vectorised loop there. The one idiom of the blocked loops. */
+#if SM_USE_BLOCKS
+#define cells(fn, m, ...) \
+    ((m) == SM_BLOCK ? fn(__VA_ARGS__, SM_BLOCK) : fn(__VA_ARGS__, (m)))
+#else
+#define cells(fn, m, ...) fn(__VA_ARGS__, (m))
+#endif
+
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
  * overflows float32. */
 #define SM_SIGMA_MIN_M 1.0e-6f
@@ -261,6 +284,28 @@ float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
  * order, without those farther than reach_m (cone.c). */
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws);
+
+/* One reading's cone for the forward model, in beam order (fm.c). */
+typedef struct sm_fm_cone {
+    const float *logit;    /* a_i */
+    const float *p_hit;
+    const float *dist_m;
+    int32_t n;             /* cells */
+    float z_m;             /* the reading; +inf: no echo */
+    float sigma_m;         /* range noise of the model */
+    int free_end;          /* z >= z_max: the beam may run out free */
+} sm_fm_cone;
+
+/* P and dP/da of the cone (sm_fm_cone_gradient). */
+float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da);
+/* log P and (1/P) dP/da (sm_fm_cone_ratio); r_buf, s_buf (may be NULL)
+ * keep r and 1 - r of the cells before *n_live (may be NULL), past which
+ * ratio[] is 0. */
+float sm_fm_cone_log_ratio(const sm_fm_cone *c, float *ratio, float *r_buf, float *s_buf,
+                           int32_t *n_live);
+/* ratio[0 .. live) scaled to d log P'/da under the sensor's failure
+ * mixture, P given as log_p; returns log P' (sm_fm_cone_mixture). */
+float sm_fm_mixture(const sm_sensor *sensor, float z_m, float log_p, float *ratio, int32_t live);
 
 /* One reading of one sensor into the grid, cone already in ws (fm.c,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
