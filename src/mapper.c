@@ -40,40 +40,39 @@ int sm_params_default(sm_params *params, int32_t method)
     return SM_OK;
 }
 
-static int pos(float v) { return sm_finite(v) && v > 0.0f; }
-/* A positive range cap; +inf is no cap. */
-static int cap(float v) { return v > 0.0f; }
+/* Every float field of sm_params and its range (sonarmap.h). */
+#define PRM(field, open, lo, hi) {offsetof(sm_params, field), open, SM_ERR_PARAM, lo, hi}
+static const sm_range params_ranges[] = {
+    PRM(prior_logit, 0, -FLT_MAX, FLT_MAX),
+    PRM(min_travel_m, 0, 0.0f, FLT_MAX),
+    PRM(min_turn_rad, 0, 0.0f, SM_PI_F),
+    PRM(fm.sigma_m, 0, SM_SIGMA_MIN_M, FLT_MAX),
+    PRM(fm.learning_rate, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(fm.grad_max, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(fm.logit_max, SM_OPEN_LO, 0.0f, 80.0f),
+    PRM(ism.l_occ, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(ism.l_free, SM_OPEN_HI, -FLT_MAX, 0.0f),
+    PRM(ism.hit_width_m, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(ism.logit_min, SM_OPEN_HI, -FLT_MAX, 0.0f),
+    PRM(ism.logit_max, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(ism.no_echo_clear_m, SM_OPEN_LO, 0.0f, INFINITY), /* +inf: no cap */
+    PRM(ism.free_max_m, SM_OPEN_LO, 0.0f, INFINITY),
+};
 
 int sm_params_check(const sm_params *params)
 {
-    const sm_fm_params *fm;
-    const sm_ism_params *ism;
     if (params == NULL)
         return SM_ERR_NULL;
     if (params->method != SM_METHOD_FM && params->method != SM_METHOD_ISM)
         return SM_ERR_METHOD;
-    fm = &params->fm;
-    ism = &params->ism;
-    if (!sm_finite(params->prior_logit) || !sm_finite(params->min_travel_m) ||
-        !(params->min_travel_m >= 0.0f) || !(params->min_turn_rad >= 0.0f) ||
-        !(params->min_turn_rad <= SM_PI_F))
-        return SM_ERR_PARAM;
-    if (!(fm->sigma_m >= SM_SIGMA_MIN_M) || !pos(fm->sigma_m) ||
-        !pos(fm->learning_rate) || !pos(fm->grad_max) ||
-        !pos(fm->logit_max) || fm->logit_max > 80.0f)
-        return SM_ERR_PARAM;
-    if (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1)
-        return SM_ERR_PARAM;
-    if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
-        !pos(-ism->logit_min) || !pos(ism->logit_max) ||
-        (ism->clear_on_no_echo != 0 && ism->clear_on_no_echo != 1) ||
-        !cap(ism->no_echo_clear_m) || !cap(ism->free_max_m))
+    if (sm_check_ranges(params, params_ranges, SM_COUNT(params_ranges)) != SM_OK ||
+        (params->fm.failure_vs_evidence & ~1) != 0 || (params->ism.clear_on_no_echo & ~1) != 0)
         return SM_ERR_PARAM;
     /* The prior must lie inside the chosen method's clamp. */
     if (params->method == SM_METHOD_FM
-            ? fabsf(params->prior_logit) > fm->logit_max
-            : (params->prior_logit < ism->logit_min ||
-               params->prior_logit > ism->logit_max))
+            ? fabsf(params->prior_logit) > params->fm.logit_max
+            : (params->prior_logit < params->ism.logit_min ||
+               params->prior_logit > params->ism.logit_max))
         return SM_ERR_PARAM;
     return SM_OK;
 }

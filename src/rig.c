@@ -62,24 +62,33 @@ int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
     return sm_to_i32(area, 0, SM_I32_SAFE, &n) ? n : INT32_MAX;
 }
 
+/* The float fields of sm_sensor and their ranges (sonarmap.h), in the
+ * order the codes are reported: mount, cone, range limits, then p_hit. */
+#define SEN(field, open, status, lo, hi) {offsetof(sm_sensor, field), open, status, lo, hi}
+static const sm_range sensor_ranges[] = {
+    SEN(x_m, 0, SM_ERR_ARG, -SM_MOUNT_MAX_M, SM_MOUNT_MAX_M),
+    SEN(y_m, 0, SM_ERR_ARG, -SM_MOUNT_MAX_M, SM_MOUNT_MAX_M),
+    SEN(yaw_rad, 0, SM_ERR_ARG, -FLT_MAX, FLT_MAX),
+    SEN(cone_rad, SM_OPEN_LO, SM_ERR_CONE_ANGLE, 0.0f, SM_PI_F),
+    SEN(z_min_m, 0, SM_ERR_Z_RANGE, 0.0f, FLT_MAX),
+    SEN(z_max_m, 0, SM_ERR_Z_RANGE, -FLT_MAX, SM_RANGE_MAX_M),
+};
+static const sm_range p_hit_ranges[] = {
+    SEN(p_max, SM_OPEN_LO, SM_ERR_P_HIT, 0.0f, 1.0f),
+    /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
+    SEN(sigma_phi_rad, 0, SM_ERR_P_HIT, 1.0e-6f, FLT_MAX),
+    SEN(falloff_per_m, 0, SM_ERR_P_HIT, 0.0f, FLT_MAX),
+};
+
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
     int32_t bound;
-    if (!(fabsf(s->x_m) <= SM_MOUNT_MAX_M) || !(fabsf(s->y_m) <= SM_MOUNT_MAX_M) ||
-        !sm_finite(s->yaw_rad))
-        return SM_ERR_ARG;
-    if (!sm_finite(s->cone_rad) || !(s->cone_rad > 0.0f) ||
-        s->cone_rad > SM_PI_F)
-        return SM_ERR_CONE_ANGLE;
-    if (!sm_finite(s->z_min_m) || !sm_finite(s->z_max_m) ||
-        !(s->z_min_m >= 0.0f) || !(s->z_max_m > s->z_min_m) ||
-        s->z_max_m > SM_RANGE_MAX_M)
+    int rc = sm_check_ranges(s, sensor_ranges, SM_COUNT(sensor_ranges));
+    if (rc != SM_OK)
+        return rc;
+    if (!(s->z_max_m > s->z_min_m))
         return SM_ERR_Z_RANGE;
-    if (!sm_finite(s->p_max) || !(s->p_max > 0.0f) || s->p_max > 1.0f ||
-        /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
-        !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad >= 1.0e-6f) ||
-        !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f) ||
-        !sm_failure_ok(s))
+    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK || !sm_failure_ok(s))
         return SM_ERR_P_HIT;
     bound = sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m);
     if (bound < 0)

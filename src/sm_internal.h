@@ -2,7 +2,9 @@
 #ifndef SM_INTERNAL_H
 #define SM_INTERNAL_H
 
+#include <float.h>
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 #include "sonarmap.h"
 
@@ -75,6 +77,21 @@ static inline int sm_failure_ok(const sm_sensor *s)
     return sm_finite(s->p_miss) && sm_finite(s->p_random) && s->p_miss >= 0.0f &&
            s->p_random >= 0.0f && s->p_miss + s->p_random < 1.0f;
 }
+
+/* Table-driven checks (check.c): a float field of a struct and its
+ * accepted range [lo, hi], an end left out if flagged; NaN never passes. */
+#define SM_OPEN_LO 1
+#define SM_OPEN_HI 2
+typedef struct sm_range {
+    uint16_t offset;       /* offsetof the field */
+    uint8_t open;          /* SM_OPEN_LO | SM_OPEN_HI */
+    int8_t status;         /* what a value outside returns */
+    float lo, hi;
+} sm_range;
+#define SM_COUNT(a) ((int32_t)(sizeof(a) / sizeof((a)[0])))
+
+/* SM_OK, or the status of the first field of obj outside its range. */
+int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
 
 static inline float sm_clampf(float v, float lo, float hi)
 {
