@@ -2,8 +2,10 @@
 """Budgets of the Cortex-M4F build, proven from the build's own outputs.
 
   budget.py check  --nm NM --size SIZE --objects O... --mapper O... --images ELF...
+                   [--link-map MAP --unlinked O...]
       no allocator and no double-precision symbol in any object or linked
-      image, and the mapper's code within its flash budget.
+      image, the mapper's code within its flash budget, and (with a link
+      map) the objects left out of the mapper absent from the firmware.
   budget.py report --nm NM --objdump OBJDUMP --ci CI... --images ELF...
                    --sizes SIZES.O... --firmware ELF
       worst-case stack of the entry points (call graph from gcc's
@@ -31,9 +33,9 @@ DOUBLE_HELPER = re.compile(r"^(__aeabi_(d[a-z0-9]|cd|f2d|u?i2d|u?l2d)|"
 DOUBLE_MATH = {"exp", "log", "sqrt", "cos", "sin", "tan", "atan", "atan2", "floor",
                "ceil", "fmin", "fmax", "fabs", "pow", "fmod", "round", "trunc",
                "hypot", "ldexp", "frexp", "modf", "lround"}
-TEXT_MAX = 13 * 1024      # the mapper's flash budget (fail)
+TEXT_MAX = 11 * 1024      # the mapper's flash budget (fail); issue 13 wants TEXT_TARGET
 TEXT_TARGET = 8 * 1024    # what we aim for (report)
-STACK_MAX = 512           # update path (fail)
+STACK_MAX = 384           # update path (fail)
 UPDATE_ROOT = "sm_mapper_update"
 # newlib's cosf/sinf take this path only for |x| > 2^7 pi/2 (201 rad);
 # sm_sensor_world_pose wraps every heading of an update into [-pi, pi]
@@ -78,11 +80,31 @@ def check(a: argparse.Namespace) -> int:
           f"(budget {TEXT_MAX}, target {TEXT_TARGET}{', met' if text <= TEXT_TARGET else ', above the target'})")
     if text > TEXT_MAX:
         bad.append(f"mapper code {text} bytes exceeds the budget of {TEXT_MAX}")
+    if a.link_map:
+        linked = linked_bytes(Path(a.link_map).read_text())
+        mapper_names = {Path(o).name for o in a.mapper}
+        print(f"  as linked into the firmware ({a.link_map}): "
+              f"{sum(v for k, v in linked.items() if k in mapper_names)} bytes")
+        for obj in a.unlinked:
+            if linked.get(obj):
+                bad.append(f"{obj} is left out of the mapper but the firmware links "
+                           f"{linked[obj]} bytes of it")
     print(f"symbols: {len(a.objects)} objects and {len(a.images)} images free of "
           "malloc/calloc/realloc/free and double-precision helpers" if not bad else "")
     for b in bad:
         print("FAIL", b)
     return 1 if bad else 0
+
+
+def linked_bytes(link_map: str) -> dict[str, int]:
+    """.text and .rodata bytes each library object has in a linked image,
+    from the linker's map (its memory map, after the discarded sections)."""
+    out: dict[str, int] = {}
+    body = link_map.split("Linker script and memory map", 1)[-1]
+    for m in re.finditer(r"^ \.(?:text|rodata)\S*\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+\S*\((\w+\.o)\)",
+                         body, re.M):
+        out[m.group(2)] = out.get(m.group(2), 0) + int(m.group(1), 16)
+    return out
 
 
 # ---- stack -------------------------------------------------------------
@@ -274,6 +296,8 @@ def main() -> int:
     ap.add_argument("--ci", nargs="*", default=[])
     ap.add_argument("--sizes", nargs="*", default=[])
     ap.add_argument("--firmware")
+    ap.add_argument("--link-map")
+    ap.add_argument("--unlinked", nargs="*", default=[])
     a = ap.parse_args()
     return check(a) if a.mode == "check" else report(a)
 

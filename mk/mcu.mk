@@ -30,9 +30,12 @@ MCU_LDFLAGS = $(MCU_ARCH) -nostartfiles --specs=nano.specs -T mcu/mps2_an386.ld 
 MCU_LIBS    = -lm -lc -lgcc
 
 MCU_OBJ     = $(LIB_SRC:src/%.c=$(MCU_BUILD)/obj/%.o)
-# "The mapper": everything but the frame codec (firmware may link it alone)
-# and the status strings both share (linked only if sm_strerror is called).
-MCU_MAPPER_OBJ = $(filter-out $(MCU_BUILD)/obj/frame.o $(MCU_BUILD)/obj/status.o,$(MCU_OBJ))
+# "The mapper": everything but the frame codec (firmware may link it alone),
+# the status strings both share (linked only if sm_strerror is called) and
+# the one-cone API of fm_cone.c (sm_fm_cone_*, for tests and hosts: budget.py
+# checks that the firmware image links none of it).
+MCU_UNLINKED   = fm_cone.o
+MCU_MAPPER_OBJ = $(filter-out $(addprefix $(MCU_BUILD)/obj/,frame.o status.o $(MCU_UNLINKED)),$(MCU_OBJ))
 MCU_PLAT_HDR = mcu/platform.h
 MCU_IMAGES  = $(MCU_BUILD)/firmware.elf $(MCU_BUILD)/scenario.elf
 MCU_SIZES   = $(MCU_BUILD)/sizes.o $(MCU_BUILD)/sizes_default.o
@@ -78,7 +81,8 @@ mcu: mcu-toolchain $(MCU_BUILD)/libsonarmap.a $(MCU_IMAGES) ## cross-build for C
 	@echo "== arm-none-eabi-size (library objects, then the linked images)"
 	@$(MCU_SIZE) $(MCU_OBJ) $(MCU_IMAGES)
 	@$(PYTHON) mcu/budget.py check --nm $(MCU_NM) --size $(MCU_SIZE) \
-	    --objects $(MCU_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES)
+	    --objects $(MCU_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES) \
+	    --link-map $(MCU_BUILD)/firmware.map --unlinked $(MCU_UNLINKED)
 
 mcu-report: mcu $(MCU_SIZES) ## stack worst cases, workspace formula, flash and RAM
 	@$(PYTHON) mcu/budget.py report --nm $(MCU_NM) --size $(MCU_SIZE) \

@@ -263,15 +263,13 @@ static inline float sm_atan2_pos(float y, float x)
 #endif
 
 /* Cells per block of the kernels' loops: a constant trip count that gcc
- * -O2 (the very-cheap cost model) vectorises without an epilogue. 32
- * spreads each block's fixed cost (fixed frame: 8 cells 2.08 M
- * instructions, 16 2.04 M, 32 2.01 M) for 4 x 128 bytes of stack in
- * cone_passes. Under -Os (a microcontroller: no vectors, flash
- * is dear, 512 bytes of stack) the rasteriser's blocks are left out and
- * the forward model's are 4 cells. */
+ * -O2 (the very-cheap cost model) vectorises without an epilogue; 32
+ * spreads each block's fixed cost best, for 4 x 128 bytes of stack in
+ * cone_passes. Under -Os (a microcontroller: no vectors, flash and stack
+ * are dear) a block is one cell. */
 #ifdef __OPTIMIZE_SIZE__
 #define SM_USE_BLOCKS 0
-#define SM_BLOCK 4
+#define SM_BLOCK 1
 #else
 #define SM_USE_BLOCKS 1
 #define SM_BLOCK 32
