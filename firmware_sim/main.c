@@ -342,7 +342,7 @@ int main(int argc, char **argv)
             pose = fw_route_pose(&route, s);
             fw_sonar_sample(&world, &rig, &pose, &model, &rng, &fault_rng,
                             realistic ? &real : NULL, &ws, ranges);
-            if (sm_frame_from_reading(&frame, &pose, ranges, rig.n_sensors) != SM_OK)
+            if (sm_frame_pack(&frame, &pose, ranges, rig.n_sensors) != SM_OK)
                 return die("a reading does not fit the frame format");
             frame.seq = (uint32_t)k;
             frame.timestamp_us = (uint64_t)llround((double)k * dt * 1e6);

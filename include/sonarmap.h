@@ -22,6 +22,13 @@
  * Errors: every function that can fail returns an int: SM_OK (0) or a
  * negative sm_status. On failure nothing the caller owns is modified
  * unless the comment says otherwise. sm_strerror() names each code.
+ *
+ * Words: a *frame* is one firing of the ring, a robot pose and one range
+ * per sensor (an update applies one; sm_frame carries one on the wire); a
+ * *reading* is one sensor's range in a frame; its *cone* is the cells it
+ * speaks about. Positions are in *world* coordinates or on the *robot*.
+ * Sizes: size_t for capacities of caller memory and lengths in bytes;
+ * int32_t for counts of things mapped (cells, sensors, readings).
  */
 #ifndef SONARMAP_H
 #define SONARMAP_H
@@ -49,29 +56,23 @@ extern "C" {
 #define SM_MAX_SENSORS 32
 #endif
 
-/* Most grid cells inside one sensor cone. Sets the workspace size
- * (sm_workspace, 40 bytes per cell). A 90 degree cone of 3 m at 0.1 m
- * has about 710 cells; at 6 m about 2830. Lower it on small targets:
- * sm_rig_check() rejects cones that could exceed it. */
+/* Most grid cells inside one sensor cone; sets the workspace size (40
+ * bytes a cell). A 90 degree, 3 m cone at 0.1 m has about 710 cells: lower
+ * it on small targets, sm_rig_check() refuses cones that could exceed it. */
 #ifndef SM_MAX_CONE_CELLS
 #define SM_MAX_CONE_CELLS 4096
 #endif
 
-/* Distance bins of the rasteriser's counting sort (a cone of n cells uses
- * up to 2n). More bins make the final insertion pass shorter; each costs
- * 2 bytes of workspace. By default one per cone cell. */
+/* Distance bins of the rasteriser's counting sort, 2 bytes of workspace
+ * each; more bins shorten its insertion pass. By default one a cone cell. */
 #ifndef SM_MAX_DIST_BINS
 #define SM_MAX_DIST_BINS SM_MAX_CONE_CELLS
 #endif
 
-/* Accepted ranges of the geometry inputs. Values outside are refused with
- * an error code, never clamped, so that every float32 quantity the library
- * derives (squares, areas, cone bounds, cell indices) is finite and exact
- * enough; docs/limits.md derives each bound. World coordinates (a grid's
- * corners, robot and sensor poses) must lie within SM_WORLD_MAX_CELLS cells
- * of the world origin, |v| <= SM_WORLD_MAX_CELLS * resolution_m: there
- * float32 places a point to better than 1/32 cell (0.1 m cells: +-26.2 km,
- * to 2 mm). Beyond it, whole cells would be lost to rounding. */
+/* Accepted ranges of the geometry inputs: outside them a call fails,
+ * nothing is clamped (docs/limits.md derives each bound). World positions
+ * must lie within SM_WORLD_MAX_CELLS cells of the origin, where float32
+ * still places a point to 1/32 cell (0.1 m cells: +-26.2 km). */
 #define SM_RESOLUTION_MIN_M 1.0e-3f  /* smallest cell side, metres */
 #define SM_RESOLUTION_MAX_M 100.0f   /* largest cell side, metres */
 #define SM_RANGE_MAX_M      100.0f   /* largest sensor z_max, metres */
@@ -116,10 +117,9 @@ const char *sm_strerror(int status);
 
 /* ---- Grid ------------------------------------------------------------- */
 
-/* A rectangular grid of logits in caller-owned memory. Row-major; cell
- * (col, row) covers world x in [origin_x + col*res, origin_x + (col+1)*res)
- * and likewise for y, so row 0 is at the lowest y. Fill it with
- * sm_grid_init(); treat the fields as read-only afterwards. */
+/* A grid of logits in caller-owned memory, row-major: cell (col, row)
+ * covers x in [origin_x + col*res, origin_x + (col+1)*res), y likewise.
+ * Set up by sm_grid_init(); read-only afterwards. */
 typedef struct sm_grid {
     float *cells;          /* width*height logits, owned by the caller */
     int32_t width;         /* cells along x */
@@ -168,17 +168,14 @@ int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out);
 
 /* ---- Rig: the sonar ring ---------------------------------------------- */
 
-/* One sonar transducer. The chance that an occupied cell at bearing phi
- * off the axis and distance d reflects the beam is
- *     p_hit = p_max * exp(-phi^2 / (2 sigma_phi^2)) * exp(-falloff * d).
- * Failure modes of the forward model (docs/model.md): a reading is a
- * no-echo regardless of the cone with probability p_miss (dropout,
- * specular escape), uniform over [z_min, z_max) with probability p_random
- * (cross-talk, spikes), and follows the cone model otherwise. */
+/* One sonar transducer. An occupied cell at bearing phi off the axis and
+ * distance d reflects the beam with p_hit = p_max exp(-phi^2 / 2
+ * sigma_phi^2) exp(-falloff d); a reading is a no-echo with p_miss, uniform
+ * with p_random, and follows the cone otherwise (docs/model.md). */
 typedef struct sm_sensor {
-    float x_m;             /* mount in the robot frame (x forward), |x| <= SM_MOUNT_MAX_M */
-    float y_m;             /* mount in the robot frame (y left), |y| <= SM_MOUNT_MAX_M */
-    float yaw_rad;         /* beam axis in the robot frame */
+    float x_m;             /* mount on the robot, x forward, |x| <= SM_MOUNT_MAX_M */
+    float y_m;             /* mount on the robot, y left, |y| <= SM_MOUNT_MAX_M */
+    float yaw_rad;         /* beam axis on the robot, from its x */
     float cone_rad;        /* full opening angle, in (0, pi] */
     float z_min_m;         /* shortest reading; shorter ones are raised to it */
     float z_max_m;         /* longest reading, <= SM_RANGE_MAX_M; >= z_max: no echo */
@@ -194,29 +191,22 @@ typedef struct sm_rig {
     sm_sensor sensor[SM_MAX_SENSORS];
 } sm_rig;
 
-/* Fills `rig` with the default ring `paper12`: 12 sensors every 30 degrees
- * on a 0.25 m circle facing outwards, 90 degree cones, 0.1-3 m, as the
- * paper's experiments (its Fig. 3 is not in the text; this is our reading);
- * p_hit (tuned, experiments/RESULTS.md): p_max 0.59, sigma_phi 0.464 rad, no falloff;
- * failure terms p_miss 0.1, p_random 0.02 (docs/model.md).
+/* Fills `rig` with the default ring paper12: 12 sensors every 30 degrees on
+ * a 0.25 m circle facing out, 90 degree cones, 0.1-3 m; p_max 0.59,
+ * sigma_phi 0.464 rad, p_miss 0.5, p_random 0.012 (tuned: docs/model.md).
  * Returns SM_OK or SM_ERR_NULL. */
 int sm_rig_paper12(sm_rig *rig);
 
-/* Checks a rig against a grid resolution: sensor count, each cone angle,
- * range limits, p_hit model and failure probabilities, and that no cone can hold more than
- * SM_MAX_CONE_CELLS cells at that resolution. Returns SM_OK or the first
- * failing code (SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_CONE_ANGLE,
- * SM_ERR_Z_RANGE, SM_ERR_P_HIT, SM_ERR_CONE_TOO_BIG, SM_ERR_ARG for a
- * resolution or mount outside its range); z_max above SM_RANGE_MAX_M is
- * SM_ERR_Z_RANGE; *bad_sensor (may be NULL) gets the index of the
- * offending sensor, or -1. */
+/* Checks every sensor field of a rig (ranges in sm_sensor) and that no cone
+ * can hold more than SM_MAX_CONE_CELLS cells at resolution_m. Returns SM_OK
+ * or the first failing code: SM_ERR_NULL, _SENSOR_COUNT, _ARG (resolution,
+ * mount), _CONE_ANGLE, _Z_RANGE, _P_HIT, _CONE_TOO_BIG; *bad_sensor (may be
+ * NULL) gets the sensor's index, or -1. */
 int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor);
 
-/* Upper bound on the cells of one cone at a resolution: the sector grown
- * by half a cell diagonal (Steiner's formula), divided by a cell's area.
- * Returns the bound (>= 0; INT32_MAX if larger) or SM_ERR_ARG for a cone
- * outside (0, pi], z_max outside (0, SM_RANGE_MAX_M] or a resolution
- * outside [SM_RESOLUTION_MIN_M, SM_RESOLUTION_MAX_M]. */
+/* Upper bound on the cells of one cone at a resolution (docs/limits.md).
+ * Returns it (INT32_MAX if larger), or SM_ERR_ARG for a cone outside
+ * (0, pi], z_max outside (0, SM_RANGE_MAX_M] or a resolution out of range. */
 int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m);
 
 /* A pose in the world (robot or sensor): position and heading. */
@@ -228,8 +218,8 @@ typedef struct sm_pose {
 
 /* ---- Workspace -------------------------------------------------------- */
 
-/* Bytes of one workspace: 40 per cone cell, 2 per distance bin (rounded up
- * to 4), 12 per sensor, and 4 (docs/limits.md, checked by mcu/budget.py). */
+/* Size of one workspace: 40 bytes a cone cell, 2 a distance bin (rounded
+ * up to 4), 12 a sensor, and 4 (docs/limits.md). */
 #define SM_WORKSPACE_WORDS (10 * SM_MAX_CONE_CELLS + (SM_MAX_DIST_BINS + 2) / 2 + 3 * SM_MAX_SENSORS + 1)
 #define SM_WORKSPACE_BYTES (4 * SM_WORKSPACE_WORDS)
 
@@ -256,73 +246,43 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone);
 
 /* ---- Poses and the cone rasteriser ----------------------------------- */
 
-/* World pose of `sensor` mounted on a robot at `robot`; out->theta_rad
- * is wrapped to [-pi, pi] (so the trig of an update never needs long
- * argument reduction, see mcu/budget.py). Returns SM_OK,
- * SM_ERR_NULL or SM_ERR_POSE (robot pose not finite); `out` is untouched
- * on failure. */
+/* World pose of `sensor` on a robot at `robot`, heading wrapped to
+ * [-pi, pi]. Returns SM_OK, SM_ERR_NULL or SM_ERR_POSE (robot pose not
+ * finite); `out` is untouched on failure. */
 int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
                          sm_pose *out);
 
-/* Collects the cells of one cone: every grid cell whose centre lies within
- * z_max of the sensor and within half the cone angle of its axis, clipped
- * to the grid, sorted by distance, ties broken by |bearing| and then by
- * cell index, into ws (read it with sm_workspace_cone). A cone that
- * leaves the grid is clipped, not rejected.
- * Returns the number of cells (>= 0), or SM_ERR_NULL, SM_ERR_NOT_INIT,
- * SM_ERR_POSE (sensor pose not finite or outside the world range),
- * SM_ERR_ARG (z_max outside [0, SM_RANGE_MAX_M], cone angle outside
- * (0, pi]) or SM_ERR_CONE_TOO_BIG (more than SM_MAX_CONE_CELLS cells;
- * sm_rig_check() rules this out in advance);
- * on failure ws holds an empty cone. Check the rest of the sensor with
- * sm_rig_check(). */
+/* The cone into ws (sm_workspace_cone): grid cells whose centres lie
+ * within z_max and half the cone angle of the sensor, clipped to the grid,
+ * by distance, then |bearing|, then index. Returns the count, or SM_ERR_NULL,
+ * _NOT_INIT, _POSE, _ARG (z_max, cone angle) or _CONE_TOO_BIG; ws empty then. */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws);
 
 /* ---- Forward sensor model --------------------------------------------- */
 
-/* Likelihood P(z | cone) and its exact gradient dP/da_i for one cone whose
- * n cells are given in beam order (nearest first): logit[i] = a_i,
- * p_hit[i], dist_m[i]. With r_i = sigmoid(a_i), q_i = p_hit_i r_i,
- * g_i = exp(-(z - d_i)^2 / (2 sigma^2)) / sqrt(2 pi sigma^2) (eq. 12) and
- * free = (z >= z_max):
- *     T_n = free,  T_i = q_i g_i + (1 - q_i) T_{i+1},  P = T_0
- *     U_0 = 1,     U_{i+1} = U_i (1 - q_i)
- *     dP/da_i = p_hit_i U_i (g_i - T_{i+1}) r_i (1 - r_i)
- * which equals the paper's eqs. 13-17 in O(n). z may be +inf (no echo).
- * n may be 0 (P = free). dP_da[] receives n floats; *likelihood gets P.
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n < 0 or > SM_MAX_CONE_CELLS),
- * SM_ERR_READING (z NaN or negative), SM_ERR_ARG (sigma or z_max not
- * positive and finite, a logit or distance not finite, p_hit outside
- * [0, 1]); outputs untouched on failure. */
+/* P(z | cone) and the exact dP/da_i (eqs. 9-17 in O(n), docs/model.md
+ * section 1) for n cells in beam order; z may be +inf. Returns SM_OK,
+ * SM_ERR_NULL, _BUFFER (n outside 0..SM_MAX_CONE_CELLS), _READING (z NaN or
+ * < 0) or _ARG (sigma, z_max, a logit, distance or p_hit); outputs kept. */
 int sm_fm_cone_gradient(const float *logit, const float *p_hit,
                         const float *dist_m, int32_t n, float z_m,
                         float z_max_m, float sigma_m, float *dP_da,
                         float *likelihood);
 
-/* The update direction of gradient ascent on log P for the same cone:
- * ratio[i] = (1/P) dP/da_i, and *log_likelihood = log P, computed without
- * underflow when P is far below FLT_MIN (a no-echo reading through a long
- * unexplored cone has P = prod(1 - q_i), easily 1e-40). The linear passes
- * above serve when P >= 1e-20; below that a log-domain pass gives
- *     ratio_i = s_i w_i - p_i r_i s_i W_{>i} / (1 - q_i)
- * with s = 1 - r, w_i the share of P explained by cell i and W_{>i} the
- * share explained beyond it. If nothing can explain z (P = 0 exactly, e.g.
- * every p_hit 0), *log_likelihood is -inf and ratio[] is all 0.
- * Same arguments and returns as sm_fm_cone_gradient. */
+/* ratio[i] = (1/P) dP/da_i and log P for the same cone, exact however far
+ * P underflows (logs below 1e-20, docs/model.md section 1); log P = -inf
+ * and ratio[] 0 when nothing explains z. Arguments and returns as
+ * sm_fm_cone_gradient. */
 int sm_fm_cone_ratio(const float *logit, const float *p_hit,
                      const float *dist_m, int32_t n, float z_m,
                      float z_max_m, float sigma_m, float *ratio,
                      float *log_likelihood);
 
-/* The same cone under the sensor's failure mixture, the likelihood the
- * mapper climbs: P' = c + w P with w = 1 - p_miss - p_random and
- * c = p_miss for a no-echo (z >= z_max), c = p_random / (z_max - z_min)
- * for an echo. ratio[i] = d log P' / da_i = (w P / P') (1/P) dP/da_i,
- * *log_likelihood = log P'; exact in logs however small P is. z_min,
- * z_max, p_miss and p_random come from `sensor`. Returns as
- * sm_fm_cone_ratio, plus SM_ERR_NULL for no sensor, SM_ERR_Z_RANGE and
- * SM_ERR_P_HIT for its range limits and failure probabilities. */
+/* d log P'/da_i and log P' under `sensor`'s failure mixture P' = c + w P
+ * (docs/model.md section 2), exact in logs. Returns as sm_fm_cone_ratio,
+ * plus SM_ERR_NULL (no sensor), _Z_RANGE and _P_HIT for its z_min, z_max,
+ * p_miss and p_random. */
 int sm_fm_cone_mixture(const float *logit, const float *p_hit,
                        const float *dist_m, int32_t n, float z_m,
                        const sm_sensor *sensor, float sigma_m, float *ratio,
@@ -335,11 +295,10 @@ typedef enum sm_method {
     SM_METHOD_ISM = 1      /* inverse sensor model, log-odds (baseline) */
 } sm_method;
 
-/* Forward-model update: a_i += learning_rate * clip(d log P'/da_i,
- * +-grad_max), then |a_i| <= logit_max, P' the sensor's failure mixture
- * (sm_fm_cone_mixture; Algorithm 1 when p_miss = p_random = 0). With
- * failure_vs_evidence = 1, cells at the prior do not block the beam in the
- * mixture's weight, so unexplored space is still mapped (docs/model.md). */
+/* Forward-model update: a_i += learning_rate clip(d log P'/da_i, +-grad_max),
+ * |a_i| <= logit_max (Algorithm 1 under sm_fm_cone_mixture). With
+ * failure_vs_evidence, cells at the prior do not block the beam in the
+ * mixture's weight (docs/model.md section 2). */
 typedef struct sm_fm_params {
     float sigma_m;         /* range noise delta of the model (paper: 0.05) */
     float learning_rate;   /* alpha (paper: 30) */
@@ -348,11 +307,10 @@ typedef struct sm_fm_params {
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
 } sm_fm_params;
 
-/* Inverse-model update on the same cone: cells nearer than z - width/2 get
- * l_free * w, cells within width/2 of z get l_occ * w, cells beyond are
- * untouched; w = exp(-phi^2 / (2 sigma_phi^2)) of the sensor. A no-echo
- * clears (l_free) up to min(no_echo_clear_m, z_max) if clear_on_no_echo;
- * no cell farther than free_max_m ever gets l_free. +inf: no cap. */
+/* Inverse-model update: cells nearer than z - hit_width/2 get l_free w,
+ * those within hit_width/2 of z get l_occ w, w the sensor's lobe exp(-phi^2
+ * / 2 sigma_phi^2); a no-echo clears to no_echo_clear_m if clear_on_no_echo;
+ * nothing past free_max_m gets l_free (docs/model.md section 5). */
 typedef struct sm_ism_params {
     float l_occ;           /* logit added for an echo cell (> 0) */
     float l_free;          /* logit added for a cell the beam crossed (< 0) */
@@ -364,11 +322,9 @@ typedef struct sm_ism_params {
     float free_max_m;      /* > 0 or +inf: no free update beyond this range */
 } sm_ism_params;
 
-/* Both methods: a sensor's reading is applied only if the robot has moved
- * at least min_travel_m (straight-line distance) or turned at least
- * min_turn_rad since that sensor's last applied reading, or that sensor
- * has none yet. 0 turns a criterion off; with both off every reading is
- * applied. Skipped readings count in stats.stationary (docs/model.md). */
+/* Both methods: a reading is applied only if the robot moved min_travel_m
+ * or turned min_turn_rad since that sensor's last applied one (0 turns a
+ * test off); skipped ones count in stats.stationary (docs/model.md s. 4). */
 typedef struct sm_params {
     int32_t method;        /* an sm_method */
     float prior_logit;     /* every cell's starting logit (0 = p 0.5) */
@@ -400,9 +356,9 @@ typedef struct sm_stats {
                               sensor's last applied reading (sm_params) */
 } sm_stats;
 
-/* A grid, a rig, parameters and a workspace bound together. All memory is
- * the caller's: `cells` and `ws` must outlive the mapper. Treat the fields
- * as read-only; `stats` is yours to read at any time. */
+/* A grid, a rig, parameters and a workspace bound together; the cells and
+ * the workspace are the caller's and must outlive it. Read-only fields;
+ * `stats` is yours to read at any time. */
 typedef struct sm_mapper {
     sm_grid grid;
     sm_rig rig;
@@ -421,25 +377,17 @@ typedef struct sm_mapper {
 int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *rig,
                    const sm_params *params, sm_workspace *ws);
 
-/* Applies one frame: robot pose and one range per sensor, in rig order,
- * metres. A range >= the sensor's z_max or +inf means no echo; a range
- * below z_min is raised to z_min (counted in stats.short_reads). Sensors
- * are applied one after another (the paper's Algorithm 1), each only if
- * the robot moved since its last applied reading (sm_params).
- * Everything is validated first: on failure the map is bit for bit as it
- * was and only stats.rejected changes.
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_SENSOR_COUNT
- * (n_ranges != rig size), SM_ERR_POSE (robot or sensor pose not finite or
- * outside the world range, SM_WORLD_MAX_CELLS) or SM_ERR_READING
- * (a range NaN or negative). */
+/* Applies one frame, its readings in rig order one after another (>= z_max
+ * or +inf: no echo; < z_min: raised to it). All is checked first: on failure
+ * only stats.rejected changes. Returns SM_OK, SM_ERR_NULL, _NOT_INIT,
+ * _SENSOR_COUNT (n_ranges != rig size), _POSE (not finite, outside the
+ * world) or _READING (a range NaN or negative). */
 int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
                      const float *ranges_m, int32_t n_ranges);
 
-/* Applies a subset of the rig's sensors (protocols such as ARCOS report
- * only the sonars that fired): sensor_index[k] names the sensor of
- * ranges_m[k]. Same rules and returns as sm_mapper_update, plus
- * SM_ERR_SENSOR_COUNT for an index outside the rig. n may be 0. The
- * motion gate is per sensor, so subsets and full frames gate alike. */
+/* As sm_mapper_update for the readings of some sensors (ARCOS reports only
+ * those that fired): ranges_m[k] is sensor sensor_index[k]'s; n may be 0.
+ * Returns as sm_mapper_update; an index outside the rig is _SENSOR_COUNT. */
 int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
                             const int32_t *sensor_index,
                             const float *ranges_m, int32_t n);
@@ -465,7 +413,7 @@ int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
 typedef struct sm_frame {
     uint32_t seq;            /* +1 per frame sent, wraps */
     uint64_t timestamp_us;   /* sender's clock, microseconds */
-    int32_t x_mm;            /* robot pose in the odometry frame */
+    int32_t x_mm;            /* robot pose in odometry coordinates */
     int32_t y_mm;
     int32_t theta_urad;      /* heading, microradians */
     uint8_t flags;           /* SM_FRAME_FLAG_* */
@@ -485,34 +433,29 @@ uint16_t sm_crc16(const uint8_t *data, size_t n);
  * SM_ERR_SENSOR_COUNT, SM_ERR_BUFFER (cap < sm_frame_size). */
 int sm_frame_encode(const sm_frame *frame, uint8_t *buf, size_t cap);
 
-/* Decodes the frame that starts at buf[0] (no scanning). Returns the
- * frame's size in bytes, or SM_ERR_FRAME_SHORT (len too short to tell or
- * to hold it), SM_ERR_FRAME_SYNC, SM_ERR_FRAME_VERSION,
- * SM_ERR_FRAME_LENGTH (length byte and sensor count disagree),
- * SM_ERR_FRAME_CRC or SM_ERR_NULL; *frame untouched on failure. */
+/* Decodes the frame that starts at buf[0] (no scanning). Returns its size
+ * in bytes, or SM_ERR_NULL, SM_ERR_FRAME_SHORT, _SYNC, _VERSION, _LENGTH
+ * (length byte and sensor count disagree) or _CRC; *frame kept on failure. */
 int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame);
 
-/* Frame -> mapper inputs: pose in metres and radians, ranges in metres
- * with SM_FRAME_NO_ECHO_MM as +inf. Returns n_sensors, or SM_ERR_NULL,
+/* A frame's pose (metres, radians) and ranges (metres, SM_FRAME_NO_ECHO_MM
+ * as +inf) for sm_mapper_update. Returns n_sensors, or SM_ERR_NULL,
  * SM_ERR_SENSOR_COUNT or SM_ERR_BUFFER (cap < n_sensors). */
-int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
-                        float *ranges_m, size_t cap);
+int sm_frame_unpack(const sm_frame *frame, sm_pose *pose, float *ranges_m, size_t cap);
 
-/* Mapper-style inputs -> frame fields (pose, ranges; rounds to mm and
- * microradians; ranges of 65.535 m and more, and +inf, become no echo).
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_SENSOR_COUNT, SM_ERR_POSE (NaN, inf,
- * a position beyond +-2147 km or a heading beyond +-2147 rad: wrap
- * odometry headings first) or SM_ERR_READING (NaN or negative range); the
- * frame's seq, timestamp and flags are left to the caller. */
-int sm_frame_from_reading(sm_frame *frame, const sm_pose *pose,
-                          const float *ranges_m, int32_t n_sensors);
+/* The reverse: pose and ranges into the frame, rounded to mm and urad
+ * (>= 65.535 m and +inf: no echo); seq, timestamp and flags are the
+ * caller's. Returns SM_OK, SM_ERR_NULL, _SENSOR_COUNT, _POSE (not finite,
+ * beyond +-2147 km or +-2147 rad) or _READING (a range NaN or negative). */
+int sm_frame_pack(sm_frame *frame, const sm_pose *pose, const float *ranges_m,
+                  int32_t n_sensors);
 
 /* A streaming decoder: bytes in any chunking in, frames out. After a bad
  * frame it rescans from the byte after the false start, so a frame
  * hidden behind garbage or a corrupted frame is still found. */
 typedef struct sm_decoder {
     uint8_t buf[SM_FRAME_MAX_BYTES];
-    uint32_t len;            /* bytes held in buf */
+    size_t len;              /* bytes held in buf */
     uint32_t last_seq;
     int32_t have_seq;
     uint64_t frames_ok;      /* frames delivered */
@@ -526,72 +469,38 @@ typedef struct sm_decoder {
 /* Empties the decoder and zeroes its counters. Returns SM_OK or SM_ERR_NULL. */
 int sm_decoder_init(sm_decoder *dec);
 
-/* Takes bytes from in[0..n) until a frame is complete. Returns 1 with the
- * frame in *frame, or 0 when all n bytes were taken without completing
- * one; *consumed says how many were taken either way. After a 1, call
- * again with the rest of the input (even none: bytes already buffered may
- * hold another frame) until it returns 0. Returns SM_ERR_NULL if a
- * pointer is NULL.
- *     while ((rc = sm_decoder_feed(&dec, p, n, &used, &f)) == 1) {
- *         use(&f); p += used; n -= used;
- *     }                                   -- then read more bytes */
+/* Takes bytes from in[0..n) until a frame is complete: returns 1 with it in
+ * *frame, 0 when all n were taken without one, SM_ERR_NULL; *consumed says
+ * how many were taken. After a 1 call again with the rest, even none, until
+ * it returns 0 (docs/protocol.md has the loop). */
 int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
                     size_t *consumed, sm_frame *frame);
 
 /* ---- Window: a map that follows the robot --------------------------- */
-/* A microcontroller cannot hold a 70 m x 70 m map, but it can hold a
- * 128 x 128 window at 0.1 m (64 KiB) centred on the robot. The window
- * scrolls by whole cells; what scrolls out can be handed to the caller,
- * what scrolls in starts at the prior. The grid stays row-major with
- * row 0 at the lowest y, so every other function works on it unchanged.
- *
- * The trick: the grid's cells are a width*height view into a larger
- * caller buffer. Shifting by (d_col, d_row) moves the view's start by
- * d_row*width + d_col floats: every surviving cell is already at its new
- * address, and only the cells that scroll in are written. When the view
- * would run off the buffer it is copied back to the middle of the buffer
- * once (W*H floats). With s spare rows (n_buffer = (height + s) * width)
- * that copy happens at most every s/2 rows of travel, so a shift costs
- * O(|d_col| * height + |d_row| * width) -- the cells moved in and out --
- * plus an amortised (2 * height / s) times that for the copies. With
- * s = height (a buffer of twice the window) the total is at most three
- * times the cells moved; with no spare rows every shift is one in-place
- * memmove of the window, O(width * height). */
+/* A grid whose cells are a view into a larger caller buffer, so that it
+ * scrolls by whole cells writing only the cells that scroll in; what
+ * scrolls out is handed to a callback. Cost and buffer sizing:
+ * docs/limits.md. */
 
-/* Called with each run of cells about to scroll out, before they are
- * overwritten: logits[0..n) are cells (col .. col+n-1, row) of `grid`,
- * which still has its old origin (sm_grid_cell_to_world works). Must not
- * modify the grid. `user` is the pointer given to sm_grid_recenter. */
+/* Called with each run of cells about to scroll out: logits[0..n) are
+ * cells (col .. col+n-1, row) of `grid`, still at its old origin. Must not
+ * modify the grid; `user` is sm_grid_recenter's. */
 typedef void (*sm_scroll_out_fn)(void *user, const sm_grid *grid,
                                  int32_t col, int32_t row, int32_t n,
                                  const float *logits);
 
-/* Scrolls the window by whole cells: afterwards cell (c, r) holds what
- * cell (c + d_col, r + d_row) held, and the origin moves by d_col and
- * d_row cells (origin_x_m += d_col * resolution_m). An origin within
- * 0.01 cell of a whole number of cells from the world origin (0, -6.4 at
- * 0.1 m, ...) is recomputed from that number, so it does not drift over
- * any number of shifts; other origins accumulate float rounding.
- * Cells with no source start at prior_logit. `buffer` (n_buffer floats)
- * is the memory the grid was initialised on: grid->cells must lie in it
- * with room for width*height cells; grid->cells may change, so re-read
- * it (and re-take numpy views) after a call. on_scroll_out may be NULL.
- * A mapper's grid is recentred with sm_grid_recenter(&mapper.grid, ...).
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_NOT_INIT, SM_ERR_BUFFER (grid not
- * inside buffer) or SM_ERR_ARG (prior not finite, |d| >= 2^30, or a corner of the
- * shifted grid outside the world range, SM_WORLD_MAX_CELLS); on
- * failure nothing changes. */
+/* Scrolls by whole cells: cell (c, r) then holds what (c + d_col, r + d_row)
+ * held, new cells start at prior_logit; grid->cells moves within `buffer`
+ * (the memory the grid was set up on), so re-read it. Returns SM_OK,
+ * SM_ERR_NULL, _NOT_INIT, _BUFFER or _ARG (prior, |d| >= 2^30, outside the
+ * world); nothing changes on failure. */
 int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
                      int32_t d_col, int32_t d_row, float prior_logit,
                      sm_scroll_out_fn on_scroll_out, void *user);
 
-/* Recentres the window on the world point (x_m, y_m) (the robot) once it
- * is more than margin_cells from the centre cell (width/2, height/2) in
- * either axis; margin_cells >= 0, and a margin of a few cells makes the
- * copies of sm_grid_recenter rarer. Keep the window at least two sensor
- * ranges plus the margin wide and cones are never clipped. Same buffer,
- * prior and callback rules and returns as sm_grid_recenter, plus SM_ERR_ARG
- * for a non-finite point or a negative margin. */
+/* Recentres on (x_m, y_m) once it is more than margin_cells (>= 0) from
+ * the centre cell in either axis. As sm_grid_recenter, plus SM_ERR_ARG for
+ * a point not finite or a negative margin. */
 int sm_grid_follow(sm_grid *grid, float *buffer, size_t n_buffer,
                    float x_m, float y_m, int32_t margin_cells,
                    float prior_logit, sm_scroll_out_fn on_scroll_out,

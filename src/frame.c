@@ -131,7 +131,7 @@ int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame)
     return size;
 }
 
-int sm_frame_to_reading(const sm_frame *frame, sm_pose *pose,
+int sm_frame_unpack(const sm_frame *frame, sm_pose *pose,
                         float *ranges_m, size_t cap)
 {
     int32_t k, n;
@@ -161,7 +161,7 @@ static int to_fixed(float v, float scale, int32_t *out)
     return 1;
 }
 
-int sm_frame_from_reading(sm_frame *frame, const sm_pose *pose,
+int sm_frame_pack(sm_frame *frame, const sm_pose *pose,
                           const float *ranges_m, int32_t n_sensors)
 {
     int32_t k, x, y, th;
@@ -197,7 +197,7 @@ int sm_decoder_init(sm_decoder *dec)
 }
 
 /* Drops the first `n` buffered bytes as garbage. */
-static void discard(sm_decoder *dec, uint32_t n)
+static void discard(sm_decoder *dec, size_t n)
 {
     memmove(dec->buf, dec->buf + n, dec->len - n);
     dec->len -= n;
@@ -222,8 +222,8 @@ int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
             dec->last_seq = frame->seq;
             dec->have_seq = 1;
             dec->frames_ok++;
-            memmove(dec->buf, dec->buf + rc, dec->len - (uint32_t)rc);
-            dec->len -= (uint32_t)rc;
+            memmove(dec->buf, dec->buf + rc, dec->len - (size_t)rc);
+            dec->len -= (size_t)rc;
             *consumed = used;
             return 1;
         }
@@ -237,7 +237,7 @@ int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
             if (take > room)
                 take = room;
             memcpy(dec->buf + dec->len, in + used, take);
-            dec->len += (uint32_t)take;
+            dec->len += take;
             used += take;
             continue;
         }
@@ -248,7 +248,7 @@ int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
             dec->bad_headers++;
         if (rc == SM_ERR_FRAME_SYNC) {
             /* Skip straight to the next possible sync byte. */
-            uint32_t i = 1;
+            size_t i = 1;
             while (i < dec->len && dec->buf[i] != SM_FRAME_SYNC0)
                 i++;
             discard(dec, i);

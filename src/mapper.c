@@ -15,20 +15,17 @@ int sm_params_default(sm_params *params, int32_t method)
      * (docs/model.md). */
     params->min_travel_m = 0.03f;
     params->min_turn_rad = 0.03f;
-    /* Tuned on world A (clean, hard and realistic sonar) and the real
-     * corridor log, frozen, then tested on worlds never tuned on
-     * (experiments/RESULTS.md; the objective in docs/evaluation.md). No
-     * sample kept the clean F1 and mapped hard sonar better. The paper's
-     * 0.05 erodes walls against a simulator at 0.1. */
+    /* Tuned on world A and the real corridor log, frozen, then tested on
+     * worlds never tuned on (docs/model.md section 6, docs/evaluation.md).
+     * The paper's 0.05 erodes walls against a simulator at 0.1. */
     params->fm.sigma_m = 0.12f;
     params->fm.learning_rate = 18.7f;
     params->fm.grad_max = 0.16f;
     params->fm.logit_max = 9.0f;
     params->fm.failure_vs_evidence = 1;
-    /* Tuned by the same search, budget and data as the forward model: no
-     * sample kept the clean F1, so it still clears on no-echo and loses
-     * its walls to dropouts (docs/model.md); OctoMap's would be
-     * 0.85 / -0.4 / -2 / 3.5. */
+    /* Tuned by the same search and data as the forward model: it still
+     * clears on no-echo and loses its walls to dropouts (docs/model.md);
+     * OctoMap's would be 0.85 / -0.4 / -2 / 3.5. */
     params->ism.l_occ = 0.275f;
     params->ism.l_free = -0.32f;
     params->ism.hit_width_m = 0.123f;

@@ -22,10 +22,9 @@ int sm_rig_paper12(sm_rig *rig)
         s->z_min_m = 0.1f;
         s->z_max_m = 3.0f;
         /* The forward model's p_hit and failure terms, tuned with its
-         * parameters on world A (clean, hard and realistic sonar) and the
-         * real corridor log (experiments/RESULTS.md, docs/model.md); the
-         * paper's simulator samples with 0.8 and 0.5 rad and no failures.
-         * No falloff: no simulator has one. */
+         * parameters on world A and the real corridor log (docs/model.md);
+         * the paper's simulator samples with 0.8 and 0.5 rad and no
+         * failures. No falloff: no simulator has one. */
         s->p_max = 0.59f;
         s->sigma_phi_rad = 0.464f;
         s->falloff_per_m = 0.0f;

@@ -255,7 +255,7 @@ static inline float sm_atan2_pos(float y, float x)
 }
 
 /* Keeps a helper out of its caller, so that its stack frame is not added
- * to the caller's (the update path's stack budget, mcu/budget.py). */
+ * to the caller's (the update path's stack is budgeted, docs/limits.md). */
 #if defined(__GNUC__)
 #define SM_NOINLINE __attribute__((noinline))
 #else

@@ -26,7 +26,7 @@ static void map_frame(const sm_frame *frame)
 {
     sm_pose pose;
     float ranges_m[SM_FRAME_MAX_SENSORS];
-    int n = sm_frame_to_reading(frame, &pose, ranges_m, SM_FRAME_MAX_SENSORS);
+    int n = sm_frame_unpack(frame, &pose, ranges_m, SM_FRAME_MAX_SENSORS);
     if (n < 0)
         return;
     /* Keep the robot near the centre, then map; a frame with a bad pose

@@ -212,16 +212,16 @@ static void test_reading_conversions(void)
     sm_frame f;
     sm_pose pose = {-1.2345f, 70.0f, -3.14159f}, back;
     float ranges[3] = {0.25f, 1.0f / 0.0f, 2.9996f}, out[3];
-    CHECK(sm_frame_from_reading(&f, &pose, ranges, 3) == SM_OK, "from_reading");
+    CHECK(sm_frame_pack(&f, &pose, ranges, 3) == SM_OK, "pack");
     CHECK(f.x_mm == -1235 && f.y_mm == 70000 && f.theta_urad == -3141590, "pose %d %d %d",
           (int)f.x_mm, (int)f.y_mm, (int)f.theta_urad);
     CHECK(f.range_mm[0] == 250 && f.range_mm[1] == SM_FRAME_NO_ECHO_MM && f.range_mm[2] == 3000, "ranges");
-    CHECK(sm_frame_to_reading(&f, &back, out, 3) == 3 && out[1] > 1e30f && out[0] == 0.25f, "to_reading");
+    CHECK(sm_frame_unpack(&f, &back, out, 3) == 3 && out[1] > 1e30f && out[0] == 0.25f, "unpack");
     ranges[0] = -0.1f;
-    CHECK(sm_frame_from_reading(&f, &pose, ranges, 3) == SM_ERR_READING, "negative range");
+    CHECK(sm_frame_pack(&f, &pose, ranges, 3) == SM_ERR_READING, "negative range");
     pose.x_m = 3.0e6f;
     ranges[0] = 0.1f;
-    CHECK(sm_frame_from_reading(&f, &pose, ranges, 3) == SM_ERR_POSE, "pose out of range");
+    CHECK(sm_frame_pack(&f, &pose, ranges, 3) == SM_ERR_POSE, "pose out of range");
     CHECK(sm_crc16((const uint8_t *)"123456789", 9) == 0x29B1, "CRC-16/CCITT-FALSE check value");
 }
 

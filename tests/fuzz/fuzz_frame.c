@@ -37,16 +37,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                memcmp(enc, data, (size_t)sz) == 0, "re-encoding differs");
 
     /* Frame -> reading -> frame: ranges exact, pose to float32 precision. */
-    FUZZ_CHECK(sm_frame_to_reading(&frame, &pose, ranges, SM_FRAME_MAX_SENSORS) ==
-               frame.n_sensors, "to_reading");
+    FUZZ_CHECK(sm_frame_unpack(&frame, &pose, ranges, SM_FRAME_MAX_SENSORS) ==
+               frame.n_sensors, "unpack");
     FUZZ_CHECK(isfinite(pose.x_m) && isfinite(pose.y_m) && isfinite(pose.theta_rad),
                "pose not finite");
     for (k = 0; k < frame.n_sensors; k++)
         FUZZ_CHECK(frame.range_mm[k] == SM_FRAME_NO_ECHO_MM ? isinf(ranges[k])
                                                             : isfinite(ranges[k]),
                    "range %d", k);
-    rc = sm_frame_from_reading(&back, &pose, ranges, frame.n_sensors);
-    FUZZ_CHECK(rc == SM_OK || rc == SM_ERR_POSE, "from_reading %d", rc);
+    rc = sm_frame_pack(&back, &pose, ranges, frame.n_sensors);
+    FUZZ_CHECK(rc == SM_OK || rc == SM_ERR_POSE, "pack %d", rc);
     if (rc == SM_OK) {
         for (k = 0; k < frame.n_sensors; k++)
             FUZZ_CHECK(back.range_mm[k] == frame.range_mm[k], "range %d: %u -> %u", k,

@@ -143,8 +143,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             }
             for (k = 0; k < fr.n_sensors; k++)
                 fr.range_mm[k] = fz_u16(&f);
-            n = sm_frame_to_reading(&fr, &pose, ranges, SM_MAX_SENSORS + 1);
-            FUZZ_CHECK(n == fr.n_sensors, "to_reading %d", n);
+            n = sm_frame_unpack(&fr, &pose, ranges, SM_MAX_SENSORS + 1);
+            FUZZ_CHECK(n == fr.n_sensors, "unpack %d", n);
             rc = sm_mapper_update(&m, &pose, ranges, n);
         } else {
             rc = sm_mapper_update(&m, &pose, ranges, n);

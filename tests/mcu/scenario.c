@@ -134,7 +134,7 @@ static int map_frame(const sm_frame *f)
 {
     sm_pose pose;
     float ranges_m[SM_FRAME_MAX_SENSORS];
-    int rc = sm_frame_to_reading(f, &pose, ranges_m, SM_FRAME_MAX_SENSORS);
+    int rc = sm_frame_unpack(f, &pose, ranges_m, SM_FRAME_MAX_SENSORS);
     if (rc < 0)
         return rc;
     rc = sm_grid_follow(&mapper.grid, cells, sizeof cells / sizeof cells[0],
