@@ -29,17 +29,25 @@ static int check_cone(const float *logit, const float *p_hit,
 }
 
 
+/* The two arrays-in calls: P and dP/da, or log P and (1/P) dP/da. */
+static int cone_call(const float *logit, const float *p_hit, const float *dist_m, int32_t n,
+                     float z_m, float z_max_m, float sigma_m, float *out, float *scalar,
+                     int in_logs)
+{
+    const sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, sigma_m, z_m >= z_max_m};
+    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m, out, scalar);
+    if (rc == SM_OK)
+        *scalar = in_logs ? sm_fm_cone_log_ratio(&c, out, NULL, NULL, NULL)
+                          : sm_fm_cone_likelihood(&c, out);
+    return rc;
+}
+
 int sm_fm_cone_gradient(const float *logit, const float *p_hit,
                         const float *dist_m, int32_t n, float z_m,
                         float z_max_m, float sigma_m, float *dP_da,
                         float *likelihood)
 {
-    const sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, sigma_m, z_m >= z_max_m};
-    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
-                        dP_da, likelihood);
-    if (rc == SM_OK)
-        *likelihood = sm_fm_cone_likelihood(&c, dP_da);
-    return rc;
+    return cone_call(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m, dP_da, likelihood, 0);
 }
 
 int sm_fm_cone_ratio(const float *logit, const float *p_hit,
@@ -47,12 +55,7 @@ int sm_fm_cone_ratio(const float *logit, const float *p_hit,
                      float z_max_m, float sigma_m, float *ratio,
                      float *log_likelihood)
 {
-    const sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, sigma_m, z_m >= z_max_m};
-    int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m,
-                        ratio, log_likelihood);
-    if (rc == SM_OK)
-        *log_likelihood = sm_fm_cone_log_ratio(&c, ratio, NULL, NULL, NULL);
-    return rc;
+    return cone_call(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m, ratio, log_likelihood, 1);
 }
 
 int sm_fm_cone_mixture(const float *logit, const float *p_hit,
