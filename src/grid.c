@@ -15,7 +15,6 @@ int sm_grid_corners_ok(float origin_x_m, float origin_y_m, int32_t width,
 
 int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit)
 {
-    size_t i, n;
     if (grid == NULL || cfg == NULL || cfg->cells == NULL)
         return SM_ERR_NULL;
     if (cfg->width < 1 || cfg->height < 1 || !sm_resolution_ok(cfg->resolution_m) ||
@@ -23,11 +22,8 @@ int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit)
         !sm_grid_corners_ok(cfg->origin_x_m, cfg->origin_y_m, cfg->width, cfg->height,
                             cfg->resolution_m))
         return SM_ERR_GRID;
-    n = (size_t)cfg->width * (size_t)cfg->height;
-    if (n > cfg->n_cells)
+    if ((size_t)cfg->width * (size_t)cfg->height > cfg->n_cells)
         return SM_ERR_BUFFER;
-    for (i = 0; i < n; i++)
-        cfg->cells[i] = prior_logit;
     grid->cells = cfg->cells;
     grid->width = cfg->width;
     grid->height = cfg->height;
@@ -35,7 +31,7 @@ int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit)
     grid->origin_x_m = cfg->origin_x_m;
     grid->origin_y_m = cfg->origin_y_m;
     grid->magic = SM_GRID_MAGIC;
-    return SM_OK;
+    return sm_grid_fill(grid, prior_logit);
 }
 
 int sm_grid_fill(sm_grid *grid, float prior_logit)

@@ -22,6 +22,7 @@
  * update path's stack stays as it was). */
 #ifdef __OPTIMIZE_SIZE__
 #define SM_SHARED
+int sm_finite(float v);
 int sm_in_world(float v, float res_m);
 float sm_exp_neg(float x);
 #else
@@ -31,7 +32,9 @@ float sm_exp_neg(float x);
 #define SM_SHARED_BODIES 1
 #endif
 
-static inline int sm_finite(float v) { return isfinite(v) != 0; }
+#ifdef SM_SHARED_BODIES
+SM_SHARED int sm_finite(float v) { return isfinite(v) != 0; }
+#endif
 
 /* The layout behind sm_workspace. The rasteriser's sort stages its cells
  * in `sort`; once a cone is in beam order the forward model keeps r_i and
