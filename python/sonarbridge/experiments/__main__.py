@@ -165,13 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             tune_logs = {c: [log_path(TUNE_WORLD, s, c) for s in TUNE_SEEDS] for c in SONAR_CONDITIONS}
             tuned, tuning = tune(pool, tune_logs, yamls[TUNE_WORLD], args.budget, args.tune_real_log)
-            variant_cfgs, variants_record = [], {}
-            if not args.no_variants:
-                variant_cfgs, variants_record = tune_variants(
-                    pool, [log for ls in tune_logs.values() for log in ls], yamls[TUNE_WORLD], tuned["fm"])
-            (out / "tuned.json").write_text(json.dumps(
-                {"tuning": tuning, "variants": variants_record}, indent=1) + "\n")
-        configs = [tuned["fm"], tuned["ism"], *robust_ism(tuned["ism"]), *variant_cfgs]
+            (out / "tuned.json").write_text(json.dumps({"tuning": tuning}, indent=1) + "\n")
+        configs = [tuned["fm"], tuned["ism"], *robust_ism(tuned["ism"])]
         # The held-out forward model: the tuned one's sensor model and sigma_m.
         scorer = dataclasses.replace(tuned["fm"], label="scorer", filt="none",
                                      params={"sigma_m": tuned["fm"].params.get("sigma_m", 0.1)})
