@@ -158,12 +158,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     ws->n_cells = 0;
     if (!sm_grid_ready(grid))
         return SM_ERR_NOT_INIT;
+    if (!sm_pose_in_world(sensor_pose, grid->resolution_m))
+        return SM_ERR_POSE;
     sx = sensor_pose->x_m;
     sy = sensor_pose->y_m;
-    if (!sm_finite(sx) || !sm_finite(sy) || !sm_finite(sensor_pose->theta_rad))
-        return SM_ERR_POSE;
-    if (!sm_in_world(sx, grid->resolution_m) || !sm_in_world(sy, grid->resolution_m))
-        return SM_ERR_POSE;
     /* The rest of the sensor is the caller's to validate (sm_rig_check);
      * these ranges keep every quantity below finite, and to_index would
      * refuse a NaN all the same. */

@@ -49,6 +49,11 @@ int sm_grid_fill(sm_grid *grid, float prior_logit)
     return SM_OK;
 }
 
+int sm_pose_in_world(const sm_pose *p, float res_m)
+{
+    return sm_in_world(p->x_m, res_m) && sm_in_world(p->y_m, res_m) && sm_finite(p->theta_rad);
+}
+
 int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, int32_t *row)
 {
     int32_t c, r;

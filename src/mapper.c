@@ -119,9 +119,7 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
         rc = sm_sensor_world_pose(&m->rig.sensor[s], robot, &sp[k]);
         if (rc != SM_OK)
             return rc;
-        if (!sm_in_world(sp[k].x_m, m->grid.resolution_m) ||
-            !sm_in_world(sp[k].y_m, m->grid.resolution_m) ||
-            !sm_finite(sp[k].theta_rad))
+        if (!sm_pose_in_world(&sp[k], m->grid.resolution_m))
             return SM_ERR_POSE;
     }
     return SM_OK;
@@ -164,9 +162,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         return SM_ERR_NOT_INIT;
     if (robot == NULL || (n > 0 && ranges_m == NULL))
         rc = SM_ERR_NULL;
-    else if (!sm_in_world(robot->x_m, m->grid.resolution_m) ||
-             !sm_in_world(robot->y_m, m->grid.resolution_m) ||
-             !sm_finite(robot->theta_rad))
+    else if (!sm_pose_in_world(robot, m->grid.resolution_m))
         rc = SM_ERR_POSE;
     else if (index == NULL ? n != m->rig.n_sensors : (n < 0 || n > SM_MAX_SENSORS))
         rc = SM_ERR_SENSOR_COUNT;

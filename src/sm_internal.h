@@ -132,6 +132,10 @@ static inline int sm_resolution_ok(float res_m)
     return res_m >= SM_RESOLUTION_MIN_M && res_m <= SM_RESOLUTION_MAX_M;
 }
 
+/* A pose the library can map from: position within the world range of a
+ * grid at res_m (SM_WORLD_MAX_CELLS), heading finite (grid.c). */
+int sm_pose_in_world(const sm_pose *p, float res_m);
+
 /* The cell of a world point, inside the grid or not: 0 if the point is
  * not finite or more than 2^30 cells away (grid.c). */
 int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, int32_t *row);
