@@ -132,7 +132,7 @@ int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame)
 }
 
 int sm_frame_unpack(const sm_frame *frame, sm_pose *pose,
-                        float *ranges_m, size_t cap)
+                    float *ranges_m, size_t cap)
 {
     int32_t k, n;
     if (frame == NULL || pose == NULL || ranges_m == NULL)
@@ -162,7 +162,7 @@ static int to_fixed(float v, float scale, int32_t *out)
 }
 
 int sm_frame_pack(sm_frame *frame, const sm_pose *pose,
-                          const float *ranges_m, int32_t n_sensors)
+                  const float *ranges_m, int32_t n_sensors)
 {
     int32_t k, x, y, th;
     uint16_t mm[SM_FRAME_MAX_SENSORS];
