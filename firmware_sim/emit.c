@@ -80,7 +80,7 @@ int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
     sm_frame frame;
     uint8_t bytes[SM_FRAME_MAX_BYTES];
     int n;
-    if (sm_frame_from_reading(&frame, pose, ranges_m, n_sensors) != SM_OK) {
+    if (sm_frame_pack(&frame, pose, ranges_m, n_sensors) != SM_OK) {
         fprintf(stderr, "firmware_sim: a reading does not fit the frame format\n");
         return -1;
     }

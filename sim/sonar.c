@@ -8,20 +8,12 @@
 
 /* The cells of the cone just rasterised, nearest first, with their
  * distances and the lobe's p_hit: the one place the workspace is read. */
-typedef struct {
-    const int32_t *cell;
-    const float *dist_m;
-    const float *p_hit;
-    int32_t n_cells;
-} sim_cone;
-
-static sim_cone cone_of(const sm_workspace *ws, int n)
+static sm_cone cone_of(const sm_workspace *ws, int n)
 {
-    sim_cone c;
-    c.cell = ws->cell;
-    c.dist_m = ws->dist_m;
-    c.p_hit = ws->p_hit;
-    c.n_cells = n > 0 ? n : 0;
+    sm_cone c;
+    (void)sm_workspace_cone(ws, &c);
+    if (n <= 0)
+        c.n_cells = 0;
     return c;
 }
 
@@ -45,7 +37,7 @@ static int grazing(const sim_world *w, int32_t cell, double sx, double sy, doubl
 /* The paper's ping: the first reflecting cell's distance plus noise,
  * unless (specular_rad) that wall mirrors the pulse away. */
 static float paper_ping(const sim_world *w, const sm_sensor *s, const sm_pose *sp,
-                        const sim_sonar_model *model, sim_rng *rng, const sim_cone *cone)
+                        const sim_sonar_model *model, sim_rng *rng, const sm_cone *cone)
 {
     int i;
     for (i = 0; i < cone->n_cells; i++) {
@@ -69,7 +61,7 @@ static float paper_ping(const sim_world *w, const sm_sensor *s, const sm_pose *s
  * and the earlier of that and a direct echo is heard. */
 static float real_ping(const sim_world *w, const sm_sensor *s, const sm_pose *sp,
                        const sim_sonar_model *model, sim_rng *rng, sim_real_state *real,
-                       const sim_cone *cone, double u_multipath)
+                       const sm_cone *cone, double u_multipath)
 {
     double z = INFINITY, noise;
     int i, mirrored = 0;
@@ -125,7 +117,7 @@ int64_t sim_sonar_sample(sim_sonar *so, const sim_world *w, const sm_rig *rig,
         sm_sensor s = rig->sensor[k];
         sm_pose sp;
         double u_multipath = 0.0;
-        sim_cone cone;
+        sm_cone cone;
         int j;
         ranges_m[k] = INFINITY;
         s.p_max = model->p_max;

@@ -27,8 +27,9 @@ int sim_world_alloc(sim_world *w, int32_t width, int32_t height, float resolutio
         sim_world_free(w);
         return -1;
     }
-    if (sm_grid_init(&w->grid, w->cells, n, width, height, resolution_m, origin_x_m,
-                     origin_y_m, 0.0f) != SM_OK) {
+    if (sm_grid_init(&w->grid, &(sm_grid_config){.cells = w->cells, .n_cells = n,
+            .width = width, .height = height, .resolution_m = resolution_m,
+            .origin_x_m = origin_x_m, .origin_y_m = origin_y_m}, 0.0f) != SM_OK) {
         snprintf(err, err_len, "impossible world geometry (%ld x %ld cells of %g m)",
                  (long)width, (long)height, (double)resolution_m);
         sim_world_free(w);

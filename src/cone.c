@@ -45,12 +45,12 @@ static int dist_bin(float d, float inv_bin, int32_t nbins, int32_t *bin)
     return 1;
 }
 
-/* Counting sort by distance bin from the tmp_ arrays into the output
+/* Counting sort by distance bin from the staging arrays into the output
  * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
  * pass that only moves cells within a bin. About one bin per cell keeps
  * that pass short and the sort O(n). The scan has counted the cells of
  * each bin b into bin_count[b + 1]. */
-static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
+static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
 {
     int32_t i, b, total;
     for (b = 0, total = 0; b < nbins; b++) {
@@ -61,12 +61,12 @@ static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
         int32_t at;
         /* The scan binned every one of these distances, so this succeeds. */
         b = 0;
-        (void)dist_bin(ws->tmp_dist_m[i], inv_bin, nbins, &b);
+        (void)dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins, &b);
         at = ws->bin_count[b]++;
-        ws->cell[at] = ws->tmp_cell[i];
-        ws->dist_m[at] = ws->tmp_dist_m[i];
-        ws->bearing_rad[at] = ws->tmp_bearing_rad[i];
-        ws->p_hit[at] = ws->tmp_along_m[i];
+        ws->cell[at] = ws->u.sort.cell[i];
+        ws->dist_m[at] = ws->u.sort.dist_m[i];
+        ws->bearing_rad[at] = ws->u.sort.cross_m[i];
+        ws->p_hit[at] = ws->u.sort.along_m[i];
     }
     for (i = 1; i < n; i++) {
         int32_t c = ws->cell[i], j = i;
@@ -88,50 +88,27 @@ static void sort_cone(sm_workspace *ws, int32_t n, float inv_bin, int32_t nbins)
     }
 }
 
-/* Bearing (from |cross| in *br and along in *ph) and p_hit (sm_sensor_p_hit's
- * formula with the kernels' exp, into *ph) of one cell, in place. */
-static void bearing_p_hit1(float *br, float *ph, float p_max, float k_phi)
-{
-    float b = sm_atan2_pos(*br, *ph);
-    *br = b;
-    *ph = p_max * sm_exp_neg(-b * b * k_phi);
-}
-
-/* Both kernels on m cells; the _block forms on SM_BLOCK cells, loops gcc
- * vectorises. Falloff: ph[] *= exp(-falloff d). */
-static void bearing_p_hit(float *restrict br, float *restrict ph, int32_t m,
-                          float p_max, float k_phi)
+/* Bearing and p_hit of m cells, in place: br[] holds |cross| and ph[]
+ * along on entry (the sort's sides), the bearing and p_max * sm_lobe on
+ * return. */
+static inline void bearing_p_hit(float *restrict br, float *restrict ph, float p_max,
+                                 float k_phi, int32_t m)
 {
     int32_t j;
-    for (j = 0; j < m; j++)
-        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
+    for (j = 0; j < m; j++) {
+        br[j] = sm_atan2_pos(br[j], ph[j]);
+        ph[j] = p_max * sm_lobe(br[j], k_phi);
+    }
 }
 
-static void falloff(float *restrict ph, const float *restrict d, int32_t m,
-                    float falloff_per_m)
+/* ph[] *= exp(-falloff d): p_hit's range falloff (sm_sensor). */
+static inline void falloff(float *restrict ph, const float *restrict d, float falloff_per_m,
+                           int32_t m)
 {
     int32_t j;
     for (j = 0; j < m; j++)
         ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
 }
-
-#if SM_USE_BLOCKS
-static void bearing_p_hit_block(float *restrict br, float *restrict ph,
-                                float p_max, float k_phi)
-{
-    int32_t j;
-    for (j = 0; j < SM_BLOCK; j++)
-        bearing_p_hit1(&br[j], &ph[j], p_max, k_phi);
-}
-
-static void falloff_block(float *restrict ph, const float *restrict d,
-                          float falloff_per_m)
-{
-    int32_t j;
-    for (j = 0; j < SM_BLOCK; j++)
-        ph[j] *= sm_exp_neg(-falloff_per_m * d[j]);
-}
-#endif
 
 /* Narrows the offsets [*lo, *hi] along x (metres from the sensor) of one
  * row, vy from the sensor, to n . v >= -margin: the half-plane inside one
@@ -151,13 +128,26 @@ static void cut_half_plane(float nx, float ny, float vy, float margin,
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
-    if (sensor == NULL)
+    if (sensor == NULL || ws == NULL)
         return SM_ERR_NULL;
-    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, ws);
+    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, sm_ws_of(ws));
+}
+
+int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
+{
+    const sm_ws *w = (const sm_ws *)(const void *)ws;
+    if (ws == NULL || cone == NULL)
+        return SM_ERR_NULL;
+    cone->cell = w->cell;
+    cone->dist_m = w->dist_m;
+    cone->bearing_rad = w->bearing_rad;
+    cone->p_hit = w->p_hit;
+    cone->n_cells = w->n_cells;
+    return w->n_cells;
 }
 
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
-                   const sm_pose *sensor_pose, float reach_m, sm_workspace *ws)
+                   const sm_pose *sensor_pose, float reach_m, sm_ws *ws)
 {
     float sx, sy, ax, ay, z, cos_half, tan_half, half, res, min_x, max_x, min_y, max_y;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
@@ -168,12 +158,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     ws->n_cells = 0;
     if (!sm_grid_ready(grid))
         return SM_ERR_NOT_INIT;
+    if (!sm_pose_in_world(sensor_pose, grid->resolution_m))
+        return SM_ERR_POSE;
     sx = sensor_pose->x_m;
     sy = sensor_pose->y_m;
-    if (!sm_finite(sx) || !sm_finite(sy) || !sm_finite(sensor_pose->theta_rad))
-        return SM_ERR_POSE;
-    if (!sm_in_world(sx, grid->resolution_m) || !sm_in_world(sy, grid->resolution_m))
-        return SM_ERR_POSE;
     /* The rest of the sensor is the caller's to validate (sm_rig_check);
      * these ranges keep every quantity below finite, and to_index would
      * refuse a NaN all the same. */
@@ -285,10 +273,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                 continue;
             if (n >= SM_MAX_CONE_CELLS)
                 return SM_ERR_CONE_TOO_BIG;
-            ws->tmp_cell[n] = r * grid->width + c;
-            ws->tmp_dist_m[n] = d;
-            ws->tmp_bearing_rad[n] = fabsf(vy * ax - vx * ay);
-            ws->tmp_along_m[n] = along;
+            ws->u.sort.cell[n] = r * grid->width + c;
+            ws->u.sort.dist_m[n] = d;
+            ws->u.sort.cross_m[n] = fabsf(vy * ax - vx * ay);
+            ws->u.sort.along_m[n] = along;
             if (!dist_bin(d, inv_bin, nbins, &e))
                 return SM_ERR_ARG;
             ws->bin_count[e + 1]++;
@@ -296,21 +284,13 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
         }
     }
     sort_cone(ws, n, inv_bin, nbins);
-    /* Bearings and p_hit in whole blocks (vectorised), then the rest. */
-    k_phi = 1.0f / (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad);
-    c = 0;
-#if SM_USE_BLOCKS
-    for (; c + SM_BLOCK <= n; c += SM_BLOCK)
-        bearing_p_hit_block(&ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
-#endif
-    bearing_p_hit(&ws->bearing_rad[c], &ws->p_hit[c], n - c, sensor->p_max, k_phi);
-    if (sensor->falloff_per_m > 0.0f) {
-        c = 0;
-#if SM_USE_BLOCKS
-        for (; c + SM_BLOCK <= n; c += SM_BLOCK)
-            falloff_block(&ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
-#endif
-        falloff(&ws->p_hit[c], &ws->dist_m[c], n - c, sensor->falloff_per_m);
+    /* Bearings and p_hit, in blocks (vectorised). */
+    k_phi = sm_k_phi(sensor);
+    for (c = 0; c < n; c += SM_BLOCK) {
+        e = n - c < SM_BLOCK ? n - c : SM_BLOCK;
+        cells(bearing_p_hit, e, &ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
+        if (sensor->falloff_per_m > 0.0f)
+            cells(falloff, e, &ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
     }
     ws->n_cells = n;
     return n;

@@ -15,25 +15,17 @@ int sm_params_default(sm_params *params, int32_t method)
      * (docs/model.md). */
     params->min_travel_m = 0.03f;
     params->min_turn_rad = 0.03f;
-    /* Tuned on world A (clean, hard and realistic sonar) and the real
-     * corridor log, frozen, then tested on worlds never tuned on
-     * (experiments/RESULTS.md; the objective in docs/evaluation.md). No
-     * sample kept the clean F1 and mapped hard sonar better. The paper's
-     * 0.05 erodes walls against a simulator at 0.1. */
+    /* Tuned on world A and the real corridor log, frozen, then tested on
+     * worlds never tuned on (docs/model.md section 6, docs/evaluation.md).
+     * The paper's 0.05 erodes walls against a simulator at 0.1. */
     params->fm.sigma_m = 0.12f;
     params->fm.learning_rate = 18.7f;
     params->fm.grad_max = 0.16f;
     params->fm.logit_max = 9.0f;
-    params->fm.steps_per_reading = 1;
-    params->fm.prior_weight = 0.0f;
-    params->fm.joint_frame = 0;
     params->fm.failure_vs_evidence = 1;
-    params->fm.frame_step = NULL;
-    params->fm.n_frame_step = 0;
-    /* Tuned by the same search, budget and data as the forward model: no
-     * sample kept the clean F1, so it still clears on no-echo and loses
-     * its walls to dropouts (docs/model.md); OctoMap's would be
-     * 0.85 / -0.4 / -2 / 3.5. */
+    /* Tuned by the same search and data as the forward model: it still
+     * clears on no-echo and loses its walls to dropouts (docs/model.md);
+     * OctoMap's would be 0.85 / -0.4 / -2 / 3.5. */
     params->ism.l_occ = 0.275f;
     params->ism.l_free = -0.32f;
     params->ism.hit_width_m = 0.123f;
@@ -45,74 +37,60 @@ int sm_params_default(sm_params *params, int32_t method)
     return SM_OK;
 }
 
-static int pos(float v) { return sm_finite(v) && v > 0.0f; }
-/* A positive range cap; +inf is no cap. */
-static int cap(float v) { return v > 0.0f; }
+/* Every float field of sm_params and its range (sonarmap.h). */
+#define PRM(field, open, lo, hi) {offsetof(sm_params, field), open, SM_ERR_PARAM, lo, hi}
+static const sm_range params_ranges[] = {
+    PRM(prior_logit, 0, -FLT_MAX, FLT_MAX),
+    PRM(min_travel_m, 0, 0.0f, FLT_MAX),
+    PRM(min_turn_rad, 0, 0.0f, SM_PI_F),
+    PRM(fm.sigma_m, 0, SM_SIGMA_MIN_M, FLT_MAX),
+    PRM(fm.learning_rate, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(fm.grad_max, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(fm.logit_max, SM_OPEN_LO, 0.0f, 80.0f),
+    PRM(ism.l_occ, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(ism.l_free, SM_OPEN_HI, -FLT_MAX, 0.0f),
+    PRM(ism.hit_width_m, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(ism.logit_min, SM_OPEN_HI, -FLT_MAX, 0.0f),
+    PRM(ism.logit_max, SM_OPEN_LO, 0.0f, FLT_MAX),
+    PRM(ism.no_echo_clear_m, SM_OPEN_LO, 0.0f, INFINITY), /* +inf: no cap */
+    PRM(ism.free_max_m, SM_OPEN_LO, 0.0f, INFINITY),
+};
 
 int sm_params_check(const sm_params *params)
 {
-    const sm_fm_params *fm;
-    const sm_ism_params *ism;
     if (params == NULL)
         return SM_ERR_NULL;
     if (params->method != SM_METHOD_FM && params->method != SM_METHOD_ISM)
         return SM_ERR_METHOD;
-    fm = &params->fm;
-    ism = &params->ism;
-    if (!sm_finite(params->prior_logit) || !sm_finite(params->min_travel_m) ||
-        !(params->min_travel_m >= 0.0f) || !(params->min_turn_rad >= 0.0f) ||
-        !(params->min_turn_rad <= SM_PI_F))
-        return SM_ERR_PARAM;
-    if (!(fm->sigma_m >= SM_SIGMA_MIN_M) || !pos(fm->sigma_m) ||
-        !pos(fm->learning_rate) || !pos(fm->grad_max) ||
-        !pos(fm->logit_max) || fm->logit_max > 80.0f)
-        return SM_ERR_PARAM;
-    if (fm->steps_per_reading < 1 || fm->steps_per_reading > 16 ||
-        !sm_finite(fm->prior_weight) || fm->prior_weight < 0.0f ||
-        (fm->joint_frame != 0 && fm->joint_frame != 1) ||
-        (fm->failure_vs_evidence != 0 && fm->failure_vs_evidence != 1))
-        return SM_ERR_PARAM;
-    if (fm->joint_frame &&
-        (fm->frame_step == NULL || fm->n_frame_step == 0 || fm->steps_per_reading != 1))
-        return SM_ERR_PARAM;
-    if (!pos(ism->l_occ) || !pos(-ism->l_free) || !pos(ism->hit_width_m) ||
-        !pos(-ism->logit_min) || !pos(ism->logit_max) ||
-        (ism->clear_on_no_echo != 0 && ism->clear_on_no_echo != 1) ||
-        !cap(ism->no_echo_clear_m) || !cap(ism->free_max_m))
+    if (sm_check_ranges(params, params_ranges, SM_COUNT(params_ranges)) != SM_OK ||
+        (params->fm.failure_vs_evidence & ~1) != 0 || (params->ism.clear_on_no_echo & ~1) != 0)
         return SM_ERR_PARAM;
     /* The prior must lie inside the chosen method's clamp. */
     if (params->method == SM_METHOD_FM
-            ? fabsf(params->prior_logit) > fm->logit_max
-            : (params->prior_logit < ism->logit_min ||
-               params->prior_logit > ism->logit_max))
+            ? fabsf(params->prior_logit) > params->fm.logit_max
+            : (params->prior_logit < params->ism.logit_min ||
+               params->prior_logit > params->ism.logit_max))
         return SM_ERR_PARAM;
     return SM_OK;
 }
 
-int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
-                   int32_t width, int32_t height, float resolution_m,
-                   float origin_x_m, float origin_y_m, const sm_rig *rig,
+int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *rig,
                    const sm_params *params, sm_workspace *ws)
 {
-    sm_grid grid;
+    sm_grid g;
     int32_t k;
     int rc;
-    if (mapper == NULL || cells == NULL || rig == NULL || params == NULL ||
-        ws == NULL)
+    if (mapper == NULL || grid == NULL || rig == NULL || params == NULL || ws == NULL)
         return SM_ERR_NULL;
     if ((rc = sm_params_check(params)) != SM_OK)
         return rc;
-    if (!sm_resolution_ok(resolution_m))
+    if (!sm_resolution_ok(grid->resolution_m))
         return SM_ERR_GRID;
-    if ((rc = sm_rig_check(rig, resolution_m, NULL)) != SM_OK)
+    if ((rc = sm_rig_check(rig, grid->resolution_m, NULL)) != SM_OK)
         return rc;
-    if (params->method == SM_METHOD_FM && params->fm.joint_frame &&
-        (width < 1 || height < 1 || params->fm.n_frame_step / (size_t)width < (size_t)height))
-        return width < 1 || height < 1 ? SM_ERR_GRID : SM_ERR_BUFFER;
-    if ((rc = sm_grid_init(&grid, cells, n_cells, width, height, resolution_m,
-                           origin_x_m, origin_y_m, params->prior_logit)) != SM_OK)
+    if ((rc = sm_grid_init(&g, grid, params->prior_logit)) != SM_OK)
         return rc;
-    mapper->grid = grid;
+    mapper->grid = g;
     mapper->rig = *rig;
     mapper->params = *params;
     mapper->ws = ws;
@@ -120,9 +98,7 @@ int sm_mapper_init(sm_mapper *mapper, float *cells, size_t n_cells,
     for (k = 0; k < SM_MAX_SENSORS; k++)
         mapper->last_pose[k] = (sm_pose){NAN, NAN, NAN};
     mapper->magic = SM_MAPPER_MAGIC;
-    ws->n_cells = 0;
-    if (params->method == SM_METHOD_FM && params->fm.joint_frame)
-        memset(params->fm.frame_step, 0, sizeof(float) * (size_t)width * (size_t)height);
+    sm_ws_of(ws)->n_cells = 0;
     return SM_OK;
 }
 
@@ -132,7 +108,7 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
                        const int32_t *index, const float *ranges_m, int32_t n)
 {
     int32_t k;
-    sm_pose *sp = m->ws->sensor_pose;
+    sm_pose *sp = sm_ws_of(m->ws)->sensor_pose;
     for (k = 0; k < n; k++) {
         int32_t s = index != NULL ? index[k] : k;
         int rc;
@@ -143,9 +119,7 @@ static int check_frame(sm_mapper *m, const sm_pose *robot,
         rc = sm_sensor_world_pose(&m->rig.sensor[s], robot, &sp[k]);
         if (rc != SM_OK)
             return rc;
-        if (!sm_in_world(sp[k].x_m, m->grid.resolution_m) ||
-            !sm_in_world(sp[k].y_m, m->grid.resolution_m) ||
-            !sm_finite(sp[k].theta_rad))
+        if (!sm_pose_in_world(&sp[k], m->grid.resolution_m))
             return SM_ERR_POSE;
     }
     return SM_OK;
@@ -179,8 +153,8 @@ SM_NOINLINE static int moved(sm_mapper *m, const sm_sensor *s, const sm_pose *ro
 static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
-    int32_t k, box[2] = {INT32_MAX, -1};
-    int joint;
+    sm_ws *ws;
+    int32_t k;
     int rc;
     if (m == NULL)
         return SM_ERR_NULL;
@@ -188,9 +162,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         return SM_ERR_NOT_INIT;
     if (robot == NULL || (n > 0 && ranges_m == NULL))
         rc = SM_ERR_NULL;
-    else if (!sm_in_world(robot->x_m, m->grid.resolution_m) ||
-             !sm_in_world(robot->y_m, m->grid.resolution_m) ||
-             !sm_finite(robot->theta_rad))
+    else if (!sm_pose_in_world(robot, m->grid.resolution_m))
         rc = SM_ERR_POSE;
     else if (index == NULL ? n != m->rig.n_sensors : (n < 0 || n > SM_MAX_SENSORS))
         rc = SM_ERR_SENSOR_COUNT;
@@ -200,7 +172,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         m->stats.rejected++;
         return rc;
     }
-    joint = m->params.method == SM_METHOD_FM && m->params.fm.joint_frame;
+    ws = sm_ws_of(m->ws);
     for (k = 0; k < n; k++) {
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k], reach;
@@ -226,20 +198,16 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         if (reach < 0.0f)
             continue; /* this reading moves nothing */
         /* rig_check bounded every cone, so this cannot fail here. */
-        if (sm_cone_within(&m->grid, s, &m->ws->sensor_pose[k], reach, m->ws) <= 0) {
+        if (sm_cone_within(&m->grid, s, &ws->sensor_pose[k], reach, ws) <= 0) {
             m->stats.empty_cones++;
             continue;
         }
-        if (joint)
-            sm_fm_accumulate(&m->grid, &m->params.fm, m->params.prior_logit, s, z, m->ws, &m->stats, box);
-        else if (m->params.method == SM_METHOD_FM)
+        if (m->params.method == SM_METHOD_FM)
             sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, s, z,
-                        m->ws, &m->stats);
+                        ws, &m->stats);
         else
-            sm_ism_apply(&m->grid, &m->params.ism, s, z, m->ws);
+            sm_ism_apply(&m->grid, &m->params.ism, s, z, ws);
     }
-    if (joint && box[1] >= 0)
-        sm_fm_apply_frame(&m->grid, &m->params.fm, m->params.prior_logit, box[0], box[1]);
     m->stats.frames++;
     return SM_OK;
 }

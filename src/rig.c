@@ -22,10 +22,9 @@ int sm_rig_paper12(sm_rig *rig)
         s->z_min_m = 0.1f;
         s->z_max_m = 3.0f;
         /* The forward model's p_hit and failure terms, tuned with its
-         * parameters on world A (clean, hard and realistic sonar) and the
-         * real corridor log (experiments/RESULTS.md, docs/model.md); the
-         * paper's simulator samples with 0.8 and 0.5 rad and no failures.
-         * No falloff: no simulator has one. */
+         * parameters on world A and the real corridor log (docs/model.md);
+         * the paper's simulator samples with 0.8 and 0.5 rad and no
+         * failures. No falloff: no simulator has one. */
         s->p_max = 0.59f;
         s->sigma_phi_rad = 0.464f;
         s->falloff_per_m = 0.0f;
@@ -62,24 +61,33 @@ int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
     return sm_to_i32(area, 0, SM_I32_SAFE, &n) ? n : INT32_MAX;
 }
 
+/* The float fields of sm_sensor and their ranges (sonarmap.h), in the
+ * order the codes are reported: mount, cone, range limits, then p_hit. */
+#define SEN(field, open, status, lo, hi) {offsetof(sm_sensor, field), open, status, lo, hi}
+static const sm_range sensor_ranges[] = {
+    SEN(x_m, 0, SM_ERR_ARG, -SM_MOUNT_MAX_M, SM_MOUNT_MAX_M),
+    SEN(y_m, 0, SM_ERR_ARG, -SM_MOUNT_MAX_M, SM_MOUNT_MAX_M),
+    SEN(yaw_rad, 0, SM_ERR_ARG, -FLT_MAX, FLT_MAX),
+    SEN(cone_rad, SM_OPEN_LO, SM_ERR_CONE_ANGLE, 0.0f, SM_PI_F),
+    SEN(z_min_m, 0, SM_ERR_Z_RANGE, 0.0f, FLT_MAX),
+    SEN(z_max_m, 0, SM_ERR_Z_RANGE, -FLT_MAX, SM_RANGE_MAX_M),
+};
+static const sm_range p_hit_ranges[] = {
+    SEN(p_max, SM_OPEN_LO, SM_ERR_P_HIT, 0.0f, 1.0f),
+    /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
+    SEN(sigma_phi_rad, 0, SM_ERR_P_HIT, 1.0e-6f, FLT_MAX),
+    SEN(falloff_per_m, 0, SM_ERR_P_HIT, 0.0f, FLT_MAX),
+};
+
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
     int32_t bound;
-    if (!(fabsf(s->x_m) <= SM_MOUNT_MAX_M) || !(fabsf(s->y_m) <= SM_MOUNT_MAX_M) ||
-        !sm_finite(s->yaw_rad))
-        return SM_ERR_ARG;
-    if (!sm_finite(s->cone_rad) || !(s->cone_rad > 0.0f) ||
-        s->cone_rad > SM_PI_F)
-        return SM_ERR_CONE_ANGLE;
-    if (!sm_finite(s->z_min_m) || !sm_finite(s->z_max_m) ||
-        !(s->z_min_m >= 0.0f) || !(s->z_max_m > s->z_min_m) ||
-        s->z_max_m > SM_RANGE_MAX_M)
+    int rc = sm_check_ranges(s, sensor_ranges, SM_COUNT(sensor_ranges));
+    if (rc != SM_OK)
+        return rc;
+    if (!(s->z_max_m > s->z_min_m))
         return SM_ERR_Z_RANGE;
-    if (!sm_finite(s->p_max) || !(s->p_max > 0.0f) || s->p_max > 1.0f ||
-        /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
-        !sm_finite(s->sigma_phi_rad) || !(s->sigma_phi_rad >= 1.0e-6f) ||
-        !sm_finite(s->falloff_per_m) || !(s->falloff_per_m >= 0.0f) ||
-        !sm_failure_ok(s))
+    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK || !sm_failure_ok(s))
         return SM_ERR_P_HIT;
     bound = sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m);
     if (bound < 0)
@@ -142,16 +150,4 @@ int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
     out->y_m = robot->y_m + s * sensor->x_m + c * sensor->y_m;
     out->theta_rad = wrap_angle(theta + sensor->yaw_rad);
     return SM_OK;
-}
-
-float sm_sensor_p_hit(const sm_sensor *sensor, float dist_m, float bearing_rad)
-{
-    float p;
-    if (sensor == NULL)
-        return 0.0f;
-    p = sensor->p_max * expf(-bearing_rad * bearing_rad /
-                             (2.0f * sensor->sigma_phi_rad * sensor->sigma_phi_rad));
-    if (sensor->falloff_per_m > 0.0f)
-        p *= expf(-sensor->falloff_per_m * dist_m);
-    return p;
 }

@@ -2,7 +2,9 @@
 #ifndef SM_INTERNAL_H
 #define SM_INTERNAL_H
 
+#include <float.h>
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 #include "sonarmap.h"
 
@@ -20,6 +22,7 @@
  * update path's stack stays as it was). */
 #ifdef __OPTIMIZE_SIZE__
 #define SM_SHARED
+int sm_finite(float v);
 int sm_in_world(float v, float res_m);
 float sm_exp_neg(float x);
 #else
@@ -29,7 +32,41 @@ float sm_exp_neg(float x);
 #define SM_SHARED_BODIES 1
 #endif
 
-static inline int sm_finite(float v) { return isfinite(v) != 0; }
+#ifdef SM_SHARED_BODIES
+SM_SHARED int sm_finite(float v) { return isfinite(v) != 0; }
+#endif
+
+/* The layout behind sm_workspace. The rasteriser's sort stages its cells
+ * in `sort`; once a cone is in beam order the forward model keeps r_i and
+ * 1 - r_i of its cells in `rs` over the same memory. */
+typedef struct sm_ws {
+    int32_t cell[SM_MAX_CONE_CELLS];      /* grid index of each cone cell, beam order */
+    float dist_m[SM_MAX_CONE_CELLS];      /* distance from the sensor */
+    float bearing_rad[SM_MAX_CONE_CELLS]; /* |angle| off the beam axis */
+    float p_hit[SM_MAX_CONE_CELLS];       /* p_hit of the cell */
+    float logit[SM_MAX_CONE_CELLS];       /* logits gathered from the grid */
+    float grad[SM_MAX_CONE_CELLS];        /* d log P'/da of the last cone */
+    union {
+        struct {                          /* cells in scan order, while sorting */
+            int32_t cell[SM_MAX_CONE_CELLS];
+            float dist_m[SM_MAX_CONE_CELLS];
+            float cross_m[SM_MAX_CONE_CELLS]; /* |offset| across the axis */
+            float along_m[SM_MAX_CONE_CELLS]; /* offset along the axis */
+        } sort;
+        struct {
+            float r[SM_MAX_CONE_CELLS];   /* sigmoid(logit) */
+            float s[SM_MAX_CONE_CELLS];   /* 1 - sigmoid(logit), without cancellation */
+        } rs;
+    } u;
+    uint16_t bin_count[SM_MAX_DIST_BINS + 1]; /* counting sort's bins */
+    sm_pose sensor_pose[SM_MAX_SENSORS];  /* world pose of each sensor, this frame */
+    int32_t n_cells;                      /* cells of the last cone */
+} sm_ws;
+
+/* sm_workspace is this layout's storage; it must hold it exactly. */
+typedef char sm_ws_fits[sizeof(sm_ws) == sizeof(sm_workspace) ? 1 : -1];
+
+static inline sm_ws *sm_ws_of(sm_workspace *ws) { return (sm_ws *)(void *)ws; }
 
 static inline int sm_grid_ready(const sm_grid *g)
 {
@@ -43,6 +80,21 @@ static inline int sm_failure_ok(const sm_sensor *s)
     return sm_finite(s->p_miss) && sm_finite(s->p_random) && s->p_miss >= 0.0f &&
            s->p_random >= 0.0f && s->p_miss + s->p_random < 1.0f;
 }
+
+/* Table-driven checks (check.c): a float field of a struct and its
+ * accepted range [lo, hi], an end left out if flagged; NaN never passes. */
+#define SM_OPEN_LO 1
+#define SM_OPEN_HI 2
+typedef struct sm_range {
+    uint16_t offset;       /* offsetof the field */
+    uint8_t open;          /* SM_OPEN_LO | SM_OPEN_HI */
+    int8_t status;         /* what a value outside returns */
+    float lo, hi;
+} sm_range;
+#define SM_COUNT(a) ((int32_t)(sizeof(a) / sizeof((a)[0])))
+
+/* SM_OK, or the status of the first field of obj outside its range. */
+int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
 
 static inline float sm_clampf(float v, float lo, float hi)
 {
@@ -79,6 +131,14 @@ static inline int sm_resolution_ok(float res_m)
 {
     return res_m >= SM_RESOLUTION_MIN_M && res_m <= SM_RESOLUTION_MAX_M;
 }
+
+/* A pose the library can map from: position within the world range of a
+ * grid at res_m (SM_WORLD_MAX_CELLS), heading finite (grid.c). */
+int sm_pose_in_world(const sm_pose *p, float res_m);
+
+/* The cell of a world point, inside the grid or not: 0 if the point is
+ * not finite or more than 2^30 cells away (grid.c). */
+int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, int32_t *row);
 
 /* 1 if a width x height grid at origin (x, y) has both corners in the
  * world range (grid.c); sm_grid_init and sm_grid_recenter hold to it. */
@@ -129,6 +189,19 @@ SM_SHARED float sm_exp_neg(float x)
     return sm_keep_if(x >= -87.33654f, p * scale);
 }
 #endif
+
+/* The angular lobe of a sensor's p_hit, exp(-phi^2 k_phi) with k_phi =
+ * sm_k_phi() = 1 / (2 sigma_phi^2) (sm_sensor): the rasteriser's p_hit is
+ * p_max times it (and the falloff), the inverse model weighs by it. */
+static inline float sm_k_phi(const sm_sensor *s)
+{
+    return 1.0f / (2.0f * s->sigma_phi_rad * s->sigma_phi_rad);
+}
+
+static inline float sm_lobe(float bearing_rad, float k_phi)
+{
+    return sm_exp_neg(-bearing_rad * bearing_rad * k_phi);
+}
 
 /* log(x): Cephes' logf on the float's own exponent and mantissa for
  * normal positive x; anything else (0, subnormal, inf, NaN) goes to logf. */
@@ -189,7 +262,7 @@ static inline float sm_atan2_pos(float y, float x)
 }
 
 /* Keeps a helper out of its caller, so that its stack frame is not added
- * to the caller's (the update path's stack budget, mcu/budget.py). */
+ * to the caller's (the update path's stack is budgeted, docs/limits.md). */
 #if defined(__GNUC__)
 #define SM_NOINLINE __attribute__((noinline))
 #else
@@ -197,18 +270,26 @@ static inline float sm_atan2_pos(float y, float x)
 #endif
 
 /* Cells per block of the kernels' loops: a constant trip count that gcc
- * -O2 (the very-cheap cost model) vectorises without an epilogue. 32
- * spreads each block's fixed cost (fixed frame: 8 cells 2.08 M
- * instructions, 16 2.04 M, 32 2.01 M) for 4 x 128 bytes of stack in
- * cone_passes. Under -Os (a microcontroller: no vectors, flash
- * is dear, 512 bytes of stack) the rasteriser's blocks are left out and
- * the forward model's are 4 cells. */
+ * -O2 (the very-cheap cost model) vectorises without an epilogue; 32
+ * spreads each block's fixed cost best, for 4 x 128 bytes of stack in
+ * cone_passes. Under -Os (a microcontroller: no vectors, flash and stack
+ * are dear) a block is one cell. */
 #ifdef __OPTIMIZE_SIZE__
 #define SM_USE_BLOCKS 0
-#define SM_BLOCK 4
+#define SM_BLOCK 1
 #else
 #define SM_USE_BLOCKS 1
 #define SM_BLOCK 32
+#endif
+
+/* A kernel fn(..., m) on a block of m <= SM_BLOCK cells: called with the
+ * constant SM_BLOCK where the block is whole, so gcc -O2 compiles the
+ * vectorised loop there. The one idiom of the blocked loops. */
+#if SM_USE_BLOCKS
+#define cells(fn, m, ...) \
+    ((m) == SM_BLOCK ? fn(__VA_ARGS__, SM_BLOCK) : fn(__VA_ARGS__, (m)))
+#else
+#define cells(fn, m, ...) fn(__VA_ARGS__, (m))
 #endif
 
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
@@ -224,21 +305,35 @@ float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
 /* sm_cone_rasterize() cut at reach_m (<= z_max): the same cells in the same
  * order, without those farther than reach_m (cone.c). */
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
-                   const sm_pose *sensor_pose, float reach_m, sm_workspace *ws);
+                   const sm_pose *sensor_pose, float reach_m, sm_ws *ws);
+
+/* One reading's cone for the forward model, in beam order (fm.c). */
+typedef struct sm_fm_cone {
+    const float *logit;    /* a_i */
+    const float *p_hit;
+    const float *dist_m;
+    int32_t n;             /* cells */
+    float z_m;             /* the reading; +inf: no echo */
+    float sigma_m;         /* range noise of the model */
+    int free_end;          /* z >= z_max: the beam may run out free */
+} sm_fm_cone;
+
+/* P and dP/da of the cone (sm_fm_cone_gradient). */
+float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da);
+/* log P and (1/P) dP/da (sm_fm_cone_ratio); r_buf, s_buf (may be NULL)
+ * keep r and 1 - r of the cells before *n_live (may be NULL), past which
+ * ratio[] is 0. */
+float sm_fm_cone_log_ratio(const sm_fm_cone *c, float *ratio, float *r_buf, float *s_buf,
+                           int32_t *n_live);
+/* ratio[0 .. live) scaled to d log P'/da under the sensor's failure
+ * mixture, P given as log_p; returns log P' (sm_fm_cone_mixture). */
+float sm_fm_mixture(const sm_sensor *sensor, float z_m, float log_p, float *ratio, int32_t live);
 
 /* One reading of one sensor into the grid, cone already in ws (fm.c,
  * ism.c). Inputs assumed valid; z_m may be +inf. */
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                 const sm_sensor *sensor, float z_m, sm_workspace *ws, sm_stats *stats);
-/* joint_frame: adds the cone's (1/P) dP/da to fm->frame_step and grows
- * the box [box[0], box[1]] (grid indices, first and last touched cell) ... */
-void sm_fm_accumulate(const sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                      const sm_sensor *sensor, float z_m, sm_workspace *ws,
-                      sm_stats *stats, int32_t *box);
-/* ... then one clipped step per cell of the box, zeroing the sums. */
-void sm_fm_apply_frame(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
-                       int32_t lo, int32_t hi);
+                 const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats);
 void sm_ism_apply(sm_grid *grid, const sm_ism_params *ism,
-                  const sm_sensor *sensor, float z_m, sm_workspace *ws);
+                  const sm_sensor *sensor, float z_m, sm_ws *ws);
 
 #endif

@@ -13,7 +13,7 @@
 #define SIDE_MAX 32
 #define BUF_MAX (SIDE_MAX * SIDE_MAX * 2)
 
-static float buf[BUF_MAX], before[BUF_MAX], frame_step[SIDE_MAX * SIDE_MAX];
+static float buf[BUF_MAX], before[BUF_MAX];
 static sm_workspace ws;
 
 static void fuzz_params(fz *f, sm_params *p)
@@ -24,13 +24,7 @@ static void fuzz_params(fz *f, sm_params *p)
     if (which & 0x0004) p->fm.learning_rate = fz_float(f, 0.0f, 100.0f);
     if (which & 0x0008) p->fm.grad_max = fz_float(f, 0.0f, 10.0f);
     if (which & 0x0010) p->fm.logit_max = fz_float(f, 0.0f, 90.0f);
-    if (which & 0x0020) p->fm.steps_per_reading = (int32_t)fz_int(f, 0, 17);
-    if (which & 0x0040) p->fm.prior_weight = fz_float(f, 0.0f, 2.0f);
-    if (which & 0x0080) {
-        p->fm.joint_frame = (int32_t)fz_int(f, 0, 2);
-        p->fm.frame_step = frame_step;
-        p->fm.n_frame_step = (size_t)fz_int(f, 0, SIDE_MAX * SIDE_MAX);
-    }
+    if (which & 0x0020) p->fm.failure_vs_evidence = (int32_t)fz_int(f, 0, 2);
     if (which & 0x0100) p->ism.l_occ = fz_float(f, 0.0f, 3.0f);
     if (which & 0x0200) p->ism.l_free = fz_float(f, -3.0f, 0.0f);
     if (which & 0x0400) p->ism.hit_width_m = fz_float(f, 0.0f, 0.5f);
@@ -56,10 +50,6 @@ static void check_map(const sm_mapper *m)
         FUZZ_CHECK(isfinite(m->grid.cells[i]) && m->grid.cells[i] >= lo &&
                    m->grid.cells[i] <= hi, "cell %zu = %g outside [%g, %g]", i,
                    (double)m->grid.cells[i], (double)lo, (double)hi);
-    if (m->params.method == SM_METHOD_FM && m->params.fm.joint_frame)
-        for (i = 0; i < n; i++)
-            FUZZ_CHECK(frame_step[i] == 0.0f, "frame_step[%zu] left at %g", i,
-                       (double)frame_step[i]);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -96,7 +86,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         buf[i] = 1234.5f;
     memset(&m, 0xa5, sizeof m);
     m_before = m;
-    rc = sm_mapper_init(&m, buf, n_buf, w, h, res, ox, oy, &rig, &params, &ws);
+    rc = sm_mapper_init(&m, &(sm_grid_config){.cells = buf, .n_cells = n_buf, .width = w,
+            .height = h, .resolution_m = res, .origin_x_m = ox, .origin_y_m = oy}, &rig,
+            &params, &ws);
     if (rc != SM_OK) {
         FUZZ_CHECK(memcmp(&m, &m_before, sizeof m) == 0, "mapper written on error %d", rc);
         for (i = 0; i < BUF_MAX; i++)
@@ -151,8 +143,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             }
             for (k = 0; k < fr.n_sensors; k++)
                 fr.range_mm[k] = fz_u16(&f);
-            n = sm_frame_to_reading(&fr, &pose, ranges, SM_MAX_SENSORS + 1);
-            FUZZ_CHECK(n == fr.n_sensors, "to_reading %d", n);
+            n = sm_frame_unpack(&fr, &pose, ranges, SM_MAX_SENSORS + 1);
+            FUZZ_CHECK(n == fr.n_sensors, "unpack %d", n);
             rc = sm_mapper_update(&m, &pose, ranges, n);
         } else {
             rc = sm_mapper_update(&m, &pose, ranges, n);

@@ -134,7 +134,7 @@ static int map_frame(const sm_frame *f)
 {
     sm_pose pose;
     float ranges_m[SM_FRAME_MAX_SENSORS];
-    int rc = sm_frame_to_reading(f, &pose, ranges_m, SM_FRAME_MAX_SENSORS);
+    int rc = sm_frame_unpack(f, &pose, ranges_m, SM_FRAME_MAX_SENSORS);
     if (rc < 0)
         return rc;
     rc = sm_grid_follow(&mapper.grid, cells, sizeof cells / sizeof cells[0],
@@ -165,8 +165,10 @@ int main(void)
     int rc;
     sm_rig_paper12(&rig);
     sm_params_default(&params, SM_METHOD_FM);
-    rc = sm_mapper_init(&mapper, cells, sizeof cells / sizeof cells[0], WIN, WIN, 0.1f,
-                        -5.4f, -6.9f, &rig, &params, &ws);
+    rc = sm_mapper_init(&mapper, &(sm_grid_config){.cells = cells,
+            .n_cells = sizeof cells / sizeof cells[0], .width = WIN, .height = WIN,
+            .resolution_m = 0.1f, .origin_x_m = -5.4f, .origin_y_m = -6.9f}, &rig,
+            &params, &ws);
     if (rc != SM_OK || sm_decoder_init(&decoder) != SM_OK) {
         mcu_write("init failed\n");
         return 1;
