@@ -67,10 +67,10 @@ $(MCU_BUILD)/firmware.elf: examples/firmware/main.c $(MCU_BUILD)/mcu/startup.o \
 	    -Wl,-Map,$(MCU_BUILD)/firmware.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
 	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
 
-$(MCU_BUILD)/scenario.elf: tests/mcu/scenario.c $(MCU_BUILD)/mcu/startup.o \
+$(MCU_BUILD)/scenario.elf: tests/mcu/scenario.c sim/rng.c sim/sim.h $(MCU_BUILD)/mcu/startup.o \
         $(MCU_BUILD)/mcu/semihost.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld
-	$(MCU_CC) $(CPPFLAGS) -Imcu $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
-	    -Wl,-Map,$(MCU_BUILD)/scenario.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
+	$(MCU_CC) $(CPPFLAGS) -Imcu -Isim $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
+	    -Wl,-Map,$(MCU_BUILD)/scenario.map -o $@ $< sim/rng.c $(MCU_BUILD)/mcu/startup.o \
 	    $(MCU_BUILD)/mcu/semihost.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
 
 mcu-toolchain:
@@ -90,10 +90,10 @@ mcu-report: mcu $(MCU_SIZES) ## stack worst cases, workspace formula, flash and 
 	    --sizes $(MCU_SIZES) --firmware $(MCU_BUILD)/firmware.elf
 
 # The host half: the same scenario and library sources, the same limits.
-$(MCU_BUILD)/scenario_host: tests/mcu/scenario.c mcu/host.c $(LIB_SRC) $(LIB_HDR) $(MCU_PLAT_HDR)
+$(MCU_BUILD)/scenario_host: tests/mcu/scenario.c sim/rng.c sim/sim.h mcu/host.c $(LIB_SRC) $(LIB_HDR) $(MCU_PLAT_HDR)
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) -Imcu $(WARN) $(CFLAGS) $(MCU_LIMITS) tests/mcu/scenario.c mcu/host.c \
-	    $(LIB_SRC) -lm -o $@
+	$(CC) $(CPPFLAGS) -Imcu -Isim $(WARN) $(CFLAGS) $(MCU_LIMITS) tests/mcu/scenario.c sim/rng.c \
+	    mcu/host.c $(LIB_SRC) -lm -o $@
 
 $(MCU_BUILD)/scenario.host.txt: $(MCU_BUILD)/scenario_host
 	$< > $@

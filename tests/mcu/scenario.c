@@ -12,6 +12,7 @@
 #include <string.h>
 #include "sonarmap.h"
 #include "platform.h"
+#include "sim.h"
 
 #define WIN 128
 #define SPARE_ROWS 32
@@ -73,11 +74,12 @@ static const int32_t along_mm[N_SENSORS] = {0, 2078, 693, 0, -693, -2078,
                                             0, -2078, -693, 0, 693, 2078};
 #define HEADING_URAD 643501
 
-static uint32_t lcg = 12345u;
+/* The project's one generator (sim/rng.c); its integer draw needs no
+ * floating point, so the target runs it as the host does. */
+static sim_rng rng = SIM_RNG_INIT(12345);
 static uint32_t next(void)
 {
-    lcg = lcg * 1664525u + 1013904223u;
-    return lcg >> 8;
+    return (uint32_t)(sim_rng_u64(&rng) >> 40);
 }
 
 /* Left wall (sensors 1-5) has a door 0.9 m wide every 4 m, the right wall
