@@ -42,9 +42,10 @@ extern "C" {
 
 /* ---- Version ---------------------------------------------------------- */
 
-/* Major changes break the API or the wire format; minor ones add to it. */
+/* From 1.0, major changes break the API or the wire format and minor ones
+ * add to it; before 1.0 a minor step may break the API (CHANGELOG.md). */
 #define SM_VERSION_MAJOR 0
-#define SM_VERSION_MINOR 1
+#define SM_VERSION_MINOR 2
 
 /* ---- Compile-time limits ---------------------------------------------- */
 /* Override with -D on the compiler line; the library, the Python bindings

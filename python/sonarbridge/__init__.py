@@ -15,4 +15,4 @@ __all__ = [
     "SonarbridgeError", "SonarmapError", "SourceError",
     "cone_gradient", "cone_mixture", "cone_ratio", "default_params", "load_map", "save_map",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
