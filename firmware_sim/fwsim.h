@@ -60,6 +60,8 @@ int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s);
  * -1 if the line is gone, the reader is gone (fw_stop_requested is then
  * set too) or a stop was requested while waiting for room on the line. */
 int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
+/* Seconds on CLOCK_MONOTONIC: the one clock of the run and the link. */
+double fw_now_s(void);
 /* Waits until the reader has drained the pty (or timeout), then closes. */
 void fw_link_close(fw_link *l, double drain_timeout_s);
 

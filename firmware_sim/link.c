@@ -13,7 +13,7 @@
 #include <unistd.h>
 #include "fwsim.h"
 
-static double now_s(void)
+double fw_now_s(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -118,11 +118,11 @@ int fw_link_watch_reader(const char *slave_path, uint32_t events)
 int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s)
 {
     char buf[4096];
-    double deadline = now_s() + timeout_s;
+    double deadline = fw_now_s() + timeout_s;
     int rc = -1;
     for (;;) {
         struct pollfd p[2] = {{watch_fd, POLLIN, 0}, {lifeline_fd, POLLIN, 0}};
-        double left = deadline - now_s();
+        double left = deadline - fw_now_s();
         int n;
         if (left <= 0 || fw_stop_requested)
             break;
@@ -227,12 +227,12 @@ void fw_link_close(fw_link *l, double drain_timeout_s)
          * master to that queue asynchronously, so an empty queue must stay
          * empty for a while (20 looks, 10 ms apart) to count. Told to
          * stop, nobody wants the rest: hang up at once. */
-        double deadline = now_s() + drain_timeout_s;
+        double deadline = fw_now_s() + drain_timeout_s;
         int pending = 0, quiet = 0;
         if (!fw_stop_requested)
             tcdrain(l->fd);
         while (!fw_stop_requested && !lifeline_cut(l->lifeline_fd) && quiet < 20 &&
-               now_s() < deadline &&
+               fw_now_s() < deadline &&
                ioctl(l->pty_slave_fd, FIONREAD, &pending) == 0) {
             struct timespec ts = {0, 10 * 1000 * 1000};
             quiet = pending > 0 ? 0 : quiet + 1;

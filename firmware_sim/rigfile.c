@@ -1,5 +1,5 @@
 /* Rigs: "paper12", or a rig TOML in the subset sonarbridge reads
- * (Rig.from_toml, Python's one reader; tests/python/test_cli.py holds the
+ * (Rig.from_toml, Python's one reader; tests/python/test_rig_readers.py holds the
  * two to the same rigs through --print-rig): [defaults], [[sensor]]
  * tables, or a [ring]; numbers only; angles as *_deg or *_rad. Tables for
  * the bridge alone are skipped: its protocols' ([arcos], [mavlink]) and

@@ -6,17 +6,10 @@
 #include <time.h>
 #include "fwsim.h"
 
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-}
-
 static void sleep_until(double t_s)
 {
     struct timespec ts;
-    double left = t_s - now_s();
+    double left = t_s - fw_now_s();
     if (left <= 0)
         return;
     ts.tv_sec = (time_t)left;
@@ -29,7 +22,7 @@ void fw_run(const fw_options *o, const sim_world *w, const fw_route *route, cons
 {
     /* The sonar's scratch: one cone at a time. */
     static sm_workspace ws;
-    double period_s = o->rate_hz > 0 ? 1.0 / o->rate_hz : o->dt_s, t0_s = now_s();
+    double period_s = o->rate_hz > 0 ? 1.0 / o->rate_hz : o->dt_s, t0_s = fw_now_s();
     long k;
     for (k = 0; (o->max_frames < 0 || k < o->max_frames) && !fw_stop_requested; k++) {
         double s_m = o->speed_m_s * o->dt_s * (double)k;

@@ -28,7 +28,9 @@
  * *reading* is one sensor's range in a frame; its *cone* is the cells it
  * speaks about. Positions are in *world* coordinates or on the *robot*.
  * Sizes: size_t for capacities of caller memory and lengths in bytes;
- * int32_t for counts of things mapped (cells, sensors, readings).
+ * int32_t for counts of things mapped (cells, sensors, readings), int where
+ * a status may come back instead; uint64_t for running counters; wire
+ * fields at their wire width.
  */
 #ifndef SONARMAP_H
 #define SONARMAP_H
@@ -51,15 +53,16 @@ extern "C" {
 /* Override with -D on the compiler line; the library, the Python bindings
  * and your code must agree, so build them all with the same values. */
 
-/* Most sensors in one rig. Sets the size of sm_rig and of a decoded frame.
- * 32 covers a Pioneer with front and rear rings plus spares. */
+/* Most sensors in one rig; sets the size of sm_rig. 32 covers a Pioneer
+ * with front and rear rings plus spares. (A native wire frame carries at
+ * most SM_FRAME_MAX_SENSORS.) */
 #ifndef SM_MAX_SENSORS
 #define SM_MAX_SENSORS 32
 #endif
 
-/* Most grid cells inside one sensor cone; sets the workspace size (40
- * bytes a cell). A 90 degree, 3 m cone at 0.1 m has about 710 cells: lower
- * it on small targets, sm_rig_check() refuses cones that could exceed it. */
+/* Most grid cells inside one sensor cone, at most 65535; sets the workspace
+ * size (40 bytes a cell). A 90 degree, 3 m cone at 0.1 m has about 710 cells:
+ * lower it on small targets; sm_rig_check() refuses cones that could exceed it. */
 #ifndef SM_MAX_CONE_CELLS
 #define SM_MAX_CONE_CELLS 4096
 #endif
@@ -99,16 +102,18 @@ typedef enum sm_status {
     SM_ERR_CONE_ANGLE   =  -7, /* cone angle <= 0 or > pi, or not finite */
     SM_ERR_Z_RANGE      =  -8, /* z_min < 0, or z_max <= z_min, or not finite */
     SM_ERR_CONE_TOO_BIG =  -9, /* cone may hold more than SM_MAX_CONE_CELLS */
-    SM_ERR_P_HIT        = -10, /* sensor model: p_hit outside (0, 1], sigma < 1e-6,
-                                  or failure probabilities out of range */
+    SM_ERR_P_HIT        = -10, /* sensor model: p_max outside (0, 1], sigma_phi
+                                  < 1e-6, falloff < 0, or p_miss / p_random
+                                  out of range */
     SM_ERR_PARAM        = -11, /* mapper parameter invalid */
-    SM_ERR_POSE         = -12, /* pose has a NaN or an infinity */
+    SM_ERR_POSE         = -12, /* pose not finite, or outside the world range
+                                  (SM_WORLD_MAX_CELLS; frames: +-2147 km) */
     SM_ERR_READING      = -13, /* range is NaN or negative */
     SM_ERR_METHOD       = -14, /* unknown mapping method */
     SM_ERR_FRAME_SHORT  = -15, /* frame buffer ends before the frame does */
     SM_ERR_FRAME_SYNC   = -16, /* no sync marker where a frame must start */
     SM_ERR_FRAME_VERSION= -17, /* frame version not supported */
-    SM_ERR_FRAME_LENGTH = -18, /* length field impossible for its version */
+    SM_ERR_FRAME_LENGTH = -18, /* length field or sensor count impossible */
     SM_ERR_FRAME_CRC    = -19  /* CRC-16 does not match */
 } sm_status;
 
@@ -143,12 +148,14 @@ typedef struct sm_grid_config {
     float origin_y_m;      /* world y of the lower-left corner */
 } sm_grid_config;
 
-/* Binds cfg->cells to `grid` and sets every cell to prior_logit (finite).
- * Both corners must lie in the world range (SM_WORLD_MAX_CELLS).
- * Returns SM_OK, SM_ERR_NULL, SM_ERR_BUFFER (n_cells too small) or
- * SM_ERR_GRID (geometry); on failure `grid` and the cells are untouched. */
+/* Binds cfg->cells to `grid` and sets every cell to prior_logit. Both
+ * corners must lie in the world range (SM_WORLD_MAX_CELLS). Returns SM_OK,
+ * SM_ERR_NULL, SM_ERR_BUFFER (n_cells too small) or SM_ERR_GRID (geometry,
+ * or a prior not finite); on failure `grid` and the cells are untouched. */
 int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit);
 
+/* Sets every cell to prior_logit. Returns SM_OK, SM_ERR_NULL, _NOT_INIT or
+ * _ARG (prior not finite; the cells are untouched then). */
 int sm_grid_fill(sm_grid *grid, float prior_logit);
 
 /* World point -> col/row of the grid cell containing it. Returns SM_OK,
@@ -176,7 +183,7 @@ int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out);
 typedef struct sm_sensor {
     float x_m;             /* mount on the robot, x forward, |x| <= SM_MOUNT_MAX_M */
     float y_m;             /* mount on the robot, y left, |y| <= SM_MOUNT_MAX_M */
-    float yaw_rad;         /* beam axis on the robot, from its x */
+    float yaw_rad;         /* beam axis on the robot, from its x; finite */
     float cone_rad;        /* full opening angle, in (0, pi] */
     float z_min_m;         /* shortest reading; shorter ones are raised to it */
     float z_max_m;         /* longest reading, <= SM_RANGE_MAX_M; >= z_max: no echo */
@@ -200,9 +207,9 @@ int sm_rig_paper12(sm_rig *rig);
 
 /* Checks every sensor field of a rig (ranges in sm_sensor) and that no cone
  * can hold more than SM_MAX_CONE_CELLS cells at resolution_m. Returns SM_OK
- * or the first failing code: SM_ERR_NULL, _SENSOR_COUNT, _ARG (resolution,
- * mount), _CONE_ANGLE, _Z_RANGE, _P_HIT, _CONE_TOO_BIG; *bad_sensor (may be
- * NULL) gets the sensor's index, or -1. */
+ * or the first failing code, in this order: SM_ERR_NULL, _ARG (resolution),
+ * _SENSOR_COUNT, then per sensor _ARG (mount, yaw), _CONE_ANGLE, _Z_RANGE,
+ * _P_HIT, _CONE_TOO_BIG; *bad_sensor (may be NULL) gets its index, or -1. */
 int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor);
 
 /* Upper bound on the cells of one cone at a resolution (docs/limits.md).
@@ -241,8 +248,9 @@ typedef struct sm_cone {
     int32_t n_cells;
 } sm_cone;
 
-/* Fills *cone with the last cone rasterised in ws (by sm_cone_rasterize or
- * an update; 0 cells before any). Returns n_cells or SM_ERR_NULL. */
+/* Fills *cone with the last cone rasterised in ws: by sm_cone_rasterize, or
+ * by an update (cut at the reach of its last applied reading); 0 cells in a
+ * zeroed or freshly bound workspace. Returns n_cells or SM_ERR_NULL. */
 int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone);
 
 /* ---- Poses and the cone rasteriser ----------------------------------- */
@@ -255,8 +263,9 @@ int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
 
 /* The cone into ws (sm_workspace_cone): grid cells whose centres lie
  * within z_max and half the cone angle of the sensor, clipped to the grid,
- * by distance, then |bearing|, then index. Returns the count, or SM_ERR_NULL,
- * _NOT_INIT, _POSE, _ARG (z_max, cone angle) or _CONE_TOO_BIG; ws empty then. */
+ * by distance, then |bearing|, then index; `sensor` as sm_rig_check accepts.
+ * Returns the count, or SM_ERR_NULL, _NOT_INIT, _POSE, _ARG (z_max, cone
+ * angle) or _CONE_TOO_BIG; ws empty then (ws untouched for SM_ERR_NULL). */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws);
 
@@ -301,9 +310,9 @@ typedef enum sm_method {
  * failure_vs_evidence, cells at the prior do not block the beam in the
  * mixture's weight (docs/model.md section 2). */
 typedef struct sm_fm_params {
-    float sigma_m;         /* range noise delta of the model (paper: 0.05) */
-    float learning_rate;   /* alpha (paper: 30) */
-    float grad_max;        /* clip of (1/P) dP/da, > 0 */
+    float sigma_m;         /* range noise delta of the model, >= 1e-6 (paper: 0.05) */
+    float learning_rate;   /* alpha, > 0 (paper: 30) */
+    float grad_max;        /* clip of d log P'/da, > 0 */
     float logit_max;       /* logit clamp, in (0, 80]; 9 keeps sigmoid off 0 and 1 */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
 } sm_fm_params;
@@ -328,7 +337,8 @@ typedef struct sm_ism_params {
  * test off); skipped ones count in stats.stationary (docs/model.md s. 4). */
 typedef struct sm_params {
     int32_t method;        /* an sm_method */
-    float prior_logit;     /* every cell's starting logit (0 = p 0.5) */
+    float prior_logit;     /* every cell's starting logit (0 = p 0.5), within
+                              the method's logit clamp */
     float min_travel_m;    /* >= 0, finite */
     float min_turn_rad;    /* in [0, pi] */
     sm_fm_params fm;
@@ -347,7 +357,7 @@ int sm_params_check(const sm_params *params);
 typedef struct sm_stats {
     uint64_t frames;       /* frames accepted (their readings applied or gated) */
     uint64_t rejected;     /* calls refused for bad input (map untouched) */
-    uint64_t readings;     /* sensor readings applied */
+    uint64_t readings;     /* readings taken (not gated), moved a cell or not */
     uint64_t no_echo;      /* readings >= z_max or +inf */
     uint64_t short_reads;  /* readings below z_min, raised to z_min */
     uint64_t underflow;    /* forward-model readings skipped: no cell of the
@@ -380,15 +390,16 @@ int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *
 
 /* Applies one frame, its readings in rig order one after another (>= z_max
  * or +inf: no echo; < z_min: raised to it). All is checked first: on failure
- * only stats.rejected changes. Returns SM_OK, SM_ERR_NULL, _NOT_INIT,
- * _SENSOR_COUNT (n_ranges != rig size), _POSE (not finite, outside the
- * world) or _READING (a range NaN or negative). */
+ * only stats.rejected and the workspace's scratch change. Returns SM_OK,
+ * SM_ERR_NULL, _NOT_INIT, _SENSOR_COUNT (n_ranges != rig size), _POSE (not
+ * finite, outside the world) or _READING (a range NaN or negative). */
 int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
                      const float *ranges_m, int32_t n_ranges);
 
 /* As sm_mapper_update for the readings of some sensors (ARCOS reports only
- * those that fired): ranges_m[k] is sensor sensor_index[k]'s; n may be 0.
- * Returns as sm_mapper_update; an index outside the rig is _SENSOR_COUNT. */
+ * those that fired): ranges_m[k] is sensor sensor_index[k]'s; n in
+ * 0..SM_MAX_SENSORS (sensor_index non-NULL even then). Returns as
+ * sm_mapper_update; n or an index outside the rig is _SENSOR_COUNT. */
 int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
                             const int32_t *sensor_index,
                             const float *ranges_m, int32_t n);

@@ -1,4 +1,5 @@
-/* The sonar ring: sensor mounts, p_hit model, validation. */
+/* The sonar ring: sensor mounts, their validation, world poses (the p_hit
+ * lobe itself is sm_lobe in sm_internal.h, shared by cone.c and ism.c). */
 #include "sm_internal.h"
 
 int sm_rig_paper12(sm_rig *rig)
