@@ -149,10 +149,10 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws)
 {
-    float sx, sy, ax, ay, z, cos_half, tan_half, half, res, min_x, max_x, min_y, max_y;
+    float sx, sy, ax, ay, z, cos_half, tan_half, half, res;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
     float ex[2], ey[2];
-    int32_t c0, c1, r0, r1, r, c, n = 0, e, nbins;
+    int32_t r0, r1, r, c, n = 0, e, nbins;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
         return SM_ERR_NULL;
     ws->n_cells = 0;
@@ -183,37 +183,18 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     tan_half = half < 0.05f ? tanf(half) : -1.0f;
     res = grid->resolution_m;
 
-    /* Bounding box: apex, both edge ends, and the arc's extreme points in
-     * the axis directions the cone contains. */
-    min_x = max_x = sx;
-    min_y = max_y = sy;
+    /* The edges' directions. Rows span the disc of radius z, one row of
+     * slack each way; within a row the arc and the edges' half-planes
+     * bound the columns (the exact test below decides). */
     ex[0] = cosf(sensor_pose->theta_rad - half);
     ey[0] = sinf(sensor_pose->theta_rad - half);
     ex[1] = cosf(sensor_pose->theta_rad + half);
     ey[1] = sinf(sensor_pose->theta_rad + half);
-    for (e = 0; e < 2; e++) {
-        min_x = fminf(min_x, sx + z * ex[e]);
-        max_x = fmaxf(max_x, sx + z * ex[e]);
-        min_y = fminf(min_y, sy + z * ey[e]);
-        max_y = fmaxf(max_y, sy + z * ey[e]);
-    }
-    if (ax >= cos_half)  max_x = sx + z;
-    if (-ax >= cos_half) min_x = sx - z;
-    if (ay >= cos_half)  max_y = sy + z;
-    if (-ay >= cos_half) min_y = sy - z;
-
-    /* Cells whose centres may lie in the box, one cell of slack each way
-     * (the exact test below decides), clipped to the grid. */
-    if (!to_index((min_x - grid->origin_x_m) / res - 0.5f, &c0) ||
-        !to_index((max_x - grid->origin_x_m) / res - 0.5f, &c1) ||
-        !to_index((min_y - grid->origin_y_m) / res - 0.5f, &r0) ||
-        !to_index((max_y - grid->origin_y_m) / res - 0.5f, &r1))
+    if (!to_index((sy - z - grid->origin_y_m) / res - 0.5f, &r0) ||
+        !to_index((sy + z - grid->origin_y_m) / res - 0.5f, &r1))
         return SM_ERR_ARG;
-    c1++;
     r1++;
-    if (c0 < 0) c0 = 0;
     if (r0 < 0) r0 = 0;
-    if (c1 > grid->width - 1) c1 = grid->width - 1;
     if (r1 > grid->height - 1) r1 = grid->height - 1;
 
     /* Row by row, only the columns between the arc and the two edges
@@ -259,8 +240,8 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
             !to_index((sx + hi - grid->origin_x_m) / res - 0.5f, &cb))
             return SM_ERR_ARG;
         cb++;
-        if (ca < c0) ca = c0;
-        if (cb > c1) cb = c1;
+        if (ca < 0) ca = 0;
+        if (cb > grid->width - 1) cb = grid->width - 1;
         for (c = ca; c <= cb; c++) {
             float vx = grid->origin_x_m + ((float)c + 0.5f) * res - sx;
             float d2 = vx * vx + vy * vy, d, along;
