@@ -38,22 +38,22 @@ int sm_params_default(sm_params *params, int32_t method)
 }
 
 /* Every float field of sm_params and its range (sonarmap.h). */
-#define PRM(field, open, lo, hi) {offsetof(sm_params, field), open, SM_ERR_PARAM, lo, hi}
+#define PRM(field, open, lo, hi) SM_RANGE(sm_params, field, open, SM_ERR_PARAM, lo, hi)
 static const sm_range params_ranges[] = {
-    PRM(prior_logit, 0, -FLT_MAX, FLT_MAX),
-    PRM(min_travel_m, 0, 0.0f, FLT_MAX),
-    PRM(min_turn_rad, 0, 0.0f, SM_PI_F),
-    PRM(fm.sigma_m, 0, SM_SIGMA_MIN_M, FLT_MAX),
-    PRM(fm.learning_rate, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(fm.grad_max, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(fm.logit_max, SM_OPEN_LO, 0.0f, 80.0f),
-    PRM(ism.l_occ, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(ism.l_free, SM_OPEN_HI, -FLT_MAX, 0.0f),
-    PRM(ism.hit_width_m, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(ism.logit_min, SM_OPEN_HI, -FLT_MAX, 0.0f),
-    PRM(ism.logit_max, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(ism.no_echo_clear_m, SM_OPEN_LO, 0.0f, INFINITY), /* +inf: no cap */
-    PRM(ism.free_max_m, SM_OPEN_LO, 0.0f, INFINITY),
+    PRM(prior_logit, 0, SM_B_NEG_FLT_MAX, SM_B_FLT_MAX),
+    PRM(min_travel_m, 0, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(min_turn_rad, 0, SM_B_ZERO, SM_B_PI),
+    PRM(fm.sigma_m, 0, SM_B_TINY, SM_B_FLT_MAX),
+    PRM(fm.learning_rate, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(fm.grad_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(fm.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_80),
+    PRM(ism.l_occ, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(ism.l_free, SM_OPEN_HI, SM_B_NEG_FLT_MAX, SM_B_ZERO),
+    PRM(ism.hit_width_m, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(ism.logit_min, SM_OPEN_HI, SM_B_NEG_FLT_MAX, SM_B_ZERO),
+    PRM(ism.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(ism.no_echo_clear_m, SM_OPEN_LO, SM_B_ZERO, SM_B_INF), /* +inf: no cap */
+    PRM(ism.free_max_m, SM_OPEN_LO, SM_B_ZERO, SM_B_INF),
 };
 
 int sm_params_check(const sm_params *params)

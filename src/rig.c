@@ -63,20 +63,20 @@ int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
 
 /* The float fields of sm_sensor and their ranges (sonarmap.h), in the
  * order the codes are reported: mount, cone, range limits, then p_hit. */
-#define SEN(field, open, status, lo, hi) {offsetof(sm_sensor, field), open, status, lo, hi}
+#define SEN(field, open, status, lo, hi) SM_RANGE(sm_sensor, field, open, status, lo, hi)
 static const sm_range sensor_ranges[] = {
-    SEN(x_m, 0, SM_ERR_ARG, -SM_MOUNT_MAX_M, SM_MOUNT_MAX_M),
-    SEN(y_m, 0, SM_ERR_ARG, -SM_MOUNT_MAX_M, SM_MOUNT_MAX_M),
-    SEN(yaw_rad, 0, SM_ERR_ARG, -FLT_MAX, FLT_MAX),
-    SEN(cone_rad, SM_OPEN_LO, SM_ERR_CONE_ANGLE, 0.0f, SM_PI_F),
-    SEN(z_min_m, 0, SM_ERR_Z_RANGE, 0.0f, FLT_MAX),
-    SEN(z_max_m, 0, SM_ERR_Z_RANGE, -FLT_MAX, SM_RANGE_MAX_M),
+    SEN(x_m, 0, SM_ERR_ARG, SM_B_NEG_MOUNT, SM_B_MOUNT),
+    SEN(y_m, 0, SM_ERR_ARG, SM_B_NEG_MOUNT, SM_B_MOUNT),
+    SEN(yaw_rad, 0, SM_ERR_ARG, SM_B_NEG_FLT_MAX, SM_B_FLT_MAX),
+    SEN(cone_rad, SM_OPEN_LO, SM_ERR_CONE_ANGLE, SM_B_ZERO, SM_B_PI),
+    SEN(z_min_m, 0, SM_ERR_Z_RANGE, SM_B_ZERO, SM_B_FLT_MAX),
+    SEN(z_max_m, 0, SM_ERR_Z_RANGE, SM_B_NEG_FLT_MAX, SM_B_RANGE),
 };
 static const sm_range p_hit_ranges[] = {
-    SEN(p_max, SM_OPEN_LO, SM_ERR_P_HIT, 0.0f, 1.0f),
+    SEN(p_max, SM_OPEN_LO, SM_ERR_P_HIT, SM_B_ZERO, SM_B_ONE),
     /* Below 1e-6 rad, 1 / (2 sigma^2) overflows and p_hit would be 0. */
-    SEN(sigma_phi_rad, 0, SM_ERR_P_HIT, 1.0e-6f, FLT_MAX),
-    SEN(falloff_per_m, 0, SM_ERR_P_HIT, 0.0f, FLT_MAX),
+    SEN(sigma_phi_rad, 0, SM_ERR_P_HIT, SM_B_TINY, SM_B_FLT_MAX),
+    SEN(falloff_per_m, 0, SM_ERR_P_HIT, SM_B_ZERO, SM_B_FLT_MAX),
 };
 
 static int check_sensor(const sm_sensor *s, float resolution_m)

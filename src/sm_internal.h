@@ -82,15 +82,22 @@ static inline int sm_failure_ok(const sm_sensor *s)
 }
 
 /* Table-driven checks (check.c): a float field of a struct and its
- * accepted range [lo, hi], an end left out if flagged; NaN never passes. */
+ * accepted range [lo, hi], an end left out if flagged; NaN never passes.
+ * The ends are named bounds (their values: check.c), 4 bytes a row. */
 #define SM_OPEN_LO 1
 #define SM_OPEN_HI 2
+enum {
+    SM_B_ZERO, SM_B_ONE, SM_B_PI, SM_B_TINY /* SM_SIGMA_MIN_M, 1e-6 */, SM_B_80, SM_B_MOUNT,
+    SM_B_NEG_MOUNT, SM_B_RANGE, SM_B_FLT_MAX, SM_B_NEG_FLT_MAX, SM_B_INF, SM_B_COUNT
+};
 typedef struct sm_range {
-    uint16_t offset;       /* offsetof the field */
+    uint8_t offset;        /* offsetof the field */
     uint8_t open;          /* SM_OPEN_LO | SM_OPEN_HI */
     int8_t status;         /* what a value outside returns */
-    float lo, hi;
+    uint8_t ends;          /* SM_B_ of lo | SM_B_ of hi << 4 */
 } sm_range;
+#define SM_RANGE(type, field, open, status, lo, hi) \
+    {offsetof(type, field), open, status, (lo) | (hi) << 4}
 #define SM_COUNT(a) ((int32_t)(sizeof(a) / sizeof((a)[0])))
 
 /* SM_OK, or the status of the first field of obj outside its range. */
