@@ -268,7 +268,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     /* Bearings and p_hit, in blocks (vectorised). */
     k_phi = sm_k_phi(sensor);
     for (c = 0; c < n; c += SM_BLOCK) {
-        e = n - c < SM_BLOCK ? n - c : SM_BLOCK;
+        e = sm_block_len(n - c);
         cells(bearing_p_hit, e, &ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
         if (sensor->falloff_per_m > 0.0f)
             cells(falloff, e, &ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);

@@ -14,9 +14,9 @@ static void sigmoid2(float a, float *r, float *s)
     *s = a >= 0.0f ? small : big;
 }
 
-/* The per-cell kernels of cone_passes on m <= SM_BLOCK cells of local
- * arrays (nothing can alias them, so with m == SM_BLOCK gcc -O2 vectorises
- * the loops; see cells()). */
+/* The per-cell kernels of cone_passes on m <= SM_BLOCK cells, written
+ * into local arrays (nothing else can alias them, so with m == SM_BLOCK
+ * gcc -O2 vectorises the loops; see cells()). */
 static void sigmoid_cells(const float *a, float *r, float *s, int32_t m)
 {
     int32_t j;
@@ -24,28 +24,28 @@ static void sigmoid_cells(const float *a, float *r, float *s, int32_t m)
         sigmoid2(a[j], &r[j], &s[j]);
 }
 
-/* In place: d -> g = eta exp(-(z - d)^2 k), 0 where the exponent
- * reaches g_arg_max. */
-static void gauss_cells(float *d, float z_m, float k, float eta,
+/* g = eta exp(-(z - d)^2 k), 0 where the exponent reaches g_arg_max. */
+static void gauss_cells(const float *d, float *g, float z_m, float k, float eta,
                         float g_arg_max, int32_t m)
 {
     int32_t j;
     for (j = 0; j < m; j++) {
         float dz = z_m - d[j], e = dz * dz * k;
-        d[j] = sm_keep_if(e < g_arg_max, eta * sm_exp_neg(-e));
+        g[j] = sm_keep_if(e < g_arg_max, eta * sm_exp_neg(-e));
     }
 }
 
-/* In place, g[] given: p -> p r g, r -> p r s, s -> (1 - p) + p s (the
- * cell's factor of U). */
-static void terms_cells(float *p, float *r, float *s, const float *g, int32_t m)
+/* p_hit and g given: pg = p r g, and in place r -> p r s, s -> (1 - p)
+ * + p s (the cell's factor of U). */
+static void terms_cells(const float *p, float *pg, float *r, float *s, const float *g,
+                        int32_t m)
 {
     int32_t j;
     for (j = 0; j < m; j++) {
         float pr = p[j] * r[j];
         r[j] = pr * s[j];
         s[j] = (1.0f - p[j]) + p[j] * s[j];
-        p[j] = pr * g[j];
+        pg[j] = pr * g[j];
     }
 }
 
@@ -95,9 +95,8 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     float b_p[SM_BLOCK], b_r[SM_BLOCK], b_s[SM_BLOCK], b_d[SM_BLOCK];
     int32_t i, j, m, b, live = n;
     for (b = 0; b < live; b += SM_BLOCK) {
-        m = n - b < SM_BLOCK ? n - b : SM_BLOCK;
-        cells(copy_cells, m, b_d, logit + b);
-        cells(sigmoid_cells, m, b_d, b_r, b_s);
+        m = sm_block_len(n - b);
+        cells(sigmoid_cells, m, logit + b, b_r, b_s);
         if (r_buf != NULL) {
             cells(copy_cells, m, r_buf + b, b_r);
             cells(copy_cells, m, s_buf + b, b_s);
@@ -122,22 +121,18 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     for (i = live; i < n; i++)
         dP_da[i] = 0.0f;
     for (b = (live - 1) / SM_BLOCK * SM_BLOCK; live > 0 && b >= 0; b -= SM_BLOCK) {
-        m = live - b < SM_BLOCK ? live - b : SM_BLOCK;
+        m = sm_block_len(live - b);
         if (r_buf != NULL) {
             cells(copy_cells, m, b_r, r_buf + b);
             cells(copy_cells, m, b_s, s_buf + b);
         } else {
-            cells(copy_cells, m, b_d, logit + b);
-            cells(sigmoid_cells, m, b_d, b_r, b_s);
+            cells(sigmoid_cells, m, logit + b, b_r, b_s);
         }
-        cells(copy_cells, m, b_p, p_hit + b);
-        if (echo) {
-            cells(copy_cells, m, b_d, dist_m + b);
-            cells(gauss_cells, m, b_d, z_m, k, eta, g_arg_max);
-        } else {
+        if (echo)
+            cells(gauss_cells, m, dist_m + b, b_d, z_m, k, eta, g_arg_max);
+        else
             memset(b_d, 0, sizeof b_d);
-        }
-        cells(terms_cells, m, b_p, b_r, b_s, b_d);
+        cells(terms_cells, m, p_hit + b, b_p, b_r, b_s, b_d);
         for (j = m - 1; j >= 0; j--) {
             i = b + j;
             dP_da[i] = dP_da[i] * (b_d[j] - t) * b_r[j];
@@ -211,7 +206,7 @@ float sm_fm_cone_log_ratio(const sm_fm_cone *c, float *ratio, float *r_buf, floa
     if (p >= SM_P_LINEAR_MIN && sm_finite(p)) {
         float inv_p = 1.0f / p;
         for (i = 0; i < live; i += SM_BLOCK)
-            cells(scale_cells, live - i < SM_BLOCK ? live - i : SM_BLOCK, ratio + i, inv_p);
+            cells(scale_cells, sm_block_len(live - i), ratio + i, inv_p);
         if (n_live != NULL)
             *n_live = live;
         return logf(p);

@@ -291,12 +291,17 @@ static inline float sm_atan2_pos(float y, float x)
 
 /* A kernel fn(..., m) on a block of m <= SM_BLOCK cells: called with the
  * constant SM_BLOCK where the block is whole, so gcc -O2 compiles the
- * vectorised loop there. The one idiom of the blocked loops. */
+ * vectorised loop there. The one idiom of the blocked loops, with
+ * sm_block_len(left), the cells of the block that starts `left` (>= 1)
+ * cells before the end: under -Os the constant 1, so every loop over a
+ * block folds away. */
 #if SM_USE_BLOCKS
 #define cells(fn, m, ...) \
     ((m) == SM_BLOCK ? fn(__VA_ARGS__, SM_BLOCK) : fn(__VA_ARGS__, (m)))
+#define sm_block_len(left) ((left) < SM_BLOCK ? (left) : SM_BLOCK)
 #else
 #define cells(fn, m, ...) fn(__VA_ARGS__, (m))
+#define sm_block_len(left) 1
 #endif
 
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
