@@ -9,12 +9,6 @@
 #error "SM_MAX_DIST_BINS must be in 1 .. 2^30"
 #endif
 
-/* floor(v) into *out; 0 if it is not finite or beyond 2^30. */
-static int to_index(float v, int32_t *out)
-{
-    return sm_to_i32(floorf(v), -SM_I32_SAFE, SM_I32_SAFE, out);
-}
-
 /* Strict beam order: distance, then |bearing|, then cell index. While
  * sorting, the bearing is not yet known: cells carry |cross| and along
  * (the sine and cosine sides), and the rare exact distance ties work the
@@ -163,7 +157,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     sx = sensor_pose->x_m;
     sy = sensor_pose->y_m;
     /* The rest of the sensor is the caller's to validate (sm_rig_check);
-     * these ranges keep every quantity below finite, and to_index would
+     * these ranges keep every quantity below finite, and sm_floor_cell would
      * refuse a NaN all the same. */
     if (!(sensor->z_max_m >= 0.0f && sensor->z_max_m <= SM_RANGE_MAX_M) ||
         !(reach_m >= 0.0f) ||
@@ -190,8 +184,8 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     ey[0] = sinf(sensor_pose->theta_rad - half);
     ex[1] = cosf(sensor_pose->theta_rad + half);
     ey[1] = sinf(sensor_pose->theta_rad + half);
-    if (!to_index((sy - z - grid->origin_y_m) / res - 0.5f, &r0) ||
-        !to_index((sy + z - grid->origin_y_m) / res - 0.5f, &r1))
+    if (!sm_floor_cell(sy - z, grid->origin_y_m, res, 0.5f, &r0) ||
+        !sm_floor_cell(sy + z, grid->origin_y_m, res, 0.5f, &r1))
         return SM_ERR_ARG;
     r1++;
     if (r0 < 0) r0 = 0;
@@ -236,8 +230,8 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
         }
         if (lo > hi)
             continue;
-        if (!to_index((sx + lo - grid->origin_x_m) / res - 0.5f, &ca) ||
-            !to_index((sx + hi - grid->origin_x_m) / res - 0.5f, &cb))
+        if (!sm_floor_cell(sx + lo, grid->origin_x_m, res, 0.5f, &ca) ||
+            !sm_floor_cell(sx + hi, grid->origin_x_m, res, 0.5f, &cb))
             return SM_ERR_ARG;
         cb++;
         if (ca < 0) ca = 0;

@@ -350,7 +350,7 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
     log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);
     if (log_p == -INFINITY) {
         /* Nothing in the cone can explain the reading. */
-        stats->underflow++;
+        sm_count(&stats->underflow);
         return;
     }
     weigh(fm, prior_logit, sensor, &c, ws, log_p, live);

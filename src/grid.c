@@ -54,13 +54,16 @@ int sm_pose_in_world(const sm_pose *p, float res_m)
     return sm_in_world(p->x_m, res_m) && sm_in_world(p->y_m, res_m) && sm_finite(p->theta_rad);
 }
 
+int sm_floor_cell(float v_m, float origin_m, float res_m, float less, int32_t *out)
+{
+    return sm_to_i32(floorf((v_m - origin_m) / res_m - less), -SM_I32_SAFE, SM_I32_SAFE, out);
+}
+
 int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, int32_t *row)
 {
     int32_t c, r;
-    if (!sm_to_i32(floorf((x_m - grid->origin_x_m) / grid->resolution_m),
-                   -SM_I32_SAFE, SM_I32_SAFE, &c) ||
-        !sm_to_i32(floorf((y_m - grid->origin_y_m) / grid->resolution_m),
-                   -SM_I32_SAFE, SM_I32_SAFE, &r))
+    if (!sm_floor_cell(x_m, grid->origin_x_m, grid->resolution_m, 0.0f, &c) ||
+        !sm_floor_cell(y_m, grid->origin_y_m, grid->resolution_m, 0.0f, &r))
         return 0;
     *col = c;
     *row = r;

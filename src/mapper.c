@@ -169,7 +169,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
     else
         rc = check_frame(m, robot, index, ranges_m, n);
     if (rc != SM_OK) {
-        m->stats.rejected++;
+        sm_count(&m->stats.rejected);
         return rc;
     }
     ws = sm_ws_of(m->ws);
@@ -177,19 +177,19 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k], reach;
         if (!moved(m, s, robot)) {
-            m->stats.stationary++;
+            sm_count(&m->stats.stationary);
             continue;
         }
         if (z >= s->z_max_m) {
             /* No echo. +inf drops the Gaussian term, leaving eq. 11's
              * free case alone. */
             z = INFINITY;
-            m->stats.no_echo++;
+            sm_count(&m->stats.no_echo);
         } else if (z < s->z_min_m) {
             z = s->z_min_m;
-            m->stats.short_reads++;
+            sm_count(&m->stats.short_reads);
         }
-        m->stats.readings++;
+        sm_count(&m->stats.readings);
         /* Only as far along the beam as the update can move a cell: for a
          * wall at 1 m that is a quarter of a 3 m cone. */
         reach = m->params.method == SM_METHOD_FM
@@ -199,7 +199,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             continue; /* this reading moves nothing */
         /* rig_check bounded every cone, so this cannot fail here. */
         if (sm_cone_within(&m->grid, s, &ws->sensor_pose[k], reach, ws) <= 0) {
-            m->stats.empty_cones++;
+            sm_count(&m->stats.empty_cones);
             continue;
         }
         if (m->params.method == SM_METHOD_FM)
@@ -208,7 +208,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         else
             sm_ism_apply(&m->grid, &m->params.ism, s, z, ws);
     }
-    m->stats.frames++;
+    sm_count(&m->stats.frames);
     return SM_OK;
 }
 
@@ -225,7 +225,7 @@ int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
     if (sensor_index == NULL && mapper != NULL) {
         if (mapper->magic != SM_MAPPER_MAGIC)
             return SM_ERR_NOT_INIT;
-        mapper->stats.rejected++; /* refused calls are counted, as in update() */
+        sm_count(&mapper->stats.rejected); /* refused calls are counted, as in update() */
         return SM_ERR_NULL;
     }
     return update(mapper, robot_pose, sensor_index, ranges_m, n);

@@ -25,6 +25,7 @@
 int sm_finite(float v);
 int sm_in_world(float v, float res_m);
 float sm_exp_neg(float x);
+void sm_count(uint64_t *stat);
 #else
 #define SM_SHARED static inline
 #endif
@@ -34,6 +35,8 @@ float sm_exp_neg(float x);
 
 #ifdef SM_SHARED_BODIES
 SM_SHARED int sm_finite(float v) { return isfinite(v) != 0; }
+/* ++ on an sm_stats counter: 64-bit, so 22 bytes a site on a 32-bit core. */
+SM_SHARED void sm_count(uint64_t *stat) { ++*stat; }
 #endif
 
 /* The layout behind sm_workspace. The rasteriser's sort stages its cells
@@ -142,6 +145,11 @@ static inline int sm_resolution_ok(float res_m)
 /* A pose the library can map from: position within the world range of a
  * grid at res_m (SM_WORLD_MAX_CELLS), heading finite (grid.c). */
 int sm_pose_in_world(const sm_pose *p, float res_m);
+
+/* floor((v - origin) / res - less) into *out, the index of the cell
+ * (less = 0) or of the cell centre at or below v (less = 0.5) along one
+ * axis: 0 if it is not finite or beyond 2^30 (grid.c). */
+int sm_floor_cell(float v_m, float origin_m, float res_m, float less, int32_t *out);
 
 /* The cell of a world point, inside the grid or not: 0 if the point is
  * not finite or more than 2^30 cells away (grid.c). */
