@@ -223,11 +223,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
             continue;
         hi = sqrtf(w2);
         lo = -hi;
-        if (half <= 0.5f * SM_PI_F) {
-            /* A wedge of at most pi is the meet of its edges' half-planes. */
-            cut_half_plane(n1x, n1y, vy, margin, &lo, &hi);
-            cut_half_plane(n2x, n2y, vy, margin, &lo, &hi);
-        }
+        /* A wedge of at most pi (cone_rad <= pi) is the meet of its edges'
+         * half-planes. */
+        cut_half_plane(n1x, n1y, vy, margin, &lo, &hi);
+        cut_half_plane(n2x, n2y, vy, margin, &lo, &hi);
         if (lo > hi)
             continue;
         if (!sm_floor_cell(sx + lo, grid->origin_x_m, res, 0.5f, &ca) ||
