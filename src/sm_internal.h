@@ -111,6 +111,11 @@ static inline float sm_clampf(float v, float lo, float hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
+static inline int32_t sm_clamp_i32(int32_t v, int32_t lo, int32_t hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
+
 /* Largest |bound| sm_to_i32 takes: 2^30 is exact in float32, so a float
  * at or below it converts to int32 without overflow. */
 #define SM_I32_SAFE 1073741824

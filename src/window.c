@@ -32,8 +32,9 @@ static float shifted_origin(float origin_m, float res_m, int32_t d)
 }
 
 /* Hands the cells of the old view that have no place in the new one to
- * the callback, one run per row. */
-static void scroll_out(const sm_grid *g, int32_t d_col, int32_t d_row,
+ * the callback, one run per row. Out of line: its frame sits beside
+ * sm_grid_recenter's, not on top of it. */
+SM_NOINLINE static void scroll_out(const sm_grid *g, int32_t d_col, int32_t d_row,
                        sm_scroll_out_fn fn, void *user)
 {
     const int32_t w = g->width, h = g->height;
@@ -80,6 +81,7 @@ int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
 {
     size_t n;
     int64_t off, moved, slack;
+    int32_t c, r;
     float new_x, new_y;
     if (grid == NULL || buffer == NULL)
         return SM_ERR_NULL;
@@ -99,19 +101,14 @@ int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
         return SM_ERR_ARG;
     /* Beyond a whole window everything scrolls; the shift is then the same
      * as by one window, which keeps the view arithmetic small. */
-    if (d_col >= grid->width || d_col <= -grid->width ||
-        d_row >= grid->height || d_row <= -grid->height) {
-        int32_t c = d_col >= grid->width ? grid->width : d_col <= -grid->width
-                        ? -grid->width : d_col;
-        int32_t r = d_row >= grid->height ? grid->height : d_row <= -grid->height
-                        ? -grid->height : d_row;
-        if (on_scroll_out != NULL)
-            scroll_out(grid, c, r, on_scroll_out, user);
+    c = sm_clamp_i32(d_col, -grid->width, grid->width);
+    r = sm_clamp_i32(d_row, -grid->height, grid->height);
+    if (on_scroll_out != NULL)
+        scroll_out(grid, c, r, on_scroll_out, user);
+    if (c == grid->width || c == -grid->width || r == grid->height || r == -grid->height) {
         for (size_t i = 0; i < n; i++)
             grid->cells[i] = prior_logit;
     } else {
-        if (on_scroll_out != NULL)
-            scroll_out(grid, d_col, d_row, on_scroll_out, user);
         moved = off + (int64_t)d_row * grid->width + d_col;
         slack = (int64_t)(n_buffer - n);
         if (moved < 0 || moved > slack) {
