@@ -9,12 +9,6 @@
 #error "SM_MAX_DIST_BINS must be in 1 .. 2^30"
 #endif
 
-/* floor(v) into *out; 0 if it is not finite or beyond 2^30. */
-static int to_index(float v, int32_t *out)
-{
-    return sm_to_i32(floorf(v), -SM_I32_SAFE, SM_I32_SAFE, out);
-}
-
 /* Strict beam order: distance, then |bearing|, then cell index. While
  * sorting, the bearing is not yet known: cells carry |cross| and along
  * (the sine and cosine sides), and the rare exact distance ties work the
@@ -149,10 +143,10 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws)
 {
-    float sx, sy, ax, ay, z, cos_half, tan_half, half, res, min_x, max_x, min_y, max_y;
+    float sx, sy, ax, ay, z, cos_half, tan_half, half, res;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
     float ex[2], ey[2];
-    int32_t c0, c1, r0, r1, r, c, n = 0, e, nbins;
+    int32_t r0, r1, r, c, n = 0, e, nbins;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
         return SM_ERR_NULL;
     ws->n_cells = 0;
@@ -163,7 +157,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     sx = sensor_pose->x_m;
     sy = sensor_pose->y_m;
     /* The rest of the sensor is the caller's to validate (sm_rig_check);
-     * these ranges keep every quantity below finite, and to_index would
+     * these ranges keep every quantity below finite, and sm_floor_cell would
      * refuse a NaN all the same. */
     if (!(sensor->z_max_m >= 0.0f && sensor->z_max_m <= SM_RANGE_MAX_M) ||
         !(reach_m >= 0.0f) ||
@@ -183,37 +177,18 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     tan_half = half < 0.05f ? tanf(half) : -1.0f;
     res = grid->resolution_m;
 
-    /* Bounding box: apex, both edge ends, and the arc's extreme points in
-     * the axis directions the cone contains. */
-    min_x = max_x = sx;
-    min_y = max_y = sy;
+    /* The edges' directions. Rows span the disc of radius z, one row of
+     * slack each way; within a row the arc and the edges' half-planes
+     * bound the columns (the exact test below decides). */
     ex[0] = cosf(sensor_pose->theta_rad - half);
     ey[0] = sinf(sensor_pose->theta_rad - half);
     ex[1] = cosf(sensor_pose->theta_rad + half);
     ey[1] = sinf(sensor_pose->theta_rad + half);
-    for (e = 0; e < 2; e++) {
-        min_x = fminf(min_x, sx + z * ex[e]);
-        max_x = fmaxf(max_x, sx + z * ex[e]);
-        min_y = fminf(min_y, sy + z * ey[e]);
-        max_y = fmaxf(max_y, sy + z * ey[e]);
-    }
-    if (ax >= cos_half)  max_x = sx + z;
-    if (-ax >= cos_half) min_x = sx - z;
-    if (ay >= cos_half)  max_y = sy + z;
-    if (-ay >= cos_half) min_y = sy - z;
-
-    /* Cells whose centres may lie in the box, one cell of slack each way
-     * (the exact test below decides), clipped to the grid. */
-    if (!to_index((min_x - grid->origin_x_m) / res - 0.5f, &c0) ||
-        !to_index((max_x - grid->origin_x_m) / res - 0.5f, &c1) ||
-        !to_index((min_y - grid->origin_y_m) / res - 0.5f, &r0) ||
-        !to_index((max_y - grid->origin_y_m) / res - 0.5f, &r1))
+    if (!sm_floor_cell(sy - z, grid->origin_y_m, res, 0.5f, &r0) ||
+        !sm_floor_cell(sy + z, grid->origin_y_m, res, 0.5f, &r1))
         return SM_ERR_ARG;
-    c1++;
     r1++;
-    if (c0 < 0) c0 = 0;
     if (r0 < 0) r0 = 0;
-    if (c1 > grid->width - 1) c1 = grid->width - 1;
     if (r1 > grid->height - 1) r1 = grid->height - 1;
 
     /* Row by row, only the columns between the arc and the two edges
@@ -248,19 +223,18 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
             continue;
         hi = sqrtf(w2);
         lo = -hi;
-        if (half <= 0.5f * SM_PI_F) {
-            /* A wedge of at most pi is the meet of its edges' half-planes. */
-            cut_half_plane(n1x, n1y, vy, margin, &lo, &hi);
-            cut_half_plane(n2x, n2y, vy, margin, &lo, &hi);
-        }
+        /* A wedge of at most pi (cone_rad <= pi) is the meet of its edges'
+         * half-planes. */
+        cut_half_plane(n1x, n1y, vy, margin, &lo, &hi);
+        cut_half_plane(n2x, n2y, vy, margin, &lo, &hi);
         if (lo > hi)
             continue;
-        if (!to_index((sx + lo - grid->origin_x_m) / res - 0.5f, &ca) ||
-            !to_index((sx + hi - grid->origin_x_m) / res - 0.5f, &cb))
+        if (!sm_floor_cell(sx + lo, grid->origin_x_m, res, 0.5f, &ca) ||
+            !sm_floor_cell(sx + hi, grid->origin_x_m, res, 0.5f, &cb))
             return SM_ERR_ARG;
         cb++;
-        if (ca < c0) ca = c0;
-        if (cb > c1) cb = c1;
+        if (ca < 0) ca = 0;
+        if (cb > grid->width - 1) cb = grid->width - 1;
         for (c = ca; c <= cb; c++) {
             float vx = grid->origin_x_m + ((float)c + 0.5f) * res - sx;
             float d2 = vx * vx + vy * vy, d, along;
@@ -287,7 +261,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     /* Bearings and p_hit, in blocks (vectorised). */
     k_phi = sm_k_phi(sensor);
     for (c = 0; c < n; c += SM_BLOCK) {
-        e = n - c < SM_BLOCK ? n - c : SM_BLOCK;
+        e = sm_block_len(n - c);
         cells(bearing_p_hit, e, &ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
         if (sensor->falloff_per_m > 0.0f)
             cells(falloff, e, &ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);

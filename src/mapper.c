@@ -38,22 +38,22 @@ int sm_params_default(sm_params *params, int32_t method)
 }
 
 /* Every float field of sm_params and its range (sonarmap.h). */
-#define PRM(field, open, lo, hi) {offsetof(sm_params, field), open, SM_ERR_PARAM, lo, hi}
+#define PRM(field, open, lo, hi) SM_RANGE(sm_params, field, open, SM_ERR_PARAM, lo, hi)
 static const sm_range params_ranges[] = {
-    PRM(prior_logit, 0, -FLT_MAX, FLT_MAX),
-    PRM(min_travel_m, 0, 0.0f, FLT_MAX),
-    PRM(min_turn_rad, 0, 0.0f, SM_PI_F),
-    PRM(fm.sigma_m, 0, SM_SIGMA_MIN_M, FLT_MAX),
-    PRM(fm.learning_rate, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(fm.grad_max, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(fm.logit_max, SM_OPEN_LO, 0.0f, 80.0f),
-    PRM(ism.l_occ, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(ism.l_free, SM_OPEN_HI, -FLT_MAX, 0.0f),
-    PRM(ism.hit_width_m, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(ism.logit_min, SM_OPEN_HI, -FLT_MAX, 0.0f),
-    PRM(ism.logit_max, SM_OPEN_LO, 0.0f, FLT_MAX),
-    PRM(ism.no_echo_clear_m, SM_OPEN_LO, 0.0f, INFINITY), /* +inf: no cap */
-    PRM(ism.free_max_m, SM_OPEN_LO, 0.0f, INFINITY),
+    PRM(prior_logit, 0, SM_B_NEG_FLT_MAX, SM_B_FLT_MAX),
+    PRM(min_travel_m, 0, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(min_turn_rad, 0, SM_B_ZERO, SM_B_PI),
+    PRM(fm.sigma_m, 0, SM_B_TINY, SM_B_FLT_MAX),
+    PRM(fm.learning_rate, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(fm.grad_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(fm.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_80),
+    PRM(ism.l_occ, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(ism.l_free, SM_OPEN_HI, SM_B_NEG_FLT_MAX, SM_B_ZERO),
+    PRM(ism.hit_width_m, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(ism.logit_min, SM_OPEN_HI, SM_B_NEG_FLT_MAX, SM_B_ZERO),
+    PRM(ism.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
+    PRM(ism.no_echo_clear_m, SM_OPEN_LO, SM_B_ZERO, SM_B_INF), /* +inf: no cap */
+    PRM(ism.free_max_m, SM_OPEN_LO, SM_B_ZERO, SM_B_INF),
 };
 
 int sm_params_check(const sm_params *params)
@@ -169,7 +169,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
     else
         rc = check_frame(m, robot, index, ranges_m, n);
     if (rc != SM_OK) {
-        m->stats.rejected++;
+        sm_count(&m->stats.rejected);
         return rc;
     }
     ws = sm_ws_of(m->ws);
@@ -177,19 +177,19 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         const sm_sensor *s = &m->rig.sensor[index != NULL ? index[k] : k];
         float z = ranges_m[k], reach;
         if (!moved(m, s, robot)) {
-            m->stats.stationary++;
+            sm_count(&m->stats.stationary);
             continue;
         }
         if (z >= s->z_max_m) {
             /* No echo. +inf drops the Gaussian term, leaving eq. 11's
              * free case alone. */
             z = INFINITY;
-            m->stats.no_echo++;
+            sm_count(&m->stats.no_echo);
         } else if (z < s->z_min_m) {
             z = s->z_min_m;
-            m->stats.short_reads++;
+            sm_count(&m->stats.short_reads);
         }
-        m->stats.readings++;
+        sm_count(&m->stats.readings);
         /* Only as far along the beam as the update can move a cell: for a
          * wall at 1 m that is a quarter of a 3 m cone. */
         reach = m->params.method == SM_METHOD_FM
@@ -199,7 +199,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
             continue; /* this reading moves nothing */
         /* rig_check bounded every cone, so this cannot fail here. */
         if (sm_cone_within(&m->grid, s, &ws->sensor_pose[k], reach, ws) <= 0) {
-            m->stats.empty_cones++;
+            sm_count(&m->stats.empty_cones);
             continue;
         }
         if (m->params.method == SM_METHOD_FM)
@@ -208,7 +208,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         else
             sm_ism_apply(&m->grid, &m->params.ism, s, z, ws);
     }
-    m->stats.frames++;
+    sm_count(&m->stats.frames);
     return SM_OK;
 }
 
@@ -225,7 +225,7 @@ int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
     if (sensor_index == NULL && mapper != NULL) {
         if (mapper->magic != SM_MAPPER_MAGIC)
             return SM_ERR_NOT_INIT;
-        mapper->stats.rejected++; /* refused calls are counted, as in update() */
+        sm_count(&mapper->stats.rejected); /* refused calls are counted, as in update() */
         return SM_ERR_NULL;
     }
     return update(mapper, robot_pose, sensor_index, ranges_m, n);

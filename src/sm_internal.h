@@ -25,6 +25,7 @@
 int sm_finite(float v);
 int sm_in_world(float v, float res_m);
 float sm_exp_neg(float x);
+void sm_count(uint64_t *stat);
 #else
 #define SM_SHARED static inline
 #endif
@@ -34,6 +35,8 @@ float sm_exp_neg(float x);
 
 #ifdef SM_SHARED_BODIES
 SM_SHARED int sm_finite(float v) { return isfinite(v) != 0; }
+/* ++ on an sm_stats counter: 64-bit, so 22 bytes a site on a 32-bit core. */
+SM_SHARED void sm_count(uint64_t *stat) { ++*stat; }
 #endif
 
 /* The layout behind sm_workspace. The rasteriser's sort stages its cells
@@ -82,21 +85,33 @@ static inline int sm_failure_ok(const sm_sensor *s)
 }
 
 /* Table-driven checks (check.c): a float field of a struct and its
- * accepted range [lo, hi], an end left out if flagged; NaN never passes. */
+ * accepted range [lo, hi], an end left out if flagged; NaN never passes.
+ * The ends are named bounds (their values: check.c), 4 bytes a row. */
 #define SM_OPEN_LO 1
 #define SM_OPEN_HI 2
+enum {
+    SM_B_ZERO, SM_B_ONE, SM_B_PI, SM_B_TINY /* SM_SIGMA_MIN_M, 1e-6 */, SM_B_80, SM_B_MOUNT,
+    SM_B_NEG_MOUNT, SM_B_RANGE, SM_B_FLT_MAX, SM_B_NEG_FLT_MAX, SM_B_INF, SM_B_COUNT
+};
 typedef struct sm_range {
-    uint16_t offset;       /* offsetof the field */
+    uint8_t offset;        /* offsetof the field */
     uint8_t open;          /* SM_OPEN_LO | SM_OPEN_HI */
     int8_t status;         /* what a value outside returns */
-    float lo, hi;
+    uint8_t ends;          /* SM_B_ of lo | SM_B_ of hi << 4 */
 } sm_range;
+#define SM_RANGE(type, field, open, status, lo, hi) \
+    {offsetof(type, field), open, status, (lo) | (hi) << 4}
 #define SM_COUNT(a) ((int32_t)(sizeof(a) / sizeof((a)[0])))
 
 /* SM_OK, or the status of the first field of obj outside its range. */
 int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
 
 static inline float sm_clampf(float v, float lo, float hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
+
+static inline int32_t sm_clamp_i32(int32_t v, int32_t lo, int32_t hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
 }
@@ -135,6 +150,11 @@ static inline int sm_resolution_ok(float res_m)
 /* A pose the library can map from: position within the world range of a
  * grid at res_m (SM_WORLD_MAX_CELLS), heading finite (grid.c). */
 int sm_pose_in_world(const sm_pose *p, float res_m);
+
+/* floor((v - origin) / res - less) into *out, the index of the cell
+ * (less = 0) or of the cell centre at or below v (less = 0.5) along one
+ * axis: 0 if it is not finite or beyond 2^30 (grid.c). */
+int sm_floor_cell(float v_m, float origin_m, float res_m, float less, int32_t *out);
 
 /* The cell of a world point, inside the grid or not: 0 if the point is
  * not finite or more than 2^30 cells away (grid.c). */
@@ -284,12 +304,17 @@ static inline float sm_atan2_pos(float y, float x)
 
 /* A kernel fn(..., m) on a block of m <= SM_BLOCK cells: called with the
  * constant SM_BLOCK where the block is whole, so gcc -O2 compiles the
- * vectorised loop there. The one idiom of the blocked loops. */
+ * vectorised loop there. The one idiom of the blocked loops, with
+ * sm_block_len(left), the cells of the block that starts `left` (>= 1)
+ * cells before the end: under -Os the constant 1, so every loop over a
+ * block folds away. */
 #if SM_USE_BLOCKS
 #define cells(fn, m, ...) \
     ((m) == SM_BLOCK ? fn(__VA_ARGS__, SM_BLOCK) : fn(__VA_ARGS__, (m)))
+#define sm_block_len(left) ((left) < SM_BLOCK ? (left) : SM_BLOCK)
 #else
 #define cells(fn, m, ...) fn(__VA_ARGS__, (m))
+#define sm_block_len(left) 1
 #endif
 
 /* Smallest model noise accepted: below it the Gaussian's 1/sigma^2
