@@ -240,3 +240,36 @@ def test_dropout_explains_a_no_echo_through_a_confident_wall():
 def test_mixture_rejects_bad_failure_terms(bad):
     with pytest.raises(sb.SonarmapError):
         sb.cone_mixture([0.0], [0.5], [1.0], 1.0, **bad)
+
+
+def _near_cell_credit(p_wall: float, gap_m: float, z: float, sigma: float) -> float:
+    """The library's (1/P) dP/da of a free-ish cell (logit -1) lying gap_m
+    in front of a wall the map holds (logit 6), one beam, echo at z."""
+    d = np.array([1.0, 1.0 + gap_m], np.float32)
+    _, ratio = sb.cone_ratio(np.array([-1.0, 6.0], np.float32), np.array([0.55, p_wall], np.float32),
+                             d, z, Z_MAX, sigma)
+    return float(ratio[0])
+
+
+@pytest.mark.parametrize("p_wall,gap_m", [(0.59, 0.07), (0.59, 0.1), (0.8, 0.07), (0.8, 0.1)])
+def test_an_echo_credits_the_cell_in_front_of_a_wall_up_to_the_closed_form_range(p_wall, gap_m):
+    """docs/model.md, Doorways. With the near cell first, eq. 12 is
+    P = q_n g_n + (1 - q_n) q_w g_w, so dP/dr_n = p_n (g_n - q_w g_w): an
+    echo raises the near cell iff g_n > q_w g_w, i.e. iff
+    z < z* = d_w + (2 sigma^2 ln(1 / q_w) - gap^2) / (2 gap)."""
+    sigma, d_wall = 0.12, 1.0 + gap_m
+    q_wall = p_wall / (1.0 + math.exp(-6.0))
+    z_star = d_wall + (2 * sigma ** 2 * math.log(1 / q_wall) - gap_m ** 2) / (2 * gap_m)
+    assert _near_cell_credit(p_wall, gap_m, z_star - 0.002, sigma) > 0
+    assert _near_cell_credit(p_wall, gap_m, z_star + 0.002, sigma) < 0
+
+
+def test_with_paper12_defaults_a_wall_explains_its_own_centred_echo():
+    """The defaults' p_max lets a wall the map holds explain an echo
+    centred on it: the free cell a grid cell (0.1 m) in front of it on the
+    beam axis is not raised (z* = d_w - 0.017 m at p_max 0.8). With the old
+    p_max 0.59, z* = d_w + 0.026 m and it was: doorways closed at their
+    jambs."""
+    p_max, sigma = sb.Rig.paper12().sensors[0].p_max, sb.mapper.default_params("fm")["sigma_m"]
+    assert _near_cell_credit(p_max, 0.1, 1.1, sigma) < 0
+    assert _near_cell_credit(0.59, 0.1, 1.1, sigma) > 0
