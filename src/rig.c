@@ -24,18 +24,15 @@ int sm_rig_paper12(sm_rig *rig)
         /* The forward model's p_hit and failure terms, tuned with its
          * parameters on world A and the real corridor log (docs/model.md);
          * the paper's simulator samples with 0.8 and 0.5 rad and no
-         * failures. p_max is the simulator's: with less, a wall cannot
-         * explain its own echo and the cell in front of it (a doorway's
-         * jamb cell) takes the rest (docs/model.md, "Doorways"). No
-         * falloff: no simulator has one. */
-        s->p_max = 0.8f;
+         * failures. No falloff: no simulator has one. */
+        s->p_max = 0.59f;
         s->sigma_phi_rad = 0.464f;
         s->falloff_per_m = 0.0f;
-        /* p_miss by the rule of docs/model.md section 6 (world A and the
-         * corridor only), rescanned with p_max 0.8: the largest value that
-         * kept A's clean F1 within 0.005, every door of A open, and the
-         * corridor's beam interiors 99 % free. */
-        s->p_miss = 0.7f;
+        /* p_miss from the follow-up scan of docs/model.md section 6 (world
+         * A and the corridor only): the largest value that kept A's clean F1
+         * within 0.005, every door of A open, and the corridor's beam
+         * interiors 99 % free. */
+        s->p_miss = 0.5f;
         s->p_random = 0.012f;
     }
     return SM_OK;

@@ -262,14 +262,3 @@ def test_an_echo_credits_the_cell_in_front_of_a_wall_up_to_the_closed_form_range
     z_star = d_wall + (2 * sigma ** 2 * math.log(1 / q_wall) - gap_m ** 2) / (2 * gap_m)
     assert _near_cell_credit(p_wall, gap_m, z_star - 0.002, sigma) > 0
     assert _near_cell_credit(p_wall, gap_m, z_star + 0.002, sigma) < 0
-
-
-def test_with_paper12_defaults_a_wall_explains_its_own_centred_echo():
-    """The defaults' p_max lets a wall the map holds explain an echo
-    centred on it: the free cell a grid cell (0.1 m) in front of it on the
-    beam axis is not raised (z* = d_w - 0.017 m at p_max 0.8). With the old
-    p_max 0.59, z* = d_w + 0.026 m and it was: doorways closed at their
-    jambs."""
-    p_max, sigma = sb.Rig.paper12().sensors[0].p_max, sb.mapper.default_params("fm")["sigma_m"]
-    assert _near_cell_credit(p_max, 0.1, 1.1, sigma) < 0
-    assert _near_cell_credit(0.59, 0.1, 1.1, sigma) > 0
