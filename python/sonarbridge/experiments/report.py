@@ -270,6 +270,12 @@ DISCUSSION = """\
   doorway world open in every clean map (with its tuned weak hit), so the
   sensor-conflict claim holds against a hand-set inverse model, not a tuned
   one; it does close doorways elsewhere (B 2 of 3 maps, eval_office 1 of 3).
+- **Why the forward model closes a doorway.** Always at a cell beside a jamb,
+  never in the passage (docs/model.md section 7, diagnosed on A's tuning
+  seeds): a saturated wall reflects with p_max 0.59 at most, so the rest of
+  its echo's probability goes to the free cell one cell in front of it.
+  p_max 0.8 (the simulator's) with p_miss 0.7 opened every clean doorway but
+  missed the clean floors (B 0.832, doorway 0.932), so it was not kept.
 - **Optimiser variants** (`steps_per_reading`, `prior_weight`, `joint_frame`):
   the last run that scored them (commit d3ce367's RESULTS.md) found none
   winning on both test worlds; they were removed from the library since.
