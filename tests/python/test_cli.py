@@ -412,6 +412,29 @@ def test_quick_experiments_never_write_over_the_committed_results():
     assert (Path(quick.worlds) / "tune_a.yaml").is_file()   # the shipped worlds, from anywhere
 
 
+@pytest.mark.parametrize("content,needle", [
+    (None, "No such file"),
+    (bytes(range(128, 256)), "not a tuned.json"),
+    (b'{"tuning": {}}', "not a tuned.json"),
+    (b'{"tuning": {"fm": {"config": {"label": "x", "method": "fm", "params": {"steps_per_reading": 2}}},'
+     b' "ism": {"config": {"label": "y", "method": "ism"}}}}', "'steps_per_reading' is not the mapper's"),
+])
+def test_experiments_refuse_a_bad_params_file_in_one_line(tmp_path, content, needle):
+    """A missing, binary, incomplete or outdated --params file stops the run
+    before any map, in one line (it used to be a traceback, or for a missing
+    file a run on the defaults)."""
+    path = tmp_path / "tuned.json"
+    if content is not None:
+        path.write_bytes(content)
+    run = subprocess.run([PY, "-m", "sonarbridge.experiments", "--quick", "--params", str(path),
+                          "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sonarbridge.experiments: --params ") \
+        and needle in lines[0], run.stderr
+    assert not (tmp_path / "out" / "RESULTS.md").exists()
+
+
 @pytest.mark.parametrize("params,needle", [
     ({"learning_rate": -1.0}, "mapper parameter learning_rate = -1.0"),
     ({"sigma_m": 0.1, "logit_max": 100.0}, "mapper parameter logit_max = 100.0"),

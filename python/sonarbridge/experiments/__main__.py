@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from ..mapper import default_params
+from ..errors import USER_ERRORS, InputError, one_line
+from ..mapper import PARAMS, default_params
 from ..sources import find_firmware_sim
 from .configs import EVAL_WORLDS, Config, defaults, search_samples
 from .figure import write_figure
@@ -133,11 +134,26 @@ def robust_ism(ism: Config) -> list[Config]:
                                 params={**ism.params, "clear_on_no_echo": 0})]
 
 
-def load_tuned(path: Path | None) -> tuple[dict[str, Config], dict[str, Any]]:
-    if path is not None and path.is_file():
+def load_tuned(path: Path | None, required: bool) -> tuple[dict[str, Config], dict[str, Any]]:
+    """The frozen configurations of a tuned.json; the library defaults when
+    there is none and none was asked for. A file that is not one is an
+    InputError naming it, found before any map is built."""
+    if path is None or (not required and not path.is_file()):
+        return {m: defaults(m) for m in ("fm", "ism")}, {}
+    try:
         d = json.loads(path.read_text())
-        return {m: Config.from_json(d["tuning"][m]["config"]) for m in ("fm", "ism")}, d
-    return {m: defaults(m) for m in ("fm", "ism")}, {}
+        tuned = {m: Config.from_json(d["tuning"][m]["config"]) for m in ("fm", "ism")}
+    except OSError as exc:
+        raise InputError(f"--params {path}: {exc.strerror}") from None
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"--params {path}: not a tuned.json (experiments/tuned.json is one): "
+                         f"{type(exc).__name__} {exc}") from None
+    for m, cfg in tuned.items():
+        unknown = [k for k in cfg.params if k not in PARAMS]
+        if unknown:
+            raise InputError(f"--params {path}: {m} parameter {unknown[0]!r} is not the "
+                             f"mapper's (known: {', '.join(PARAMS)})")
+    return tuned, d
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -146,6 +162,12 @@ def main(argv: list[str] | None = None) -> int:
         from .reallog import main as real_log_main
         return real_log_main(args)
     t0 = time.monotonic()
+    try:
+        frozen = load_tuned(Path(args.params) if args.params else Path(FULL_OUT) / "tuned.json",
+                            required=bool(args.params)) if args.quick or args.params else None
+    except USER_ERRORS as exc:
+        print(f"sonarbridge.experiments: {one_line(exc)}", file=sys.stderr)
+        return 1
     out, worlds_dir = Path(args.out), Path(args.worlds)
     out.mkdir(parents=True, exist_ok=True)
     fwsim = find_firmware_sim()
@@ -159,8 +181,8 @@ def main(argv: list[str] | None = None) -> int:
             return str(record(fwsim, Path(yamls[world]), seed, cond,
                               Path(tmp) / f"{world}_{cond}_{seed}.log", frames))
         logs = {(w, s, c): log_path(w, s, c) for w in worlds for s in seeds for c in conditions}
-        if args.quick or args.params:
-            tuned, saved = load_tuned(Path(args.params) if args.params else Path(FULL_OUT) / "tuned.json")
+        if frozen is not None:
+            tuned, saved = frozen
             tuning = saved.get("tuning", {})
         else:
             tune_logs = {c: [log_path(TUNE_WORLD, s, c) for s in TUNE_SEEDS] for c in SONAR_CONDITIONS}
