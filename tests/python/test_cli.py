@@ -417,7 +417,7 @@ def test_quick_experiments_never_write_over_the_committed_results():
     (bytes(range(128, 256)), "not a tuned.json"),
     (b'{"tuning": {}}', "not a tuned.json"),
     (b'{"tuning": {"fm": {"config": {"label": "x", "method": "fm", "params": {"steps_per_reading": 2}}},'
-     b' "ism": {"config": {"label": "y", "method": "ism"}}}}', "'steps_per_reading' is not the mapper's"),
+     b' "ism": {"config": {"label": "y", "method": "ism"}}}}', "fm.steps_per_reading = 2: not a mapper parameter"),
 ])
 def test_experiments_refuse_a_bad_params_file_in_one_line(tmp_path, content, needle):
     """A missing, binary, incomplete or outdated --params file stops the run

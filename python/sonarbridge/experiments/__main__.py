@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import USER_ERRORS, InputError, one_line
-from ..mapper import PARAMS, default_params
+from ..mapper import default_params
 from ..sources import find_firmware_sim
 from .configs import EVAL_WORLDS, Config, defaults, search_samples
 from .figure import write_figure
@@ -31,7 +31,7 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import evaluate, load_real_log
+from .reallog import check_params, evaluate, load_real_log
 from .report import write_results
 from .truth import load_truth
 
@@ -148,11 +148,7 @@ def load_tuned(path: Path | None, required: bool) -> tuple[dict[str, Config], di
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise InputError(f"--params {path}: not a tuned.json (experiments/tuned.json is one): "
                          f"{type(exc).__name__} {exc}") from None
-    for m, cfg in tuned.items():
-        unknown = [k for k in cfg.params if k not in PARAMS]
-        if unknown:
-            raise InputError(f"--params {path}: {m} parameter {unknown[0]!r} is not the "
-                             f"mapper's (known: {', '.join(PARAMS)})")
+    check_params(path, {m: cfg.params for m, cfg in tuned.items()})
     return tuned, d
 
 

@@ -253,12 +253,18 @@ def load_params(path: str | None) -> dict[str, dict[str, float]]:
         raise InputError(f"--params {path}: {exc}") from None
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise InputError(f"--params {path}: missing or bad field {exc}") from None
-    for m, params in out.items():
-        for key, value in params.items():
+    check_params(path, out)
+    return out
+
+
+def check_params(path: str | Path, params: dict[str, dict[str, Any]]) -> None:
+    """Every method's parameters of a --params file are the mapper's, with
+    numbers; else an InputError naming the first that is not."""
+    for m, by_name in params.items():
+        for key, value in by_name.items():
             if key not in PARAMS or isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InputError(f"--params {path}: {m}.{key} = {value!r}: not a mapper "
                                  f"parameter with a number (known: {', '.join(PARAMS)})")
-    return out
 
 
 def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None) -> dict[str, Any]:
