@@ -142,7 +142,7 @@ uninstall: ## remove what make install put under PREFIX
 # ---- demo ------------------------------------------------------------------
 
 demo: all $(STAMP) ## firmware_sim on a pty -> pyserial -> mapper: writes map.pgm/.yaml/.png
-	$(VPY) -m sonarbridge --simulate --out map.pgm --stats-json map_stats.json
+	$(VPY) -m sonarbridge --simulate -v --out map.pgm --stats-json map_stats.json
 
 # ---- Cortex-M4F: make mcu, mcu-report, mcu-test ----------------------------
 

@@ -650,7 +650,7 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m sonarbridge calibrate", description=__doc__,
+    ap = argparse.ArgumentParser(prog="sonarbridge calibrate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log", metavar="LOG", help="a native log (firmware_sim --out, --record, import)")
     ap.add_argument("--rig", required=True, help="paper12, pioneer-p3dx or RIG.toml: the log's sensors")

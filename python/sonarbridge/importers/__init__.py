@@ -181,7 +181,7 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m sonarbridge import", description=__doc__,
+    ap = argparse.ArgumentParser(prog="sonarbridge import", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
     sub = ap.add_subparsers(dest="format", required=True, metavar="FORMAT")
