@@ -114,3 +114,71 @@ def test_cli_writes_json_and_pictures(tmp_path, capsys):
         assert 0 <= s["side_wall"]["wall_recall"] <= 1 and s["leave_one_out"]["readings"] == 8 * FRAMES
         assert (out / f"reallog_{m}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "evidence ceiling" in capsys.readouterr().out
+
+
+def test_first_echo_median_is_where_the_beam_survives_with_one_half():
+    # Three cells, certainly occupied (r ~ 1): the beam passes cell i
+    # unreflected with prod (1 - p_hit_j): 0.6, then 0.36 for p_hit 0.4; 0.45 for 0.55.
+    s = sb.Rig.paper12().sensors[0]
+    sure = np.full(3, 30.0, np.float32)
+    dist = np.array([1.0, 1.5, 2.0], np.float32)
+    assert reallog.first_echo_median(sure, np.full(3, 0.4, np.float32), dist, s) == 1.5
+    assert reallog.first_echo_median(sure, np.full(3, 0.55, np.float32), dist, s) == 1.0
+    # 0.9^3 = 0.73 of the beam goes through: the no-echo mass wins.
+    assert reallog.first_echo_median(sure, np.full(3, 0.1, np.float32), dist, s) == s.z_max_m
+    # Free cells (r ~ 0) reflect nothing, whatever their p_hit.
+    assert reallog.first_echo_median(-sure, np.full(3, 0.9, np.float32), dist, s) == s.z_max_m
+
+
+def test_judge_likelihood_is_the_beam_models_with_the_rigs_failure_terms(tmp_path):
+    """judge_sensor's log-likelihood of a reading against the tests' own
+    float64 mixture (reference.log_mixture) on the same cone, with the
+    held-out sensor's p_hit, z range, p_miss and p_random."""
+    import reference
+    log = wall_ahead(tmp_path, (2.05, 1.3, 9.0))          # an echo, an early echo, a no-echo
+    m = reallog.build_map(log, "fm", {}, [0, 2])
+    a = np.asarray(m.logits()).ravel()
+    for k in range(3):
+        j = reallog.judge_sensor(m, a, log.frames[:5], k, 0.12)
+        s = m.rig.sensors[k]
+        for f, got in zip(log.frames[:5], j["loglik"]):
+            cells, dist, p_hit = m.cone_cells(f.pose, k)
+            z = f.ranges_m[k] if f.ranges_m[k] < s.z_max_m else math.inf
+            want = reference.log_mixture(a[cells], p_hit, dist, z, s.z_min_m, s.z_max_m, 0.12,
+                                         s.p_miss, s.p_random)
+            assert got == pytest.approx(want, abs=2e-3)
+        assert list(j["echo"]) == [k < 2] * 5
+
+
+@pytest.mark.parametrize("sonar", ["paper", "realistic"])
+def test_truth_predicts_its_held_out_sensors_best(tmp_path, sonar):
+    """On a firmware_sim log of the doorway world, the true map (cells at
+    the forward mapper's logit clamp, +-9) predicts the three sonars facing
+    its inner wall better, by the beam model's likelihood and by its
+    first-echo median, than a blank map and than the true map with that
+    wall removed. The judges' model is paper12's (the frozen defaults), not
+    the simulator's (p_max 0.8, sigma_phi 0.5, sigma 0.1)."""
+    from sonarbridge.experiments.logs import decode, record
+    from sonarbridge.experiments.truth import load_truth
+    root = Path(__file__).resolve().parents[2]
+    yaml = root / "worlds" / "doorway.yaml"
+    frames = decode(record(str(root / "build" / "firmware_sim"), yaml, 3, sonar, tmp_path / "d.log", frames=200))
+    truth = load_truth(yaml)
+    w, h = truth.size_m
+    probe = sb.Mapper(w, h, truth.resolution_m, truth.origin_m, sb.Rig.paper12())
+    wall_m = 3.0                                         # the inner wall, y 3.0-3.1 m, with the door
+    row = round(wall_m / truth.resolution_m)
+    assert truth.occupied[row, 1:-1].mean() > 0.9
+    no_wall = truth.occupied.copy()
+    no_wall[row, 1:-1] = False
+    maps = {name: np.where(occ.ravel(), 9.0, -9.0).astype(np.float32)
+            for name, occ in (("truth", truth.occupied), ("no wall", no_wall))}
+    maps["blank"] = np.zeros(truth.occupied.size, np.float32)
+    facing = [k for k, s in enumerate(probe.rig.sensors) if abs(round(math.degrees(s.yaw_rad)) - 90) <= 30]
+    assert facing == [2, 3, 4]
+    for k in facing:
+        s = {name: reallog.judge_summary(reallog.judge_sensor(probe, a, frames, k, 0.12))
+             for name, a in maps.items()}
+        for worse in ("no wall", "blank"):
+            assert s["truth"]["loglik"] > s[worse]["loglik"] + 1.0, (k, worse, s)
+            assert s["truth"]["model_mean_m"] < s[worse]["model_mean_m"] - 0.3, (k, worse, s)

@@ -1,6 +1,8 @@
-"""A real log, no ground truth: leave-one-sensor-out range prediction, the
-side-wall test and its evidence ceiling (definitions in docs/evaluation.md,
-"Real logs"). ``python -m sonarbridge.experiments --real-log DIR``."""
+"""A real log, no ground truth: leave-one-sensor-out prediction (the cone
+ray cast, and the forward beam model's likelihood and first-echo median),
+the side-wall test and its evidence ceiling (definitions in
+docs/evaluation.md, "Real logs"). ``python -m sonarbridge.experiments
+--real-log DIR``."""
 from __future__ import annotations
 
 import argparse
@@ -17,9 +19,9 @@ import numpy as np
 from ..errors import USER_ERRORS, InputError, one_line
 from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
 from ..mapio import png_bytes, to_pixels
-from ..mapper import PARAMS, Mapper
+from ..mapper import PARAMS, Mapper, cone_mixture, default_params
 from ..protocol import Frame, NativeDecoder, encode
-from ..rig import Rig
+from ..rig import Rig, Sensor
 from .metrics import THRESHOLD
 
 RESOLUTION_M = 0.1
@@ -103,34 +105,114 @@ def side_sensors(rig: Rig) -> list[int]:
             if abs(abs(math.remainder(s.yaw_rad, 2 * math.pi)) - math.pi / 2) < SIDE_TOLERANCE_RAD]
 
 
-def leave_one_out(log: RealLog, method: str, params: dict[str, float]) -> dict[str, Any]:
-    """Each sensor predicted by cone ray cast on the map of all others;
-    a no-echo reading and a cast that meets no occupied cell both count
-    as z_max. Absolute errors in metres, per sensor and combined."""
+HALF = math.log(0.5)
+
+
+def first_echo_median(logits: np.ndarray, p_hit: np.ndarray, dist: np.ndarray,
+                      sensor: Sensor) -> float:
+    """The range a map predicts under the cone model (eqs. 9-12, no failure
+    terms): the median of its first-echo distribution. The beam reaches
+    cell i unreflected with U_i = prod_{j<i} (1 - p_hit_j r_j), so the echo
+    comes from a cell up to i with 1 - U_{i+1}: the median is the nearest
+    cell where U drops to 1/2 (raised to z_min), z_max when the no-echo
+    mass U_N is above 1/2. sigma's blur is left out (it moves the median
+    by well under sigma); so are the failure terms: they do not depend on
+    the map, and with p_miss >= 1/2 they alone would put the mixture's
+    median at z_max for every map."""
+    q = p_hit.astype(np.float64) / (1.0 + np.exp(-logits.astype(np.float64)))
+    with np.errstate(divide="ignore"):
+        log_u = np.cumsum(np.log1p(-q))            # log U_{i+1}
+    below = log_u <= HALF
+    return max(float(dist[np.argmax(below)]), sensor.z_min_m) if below.any() else sensor.z_max_m
+
+
+def judge_sensor(probe: Mapper, logits: np.ndarray, frames: Sequence[Frame], k: int,
+                 sigma_m: float, probability: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Every reading of sensor k predicted from one map, given by its flat
+    logits on `probe`'s grid (only probe's rasteriser and rig are used),
+    by three judges, per reading:
+
+    - ``cast_err_m``: |cone ray cast - z| (first_occupied on the flat
+      `probability`, by default sigmoid(logits));
+    - ``loglik``: log P'(z | map) under the forward beam model with the
+      sensor's failure mixture (sm_fm_cone_mixture: the rig's p_hit lobe,
+      falloff, p_miss, p_random, and sigma_m), nats; a density per metre
+      for an echo, a probability for a no-echo;
+    - ``model_err_m``: |first_echo_median - z|.
+
+    Errors are against the reading as logged, a no-echo and a no-echo
+    prediction both counting as z_max; the likelihood raises a reading
+    under z_min to it, as the mapper does. ``echo`` marks z < z_max."""
+    sensor = probe.rig.sensors[k]
+    p = 1.0 / (1.0 + np.exp(-logits.astype(np.float64))) if probability is None else probability
+    out: dict[str, list[float]] = {"cast_err_m": [], "loglik": [], "model_err_m": [], "echo": []}
+    for f in frames:
+        cells, dist, p_hit = probe.cone_cells(f.pose, k)
+        z = f.ranges_m[k]
+        echo = z < sensor.z_max_m
+        z_eff = max(z, sensor.z_min_m) if echo else math.inf
+        z_err = min(z, sensor.z_max_m)
+        a = logits[cells]
+        lp, _ = cone_mixture(a, p_hit, dist, z_eff, sensor.z_min_m, sensor.z_max_m, sigma_m,
+                             sensor.p_miss, sensor.p_random)
+        out["cast_err_m"].append(abs(min(first_occupied(p, cells, dist), sensor.z_max_m) - z_err))
+        out["loglik"].append(lp)
+        out["model_err_m"].append(abs(first_echo_median(a, p_hit, dist, sensor) - z_err))
+        out["echo"].append(echo)
+    return {key: np.array(v, bool if key == "echo" else np.float64) for key, v in out.items()}
+
+
+def judge_summary(j: dict[str, np.ndarray]) -> dict[str, float]:
+    """Means (and medians of the errors) of judge_sensor's arrays, pooled
+    over any readings; NaN where a subset is empty."""
+    def avg(x: np.ndarray) -> float:
+        return float(np.mean(x)) if x.size else math.nan
+    e = j["echo"]
+    return {"mean_m": avg(j["cast_err_m"]), "median_m": float(np.median(j["cast_err_m"])),
+            "echo_mean_m": avg(j["cast_err_m"][e]),
+            "echo_median_m": float(np.median(j["cast_err_m"][e])) if e.any() else math.nan,
+            "loglik": avg(j["loglik"]), "loglik_echo": avg(j["loglik"][e]),
+            "loglik_no_echo": avg(j["loglik"][~e]),
+            "model_mean_m": avg(j["model_err_m"]), "model_median_m": float(np.median(j["model_err_m"])),
+            "model_echo_mean_m": avg(j["model_err_m"][e]),
+            "readings": int(e.size), "echoes": int(e.sum())}
+
+
+def judge_sigma_m(fm_params: dict[str, float]) -> float:
+    """The judges' range noise: the forward mapper's sigma_m (its
+    parameters as given, else the library default), for both methods."""
+    return float(fm_params.get("sigma_m", default_params("fm")["sigma_m"]))
+
+
+def pooled(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, Any]:
+    """judge_summary over all parts together, and per part."""
+    whole = {key: np.concatenate([j[key] for j in parts]) for key in parts[0]}
+    return {**judge_summary(whole), "per_sensor": [judge_summary(j) for j in parts]}
+
+
+def leave_one_out(log: RealLog, method: str, params: dict[str, float],
+                  sigma_m: float | None = None) -> dict[str, Any]:
+    """Each sensor predicted from the map of all others (judge_sensor):
+    the cone ray cast's absolute error (``mean_m``, ``median_m``, the
+    first-measured headline), the beam model's mean log-likelihood and its
+    first-echo median's error; per sensor and combined. `sigma_m` is the
+    judges' (judge_sigma_m; default: the library's)."""
     n = len(log.rig)
-    per_sensor: list[dict[str, float]] = []
-    all_err: list[float] = []
-    echo_err: list[float] = []
+    sigma = judge_sigma_m({}) if sigma_m is None else sigma_m
+    parts = []
     for k in range(n):
         m = build_map(log, method, params, [j for j in range(n) if j != k])
-        p = m.probability().ravel()
-        z_max = log.rig.sensors[k].z_max_m
-        err, err_echo = [], []
-        for f in log.frames:
-            cells, dist, _ = m.cone_cells(f.pose, k)
-            z = min(f.ranges_m[k], z_max)
-            e = abs(min(first_occupied(p, cells, dist), z_max) - z)
-            err.append(e)
-            if z < z_max:
-                err_echo.append(e)
-        per_sensor.append({"mean_m": float(np.mean(err)), "median_m": float(np.median(err)),
-                           "echo_mean_m": float(np.mean(err_echo)) if err_echo else math.nan,
-                           "echoes": len(err_echo)})
-        all_err += err
-        echo_err += err_echo
-    return {"mean_m": float(np.mean(all_err)), "median_m": float(np.median(all_err)),
-            "echo_mean_m": float(np.mean(echo_err)), "echo_median_m": float(np.median(echo_err)),
-            "readings": len(all_err), "echoes": len(echo_err), "per_sensor": per_sensor}
+        parts.append(judge_sensor(m, np.asarray(m.logits()).ravel(), log.frames, k, sigma,
+                                  m.probability().ravel()))
+    return pooled(parts)
+
+
+def blank_reference(log: RealLog, sigma_m: float) -> dict[str, Any]:
+    """The judges on a map that holds nothing (every cell at the prior, logit
+    0): what a map must beat to have told us anything."""
+    probe = blank_map(log, "fm", {})
+    flat = np.asarray(probe.logits()).ravel()
+    return pooled([judge_sensor(probe, flat, log.frames, k, sigma_m) for k in range(len(log.rig))])
 
 
 @dataclass
@@ -278,10 +360,16 @@ def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None
         "side_sensors": ref.side, "resolution_m": RESOLUTION_M, "threshold": THRESHOLD,
         "interior_margin_m": INTERIOR_MARGIN_M, "arc_half_width_m": ARC_HALF_WIDTH_M,
         "ceiling": ceiling(ref), "methods": {}}
+    sigma = judge_sigma_m(params["fm"])
+    result["judge"] = {"sigma_m": sigma, "sensors": [
+        {k: getattr(x, k) for k in ("p_max", "sigma_phi_rad", "falloff_per_m", "p_miss", "p_random")}
+        for x in log.rig.sensors]}
+    result["blank"] = blank_reference(log, sigma)
     for method in ("fm", "ism"):
         full = build_map(log, method, params[method], range(n))
         six = build_map(log, method, params[method], ref.others)
-        result["methods"][method] = {"params": full.params, "leave_one_out": leave_one_out(log, method, params[method]),
+        result["methods"][method] = {"params": full.params,
+                                     "leave_one_out": leave_one_out(log, method, params[method], sigma),
                                      "side_wall": side_wall_scores(ref, six.probability())}
         if out is not None:
             picture(out / f"reallog_{method}.png", log, full, six, ref)
@@ -295,10 +383,16 @@ def summary_lines(r: dict[str, Any]) -> list[str]:
              f"evidence ceiling {100 * c['points']:.0f} % of side echoes ({100 * c['cells']:.0f} % of their cells)"]
     for m, s in r["methods"].items():
         loo, sw = s["leave_one_out"], s["side_wall"]
-        lines.append(f"  {m}: leave-one-out |error| mean {loo['mean_m']:.2f} m, median {loo['median_m']:.2f} m "
-                     f"(echoes only {loo['echo_mean_m']:.2f} m); wall recall {100 * sw['wall_recall']:.0f} % "
-                     f"({100 * sw['wall_recall_cells']:.0f} % of cells), beam interiors free "
-                     f"{100 * sw['interior_free']:.1f} %")
+        lines.append(f"  {m}: leave-one-out cast |error| mean {loo['mean_m']:.2f} m, median {loo['median_m']:.2f} m "
+                     f"(echoes only {loo['echo_mean_m']:.2f} m); beam-model log-likelihood "
+                     f"{loo['loglik']:.3f} nats/reading, first-echo median |error| mean "
+                     f"{loo['model_mean_m']:.2f} m, median {loo['model_median_m']:.2f} m; wall recall "
+                     f"{100 * sw['wall_recall']:.0f} % ({100 * sw['wall_recall_cells']:.0f} % of cells), "
+                     f"beam interiors free {100 * sw['interior_free']:.1f} %")
+    if "blank" in r:
+        b = r["blank"]
+        lines.append(f"  blank map (reference): log-likelihood {b['loglik']:.3f} nats/reading, first-echo median "
+                     f"|error| mean {b['model_mean_m']:.2f} m, cast mean {b['mean_m']:.2f} m")
     return lines
 
 
