@@ -113,7 +113,16 @@ def test_cli_writes_json_and_pictures(tmp_path, capsys):
         s = r["methods"][m]
         assert 0 <= s["side_wall"]["wall_recall"] <= 1 and s["leave_one_out"]["readings"] == 8 * FRAMES
         assert (out / f"reallog_{m}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        # The beam-model judges beat a blank map on this clean corridor.
+        assert s["leave_one_out"]["loglik"] > r["blank"]["loglik"]
     assert "evidence ceiling" in capsys.readouterr().out
+    # RESULTS.md's corridor section: the cast's table first, then the judges' per sensor.
+    from sonarbridge.experiments.report import done_when, real_lines
+    text = "\n".join(real_lines(r))
+    assert text.index("| LOO mean / median m") < text.index("log-lik. fm / ism / blank")
+    assert text.count("\n| 90.0° |") == 1
+    verdicts = done_when({}, r, "fm", "ism", [])
+    assert "cone ray cast" in verdicts[2] and "log-likelihood" in verdicts[3]
 
 
 def test_first_echo_median_is_where_the_beam_survives_with_one_half():
@@ -182,3 +191,24 @@ def test_truth_predicts_its_held_out_sensors_best(tmp_path, sonar):
         for worse in ("no wall", "blank"):
             assert s["truth"]["loglik"] > s[worse]["loglik"] + 1.0, (k, worse, s)
             assert s["truth"]["model_mean_m"] < s[worse]["model_mean_m"] - 0.3, (k, worse, s)
+
+
+def test_paired_difference_of_judges(tmp_path):
+    """Method a minus method b, per frame: a constant shift comes out as
+    itself with a zero-width interval; frames repeating the previous pose
+    are left out of the moving mean."""
+    log = wall_ahead(tmp_path, (2.05, 2.05, 2.05))
+    frames = len(log.frames)
+    still = reallog.RealLog("still", (log.frames[0],) * 10 + log.frames[10:], log.rig)
+    rng = np.random.default_rng(1)
+    b = [{k: x for k in ("cast_err_m", "loglik", "model_err_m")} for x in rng.normal(size=(3, frames))]
+    a = [{k: v + 0.5 for k, v in p.items()} for p in b]
+    d = reallog.paired(log, a, b)
+    assert d["moving_frames"] == frames
+    assert d["loglik"]["mean"] == pytest.approx(0.5) and d["loglik"]["ci95"] == pytest.approx([0.5, 0.5])
+    # 3 more in the 10 frames at rest: the mean counts all ten, the moving mean only the first.
+    a = [{k: v + 0.5 + np.where(np.arange(frames) < 10, 3.0, 0.0) for k, v in p.items()} for p in b]
+    d = reallog.paired(still, a, b)
+    assert d["moving_frames"] == frames - 9
+    assert d["cast_err_m"]["mean"] == pytest.approx(0.5 + 3.0 * 10 / frames)
+    assert d["cast_err_m"]["moving_mean"] == pytest.approx(0.5 + 3.0 / (frames - 9))

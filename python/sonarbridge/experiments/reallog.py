@@ -190,6 +190,18 @@ def pooled(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, Any]:
     return {**judge_summary(whole), "per_sensor": [judge_summary(j) for j in parts]}
 
 
+def loo_parts(log: RealLog, method: str, params: dict[str, float],
+              sigma_m: float) -> list[dict[str, np.ndarray]]:
+    """judge_sensor of each sensor k on the map of all others."""
+    n = len(log.rig)
+    parts = []
+    for k in range(n):
+        m = build_map(log, method, params, [j for j in range(n) if j != k])
+        parts.append(judge_sensor(m, np.asarray(m.logits()).ravel(), log.frames, k, sigma_m,
+                                  m.probability().ravel()))
+    return parts
+
+
 def leave_one_out(log: RealLog, method: str, params: dict[str, float],
                   sigma_m: float | None = None) -> dict[str, Any]:
     """Each sensor predicted from the map of all others (judge_sensor):
@@ -197,14 +209,33 @@ def leave_one_out(log: RealLog, method: str, params: dict[str, float],
     first-measured headline), the beam model's mean log-likelihood and its
     first-echo median's error; per sensor and combined. `sigma_m` is the
     judges' (judge_sigma_m; default: the library's)."""
-    n = len(log.rig)
-    sigma = judge_sigma_m({}) if sigma_m is None else sigma_m
-    parts = []
-    for k in range(n):
-        m = build_map(log, method, params, [j for j in range(n) if j != k])
-        parts.append(judge_sensor(m, np.asarray(m.logits()).ravel(), log.frames, k, sigma,
-                                  m.probability().ravel()))
-    return pooled(parts)
+    return pooled(loo_parts(log, method, params, judge_sigma_m({}) if sigma_m is None else sigma_m))
+
+
+BOOT_BLOCK_FRAMES = 25      # consecutive frames resampled together (readings are not independent)
+BOOT_RESAMPLES = 2000
+
+
+def paired(log: RealLog, a: Sequence[dict[str, np.ndarray]],
+           b: Sequence[dict[str, np.ndarray]]) -> dict[str, Any]:
+    """Method a minus method b per judge, on the same readings: the mean
+    over frames of the per-frame mean difference, a 95 % moving-block
+    bootstrap interval over frames (blocks of BOOT_BLOCK_FRAMES, seed 0),
+    and the mean over frames that are no repeat of the previous frame's
+    pose (a robot at rest repeats one reading many times)."""
+    poses = np.array([f.pose for f in log.frames])
+    moving = np.ones(len(poses), bool)
+    moving[1:] = np.any(poses[1:] != poses[:-1], axis=1)
+    rng = np.random.default_rng(0)
+    n_blocks = -(-len(poses) // BOOT_BLOCK_FRAMES)
+    starts = rng.integers(0, len(poses) - BOOT_BLOCK_FRAMES + 1, (BOOT_RESAMPLES, n_blocks))
+    take = (starts[:, :, None] + np.arange(BOOT_BLOCK_FRAMES)).reshape(BOOT_RESAMPLES, -1)
+    out: dict[str, Any] = {"block_frames": BOOT_BLOCK_FRAMES, "moving_frames": int(moving.sum())}
+    for key in ("cast_err_m", "loglik", "model_err_m"):
+        d = np.mean([x[key] - y[key] for x, y in zip(a, b)], axis=0)
+        lo, hi = np.percentile(d[take].mean(axis=1), [2.5, 97.5])
+        out[key] = {"mean": float(d.mean()), "ci95": [float(lo), float(hi)], "moving_mean": float(d[moving].mean())}
+    return out
 
 
 def blank_reference(log: RealLog, sigma_m: float) -> dict[str, Any]:
@@ -359,20 +390,23 @@ def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None
         "log": log.name, "frames": len(log.frames), "rig": log.rig.name, "sensors": n,
         "side_sensors": ref.side, "resolution_m": RESOLUTION_M, "threshold": THRESHOLD,
         "interior_margin_m": INTERIOR_MARGIN_M, "arc_half_width_m": ARC_HALF_WIDTH_M,
+        "yaws_deg": [round(math.degrees(x.yaw_rad), 2) for x in log.rig.sensors],
         "ceiling": ceiling(ref), "methods": {}}
     sigma = judge_sigma_m(params["fm"])
     result["judge"] = {"sigma_m": sigma, "sensors": [
         {k: getattr(x, k) for k in ("p_max", "sigma_phi_rad", "falloff_per_m", "p_miss", "p_random")}
         for x in log.rig.sensors]}
     result["blank"] = blank_reference(log, sigma)
+    parts = {}
     for method in ("fm", "ism"):
         full = build_map(log, method, params[method], range(n))
         six = build_map(log, method, params[method], ref.others)
-        result["methods"][method] = {"params": full.params,
-                                     "leave_one_out": leave_one_out(log, method, params[method], sigma),
+        parts[method] = loo_parts(log, method, params[method], sigma)
+        result["methods"][method] = {"params": full.params, "leave_one_out": pooled(parts[method]),
                                      "side_wall": side_wall_scores(ref, six.probability())}
         if out is not None:
             picture(out / f"reallog_{method}.png", log, full, six, ref)
+    result["fm_minus_ism"] = paired(log, parts["fm"], parts["ism"])
     result["elapsed_s"] = time.monotonic() - t0
     return result
 

@@ -124,9 +124,18 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
                    f"(evidence ceiling {real['ceiling']['points']:.3f}).")
         out.append(f"- **Real corridor: forward recall ≥ inverse recall** — {_met(fr >= ir)}: "
                    f"{fr:.3f} vs {ir:.3f}.")
-        out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** — {_met(fl <= il)}: "
+        out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** (the issue's measure, cone "
+                   f"ray cast) — {_met(fl <= il)}: "
                    f"mean {fl:.2f} m vs {il:.2f} m (median {f['leave_one_out']['median_m']:.2f} m vs "
                    f"{i['leave_one_out']['median_m']:.2f} m).")
+        fo, io = f["leave_one_out"], i["leave_one_out"]
+        if "loglik" in fo:
+            out.append(f"  - Beside it, not replacing it: the beam-model judges (defined after the cast was "
+                       f"first measured, docs/evaluation.md): held-out log-likelihood forward "
+                       f"{fo['loglik']:.3f} vs inverse {io['loglik']:.3f} nats per reading "
+                       f"({'forward' if fo['loglik'] > io['loglik'] else 'inverse'} better); first-echo "
+                       f"median error forward {fo['model_mean_m']:.2f} m vs inverse {io['model_mean_m']:.2f} m "
+                       f"({'forward' if fo['model_mean_m'] <= io['model_mean_m'] else 'inverse'} better).")
     return out
 
 
@@ -188,9 +197,51 @@ def real_lines(real: dict[str, Any]) -> list[str]:
         loo, sw = s["leave_one_out"], s["side_wall"]
         lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | "
                      f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.1f} % |")
+    if "blank" in real:
+        lines += ["", *loo_judge_lines(real)]
     lines += ["", "Left: map of all eight sonars; right: without the side sonars, their echoes green where "
               "the map holds them, red where not; route blue.", "",
               "![corridor, forward model](reallog_fm.png)", "", "![corridor, inverse model](reallog_ism.png)"]
+    return lines
+
+
+def loo_judge_lines(real: dict[str, Any]) -> list[str]:
+    """Leave-one-sensor-out by all three judges, combined and per sensor:
+    the cast first (the issue's measure), then the beam model's
+    log-likelihood and first-echo median; a blank map for reference."""
+    j = real["judge"]
+    rows = [("blank map", real["blank"])] + [(m, s["leave_one_out"]) for m, s in real["methods"].items()]
+    lines = [f"Leave-one-sensor-out by three judges (docs/evaluation.md): the cone ray cast (the issue's "
+             f"measure), and the forward beam model with the rig's p_hit, falloff and failure terms and "
+             f"σ {j['sigma_m']:.3g} m, the same for both maps: its mean log-likelihood of the held-out "
+             "readings (nats per reading, higher is better) and the error of its first-echo median. "
+             "The blank map (every cell at the prior) is what a map must beat.", "",
+             "| map | cast mean / median m | log-lik. all / echoes / no-echoes | first-echo median err. "
+             "mean / median m |", "| --- | --- | --- | --- |"]
+    for name, r in rows:
+        lines.append(f"| {name} | {r['mean_m']:.2f} / {r['median_m']:.2f} | {r['loglik']:.3f} / "
+                     f"{r['loglik_echo']:.3f} / {r['loglik_no_echo']:.3f} | {r['model_mean_m']:.2f} / "
+                     f"{r['model_median_m']:.2f} |")
+    if "fm_minus_ism" in real:
+        d = real["fm_minus_ism"]
+        txt = "; ".join(f"{name} {d[k]['mean']:+.3f} (95 % [{d[k]['ci95'][0]:+.3f}, {d[k]['ci95'][1]:+.3f}], "
+                        f"moving frames only {d[k]['moving_mean']:+.3f})"
+                        for k, name in (("cast_err_m", "cast error m"), ("loglik", "log-likelihood"),
+                                        ("model_err_m", "first-echo median error m")))
+        lines += ["", f"Forward minus inverse, the same readings: {txt}. Intervals: moving-block bootstrap "
+                  f"over frames (blocks of {d['block_frames']}); moving frames: the {d['moving_frames']} "
+                  "whose pose is no repeat of the previous frame's."]
+    yaws = real.get("yaws_deg") or [f"#{k}" for k in range(real["sensors"])]
+    lines += ["", "Per held-out sensor (yaw): cast mean m, log-likelihood, first-echo median error mean m; "
+              "forward | inverse | blank.", "",
+              "| sensor | echoes | cast fm / ism | log-lik. fm / ism / blank | first-echo median fm / ism / blank |",
+              "| --- | --- | --- | --- | --- |"]
+    for k, yaw in enumerate(yaws):
+        f, i = (real["methods"][m]["leave_one_out"]["per_sensor"][k] for m in ("fm", "ism"))
+        b = real["blank"]["per_sensor"][k]
+        lines.append(f"| {yaw}° | {b['echoes']} | {f['mean_m']:.2f} / {i['mean_m']:.2f} | {f['loglik']:.3f} / "
+                     f"{i['loglik']:.3f} / {b['loglik']:.3f} | {f['model_mean_m']:.2f} / {i['model_mean_m']:.2f} / "
+                     f"{b['model_mean_m']:.2f} |")
     return lines
 
 
@@ -265,7 +316,26 @@ DISCUSSION = """\
   directions on a specular corridor. A cast that passes surfaces the map shows
   met beyond 40° (measured, docs/model.md section 3) halves the forward model's
   median (0.87 → 0.41 m) but not its mean (1.38 m) and raises the inverse
-  model's to 1.22 m: forward ≤ inverse holds for neither judge.
+  model's to 1.22 m: forward ≤ inverse holds for neither cast. **The issue's
+  criterion, as first measured (the cone ray cast), is not met.**
+- **The corridor's leave-one-out by a sensor model.** Beside the cast, not
+  in its place: the forward beam model judges both maps alike (robond8's
+  p_hit lobe and falloff, p_miss 0.5, p_random, σ 0.12 m, all frozen;
+  defined and checked on simulated truth before this log was scored,
+  docs/evaluation.md). It says the opposite of the cast: held-out
+  log-likelihood −1.30 (forward) vs −1.46 (inverse) nats per reading,
+  blank map −3.12; first-echo median error 1.17 vs 1.42 m, blank 2.90 m;
+  the forward map ahead on 6 of 8 sensors by likelihood, 4 of 8 by the
+  median. The margins are small: +0.17 nats (moving-block bootstrap 95 %
+  about [0.00, 0.32]) and −0.25 m ([−0.52, −0.05]); on the frames where the
+  robot moves, +0.07 nats and −0.13 m (the 46 frames that repeat its rest
+  pose weigh for the forward map). Where the two verdicts part: a wall the
+  map holds in a cone whose sonar returns nothing costs the likelihood at
+  most −log(p_miss + …) ≤ 0.69 nats, while an echo the map does not explain
+  costs up to 6; the cast charges the first as a full range error. The
+  likelihood's ordering does not hinge on p_miss: with the judge's p_miss
+  at 0.1, 0.3 or 0.7 (maps unchanged) the forward map stays ahead by
+  0.11–0.17 nats (measured once, not used).
 - **The paper's doorway claim.** The inverse model keeps the doorway of the
   doorway world open in every clean map (with its tuned weak hit), so the
   sensor-conflict claim holds against a hand-set inverse model, not a tuned
