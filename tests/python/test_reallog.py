@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import sonarbridge as sb
-from sonarbridge.experiments import reallog
+from sonarbridge.experiments import heldout, reallog
 from sonarbridge.experiments.__main__ import main as experiments
 from sonarbridge.importers import Record, Recording, rig_path, write_log
 
@@ -59,8 +59,8 @@ def test_cast_takes_the_nearest_cell_above_the_threshold():
     p = np.array([0.1, 0.75, 0.9, 0.2], np.float32)
     cells = np.array([0, 3, 2, 1])                 # beam order: nearest first
     dist = np.array([0.5, 0.6, 0.7, 0.8], np.float32)
-    assert reallog.first_occupied(p, cells, dist) == pytest.approx(0.7)     # cell 2 (0.9), not cell 1
-    assert reallog.first_occupied(p, cells[:2], dist[:2]) == math.inf
+    assert heldout.first_occupied(p, cells, dist) == pytest.approx(0.7)     # cell 2 (0.9), not cell 1
+    assert heldout.first_occupied(p, cells[:2], dist[:2]) == math.inf
 
 
 @pytest.mark.parametrize("method", ["fm", "ism"])
@@ -131,12 +131,12 @@ def test_first_echo_median_is_where_the_beam_survives_with_one_half():
     s = sb.Rig.paper12().sensors[0]
     sure = np.full(3, 30.0, np.float32)
     dist = np.array([1.0, 1.5, 2.0], np.float32)
-    assert reallog.first_echo_median(sure, np.full(3, 0.4, np.float32), dist, s) == 1.5
-    assert reallog.first_echo_median(sure, np.full(3, 0.55, np.float32), dist, s) == 1.0
+    assert heldout.first_echo_median(sure, np.full(3, 0.4, np.float32), dist, s) == 1.5
+    assert heldout.first_echo_median(sure, np.full(3, 0.55, np.float32), dist, s) == 1.0
     # 0.9^3 = 0.73 of the beam goes through: the no-echo mass wins.
-    assert reallog.first_echo_median(sure, np.full(3, 0.1, np.float32), dist, s) == s.z_max_m
+    assert heldout.first_echo_median(sure, np.full(3, 0.1, np.float32), dist, s) == s.z_max_m
     # Free cells (r ~ 0) reflect nothing, whatever their p_hit.
-    assert reallog.first_echo_median(-sure, np.full(3, 0.9, np.float32), dist, s) == s.z_max_m
+    assert heldout.first_echo_median(-sure, np.full(3, 0.9, np.float32), dist, s) == s.z_max_m
 
 
 def test_judge_likelihood_is_the_beam_models_with_the_rigs_failure_terms(tmp_path):
@@ -148,7 +148,7 @@ def test_judge_likelihood_is_the_beam_models_with_the_rigs_failure_terms(tmp_pat
     m = reallog.build_map(log, "fm", {}, [0, 2])
     a = np.asarray(m.logits()).ravel()
     for k in range(3):
-        j = reallog.judge_sensor(m, a, log.frames[:5], k, 0.12)
+        j = heldout.judge_sensor(m, a, log.frames[:5], k, 0.12)
         s = m.rig.sensors[k]
         for f, got in zip(log.frames[:5], j["loglik"]):
             cells, dist, p_hit = m.cone_cells(f.pose, k)
@@ -186,7 +186,7 @@ def test_truth_predicts_its_held_out_sensors_best(tmp_path, sonar):
     facing = [k for k, s in enumerate(probe.rig.sensors) if abs(round(math.degrees(s.yaw_rad)) - 90) <= 30]
     assert facing == [2, 3, 4]
     for k in facing:
-        s = {name: reallog.judge_summary(reallog.judge_sensor(probe, a, frames, k, 0.12))
+        s = {name: heldout.judge_summary(heldout.judge_sensor(probe, a, frames, k, 0.12))
              for name, a in maps.items()}
         for worse in ("no wall", "blank"):
             assert s["truth"]["loglik"] > s[worse]["loglik"] + 1.0, (k, worse, s)

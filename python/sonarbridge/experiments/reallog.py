@@ -19,9 +19,10 @@ import numpy as np
 from ..errors import USER_ERRORS, InputError, one_line
 from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
 from ..mapio import png_bytes, to_pixels
-from ..mapper import PARAMS, Mapper, cone_mixture, default_params
+from ..mapper import PARAMS, Mapper, default_params
 from ..protocol import Frame, NativeDecoder, encode
-from ..rig import Rig, Sensor
+from ..rig import Rig
+from .heldout import judge_sensor, judge_summary
 from .metrics import THRESHOLD
 
 RESOLUTION_M = 0.1
@@ -91,91 +92,10 @@ def build_map(log: RealLog, method: str, params: dict[str, float], sensors: Sequ
     return m
 
 
-def first_occupied(p_flat: np.ndarray, cells: np.ndarray, dist: np.ndarray,
-                   threshold: float = THRESHOLD) -> float:
-    """The cone ray cast: distance of the nearest cone cell with p >
-    threshold, no p_hit weighting; +inf if none."""
-    hit = p_flat[cells] > threshold
-    return float(dist[np.argmax(hit)]) if hit.any() else math.inf
-
-
 def side_sensors(rig: Rig) -> list[int]:
     """The perpendicular sonars: yaw +-90 degrees (within 1 degree)."""
     return [k for k, s in enumerate(rig.sensors)
             if abs(abs(math.remainder(s.yaw_rad, 2 * math.pi)) - math.pi / 2) < SIDE_TOLERANCE_RAD]
-
-
-HALF = math.log(0.5)
-
-
-def first_echo_median(logits: np.ndarray, p_hit: np.ndarray, dist: np.ndarray,
-                      sensor: Sensor) -> float:
-    """The range a map predicts under the cone model (eqs. 9-12, no failure
-    terms): the median of its first-echo distribution. The beam reaches
-    cell i unreflected with U_i = prod_{j<i} (1 - p_hit_j r_j), so the echo
-    comes from a cell up to i with 1 - U_{i+1}: the median is the nearest
-    cell where U drops to 1/2 (raised to z_min), z_max when the no-echo
-    mass U_N is above 1/2. sigma's blur is left out (it moves the median
-    by well under sigma); so are the failure terms: they do not depend on
-    the map, and with p_miss >= 1/2 they alone would put the mixture's
-    median at z_max for every map."""
-    q = p_hit.astype(np.float64) / (1.0 + np.exp(-logits.astype(np.float64)))
-    with np.errstate(divide="ignore"):
-        log_u = np.cumsum(np.log1p(-q))            # log U_{i+1}
-    below = log_u <= HALF
-    return max(float(dist[np.argmax(below)]), sensor.z_min_m) if below.any() else sensor.z_max_m
-
-
-def judge_sensor(probe: Mapper, logits: np.ndarray, frames: Sequence[Frame], k: int,
-                 sigma_m: float, probability: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """Every reading of sensor k predicted from one map, given by its flat
-    logits on `probe`'s grid (only probe's rasteriser and rig are used),
-    by three judges, per reading:
-
-    - ``cast_err_m``: |cone ray cast - z| (first_occupied on the flat
-      `probability`, by default sigmoid(logits));
-    - ``loglik``: log P'(z | map) under the forward beam model with the
-      sensor's failure mixture (sm_fm_cone_mixture: the rig's p_hit lobe,
-      falloff, p_miss, p_random, and sigma_m), nats; a density per metre
-      for an echo, a probability for a no-echo;
-    - ``model_err_m``: |first_echo_median - z|.
-
-    Errors are against the reading as logged, a no-echo and a no-echo
-    prediction both counting as z_max; the likelihood raises a reading
-    under z_min to it, as the mapper does. ``echo`` marks z < z_max."""
-    sensor = probe.rig.sensors[k]
-    p = 1.0 / (1.0 + np.exp(-logits.astype(np.float64))) if probability is None else probability
-    out: dict[str, list[float]] = {"cast_err_m": [], "loglik": [], "model_err_m": [], "echo": []}
-    for f in frames:
-        cells, dist, p_hit = probe.cone_cells(f.pose, k)
-        z = f.ranges_m[k]
-        echo = z < sensor.z_max_m
-        z_eff = max(z, sensor.z_min_m) if echo else math.inf
-        z_err = min(z, sensor.z_max_m)
-        a = logits[cells]
-        lp, _ = cone_mixture(a, p_hit, dist, z_eff, sensor.z_min_m, sensor.z_max_m, sigma_m,
-                             sensor.p_miss, sensor.p_random)
-        out["cast_err_m"].append(abs(min(first_occupied(p, cells, dist), sensor.z_max_m) - z_err))
-        out["loglik"].append(lp)
-        out["model_err_m"].append(abs(first_echo_median(a, p_hit, dist, sensor) - z_err))
-        out["echo"].append(echo)
-    return {key: np.array(v, bool if key == "echo" else np.float64) for key, v in out.items()}
-
-
-def judge_summary(j: dict[str, np.ndarray]) -> dict[str, float]:
-    """Means (and medians of the errors) of judge_sensor's arrays, pooled
-    over any readings; NaN where a subset is empty."""
-    def avg(x: np.ndarray) -> float:
-        return float(np.mean(x)) if x.size else math.nan
-    e = j["echo"]
-    return {"mean_m": avg(j["cast_err_m"]), "median_m": float(np.median(j["cast_err_m"])),
-            "echo_mean_m": avg(j["cast_err_m"][e]),
-            "echo_median_m": float(np.median(j["cast_err_m"][e])) if e.any() else math.nan,
-            "loglik": avg(j["loglik"]), "loglik_echo": avg(j["loglik"][e]),
-            "loglik_no_echo": avg(j["loglik"][~e]),
-            "model_mean_m": avg(j["model_err_m"]), "model_median_m": float(np.median(j["model_err_m"])),
-            "model_echo_mean_m": avg(j["model_err_m"][e]),
-            "readings": int(e.size), "echoes": int(e.sum())}
 
 
 def judge_sigma_m(fm_params: dict[str, float]) -> float:
