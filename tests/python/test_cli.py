@@ -414,7 +414,7 @@ def test_quick_experiments_never_write_over_the_committed_results():
 
 @pytest.mark.parametrize("content,needle", [
     (None, "No such file"),
-    (bytes(range(128, 256)), "not a tuned.json"),
+    (bytes(range(128, 256)), "not a tuned.json (experiments/tuned.json is one): not text"),
     (b'{"tuning": {}}', "not a tuned.json"),
     (b'{"tuning": {"fm": {"config": {"label": "x", "method": "fm", "params": {"steps_per_reading": 2}}},'
      b' "ism": {"config": {"label": "y", "method": "ism"}}}}', "fm.steps_per_reading = 2: not a mapper parameter"),

@@ -145,6 +145,9 @@ def load_tuned(path: Path | None, required: bool) -> tuple[dict[str, Config], di
         tuned = {m: Config.from_json(d["tuning"][m]["config"]) for m in ("fm", "ism")}
     except OSError as exc:
         raise InputError(f"--params {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"--params {path}: not a tuned.json (experiments/tuned.json is one): "
+                         "not text") from None
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise InputError(f"--params {path}: not a tuned.json (experiments/tuned.json is one): "
                          f"{type(exc).__name__} {exc}") from None
