@@ -4,6 +4,15 @@
 #include "sm_internal.h"
 
 
+/* Below this the linear passes lose P to underflow: use logs. */
+#define SM_P_LINEAR_MIN 1.0e-20f
+
+/* sm_fm_cone_log_ratio's flush level (see cone_passes): what it drops moves the
+ * ratio (1/P) dP/da by under n eta 1e-30 / P <= n eta 1e-10. The passes'
+ * only other level is 0 (no flush), so -log of it is a constant. */
+#define SM_RATIO_TINY 1.0e-30f
+#define SM_NEG_LOG_TINY 69.0775528f   /* -log(SM_RATIO_TINY), as float */
+
 /* r = sigmoid(a) and s = 1 - r, each without cancellation: near the
  * logit clamp 1 - r in float32 would keep only a digit or two, and the
  * free-space term is a product of (1 - p r) = (1 - p) + p s. */
@@ -63,6 +72,15 @@ static void scale_cells(float *restrict v, float f, int32_t m)
         v[j] *= f;
 }
 
+void sm_fm_cone_derive(sm_fm_cone *c)
+{
+    const float s = c->sigma_m, two_pi_var = 2.0f * SM_PI_F * s * s;
+    c->echo = sm_finite(c->z_m);
+    c->k = 1.0f / (2.0f * s * s);
+    c->eta = 1.0f / sqrtf(two_pi_var);
+    c->log_eta = -0.5f * logf(two_pi_var);
+}
+
 /* Forward pass first (U_i into dP_da[i]; r_i, s_i into the buffers if
  * given), then a backward pass that builds T_{i+1} and finishes
  * dP/da_i = U_i (g_i - T_{i+1}) p_i r_i s_i. No division by (1 - q_i),
@@ -82,14 +100,11 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
                          float *r_buf, float *s_buf, int32_t *n_live)
 {
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
-    const float z_m = c->z_m, sigma_m = c->sigma_m;
+    const float z_m = c->z_m, k = c->k, eta = c->eta;
     const int32_t n = c->n;
-    const int free_end = c->free_end;
-    const float eta = 1.0f / sqrtf(2.0f * SM_PI_F * sigma_m * sigma_m);
-    const float k = 1.0f / (2.0f * sigma_m * sigma_m);
-    const int echo = sm_finite(z_m);
+    const int free_end = c->free_end, echo = c->echo;
     /* sm_exp_neg is 0 below -87.34 anyway. */
-    const float g_arg_max = tiny > 0.0f ? -sm_log(tiny) : 87.4f;
+    const float g_arg_max = tiny > 0.0f ? SM_NEG_LOG_TINY : 87.4f;
     const float far_m = echo && !free_end ? z_m + sqrtf(g_arg_max / k) : INFINITY;
     float u = 1.0f, t = free_end ? 1.0f : 0.0f;
     float b_p[SM_BLOCK], b_r[SM_BLOCK], b_s[SM_BLOCK], b_d[SM_BLOCK];
@@ -144,12 +159,6 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     return t;
 }
 
-/* Below this the linear passes lose P to underflow: use logs. */
-#define SM_P_LINEAR_MIN 1.0e-20f
-
-/* sm_fm_cone_log_ratio's flush level (see cone_passes): what it drops moves the
- * ratio (1/P) dP/da by under n eta 1e-30 / P <= n eta 1e-10. */
-#define SM_RATIO_TINY 1.0e-30f
 
 /* The log-domain pass of sm_fm_cone_ratio (see the header). ratio[]
  * first holds the log of each cell's term of P, then the result.
@@ -157,12 +166,9 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
 SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
 {
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
-    const float z_m = c->z_m, sigma_m = c->sigma_m;
+    const float z_m = c->z_m, k = c->k, log_eta = c->log_eta;
     const int32_t n = c->n;
-    const int free_end = c->free_end;
-    const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
-    const float k = 1.0f / (2.0f * sigma_m * sigma_m);
-    const int echo = sm_finite(z_m);
+    const int free_end = c->free_end, echo = c->echo;
     float log_u = 0.0f, top = -INFINITY, l_free, total = 0.0f, tail;
     int32_t i;
     for (i = 0; i < n; i++) {
@@ -281,12 +287,9 @@ static void lse_add(float *top, float *sum, float t)
 static float evidence_log_p(const sm_fm_cone *c, float a0)
 {
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
-    const float z_m = c->z_m, sigma_m = c->sigma_m;
+    const float z_m = c->z_m, k = c->k, log_eta = c->log_eta;
     const int32_t n = c->n;
-    const int free_end = c->free_end;
-    const float log_eta = -0.5f * logf(2.0f * SM_PI_F * sigma_m * sigma_m);
-    const float k = 1.0f / (2.0f * sigma_m * sigma_m);
-    const int echo = sm_finite(z_m);
+    const int free_end = c->free_end, echo = c->echo;
     float log_u = 0.0f, top = -INFINITY, sum = 0.0f, r0, s0;
     int32_t i;
     sigmoid2(a0, &r0, &s0);
@@ -322,7 +325,7 @@ float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m)
     float reach;
     if (!sm_finite(z_m) || z_m >= z_max_m)
         return z_max_m;
-    reach = z_m + sqrtf(-sm_log(SM_RATIO_TINY) / k);
+    reach = z_m + sqrtf(SM_NEG_LOG_TINY / k);
     return reach < z_max_m ? reach : z_max_m;
 }
 
@@ -341,10 +344,11 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
-    const sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m, fm->sigma_m,
-                          z_m >= sensor->z_max_m};
+    sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m, fm->sigma_m,
+                    z_m >= sensor->z_max_m, 0, 0.0f, 0.0f, 0.0f};
     int32_t i, live;
     float log_p;
+    sm_fm_cone_derive(&c);
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
     log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);

@@ -341,7 +341,15 @@ typedef struct sm_fm_cone {
     float z_m;             /* the reading; +inf: no echo */
     float sigma_m;         /* range noise of the model */
     int free_end;          /* z >= z_max: the beam may run out free */
+    /* Set by sm_fm_cone_derive() from the fields above, read by every pass: */
+    int echo;              /* z finite */
+    float k;               /* 1 / (2 sigma^2) of the range Gaussian */
+    float eta;             /* its peak, 1 / sqrt(2 pi sigma^2) */
+    float log_eta;
 } sm_fm_cone;
+
+/* Fills the derived fields of a cone whose others are set (fm.c). */
+void sm_fm_cone_derive(sm_fm_cone *c);
 
 /* P and dP/da of the cone (sm_fm_cone_gradient). */
 float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da);
