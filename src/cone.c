@@ -143,9 +143,8 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws)
 {
-    float sx, sy, ax, ay, z, cos_half, tan_half, half, res;
+    float sx, sy, ax, ay, z, cos_half, sin_half, tan_half, half, res;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
-    float ex[2], ey[2];
     int32_t r0, r1, r, c, n = 0, e, nbins;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
         return SM_ERR_NULL;
@@ -177,13 +176,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     tan_half = half < 0.05f ? tanf(half) : -1.0f;
     res = grid->resolution_m;
 
-    /* The edges' directions. Rows span the disc of radius z, one row of
-     * slack each way; within a row the arc and the edges' half-planes
-     * bound the columns (the exact test below decides). */
-    ex[0] = cosf(sensor_pose->theta_rad - half);
-    ey[0] = sinf(sensor_pose->theta_rad - half);
-    ex[1] = cosf(sensor_pose->theta_rad + half);
-    ey[1] = sinf(sensor_pose->theta_rad + half);
+    /* Rows span the disc of radius z, one row of slack each way; within a
+     * row the arc and the edges' half-planes bound the columns (the exact
+     * test below decides). */
+    sin_half = sinf(half);
     if (!sm_floor_cell(sy - z, grid->origin_y_m, res, 0.5f, &r0) ||
         !sm_floor_cell(sy + z, grid->origin_y_m, res, 0.5f, &r1))
         return SM_ERR_ARG;
@@ -210,11 +206,14 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     for (c = 0; c <= nbins; c++)
         ws->bin_count[c] = 0;
 
+    /* Inward normals of the two edges, the axis turned by -half and +half
+     * and then by a right angle inwards: only bounds, so their rounding
+     * (an ulp) is far inside the margin. */
     margin = 0.01f * res;
-    n1x = -ey[0];                    /* inward normals of the two edges */
-    n1y = ex[0];
-    n2x = ey[1];
-    n2y = -ex[1];
+    n1x = ax * sin_half - ay * cos_half;
+    n1y = ax * cos_half + ay * sin_half;
+    n2x = ay * cos_half + ax * sin_half;
+    n2y = ay * sin_half - ax * cos_half;
     for (r = r0; r <= r1; r++) {
         float vy = grid->origin_y_m + ((float)r + 0.5f) * res - sy;
         float w2 = (z + margin) * (z + margin) - vy * vy, lo, hi;
