@@ -72,11 +72,10 @@ static void scale_cells(float *restrict v, float f, int32_t m)
         v[j] *= f;
 }
 
-void sm_fm_cone_derive(sm_fm_cone *c)
+void sm_fm_cone_gauss(sm_fm_cone *c, float sigma_m)
 {
-    const float s = c->sigma_m, two_pi_var = 2.0f * SM_PI_F * s * s;
-    c->echo = sm_finite(c->z_m);
-    c->k = 1.0f / (2.0f * s * s);
+    const float two_pi_var = 2.0f * SM_PI_F * sigma_m * sigma_m;
+    c->k = 1.0f / (2.0f * sigma_m * sigma_m);
     c->eta = 1.0f / sqrtf(two_pi_var);
     c->log_eta = -0.5f * logf(two_pi_var);
 }
@@ -102,7 +101,7 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
     const float z_m = c->z_m, k = c->k, eta = c->eta;
     const int32_t n = c->n;
-    const int free_end = c->free_end, echo = c->echo;
+    const int free_end = c->free_end, echo = sm_finite(z_m);
     /* sm_exp_neg is 0 below -87.34 anyway. */
     const float g_arg_max = tiny > 0.0f ? SM_NEG_LOG_TINY : 87.4f;
     const float far_m = echo && !free_end ? z_m + sqrtf(g_arg_max / k) : INFINITY;
@@ -168,7 +167,7 @@ SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
     const float z_m = c->z_m, k = c->k, log_eta = c->log_eta;
     const int32_t n = c->n;
-    const int free_end = c->free_end, echo = c->echo;
+    const int free_end = c->free_end, echo = sm_finite(z_m);
     float log_u = 0.0f, top = -INFINITY, l_free, total = 0.0f, tail;
     int32_t i;
     for (i = 0; i < n; i++) {
@@ -289,7 +288,7 @@ static float evidence_log_p(const sm_fm_cone *c, float a0)
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
     const float z_m = c->z_m, k = c->k, log_eta = c->log_eta;
     const int32_t n = c->n;
-    const int free_end = c->free_end, echo = c->echo;
+    const int free_end = c->free_end, echo = sm_finite(z_m);
     float log_u = 0.0f, top = -INFINITY, sum = 0.0f, r0, s0;
     int32_t i;
     sigmoid2(a0, &r0, &s0);
@@ -344,11 +343,11 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
-    sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m, fm->sigma_m,
-                    z_m >= sensor->z_max_m, 0, 0.0f, 0.0f, 0.0f};
+    sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
+                    z_m >= sensor->z_max_m, 0.0f, 0.0f, 0.0f};
     int32_t i, live;
     float log_p;
-    sm_fm_cone_derive(&c);
+    sm_fm_cone_gauss(&c, fm->sigma_m);
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
     log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);

@@ -34,11 +34,11 @@ static int cone_call(const float *logit, const float *p_hit, const float *dist_m
                      float z_m, float z_max_m, float sigma_m, float *out, float *scalar,
                      int in_logs)
 {
-    sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, sigma_m, z_m >= z_max_m, 0, 0.0f, 0.0f, 0.0f};
+    sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, z_m >= z_max_m, 0.0f, 0.0f, 0.0f};
     int rc = check_cone(logit, p_hit, dist_m, n, z_m, z_max_m, sigma_m, out, scalar);
     if (rc != SM_OK)
         return rc;
-    sm_fm_cone_derive(&c);
+    sm_fm_cone_gauss(&c, sigma_m);
     *scalar = in_logs ? sm_fm_cone_log_ratio(&c, out, NULL, NULL, NULL)
                       : sm_fm_cone_likelihood(&c, out);
     return SM_OK;
@@ -65,7 +65,7 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
                        const sm_sensor *sensor, float sigma_m, float *ratio,
                        float *log_likelihood)
 {
-    sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, sigma_m, 0, 0, 0.0f, 0.0f, 0.0f};
+    sm_fm_cone c = {logit, p_hit, dist_m, n, z_m, 0, 0.0f, 0.0f, 0.0f};
     float log_p;
     int32_t live;
     int rc;
@@ -81,7 +81,7 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
     if (rc != SM_OK)
         return rc;
     c.free_end = z_m >= sensor->z_max_m;
-    sm_fm_cone_derive(&c);
+    sm_fm_cone_gauss(&c, sigma_m);
     log_p = sm_fm_cone_log_ratio(&c, ratio, NULL, NULL, &live);
     *log_likelihood = sm_fm_mixture(sensor, z_m, log_p, ratio, live);
     return SM_OK;

@@ -26,6 +26,8 @@ int sm_finite(float v);
 int sm_in_world(float v, float res_m);
 float sm_exp_neg(float x);
 void sm_count(uint64_t *stat);
+int sm_resolution_ok(float res_m);
+int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out);
 #else
 #define SM_SHARED static inline
 #endif
@@ -124,13 +126,15 @@ static inline int32_t sm_clamp_i32(int32_t v, int32_t lo, int32_t hi)
  * v into *out and returns 1 if v lies in [lo, hi] (|lo|, |hi| <= SM_I32_SAFE),
  * else returns 0 and leaves *out alone. NaN fails both comparisons, so no
  * NaN or infinity can ever become an index. */
-static inline int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out)
+#ifdef SM_SHARED_BODIES
+SM_SHARED int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out)
 {
     if (!(v >= (float)lo && v <= (float)hi))
         return 0;
     *out = (int32_t)v;
     return 1;
 }
+#endif
 
 #ifdef SM_SHARED_BODIES
 /* |v| within the world range of a grid at res_m (SM_WORLD_MAX_CELLS), and
@@ -142,10 +146,12 @@ SM_SHARED int sm_in_world(float v, float res_m)
 #endif
 
 /* A resolution the library accepts. */
-static inline int sm_resolution_ok(float res_m)
+#ifdef SM_SHARED_BODIES
+SM_SHARED int sm_resolution_ok(float res_m)
 {
     return res_m >= SM_RESOLUTION_MIN_M && res_m <= SM_RESOLUTION_MAX_M;
 }
+#endif
 
 /* A pose the library can map from: position within the world range of a
  * grid at res_m (SM_WORLD_MAX_CELLS), heading finite (grid.c). */
@@ -332,24 +338,22 @@ float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws);
 
-/* One reading's cone for the forward model, in beam order (fm.c). */
+/* One reading's cone for the forward model, in beam order (fm.c), with
+ * its range Gaussian's constants worked out once for every pass. */
 typedef struct sm_fm_cone {
     const float *logit;    /* a_i */
     const float *p_hit;
     const float *dist_m;
     int32_t n;             /* cells */
     float z_m;             /* the reading; +inf: no echo */
-    float sigma_m;         /* range noise of the model */
     int free_end;          /* z >= z_max: the beam may run out free */
-    /* Set by sm_fm_cone_derive() from the fields above, read by every pass: */
-    int echo;              /* z finite */
-    float k;               /* 1 / (2 sigma^2) of the range Gaussian */
-    float eta;             /* its peak, 1 / sqrt(2 pi sigma^2) */
+    float k;               /* 1 / (2 sigma^2), sigma the model's range noise */
+    float eta;             /* the Gaussian's peak, 1 / sqrt(2 pi sigma^2) */
     float log_eta;
 } sm_fm_cone;
 
-/* Fills the derived fields of a cone whose others are set (fm.c). */
-void sm_fm_cone_derive(sm_fm_cone *c);
+/* Sets k, eta and log_eta for range noise sigma_m (fm.c). */
+void sm_fm_cone_gauss(sm_fm_cone *c, float sigma_m);
 
 /* P and dP/da of the cone (sm_fm_cone_gradient). */
 float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da);
