@@ -79,6 +79,12 @@ static const sm_range p_hit_ranges[] = {
     SEN(sigma_phi_rad, 0, SM_ERR_P_HIT, SM_B_TINY, SM_B_FLT_MAX),
     SEN(falloff_per_m, 0, SM_ERR_P_HIT, SM_B_ZERO, SM_B_FLT_MAX),
 };
+/* The failure terms (sm_failure_ok): p_random < 1 follows from the sum's
+ * check, and keeps it finite. */
+const sm_range sm_failure_ranges[SM_FAILURE_ROWS] = {
+    SEN(p_miss, SM_OPEN_HI, SM_ERR_P_HIT, SM_B_ZERO, SM_B_ONE),
+    SEN(p_random, SM_OPEN_HI, SM_ERR_P_HIT, SM_B_ZERO, SM_B_ONE),
+};
 
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
@@ -88,7 +94,8 @@ static int check_sensor(const sm_sensor *s, float resolution_m)
         return rc;
     if (!(s->z_max_m > s->z_min_m))
         return SM_ERR_Z_RANGE;
-    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK || !sm_failure_ok(s))
+    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK ||
+        !sm_failure_ok(s))
         return SM_ERR_P_HIT;
     bound = sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m);
     if (bound < 0)

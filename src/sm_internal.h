@@ -78,13 +78,6 @@ static inline int sm_grid_ready(const sm_grid *g)
     return g != NULL && g->magic == SM_GRID_MAGIC && g->cells != NULL;
 }
 
-/* A sensor's failure probabilities are a valid mixture weight
- * (sm_sensor): rig.c and fm.c check them alike. */
-static inline int sm_failure_ok(const sm_sensor *s)
-{
-    return sm_finite(s->p_miss) && sm_finite(s->p_random) && s->p_miss >= 0.0f &&
-           s->p_random >= 0.0f && s->p_miss + s->p_random < 1.0f;
-}
 
 /* Table-driven checks (check.c): a float field of a struct and its
  * accepted range [lo, hi], an end left out if flagged; NaN never passes.
@@ -107,6 +100,16 @@ typedef struct sm_range {
 
 /* SM_OK, or the status of the first field of obj outside its range. */
 int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
+
+/* A sensor's failure probabilities are a valid mixture weight
+ * (sm_sensor): rig.c and fm_cone.c check them alike. */
+#define SM_FAILURE_ROWS 2
+extern const sm_range sm_failure_ranges[SM_FAILURE_ROWS];   /* rig.c */
+static inline int sm_failure_ok(const sm_sensor *s)
+{
+    return sm_check_ranges(s, sm_failure_ranges, SM_FAILURE_ROWS) == SM_OK &&
+           s->p_miss + s->p_random < 1.0f;
+}
 
 static inline float sm_clampf(float v, float lo, float hi)
 {
