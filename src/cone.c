@@ -29,14 +29,13 @@ static int before(float d_a, float y_a, float x_a, int32_t c_a,
 /* Bin of a cell at distance d for the counting sort: by d^2, as a
  * sector holds the same number of cells per unit of d^2 at every range,
  * so the bins fill evenly (by d, the far ones would hold twice the
- * average and the near ones none). Monotone in d, as the sort needs. */
-static int dist_bin(float d, float inv_bin, int32_t nbins, int32_t *bin)
+ * average and the near ones none). Monotone in d, as the sort needs.
+ * The rasteriser keeps only 0 <= d <= z, and inv_bin = nbins / z^2, so
+ * the product is in [0, nbins] (plus rounding): the cast is safe. */
+static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 {
-    int32_t b;
-    if (!sm_to_i32(d * d * inv_bin, 0, SM_I32_SAFE, &b))
-        return 0;
-    *bin = b < nbins ? b : nbins - 1;
-    return 1;
+    int32_t b = (int32_t)(d * d * inv_bin);
+    return b < nbins ? b : nbins - 1;
 }
 
 /* Counting sort by distance bin from the staging arrays into the output
@@ -52,11 +51,7 @@ static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
         ws->bin_count[b + 1] = (uint16_t)total;
     }
     for (i = 0; i < n; i++) {
-        int32_t at;
-        /* The scan binned every one of these distances, so this succeeds. */
-        b = 0;
-        (void)dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins, &b);
-        at = ws->bin_count[b]++;
+        int32_t at = ws->bin_count[dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins)]++;
         ws->cell[at] = ws->u.sort.cell[i];
         ws->dist_m[at] = ws->u.sort.dist_m[i];
         ws->bearing_rad[at] = ws->u.sort.cross_m[i];
@@ -193,12 +188,9 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     /* Bins for the sort, counted during the scan: about one per cell of
      * the whole sector (half z^2 / res^2 cells; fewer if it is clipped).
      * 1.5 per cell moved fewer cells but cost as much in the prefix sum. */
-    bins_f = half * z * z / (res * res);
-    if (!sm_to_i32(bins_f, 0, SM_MAX_DIST_BINS, &nbins)) {
-        if (isnan(bins_f))
-            return SM_ERR_ARG;
+    bins_f = half * z * z / (res * res);   /* finite, >= 0: all three checked */
+    if (!sm_to_i32(bins_f, 0, SM_MAX_DIST_BINS, &nbins))
         nbins = SM_MAX_DIST_BINS;
-    }
     if (nbins < 16)
         nbins = SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16;
     /* z^2 floored so that a (degenerate) z of 0 cannot make 0 * inf. */
@@ -250,9 +242,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
             ws->u.sort.dist_m[n] = d;
             ws->u.sort.cross_m[n] = fabsf(vy * ax - vx * ay);
             ws->u.sort.along_m[n] = along;
-            if (!dist_bin(d, inv_bin, nbins, &e))
-                return SM_ERR_ARG;
-            ws->bin_count[e + 1]++;
+            ws->bin_count[dist_bin(d, inv_bin, nbins) + 1]++;
             n++;
         }
     }
