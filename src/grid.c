@@ -13,6 +13,13 @@ int sm_grid_corners_ok(float origin_x_m, float origin_y_m, int32_t width,
            sm_in_world(origin_y_m + (float)height * resolution_m, resolution_m);
 }
 
+int sm_grid_args(const sm_grid *grid, const void *a, const void *b)
+{
+    if (grid == NULL || a == NULL || b == NULL)
+        return SM_ERR_NULL;
+    return sm_grid_ready(grid) ? SM_OK : SM_ERR_NOT_INIT;
+}
+
 int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit)
 {
     if (grid == NULL || cfg == NULL || cfg->cells == NULL)
@@ -37,10 +44,9 @@ int sm_grid_init(sm_grid *grid, const sm_grid_config *cfg, float prior_logit)
 int sm_grid_fill(sm_grid *grid, float prior_logit)
 {
     size_t i, n;
-    if (grid == NULL)
-        return SM_ERR_NULL;
-    if (!sm_grid_ready(grid))
-        return SM_ERR_NOT_INIT;
+    int rc = sm_grid_args(grid, grid, grid);
+    if (rc != SM_OK)
+        return rc;
     if (!sm_finite(prior_logit))
         return SM_ERR_ARG;
     n = (size_t)grid->width * (size_t)grid->height;
@@ -74,10 +80,9 @@ int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
                           int32_t *col, int32_t *row)
 {
     int32_t c, r;
-    if (grid == NULL || col == NULL || row == NULL)
-        return SM_ERR_NULL;
-    if (!sm_grid_ready(grid))
-        return SM_ERR_NOT_INIT;
+    int rc = sm_grid_args(grid, col, row);
+    if (rc != SM_OK)
+        return rc;
     if (!sm_grid_point_cell(grid, x_m, y_m, &c, &r) ||
         c < 0 || c >= grid->width || r < 0 || r >= grid->height)
         return SM_ERR_ARG;
@@ -89,10 +94,9 @@ int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
 int sm_grid_cell_to_world(const sm_grid *grid, int32_t col, int32_t row,
                           float *x_m, float *y_m)
 {
-    if (grid == NULL || x_m == NULL || y_m == NULL)
-        return SM_ERR_NULL;
-    if (!sm_grid_ready(grid))
-        return SM_ERR_NOT_INIT;
+    int rc = sm_grid_args(grid, x_m, y_m);
+    if (rc != SM_OK)
+        return rc;
     if (col < 0 || col >= grid->width || row < 0 || row >= grid->height)
         return SM_ERR_ARG;
     *x_m = grid->origin_x_m + ((float)col + 0.5f) * grid->resolution_m;
@@ -103,10 +107,9 @@ int sm_grid_cell_to_world(const sm_grid *grid, int32_t col, int32_t row,
 int sm_grid_probability(const sm_grid *grid, float *out, size_t n_out)
 {
     size_t i, n;
-    if (grid == NULL || out == NULL)
-        return SM_ERR_NULL;
-    if (!sm_grid_ready(grid))
-        return SM_ERR_NOT_INIT;
+    int rc = sm_grid_args(grid, out, out);
+    if (rc != SM_OK)
+        return rc;
     n = (size_t)grid->width * (size_t)grid->height;
     if (n_out < n)
         return SM_ERR_BUFFER;

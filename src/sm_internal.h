@@ -101,6 +101,11 @@ typedef struct sm_range {
 /* SM_OK, or the status of the first field of obj outside its range. */
 int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
 
+/* The checks a grid call starts with: SM_ERR_NULL if grid, a or b is NULL
+ * (pass one twice for fewer), SM_ERR_NOT_INIT if the grid is not ready,
+ * else SM_OK (grid.c). */
+int sm_grid_args(const sm_grid *grid, const void *a, const void *b);
+
 /* A sensor's failure probabilities are a valid mixture weight
  * (sm_sensor): rig.c and fm_cone.c check them alike. */
 #define SM_FAILURE_ROWS 2

@@ -83,10 +83,9 @@ int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,
     int64_t off, moved, slack;
     int32_t c, r;
     float new_x, new_y;
-    if (grid == NULL || buffer == NULL)
-        return SM_ERR_NULL;
-    if (!sm_grid_ready(grid))
-        return SM_ERR_NOT_INIT;
+    int rc = sm_grid_args(grid, buffer, buffer);
+    if (rc != SM_OK)
+        return rc;
     n = (size_t)grid->width * (size_t)grid->height;
     if ((off = view_offset(buffer, n_buffer, grid->cells, n)) < 0)
         return SM_ERR_BUFFER;
@@ -147,10 +146,9 @@ int sm_grid_follow(sm_grid *grid, float *buffer, size_t n_buffer,
                    void *user)
 {
     int32_t col, row;
-    if (grid == NULL || buffer == NULL)
-        return SM_ERR_NULL;
-    if (!sm_grid_ready(grid))
-        return SM_ERR_NOT_INIT;
+    int rc = sm_grid_args(grid, buffer, buffer);
+    if (rc != SM_OK)
+        return rc;
     if (!sm_finite(x_m) || !sm_finite(y_m) || margin_cells < 0)
         return SM_ERR_ARG;
     if (!sm_grid_point_cell(grid, x_m, y_m, &col, &row))
