@@ -9,18 +9,11 @@
 #error "SM_MAX_DIST_BINS must be in 1 .. 2^30"
 #endif
 
-/* Strict beam order: distance, then |bearing|, then cell index. While
- * sorting, the bearing is not yet known: cells carry |cross| and along
- * (the sine and cosine sides), and the rare exact distance ties work the
- * bearing out with the same function that fills bearing_rad afterwards. */
-static int before(float d_a, float y_a, float x_a, int32_t c_a,
-                  float d_b, float y_b, float x_b, int32_t c_b)
+/* Strict beam order: distance, then |bearing|, then cell index. */
+static int before(float d_a, float b_a, int32_t c_a, float d_b, float b_b, int32_t c_b)
 {
-    float b_a, b_b;
     if (d_a != d_b)
         return d_a < d_b;
-    b_a = sm_atan2_pos(y_a, x_a);
-    b_b = sm_atan2_pos(y_b, x_b);
     if (b_a != b_b)
         return b_a < b_b;
     return c_a < c_b;
@@ -39,10 +32,9 @@ static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 }
 
 /* Counting sort by distance bin from the staging arrays into the output
- * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
- * pass that only moves cells within a bin. About one bin per cell keeps
- * that pass short and the sort O(n). The scan has counted the cells of
- * each bin b into bin_count[b + 1]. */
+ * arrays, then an insertion pass that only moves cells within a bin.
+ * About one bin per cell keeps that pass short and the sort O(n). The
+ * scan has counted the cells of each bin b into bin_count[b + 1]. */
 static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
 {
     int32_t i, b, total;
@@ -54,40 +46,42 @@ static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
         int32_t at = ws->bin_count[dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins)]++;
         ws->cell[at] = ws->u.sort.cell[i];
         ws->dist_m[at] = ws->u.sort.dist_m[i];
-        ws->bearing_rad[at] = ws->u.sort.cross_m[i];
-        ws->p_hit[at] = ws->u.sort.along_m[i];
+        ws->bearing_rad[at] = ws->u.sort.bearing_rad[i];
     }
     for (i = 1; i < n; i++) {
         int32_t c = ws->cell[i], j = i;
-        float d = ws->dist_m[i], y = ws->bearing_rad[i], x = ws->p_hit[i];
+        float d = ws->dist_m[i], br = ws->bearing_rad[i];
         if (!(d <= ws->dist_m[i - 1]))
             continue;   /* already in place: the usual case */
-        while (j > 0 && before(d, y, x, c, ws->dist_m[j - 1], ws->bearing_rad[j - 1],
-                               ws->p_hit[j - 1], ws->cell[j - 1])) {
+        while (j > 0 && before(d, br, c, ws->dist_m[j - 1], ws->bearing_rad[j - 1],
+                               ws->cell[j - 1])) {
             ws->cell[j] = ws->cell[j - 1];
             ws->dist_m[j] = ws->dist_m[j - 1];
             ws->bearing_rad[j] = ws->bearing_rad[j - 1];
-            ws->p_hit[j] = ws->p_hit[j - 1];
             j--;
         }
         ws->cell[j] = c;
         ws->dist_m[j] = d;
-        ws->bearing_rad[j] = y;
-        ws->p_hit[j] = x;
+        ws->bearing_rad[j] = br;
     }
 }
 
-/* Bearing and p_hit of m cells, in place: br[] holds |cross| and ph[]
- * along on entry (the sort's sides), the bearing and p_max * sm_lobe on
- * return. */
-static inline void bearing_p_hit(float *restrict br, float *restrict ph, float p_max,
-                                 float k_phi, int32_t m)
+/* The bearings of m staged cells, in place: br[] holds |cross| on entry
+ * (along[] the other side), the |angle| off the axis on return. */
+static inline void bearings(float *restrict br, const float *restrict along, int32_t m)
 {
     int32_t j;
-    for (j = 0; j < m; j++) {
-        br[j] = sm_atan2_pos(br[j], ph[j]);
+    for (j = 0; j < m; j++)
+        br[j] = sm_atan2_pos(br[j], along[j]);
+}
+
+/* p_hit = p_max * sm_lobe of m cells' bearings. */
+static inline void lobe_p_hit(float *restrict ph, const float *restrict br, float p_max,
+                              float k_phi, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
         ph[j] = p_max * sm_lobe(br[j], k_phi);
-    }
 }
 
 /* ph[] *= exp(-falloff d): p_hit's range falloff (sm_sensor). */
@@ -240,18 +234,21 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                 return SM_ERR_CONE_TOO_BIG;
             ws->u.sort.cell[n] = r * grid->width + c;
             ws->u.sort.dist_m[n] = d;
-            ws->u.sort.cross_m[n] = fabsf(vy * ax - vx * ay);
+            ws->u.sort.bearing_rad[n] = fabsf(vy * ax - vx * ay);
             ws->u.sort.along_m[n] = along;
             ws->bin_count[dist_bin(d, inv_bin, nbins) + 1]++;
             n++;
         }
     }
+    /* Bearings before the sort (its tie-break), p_hit after it, both in
+     * blocks (vectorised). */
+    for (c = 0; c < n; c += SM_BLOCK)
+        cells(bearings, sm_block_len(n - c), &ws->u.sort.bearing_rad[c], &ws->u.sort.along_m[c]);
     sort_cone(ws, n, inv_bin, nbins);
-    /* Bearings and p_hit, in blocks (vectorised). */
     k_phi = sm_k_phi(sensor);
     for (c = 0; c < n; c += SM_BLOCK) {
         e = sm_block_len(n - c);
-        cells(bearing_p_hit, e, &ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
+        cells(lobe_p_hit, e, &ws->p_hit[c], &ws->bearing_rad[c], sensor->p_max, k_phi);
         if (sensor->falloff_per_m > 0.0f)
             cells(falloff, e, &ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
     }

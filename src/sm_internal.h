@@ -55,7 +55,8 @@ typedef struct sm_ws {
         struct {                          /* cells in scan order, while sorting */
             int32_t cell[SM_MAX_CONE_CELLS];
             float dist_m[SM_MAX_CONE_CELLS];
-            float cross_m[SM_MAX_CONE_CELLS]; /* |offset| across the axis */
+            float bearing_rad[SM_MAX_CONE_CELLS]; /* |offset| across the axis,
+                                                     then the bearing */
             float along_m[SM_MAX_CONE_CELLS]; /* offset along the axis */
         } sort;
         struct {
