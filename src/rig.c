@@ -7,15 +7,12 @@ int sm_rig_paper12(sm_rig *rig)
     int32_t k;
     if (rig == NULL)
         return SM_ERR_NULL;
+    /* Unused slots are zeroed so copies compare equal. */
+    memset(rig, 0, sizeof *rig);
     rig->n_sensors = 12;
-    for (k = 0; k < SM_MAX_SENSORS; k++) {
+    for (k = 0; k < 12; k++) {
         sm_sensor *s = &rig->sensor[k];
         float yaw = (float)k * (SM_PI_F / 6.0f);
-        if (k >= 12) {
-            /* Unused slots are zeroed so copies compare equal. */
-            *s = (sm_sensor){0};
-            continue;
-        }
         s->x_m = 0.25f * cosf(yaw);
         s->y_m = 0.25f * sinf(yaw);
         s->yaw_rad = yaw;
