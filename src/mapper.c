@@ -150,7 +150,9 @@ SM_NOINLINE static int moved(sm_mapper *m, const sm_sensor *s, const sm_pose *ro
     return go;
 }
 
-static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
+/* A frame of the sensors index[0 .. n) (subset), or of all n in rig order
+ * (index NULL). */
+static int update(sm_mapper *m, const sm_pose *robot, int subset, const int32_t *index,
                   const float *ranges_m, int32_t n)
 {
     sm_ws *ws;
@@ -160,7 +162,7 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
         return SM_ERR_NULL;
     if (m->magic != SM_MAPPER_MAGIC || !sm_grid_ready(&m->grid) || m->ws == NULL)
         return SM_ERR_NOT_INIT;
-    if (robot == NULL || (n > 0 && ranges_m == NULL))
+    if (robot == NULL || (n > 0 && ranges_m == NULL) || (subset && index == NULL))
         rc = SM_ERR_NULL;
     else if (!sm_pose_in_world(robot, m->grid.resolution_m))
         rc = SM_ERR_POSE;
@@ -215,18 +217,12 @@ static int update(sm_mapper *m, const sm_pose *robot, const int32_t *index,
 int sm_mapper_update(sm_mapper *mapper, const sm_pose *robot_pose,
                      const float *ranges_m, int32_t n_ranges)
 {
-    return update(mapper, robot_pose, NULL, ranges_m, n_ranges);
+    return update(mapper, robot_pose, 0, NULL, ranges_m, n_ranges);
 }
 
 int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
                             const int32_t *sensor_index,
                             const float *ranges_m, int32_t n)
 {
-    if (sensor_index == NULL && mapper != NULL) {
-        if (mapper->magic != SM_MAPPER_MAGIC)
-            return SM_ERR_NOT_INIT;
-        sm_count(&mapper->stats.rejected); /* refused calls are counted, as in update() */
-        return SM_ERR_NULL;
-    }
-    return update(mapper, robot_pose, sensor_index, ranges_m, n);
+    return update(mapper, robot_pose, 1, sensor_index, ranges_m, n);
 }
