@@ -111,9 +111,8 @@ static void cut_half_plane(float nx, float ny, float vy, float margin,
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
-    if (sensor == NULL || ws == NULL)
-        return SM_ERR_NULL;
-    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, sm_ws_of(ws));
+    /* No cut: the reach is capped at z_max. */
+    return sm_cone_within(grid, sensor, sensor_pose, INFINITY, sm_ws_of(ws));
 }
 
 int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)

@@ -342,8 +342,9 @@ static inline float sm_atan2_pos(float y, float x)
 float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m);
 float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
 
-/* sm_cone_rasterize() cut at reach_m (<= z_max): the same cells in the same
- * order, without those farther than reach_m (cone.c). */
+/* sm_cone_rasterize() cut at reach_m (>= 0; at or above z_max: no cut):
+ * the same cells in the same order, without those farther than reach_m
+ * (cone.c). */
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws);
 
