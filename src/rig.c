@@ -53,8 +53,6 @@ int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
     area = 0.5f * cone_rad * z_max_m * z_max_m +
            (2.0f + cone_rad) * z_max_m * rho + SM_PI_F * rho * rho;
     area = area / (resolution_m * resolution_m) + 1.0f;
-    if (isnan(area))
-        return SM_ERR_ARG;
     /* Over 2^30 cells no workspace holds it: report the most there is. */
     return sm_to_i32(area, 0, SM_I32_SAFE, &n) ? n : INT32_MAX;
 }
@@ -85,7 +83,6 @@ const sm_range sm_failure_ranges[SM_FAILURE_ROWS] = {
 
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
-    int32_t bound;
     int rc = sm_check_ranges(s, sensor_ranges, SM_COUNT(sensor_ranges));
     if (rc != SM_OK)
         return rc;
@@ -94,10 +91,9 @@ static int check_sensor(const sm_sensor *s, float resolution_m)
     if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK ||
         !sm_failure_ok(s))
         return SM_ERR_P_HIT;
-    bound = sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m);
-    if (bound < 0)
-        return SM_ERR_ARG;
-    return bound > SM_MAX_CONE_CELLS ? SM_ERR_CONE_TOO_BIG : SM_OK;
+    /* Every argument checked above, so this is a count, not an error. */
+    return sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) > SM_MAX_CONE_CELLS
+               ? SM_ERR_CONE_TOO_BIG : SM_OK;
 }
 
 int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor)
