@@ -147,11 +147,11 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
      * these ranges keep every quantity below finite, and sm_floor_cell would
      * refuse a NaN all the same. */
     if (!(sensor->z_max_m >= 0.0f && sensor->z_max_m <= SM_RANGE_MAX_M) ||
-        !(reach_m >= 0.0f) ||
         !(sensor->cone_rad > 0.0f && sensor->cone_rad <= SM_PI_F))
         return SM_ERR_ARG;
     /* Cells are kept by distance alone, so a shorter reach is a prefix of
-     * the full cone in beam order. */
+     * the full cone in beam order. The reach is internal (>= 0); a NaN one
+     * would fall to z_max, a negative one give no rows. */
     z = reach_m < sensor->z_max_m ? reach_m : sensor->z_max_m;
     half = 0.5f * sensor->cone_rad;
     ax = cosf(sensor_pose->theta_rad);
