@@ -132,8 +132,7 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     }
     if (n_live != NULL)
         *n_live = live;
-    for (i = live; i < n; i++)
-        dP_da[i] = 0.0f;
+    memset(dP_da + live, 0, (size_t)(n - live) * sizeof *dP_da);
     for (b = (live - 1) / SM_BLOCK * SM_BLOCK; live > 0 && b >= 0; b -= SM_BLOCK) {
         m = sm_block_len(live - b);
         if (r_buf != NULL) {
@@ -183,8 +182,7 @@ SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
     l_free = free_end ? log_u : -INFINITY;
     top = fmaxf(top, l_free);
     if (top == -INFINITY) {
-        for (i = 0; i < n; i++)
-            ratio[i] = 0.0f;
+        memset(ratio, 0, (size_t)n * sizeof *ratio);
         return -INFINITY;
     }
     for (i = 0; i < n; i++) {
