@@ -303,7 +303,9 @@ static float evidence_log_p(const sm_fm_cone *c, float a0)
     }
     if (free_end && log_u > -INFINITY)
         lse_add(&top, &sum, log_u);
-    return top == -INFINITY ? -INFINITY : top + logf(sum);
+    /* A term of -inf (log eta of a huge sigma) adds 0 to sum, so top is
+     * -inf only with sum = 0, where -inf + log 0 is -inf. */
+    return top + logf(sum);
 }
 
 /* One gradient step on a cell: Algorithm 1's clipped ratio, then the clamp. */
