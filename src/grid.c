@@ -76,6 +76,13 @@ int sm_grid_point_cell(const sm_grid *grid, float x_m, float y_m, int32_t *col, 
     return 1;
 }
 
+/* Cell (c, r) lies on the grid: one unsigned compare per axis, as a
+ * ready grid's sides are >= 1. */
+static int on_grid(const sm_grid *grid, int32_t c, int32_t r)
+{
+    return (uint32_t)c < (uint32_t)grid->width && (uint32_t)r < (uint32_t)grid->height;
+}
+
 int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
                           int32_t *col, int32_t *row)
 {
@@ -84,7 +91,7 @@ int sm_grid_world_to_cell(const sm_grid *grid, float x_m, float y_m,
     if (rc != SM_OK)
         return rc;
     if (!sm_grid_point_cell(grid, x_m, y_m, &c, &r) ||
-        c < 0 || c >= grid->width || r < 0 || r >= grid->height)
+        !on_grid(grid, c, r))
         return SM_ERR_ARG;
     *col = c;
     *row = r;
@@ -97,7 +104,7 @@ int sm_grid_cell_to_world(const sm_grid *grid, int32_t col, int32_t row,
     int rc = sm_grid_args(grid, x_m, y_m);
     if (rc != SM_OK)
         return rc;
-    if (col < 0 || col >= grid->width || row < 0 || row >= grid->height)
+    if (!on_grid(grid, col, row))
         return SM_ERR_ARG;
     *x_m = grid->origin_x_m + ((float)col + 0.5f) * grid->resolution_m;
     *y_m = grid->origin_y_m + ((float)row + 0.5f) * grid->resolution_m;
