@@ -106,7 +106,9 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     const float g_arg_max = tiny > 0.0f ? SM_NEG_LOG_TINY : 87.4f;
     const float far_m = echo && !free_end ? z_m + sqrtf(g_arg_max / k) : INFINITY;
     float u = 1.0f, t = free_end ? 1.0f : 0.0f;
-    float b_p[SM_BLOCK], b_r[SM_BLOCK], b_s[SM_BLOCK], b_d[SM_BLOCK];
+    /* b_r, b_s zeroed for gcc -fanalyzer (make lint), which loses track
+     * of m between the kernels that fill them and the loops that read. */
+    float b_p[SM_BLOCK], b_r[SM_BLOCK] = {0}, b_s[SM_BLOCK] = {0}, b_d[SM_BLOCK];
     int32_t i, j, m, b, live = n;
     for (b = 0; b < live; b += SM_BLOCK) {
         m = sm_block_len(n - b);
