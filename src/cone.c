@@ -9,18 +9,11 @@
 #error "SM_MAX_DIST_BINS must be in 1 .. 2^30"
 #endif
 
-/* Strict beam order: distance, then |bearing|, then cell index. While
- * sorting, the bearing is not yet known: cells carry |cross| and along
- * (the sine and cosine sides), and the rare exact distance ties work the
- * bearing out with the same function that fills bearing_rad afterwards. */
-static int before(float d_a, float y_a, float x_a, int32_t c_a,
-                  float d_b, float y_b, float x_b, int32_t c_b)
+/* Strict beam order: distance, then |bearing|, then cell index. */
+static int before(float d_a, float b_a, int32_t c_a, float d_b, float b_b, int32_t c_b)
 {
-    float b_a, b_b;
     if (d_a != d_b)
         return d_a < d_b;
-    b_a = sm_atan2_pos(y_a, x_a);
-    b_b = sm_atan2_pos(y_b, x_b);
     if (b_a != b_b)
         return b_a < b_b;
     return c_a < c_b;
@@ -29,21 +22,19 @@ static int before(float d_a, float y_a, float x_a, int32_t c_a,
 /* Bin of a cell at distance d for the counting sort: by d^2, as a
  * sector holds the same number of cells per unit of d^2 at every range,
  * so the bins fill evenly (by d, the far ones would hold twice the
- * average and the near ones none). Monotone in d, as the sort needs. */
-static int dist_bin(float d, float inv_bin, int32_t nbins, int32_t *bin)
+ * average and the near ones none). Monotone in d, as the sort needs.
+ * The rasteriser keeps only 0 <= d <= z, and inv_bin = nbins / z^2, so
+ * the product is in [0, nbins] (plus rounding): the cast is safe. */
+static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
 {
-    int32_t b;
-    if (!sm_to_i32(d * d * inv_bin, 0, SM_I32_SAFE, &b))
-        return 0;
-    *bin = b < nbins ? b : nbins - 1;
-    return 1;
+    int32_t b = (int32_t)(d * d * inv_bin);
+    return b < nbins ? b : nbins - 1;
 }
 
 /* Counting sort by distance bin from the staging arrays into the output
- * arrays (|cross| into bearing_rad, along into p_hit), then an insertion
- * pass that only moves cells within a bin. About one bin per cell keeps
- * that pass short and the sort O(n). The scan has counted the cells of
- * each bin b into bin_count[b + 1]. */
+ * arrays, then an insertion pass that only moves cells within a bin.
+ * About one bin per cell keeps that pass short and the sort O(n). The
+ * scan has counted the cells of each bin b into bin_count[b + 1]. */
 static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
 {
     int32_t i, b, total;
@@ -52,47 +43,45 @@ static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
         ws->bin_count[b + 1] = (uint16_t)total;
     }
     for (i = 0; i < n; i++) {
-        int32_t at;
-        /* The scan binned every one of these distances, so this succeeds. */
-        b = 0;
-        (void)dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins, &b);
-        at = ws->bin_count[b]++;
+        int32_t at = ws->bin_count[dist_bin(ws->u.sort.dist_m[i], inv_bin, nbins)]++;
         ws->cell[at] = ws->u.sort.cell[i];
         ws->dist_m[at] = ws->u.sort.dist_m[i];
-        ws->bearing_rad[at] = ws->u.sort.cross_m[i];
-        ws->p_hit[at] = ws->u.sort.along_m[i];
+        ws->bearing_rad[at] = ws->u.sort.bearing_rad[i];
     }
     for (i = 1; i < n; i++) {
         int32_t c = ws->cell[i], j = i;
-        float d = ws->dist_m[i], y = ws->bearing_rad[i], x = ws->p_hit[i];
+        float d = ws->dist_m[i], br = ws->bearing_rad[i];
         if (!(d <= ws->dist_m[i - 1]))
             continue;   /* already in place: the usual case */
-        while (j > 0 && before(d, y, x, c, ws->dist_m[j - 1], ws->bearing_rad[j - 1],
-                               ws->p_hit[j - 1], ws->cell[j - 1])) {
+        while (j > 0 && before(d, br, c, ws->dist_m[j - 1], ws->bearing_rad[j - 1],
+                               ws->cell[j - 1])) {
             ws->cell[j] = ws->cell[j - 1];
             ws->dist_m[j] = ws->dist_m[j - 1];
             ws->bearing_rad[j] = ws->bearing_rad[j - 1];
-            ws->p_hit[j] = ws->p_hit[j - 1];
             j--;
         }
         ws->cell[j] = c;
         ws->dist_m[j] = d;
-        ws->bearing_rad[j] = y;
-        ws->p_hit[j] = x;
+        ws->bearing_rad[j] = br;
     }
 }
 
-/* Bearing and p_hit of m cells, in place: br[] holds |cross| and ph[]
- * along on entry (the sort's sides), the bearing and p_max * sm_lobe on
- * return. */
-static inline void bearing_p_hit(float *restrict br, float *restrict ph, float p_max,
-                                 float k_phi, int32_t m)
+/* The bearings of m staged cells, in place: br[] holds |cross| on entry
+ * (along[] the other side), the |angle| off the axis on return. */
+static inline void bearings(float *restrict br, const float *restrict along, int32_t m)
 {
     int32_t j;
-    for (j = 0; j < m; j++) {
-        br[j] = sm_atan2_pos(br[j], ph[j]);
+    for (j = 0; j < m; j++)
+        br[j] = sm_atan2_pos(br[j], along[j]);
+}
+
+/* p_hit = p_max * sm_lobe of m cells' bearings. */
+static inline void lobe_p_hit(float *restrict ph, const float *restrict br, float p_max,
+                              float k_phi, int32_t m)
+{
+    int32_t j;
+    for (j = 0; j < m; j++)
         ph[j] = p_max * sm_lobe(br[j], k_phi);
-    }
 }
 
 /* ph[] *= exp(-falloff d): p_hit's range falloff (sm_sensor). */
@@ -122,9 +111,8 @@ static void cut_half_plane(float nx, float ny, float vy, float margin,
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
-    if (sensor == NULL || ws == NULL)
-        return SM_ERR_NULL;
-    return sm_cone_within(grid, sensor, sensor_pose, sensor->z_max_m, sm_ws_of(ws));
+    /* No cut: the reach is capped at z_max. */
+    return sm_cone_within(grid, sensor, sensor_pose, INFINITY, sm_ws_of(ws));
 }
 
 int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
@@ -143,9 +131,8 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws)
 {
-    float sx, sy, ax, ay, z, cos_half, tan_half, half, res;
+    float sx, sy, ax, ay, z, cos_half, sin_half, tan_half, half, res;
     float margin, n1x, n1y, n2x, n2y, k_phi, bins_f, inv_bin;
-    float ex[2], ey[2];
     int32_t r0, r1, r, c, n = 0, e, nbins;
     if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
         return SM_ERR_NULL;
@@ -160,11 +147,11 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
      * these ranges keep every quantity below finite, and sm_floor_cell would
      * refuse a NaN all the same. */
     if (!(sensor->z_max_m >= 0.0f && sensor->z_max_m <= SM_RANGE_MAX_M) ||
-        !(reach_m >= 0.0f) ||
         !(sensor->cone_rad > 0.0f && sensor->cone_rad <= SM_PI_F))
         return SM_ERR_ARG;
     /* Cells are kept by distance alone, so a shorter reach is a prefix of
-     * the full cone in beam order. */
+     * the full cone in beam order. The reach is internal (>= 0); a NaN one
+     * would fall to z_max, a negative one give no rows. */
     z = reach_m < sensor->z_max_m ? reach_m : sensor->z_max_m;
     half = 0.5f * sensor->cone_rad;
     ax = cosf(sensor_pose->theta_rad);
@@ -177,13 +164,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     tan_half = half < 0.05f ? tanf(half) : -1.0f;
     res = grid->resolution_m;
 
-    /* The edges' directions. Rows span the disc of radius z, one row of
-     * slack each way; within a row the arc and the edges' half-planes
-     * bound the columns (the exact test below decides). */
-    ex[0] = cosf(sensor_pose->theta_rad - half);
-    ey[0] = sinf(sensor_pose->theta_rad - half);
-    ex[1] = cosf(sensor_pose->theta_rad + half);
-    ey[1] = sinf(sensor_pose->theta_rad + half);
+    /* Rows span the disc of radius z, one row of slack each way; within a
+     * row the arc and the edges' half-planes bound the columns (the exact
+     * test below decides). */
+    sin_half = sinf(half);
     if (!sm_floor_cell(sy - z, grid->origin_y_m, res, 0.5f, &r0) ||
         !sm_floor_cell(sy + z, grid->origin_y_m, res, 0.5f, &r1))
         return SM_ERR_ARG;
@@ -197,12 +181,9 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     /* Bins for the sort, counted during the scan: about one per cell of
      * the whole sector (half z^2 / res^2 cells; fewer if it is clipped).
      * 1.5 per cell moved fewer cells but cost as much in the prefix sum. */
-    bins_f = half * z * z / (res * res);
-    if (!sm_to_i32(bins_f, 0, SM_MAX_DIST_BINS, &nbins)) {
-        if (isnan(bins_f))
-            return SM_ERR_ARG;
+    bins_f = half * z * z / (res * res);   /* finite, >= 0: all three checked */
+    if (!sm_to_i32(bins_f, 0, SM_MAX_DIST_BINS, &nbins))
         nbins = SM_MAX_DIST_BINS;
-    }
     if (nbins < 16)
         nbins = SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16;
     /* z^2 floored so that a (degenerate) z of 0 cannot make 0 * inf. */
@@ -210,11 +191,14 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
     for (c = 0; c <= nbins; c++)
         ws->bin_count[c] = 0;
 
+    /* Inward normals of the two edges, the axis turned by -half and +half
+     * and then by a right angle inwards: only bounds, so their rounding
+     * (an ulp) is far inside the margin. */
     margin = 0.01f * res;
-    n1x = -ey[0];                    /* inward normals of the two edges */
-    n1y = ex[0];
-    n2x = ey[1];
-    n2y = -ex[1];
+    n1x = ax * sin_half - ay * cos_half;
+    n1y = ax * cos_half + ay * sin_half;
+    n2x = ay * cos_half + ax * sin_half;
+    n2y = ay * sin_half - ax * cos_half;
     for (r = r0; r <= r1; r++) {
         float vy = grid->origin_y_m + ((float)r + 0.5f) * res - sy;
         float w2 = (z + margin) * (z + margin) - vy * vy, lo, hi;
@@ -249,20 +233,21 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                 return SM_ERR_CONE_TOO_BIG;
             ws->u.sort.cell[n] = r * grid->width + c;
             ws->u.sort.dist_m[n] = d;
-            ws->u.sort.cross_m[n] = fabsf(vy * ax - vx * ay);
+            ws->u.sort.bearing_rad[n] = fabsf(vy * ax - vx * ay);
             ws->u.sort.along_m[n] = along;
-            if (!dist_bin(d, inv_bin, nbins, &e))
-                return SM_ERR_ARG;
-            ws->bin_count[e + 1]++;
+            ws->bin_count[dist_bin(d, inv_bin, nbins) + 1]++;
             n++;
         }
     }
+    /* Bearings before the sort (its tie-break), p_hit after it, both in
+     * blocks (vectorised). */
+    for (c = 0; c < n; c += SM_BLOCK)
+        cells(bearings, sm_block_len(n - c), &ws->u.sort.bearing_rad[c], &ws->u.sort.along_m[c]);
     sort_cone(ws, n, inv_bin, nbins);
-    /* Bearings and p_hit, in blocks (vectorised). */
     k_phi = sm_k_phi(sensor);
     for (c = 0; c < n; c += SM_BLOCK) {
         e = sm_block_len(n - c);
-        cells(bearing_p_hit, e, &ws->bearing_rad[c], &ws->p_hit[c], sensor->p_max, k_phi);
+        cells(lobe_p_hit, e, &ws->p_hit[c], &ws->bearing_rad[c], sensor->p_max, k_phi);
         if (sensor->falloff_per_m > 0.0f)
             cells(falloff, e, &ws->p_hit[c], &ws->dist_m[c], sensor->falloff_per_m);
     }

@@ -7,15 +7,12 @@ int sm_rig_paper12(sm_rig *rig)
     int32_t k;
     if (rig == NULL)
         return SM_ERR_NULL;
+    /* Unused slots are zeroed so copies compare equal. */
+    memset(rig, 0, sizeof *rig);
     rig->n_sensors = 12;
-    for (k = 0; k < SM_MAX_SENSORS; k++) {
+    for (k = 0; k < 12; k++) {
         sm_sensor *s = &rig->sensor[k];
         float yaw = (float)k * (SM_PI_F / 6.0f);
-        if (k >= 12) {
-            /* Unused slots are zeroed so copies compare equal. */
-            *s = (sm_sensor){0};
-            continue;
-        }
         s->x_m = 0.25f * cosf(yaw);
         s->y_m = 0.25f * sinf(yaw);
         s->yaw_rad = yaw;
@@ -56,8 +53,6 @@ int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
     area = 0.5f * cone_rad * z_max_m * z_max_m +
            (2.0f + cone_rad) * z_max_m * rho + SM_PI_F * rho * rho;
     area = area / (resolution_m * resolution_m) + 1.0f;
-    if (isnan(area))
-        return SM_ERR_ARG;
     /* Over 2^30 cells no workspace holds it: report the most there is. */
     return sm_to_i32(area, 0, SM_I32_SAFE, &n) ? n : INT32_MAX;
 }
@@ -79,21 +74,26 @@ static const sm_range p_hit_ranges[] = {
     SEN(sigma_phi_rad, 0, SM_ERR_P_HIT, SM_B_TINY, SM_B_FLT_MAX),
     SEN(falloff_per_m, 0, SM_ERR_P_HIT, SM_B_ZERO, SM_B_FLT_MAX),
 };
+/* The failure terms (sm_failure_ok): p_random < 1 follows from the sum's
+ * check, and keeps it finite. */
+const sm_range sm_failure_ranges[SM_FAILURE_ROWS] = {
+    SEN(p_miss, SM_OPEN_HI, SM_ERR_P_HIT, SM_B_ZERO, SM_B_ONE),
+    SEN(p_random, SM_OPEN_HI, SM_ERR_P_HIT, SM_B_ZERO, SM_B_ONE),
+};
 
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
-    int32_t bound;
     int rc = sm_check_ranges(s, sensor_ranges, SM_COUNT(sensor_ranges));
     if (rc != SM_OK)
         return rc;
     if (!(s->z_max_m > s->z_min_m))
         return SM_ERR_Z_RANGE;
-    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK || !sm_failure_ok(s))
+    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK ||
+        !sm_failure_ok(s))
         return SM_ERR_P_HIT;
-    bound = sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m);
-    if (bound < 0)
-        return SM_ERR_ARG;
-    return bound > SM_MAX_CONE_CELLS ? SM_ERR_CONE_TOO_BIG : SM_OK;
+    /* Every argument checked above, so this is a count, not an error. */
+    return sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) > SM_MAX_CONE_CELLS
+               ? SM_ERR_CONE_TOO_BIG : SM_OK;
 }
 
 int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor)

@@ -26,6 +26,8 @@ int sm_finite(float v);
 int sm_in_world(float v, float res_m);
 float sm_exp_neg(float x);
 void sm_count(uint64_t *stat);
+int sm_resolution_ok(float res_m);
+int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out);
 #else
 #define SM_SHARED static inline
 #endif
@@ -53,7 +55,8 @@ typedef struct sm_ws {
         struct {                          /* cells in scan order, while sorting */
             int32_t cell[SM_MAX_CONE_CELLS];
             float dist_m[SM_MAX_CONE_CELLS];
-            float cross_m[SM_MAX_CONE_CELLS]; /* |offset| across the axis */
+            float bearing_rad[SM_MAX_CONE_CELLS]; /* |offset| across the axis,
+                                                     then the bearing */
             float along_m[SM_MAX_CONE_CELLS]; /* offset along the axis */
         } sort;
         struct {
@@ -76,13 +79,6 @@ static inline int sm_grid_ready(const sm_grid *g)
     return g != NULL && g->magic == SM_GRID_MAGIC && g->cells != NULL;
 }
 
-/* A sensor's failure probabilities are a valid mixture weight
- * (sm_sensor): rig.c and fm.c check them alike. */
-static inline int sm_failure_ok(const sm_sensor *s)
-{
-    return sm_finite(s->p_miss) && sm_finite(s->p_random) && s->p_miss >= 0.0f &&
-           s->p_random >= 0.0f && s->p_miss + s->p_random < 1.0f;
-}
 
 /* Table-driven checks (check.c): a float field of a struct and its
  * accepted range [lo, hi], an end left out if flagged; NaN never passes.
@@ -106,6 +102,21 @@ typedef struct sm_range {
 /* SM_OK, or the status of the first field of obj outside its range. */
 int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
 
+/* The checks a grid call starts with: SM_ERR_NULL if grid, a or b is NULL
+ * (pass one twice for fewer), SM_ERR_NOT_INIT if the grid is not ready,
+ * else SM_OK (grid.c). */
+int sm_grid_args(const sm_grid *grid, const void *a, const void *b);
+
+/* A sensor's failure probabilities are a valid mixture weight
+ * (sm_sensor): rig.c and fm_cone.c check them alike. */
+#define SM_FAILURE_ROWS 2
+extern const sm_range sm_failure_ranges[SM_FAILURE_ROWS];   /* rig.c */
+static inline int sm_failure_ok(const sm_sensor *s)
+{
+    return sm_check_ranges(s, sm_failure_ranges, SM_FAILURE_ROWS) == SM_OK &&
+           s->p_miss + s->p_random < 1.0f;
+}
+
 static inline float sm_clampf(float v, float lo, float hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
@@ -124,13 +135,15 @@ static inline int32_t sm_clamp_i32(int32_t v, int32_t lo, int32_t hi)
  * v into *out and returns 1 if v lies in [lo, hi] (|lo|, |hi| <= SM_I32_SAFE),
  * else returns 0 and leaves *out alone. NaN fails both comparisons, so no
  * NaN or infinity can ever become an index. */
-static inline int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out)
+#ifdef SM_SHARED_BODIES
+SM_SHARED int sm_to_i32(float v, int32_t lo, int32_t hi, int32_t *out)
 {
     if (!(v >= (float)lo && v <= (float)hi))
         return 0;
     *out = (int32_t)v;
     return 1;
 }
+#endif
 
 #ifdef SM_SHARED_BODIES
 /* |v| within the world range of a grid at res_m (SM_WORLD_MAX_CELLS), and
@@ -142,10 +155,12 @@ SM_SHARED int sm_in_world(float v, float res_m)
 #endif
 
 /* A resolution the library accepts. */
-static inline int sm_resolution_ok(float res_m)
+#ifdef SM_SHARED_BODIES
+SM_SHARED int sm_resolution_ok(float res_m)
 {
     return res_m >= SM_RESOLUTION_MIN_M && res_m <= SM_RESOLUTION_MAX_M;
 }
+#endif
 
 /* A pose the library can map from: position within the world range of a
  * grid at res_m (SM_WORLD_MAX_CELLS), heading finite (grid.c). */
@@ -327,21 +342,28 @@ static inline float sm_atan2_pos(float y, float x)
 float sm_fm_reach_m(const sm_fm_params *fm, float z_m, float z_max_m);
 float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m);
 
-/* sm_cone_rasterize() cut at reach_m (<= z_max): the same cells in the same
- * order, without those farther than reach_m (cone.c). */
+/* sm_cone_rasterize() cut at reach_m (>= 0; at or above z_max: no cut):
+ * the same cells in the same order, without those farther than reach_m
+ * (cone.c). */
 int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                    const sm_pose *sensor_pose, float reach_m, sm_ws *ws);
 
-/* One reading's cone for the forward model, in beam order (fm.c). */
+/* One reading's cone for the forward model, in beam order (fm.c), with
+ * its range Gaussian's constants worked out once for every pass. */
 typedef struct sm_fm_cone {
     const float *logit;    /* a_i */
     const float *p_hit;
     const float *dist_m;
     int32_t n;             /* cells */
     float z_m;             /* the reading; +inf: no echo */
-    float sigma_m;         /* range noise of the model */
     int free_end;          /* z >= z_max: the beam may run out free */
+    float k;               /* 1 / (2 sigma^2), sigma the model's range noise */
+    float eta;             /* the Gaussian's peak, 1 / sqrt(2 pi sigma^2) */
+    float log_eta;
 } sm_fm_cone;
+
+/* Sets k, eta and log_eta for range noise sigma_m (fm.c). */
+void sm_fm_cone_gauss(sm_fm_cone *c, float sigma_m);
 
 /* P and dP/da of the cone (sm_fm_cone_gradient). */
 float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da);
