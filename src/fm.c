@@ -338,6 +338,26 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
     (void)sm_fm_mixture(sensor, c->z_m, log_p, ws->grad, live);
 }
 
+/* An echo's credit to a cell n (ratio > 0) goes to 0 when a cell w later
+ * in the cone, at logit >= shadow_logit, is strictly nearer to z: the
+ * confident reflector explains its own echo, as if it reflected with
+ * probability 1 (p_n (g_n - g_w) <= 0). One backward pass keeping the
+ * nearest |z - d_w| of such cells; it only writes zeros. */
+static void shadow(const sm_fm_cone *c, float shadow_logit, float *ratio)
+{
+    float owner = INFINITY;
+    int32_t i;
+    if (c->free_end || !(shadow_logit < INFINITY))
+        return;
+    for (i = c->n - 1; i >= 0; i--) {
+        float off = fabsf(c->z_m - c->dist_m[i]);
+        if (ratio[i] > 0.0f && owner < off)
+            ratio[i] = 0.0f;
+        if (c->logit[i] >= shadow_logit && off < owner)
+            owner = off;
+    }
+}
+
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
@@ -353,6 +373,7 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
         sm_count(&stats->underflow);
         return;
     }
+    shadow(&c, fm->shadow_logit, ws->grad);
     weigh(fm, prior_logit, sensor, &c, ws, log_p, live);
     /* Cells past `live` have ratio 0: they keep their logits. */
     for (i = 0; i < live; i++)

@@ -41,8 +41,100 @@ def test_evidence_responsibility_clears_unexplored_space():
 
 
 @pytest.mark.parametrize("bad", [{"failure_vs_evidence": 2}, {"min_travel_m": -0.1},
+                                 {"shadow_logit": 0.0}, {"shadow_logit": math.nan},
                                  {"min_turn_rad": math.nan}, {"no_echo_clear_m": 0.0},
                                  {"free_max_m": math.nan}])
 def test_bad_options_are_refused(bad):
     with pytest.raises(sb.ParameterError):
         sb.Mapper(4.0, 4.0, 0.1, rig=ONE, method="fm", **bad)
+
+
+# shadow_logit (docs/model.md section 7): an echo does not raise a cell when
+# a confident cell later in the cone is nearer to z. Checked on one reading
+# of a primed map against the exact mixture step (sm_fm_cone_mixture, itself
+# checked against Algorithm 1 and central differences in test_gradient.py)
+# with the rule applied by brute force, O(N^2), to its ratio.
+POSE, Z_WALL = (2.0, 2.0, 0.0), 1.2
+
+
+def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float) -> np.ndarray:
+    cells, dist, p_hit = m.cone_cells(POSE, 0)
+    s, p = m.rig.sensors[0], m.params
+    _, ratio = sb.cone_mixture(a[cells], p_hit, dist, z, z_min=s.z_min_m, z_max=s.z_max_m,
+                               sigma=p["sigma_m"], p_miss=s.p_miss, p_random=s.p_random)
+    ahead = a[cells]
+    for n in range(len(cells)):  # a confident cell behind n, strictly nearer to z
+        if ratio[n] > 0 and any(ahead[w] >= shadow and abs(z - dist[w]) < abs(z - dist[n])
+                                for w in range(n + 1, len(cells))):
+            ratio[n] = 0.0
+    step = np.clip(ratio, -p["grad_max"], p["grad_max"]).astype(np.float32)
+    out = a.copy()
+    out[cells] = np.clip(a[cells] + np.float32(p["learning_rate"]) * step,
+                         -p["logit_max"], p["logit_max"])
+    return out
+
+
+def _one_reading(a: np.ndarray, z: float, **params) -> tuple[sb.Mapper, np.ndarray]:
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm", **{"failure_vs_evidence": 0, **params})
+    m._cells[:] = a.reshape(m.shape)  # the map under test, written into the C buffer
+    m.update(POSE, [z])
+    return m, np.array(m.logits()).ravel()
+
+
+def _primed(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random free logits in [-4, -2], unknown ones in [-1, 1] within
+    0.05-0.12 m in front of a saturated jamb (logit 6: the cell nearest the
+    beam's axis at Z_WALL, the rest of that arc free, so it explains its
+    echo only with p_hit < 1, as a doorway's jamb)."""
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
+    cells, dist, p_hit = m.cone_cells(POSE, 0)
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-4, -2, m.shape[0] * m.shape[1]).astype(np.float32)
+    band = cells[(dist > Z_WALL - 0.12) & (dist < Z_WALL - 0.05)]
+    a[band] = rng.uniform(-1, 1, band.size)
+    arc = np.abs(dist - Z_WALL) < 0.05
+    wall = cells[arc][np.argmax(p_hit[arc])]
+    a[wall] = 6.0
+    return a, wall
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_shadow_without_confident_cells_is_the_exact_step(seed):
+    a, wall = _primed(seed)
+    a[wall] = 3.5   # no cell at the threshold
+    m, got = _one_reading(a, Z_WALL - 0.03, shadow_logit=4.0)
+    assert np.allclose(got, _exact_step(m, a, Z_WALL - 0.03, math.inf), rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("dz", [-0.1, -0.06, -0.03, 0.0, 0.02, 0.04, 0.1])
+def test_shadow_is_the_rule_on_a_saturated_wall(seed, dz):
+    a, _ = _primed(seed)
+    m, got = _one_reading(a, Z_WALL + dz, shadow_logit=4.0)
+    assert np.allclose(got, _exact_step(m, a, Z_WALL + dz, 4.0), rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("dz", [-0.03, 0.0])
+def test_shadow_keeps_the_cells_in_front_of_a_jamb_from_its_echo(seed, dz):
+    # The exact step raises unknown cells a cell in front of the jamb on its
+    # own echo (docs/model.md section 7's z*); the rule raises none that lie
+    # farther from z than the jamb.
+    a, _ = _primed(seed)
+    z = Z_WALL + dz
+    m, got = _one_reading(a, z, shadow_logit=4.0)
+    _, exact = _one_reading(a, z)
+    cells, dist, _ = m.cone_cells(POSE, 0)
+    front = cells[(dist < Z_WALL - 0.05) & (np.abs(z - dist) > abs(z - Z_WALL) + 0.01)]
+    assert (exact[front] > a[front]).any() and not (got[front] > a[front]).any()
+
+
+def test_shadow_leaves_an_unseen_wall_to_be_learnt():
+    # A fresh map has no confident cell: the echo raises its arc as without
+    # the rule, bit for bit (evidence weighting on, so a fresh cone counts).
+    fresh = np.zeros(40 * 40, np.float32)
+    _, got = _one_reading(fresh, 0.6, shadow_logit=4.0, failure_vs_evidence=1)
+    _, exact = _one_reading(fresh, 0.6, failure_vs_evidence=1)
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
+    cells, dist, _ = m.cone_cells(POSE, 0)
+    assert np.array_equal(got, exact) and (got[cells[np.abs(dist - 0.6) < 0.03]] > 0.0).all()
