@@ -308,18 +308,19 @@ typedef enum sm_method {
 /* Forward-model update: a_i += learning_rate clip(d log P'/da_i, +-grad_max),
  * |a_i| <= logit_max (Algorithm 1 under sm_fm_cone_mixture). With
  * failure_vs_evidence, cells at the prior do not block the beam in the
- * mixture's weight (docs/model.md section 2). An echo does not raise a
- * cell if a cell later in the cone at logit >= shadow_logit is nearer to
- * z (the reflector owns its echo): such steps are set to 0, so the update
- * is then no longer the exact gradient; with no cell at shadow_logit or
- * above it is (docs/model.md section 7). */
+ * mixture's weight (docs/model.md section 2). An echo z does not raise a
+ * cell n if a cell w later in the cone has logit >= shadow_logit and
+ * |z - d_w| < |z - d_n| + sigma_m (the confident reflector owns its echo):
+ * such steps are set to 0, so the update is then no longer the exact
+ * gradient; with no cell at shadow_logit or above it is (docs/model.md
+ * section 7). */
 typedef struct sm_fm_params {
     float sigma_m;         /* range noise delta of the model, >= 1e-6 (paper: 0.05) */
     float learning_rate;   /* alpha, > 0 (paper: 30) */
     float grad_max;        /* clip of d log P'/da, > 0 */
     float logit_max;       /* logit clamp, in (0, 80]; 9 keeps sigmoid off 0 and 1 */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
-    float shadow_logit;    /* > 0, +inf (or above logit_max): off */
+    float shadow_logit;    /* > 0 (6); +inf, or above logit_max: off */
 } sm_fm_params;
 
 /* Inverse-model update: cells nearer than z - hit_width/2 get l_free w,

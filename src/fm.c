@@ -338,33 +338,13 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
     (void)sm_fm_mixture(sensor, c->z_m, log_p, ws->grad, live);
 }
 
-/* An echo's credit to a cell n (ratio > 0) goes to 0 when a cell w later
- * in the cone, at logit >= shadow_logit, is strictly nearer to z: the
- * confident reflector explains its own echo, as if it reflected with
- * probability 1 (p_n (g_n - g_w) <= 0). One backward pass keeping the
- * nearest |z - d_w| of such cells; it only writes zeros. */
-static void shadow(const sm_fm_cone *c, float shadow_logit, float *ratio)
-{
-    float owner = INFINITY;
-    int32_t i;
-    if (c->free_end || !(shadow_logit < INFINITY))
-        return;
-    for (i = c->n - 1; i >= 0; i--) {
-        float off = fabsf(c->z_m - c->dist_m[i]);
-        if (ratio[i] > 0.0f && owner < off)
-            ratio[i] = 0.0f;
-        if (c->logit[i] >= shadow_logit && off < owner)
-            owner = off;
-    }
-}
-
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
     const sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m, fm->sigma_m,
                           z_m >= sensor->z_max_m};
     int32_t i, live;
-    float log_p;
+    float log_p, owner = INFINITY;
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
     log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);
@@ -373,9 +353,19 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
         sm_count(&stats->underflow);
         return;
     }
-    shadow(&c, fm->shadow_logit, ws->grad);
     weigh(fm, prior_logit, sensor, &c, ws, log_p, live);
-    /* Cells past `live` have ratio 0: they keep their logits. */
-    for (i = 0; i < live; i++)
-        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], ws->grad[i]);
+    /* Cells past `live` have ratio 0: they keep their logits. Backward for
+     * the shadow rule (sonarmap.h, docs/model.md section 7): an echo's
+     * credit (step > 0) goes to 0 where a cell later in the cone at
+     * shadow_logit or above, the nearest such to z so far (`owner`), is
+     * nearer to z than this one plus sigma; it owns its echo. No test for
+     * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner). */
+    for (i = live; i-- > 0;) {
+        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i];
+        if (step > 0.0f && owner < off + fm->sigma_m)
+            step = 0.0f;
+        if (ws->logit[i] >= fm->shadow_logit && off < owner)
+            owner = off;
+        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], step);
+    }
 }

@@ -50,7 +50,7 @@ def test_bad_options_are_refused(bad):
 
 
 # shadow_logit (docs/model.md section 7): an echo does not raise a cell when
-# a confident cell later in the cone is nearer to z. Checked on one reading
+# a confident cell later in the cone is nearer to z than it, plus sigma. Checked on one reading
 # of a primed map against the exact mixture step (sm_fm_cone_mixture, itself
 # checked against Algorithm 1 and central differences in test_gradient.py)
 # with the rule applied by brute force, O(N^2), to its ratio.
@@ -62,9 +62,10 @@ def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float) -> np.ndar
     s, p = m.rig.sensors[0], m.params
     _, ratio = sb.cone_mixture(a[cells], p_hit, dist, z, z_min=s.z_min_m, z_max=s.z_max_m,
                                sigma=p["sigma_m"], p_miss=s.p_miss, p_random=s.p_random)
-    ahead = a[cells]
-    for n in range(len(cells)):  # a confident cell behind n, strictly nearer to z
-        if ratio[n] > 0 and any(ahead[w] >= shadow and abs(z - dist[w]) < abs(z - dist[n])
+    ahead, off = a[cells], np.abs(np.float32(z) - dist)
+    sigma = np.float32(p["sigma_m"])
+    for n in range(len(cells)):  # a confident cell behind n, nearer to z (by sigma's grace)
+        if ratio[n] > 0 and any(ahead[w] >= shadow and off[w] < off[n] + sigma
                                 for w in range(n + 1, len(cells))):
             ratio[n] = 0.0
     step = np.clip(ratio, -p["grad_max"], p["grad_max"]).astype(np.float32)
@@ -123,7 +124,7 @@ def test_shadow_keeps_the_cells_in_front_of_a_jamb_from_its_echo(seed, dz):
     a, _ = _primed(seed)
     z = Z_WALL + dz
     m, got = _one_reading(a, z, shadow_logit=4.0)
-    _, exact = _one_reading(a, z)
+    _, exact = _one_reading(a, z, shadow_logit=math.inf)
     cells, dist, _ = m.cone_cells(POSE, 0)
     front = cells[(dist < Z_WALL - 0.05) & (np.abs(z - dist) > abs(z - Z_WALL) + 0.01)]
     assert (exact[front] > a[front]).any() and not (got[front] > a[front]).any()
@@ -134,7 +135,7 @@ def test_shadow_leaves_an_unseen_wall_to_be_learnt():
     # the rule, bit for bit (evidence weighting on, so a fresh cone counts).
     fresh = np.zeros(40 * 40, np.float32)
     _, got = _one_reading(fresh, 0.6, shadow_logit=4.0, failure_vs_evidence=1)
-    _, exact = _one_reading(fresh, 0.6, failure_vs_evidence=1)
+    _, exact = _one_reading(fresh, 0.6, shadow_logit=math.inf, failure_vs_evidence=1)
     m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
     cells, dist, _ = m.cone_cells(POSE, 0)
     assert np.array_equal(got, exact) and (got[cells[np.abs(dist - 0.6) < 0.03]] > 0.0).all()

@@ -275,7 +275,11 @@ DISCUSSION = """\
   seeds): a saturated wall reflects with p_max 0.59 at most, so the rest of
   its echo's probability goes to the free cell one cell in front of it.
   p_max 0.8 (the simulator's) with p_miss 0.7 opened every clean doorway but
-  missed the clean floors (B 0.832, doorway 0.932), so it was not kept.
+  missed the clean floors (B 0.832, doorway 0.932), so it was not kept. What
+  is kept (`shadow_logit` 6): an echo does not raise a cell when a saturated
+  cell behind it is nearer to the echo, within σ. It opened A's tuning doors
+  22 → 29 of 30 and A's clean maps here 2 → 3 of 3 and moved nothing else;
+  the other closed doorways have jambs at logit 4–5, below its threshold.
 - **Optimiser variants** (`steps_per_reading`, `prior_weight`, `joint_frame`):
   the last run that scored them (commit d3ce367's RESULTS.md) found none
   winning on both test worlds; they were removed from the library since.
