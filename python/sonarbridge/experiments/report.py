@@ -324,7 +324,7 @@ DISCUSSION = """\
   defined and checked on simulated truth before this log was scored,
   docs/evaluation.md). It says the opposite of the cast: held-out
   log-likelihood −1.30 (forward) vs −1.46 (inverse) nats per reading,
-  blank map −3.12; first-echo median error 1.17 vs 1.42 m, blank 2.90 m;
+  blank map −3.13; first-echo median error 1.17 vs 1.42 m, blank 2.90 m;
   the forward map ahead on 6 of 8 sensors by likelihood, 4 of 8 by the
   median. The margins are small: +0.17 nats (moving-block bootstrap 95 %
   about [0.00, 0.32]) and −0.25 m ([−0.52, −0.05]); on the frames where the
