@@ -212,3 +212,20 @@ def test_paired_difference_of_judges(tmp_path):
     assert d["moving_frames"] == frames - 9
     assert d["cast_err_m"]["mean"] == pytest.approx(0.5 + 3.0 * 10 / frames)
     assert d["cast_err_m"]["moving_mean"] == pytest.approx(0.5 + 3.0 / (frames - 9))
+
+
+def test_a_log_shorter_than_a_bootstrap_block_is_scored(tmp_path):
+    """A real log of fewer frames than BOOT_BLOCK_FRAMES (12 of 25) is one
+    block: the paired intervals come out finite and around the mean, and
+    the command exits 0 (it was a numpy ValueError traceback)."""
+    folder = corridor(tmp_path / "c")
+    for name in ("poses.txt", "measurement.txt"):
+        lines = (folder / name).read_text().splitlines()[:12]
+        (folder / name).write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert experiments(["--real-log", str(folder), "--out", str(out)]) == 0
+    d = json.loads((out / "reallog.json").read_text())["fm_minus_ism"]
+    assert d["block_frames"] == 12
+    for key in ("cast_err_m", "loglik", "model_err_m"):
+        lo, hi = d[key]["ci95"]
+        assert math.isfinite(lo) and lo <= d[key]["mean"] + 1e-12 and d[key]["mean"] <= hi + 1e-12

@@ -146,11 +146,12 @@ def paired(log: RealLog, a: Sequence[dict[str, np.ndarray]],
     poses = np.array([f.pose for f in log.frames])
     moving = np.ones(len(poses), bool)
     moving[1:] = np.any(poses[1:] != poses[:-1], axis=1)
+    n = len(poses)
+    block = min(BOOT_BLOCK_FRAMES, n)      # a log shorter than a block is one block
     rng = np.random.default_rng(0)
-    n_blocks = -(-len(poses) // BOOT_BLOCK_FRAMES)
-    starts = rng.integers(0, len(poses) - BOOT_BLOCK_FRAMES + 1, (BOOT_RESAMPLES, n_blocks))
-    take = (starts[:, :, None] + np.arange(BOOT_BLOCK_FRAMES)).reshape(BOOT_RESAMPLES, -1)
-    out: dict[str, Any] = {"block_frames": BOOT_BLOCK_FRAMES, "moving_frames": int(moving.sum())}
+    starts = rng.integers(0, n - block + 1, (BOOT_RESAMPLES, -(-n // block)))
+    take = (starts[:, :, None] + np.arange(block)).reshape(BOOT_RESAMPLES, -1)[:, :n]
+    out: dict[str, Any] = {"block_frames": block, "moving_frames": int(moving.sum())}
     for key in ("cast_err_m", "loglik", "model_err_m"):
         d = np.mean([x[key] - y[key] for x, y in zip(a, b)], axis=0)
         lo, hi = np.percentile(d[take].mean(axis=1), [2.5, 97.5])
