@@ -327,7 +327,8 @@ DISCUSSION = """\
   blank map −3.13; first-echo median error 1.17 vs 1.42 m, blank 2.90 m;
   the forward map ahead on 6 of 8 sensors by likelihood, 4 of 8 by the
   median. The margins are small: +0.17 nats (moving-block bootstrap 95 %
-  about [0.00, 0.32]) and −0.25 m ([−0.52, −0.05]); on the frames where the
+  [+0.001, +0.32]: its lower end is at zero, −0.001 with 275-frame
+  resamples, so not clearly significant) and −0.25 m ([−0.52, −0.05]); on the frames where the
   robot moves, +0.07 nats and −0.13 m (the 46 frames that repeat its rest
   pose weigh for the forward map). Where the two verdicts part: a wall the
   map holds in a cone whose sonar returns nothing costs the likelihood at
