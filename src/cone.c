@@ -151,7 +151,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
         return SM_ERR_ARG;
     /* Cells are kept by distance alone, so a shorter reach is a prefix of
      * the full cone in beam order. The reach is internal (>= 0); a NaN one
-     * would fall to z_max, a negative one give no rows. */
+     * would fall to z_max (a negative one would act as its magnitude). */
     z = reach_m < sensor->z_max_m ? reach_m : sensor->z_max_m;
     half = 0.5f * sensor->cone_rad;
     ax = cosf(sensor_pose->theta_rad);
