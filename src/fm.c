@@ -347,8 +347,8 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
 {
     sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
                     z_m >= sensor->z_max_m, 0.0f, 0.0f, 0.0f};
-    int32_t i, live;
-    float log_p, owner = INFINITY;
+    int32_t i, live, strongest = -1;
+    float log_p, owner = INFINITY, top = -INFINITY;
     sm_fm_cone_gauss(&c, fm->sigma_m);
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
@@ -365,12 +365,24 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
      * shadow_logit or above, the nearest such to z so far (`owner`), is
      * nearer to z than this one plus sigma; it owns its echo. No test for
      * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner). */
+    /* The echo window's strongest cell (within 2 sigma of z, the first in
+     * cone order on ties) owns the echo too if at shadow_low_logit or
+     * above: confident relative to its own cone, however often its
+     * world's walls are seen. */
+    if (!c.free_end)
+        for (i = 0; i < live; i++)
+            if (fabsf(z_m - ws->dist_m[i]) < 2.0f * fm->sigma_m && ws->logit[i] > top) {
+                top = ws->logit[i];
+                strongest = i;
+            }
+    if (!(top >= fm->shadow_low_logit))
+        strongest = -1;
     for (i = live; i-- > 0;) {
-        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i];
+        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i], a = ws->logit[i];
         if (step > 0.0f && owner < off + fm->sigma_m)
             step = 0.0f;
-        if (ws->logit[i] >= fm->shadow_logit && off < owner)
+        if ((a >= fm->shadow_logit || i == strongest) && off < owner)
             owner = off;
-        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], step);
+        grid->cells[ws->cell[i]] = fm_step(fm, a, step);
     }
 }

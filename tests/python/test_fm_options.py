@@ -57,15 +57,21 @@ def test_bad_options_are_refused(bad):
 POSE, Z_WALL = (2.0, 2.0, 0.0), 1.2
 
 
-def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float) -> np.ndarray:
+def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float,
+                low: float = math.inf) -> np.ndarray:
     cells, dist, p_hit = m.cone_cells(POSE, 0)
     s, p = m.rig.sensors[0], m.params
     _, ratio = sb.cone_mixture(a[cells], p_hit, dist, z, z_min=s.z_min_m, z_max=s.z_max_m,
                                sigma=p["sigma_m"], p_miss=s.p_miss, p_random=s.p_random)
     ahead, off = a[cells], np.abs(np.float32(z) - dist)
     sigma = np.float32(p["sigma_m"])
+    window = off < 2 * sigma
+    top = ahead[window].max() if window.any() else -math.inf
+
+    def owns(w: int) -> bool:  # saturated, or fairly sure and the echo window's strongest
+        return bool(ahead[w] >= shadow or (ahead[w] >= low and window[w] and ahead[w] >= top))
     for n in range(len(cells)):  # a confident cell behind n, nearer to z (by sigma's grace)
-        if ratio[n] > 0 and any(ahead[w] >= shadow and off[w] < off[n] + sigma
+        if ratio[n] > 0 and any(owns(w) and off[w] < off[n] + sigma
                                 for w in range(n + 1, len(cells))):
             ratio[n] = 0.0
     step = np.clip(ratio, -p["grad_max"], p["grad_max"]).astype(np.float32)
@@ -139,3 +145,28 @@ def test_shadow_leaves_an_unseen_wall_to_be_learnt():
     m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
     cells, dist, _ = m.cone_cells(POSE, 0)
     assert np.array_equal(got, exact) and (got[cells[np.abs(dist - 0.6) < 0.03]] > 0.0).all()
+
+
+# shadow_low_logit: a cell below shadow_logit owns the echo too if it is at
+# least shadow_low_logit and the strongest cell within 2 sigma of z.
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("dz", [-0.1, -0.03, 0.0, 0.04])
+@pytest.mark.parametrize("rival", [None, 3.8, 3.2])
+def test_shadow_low_is_the_rule_on_a_fairly_sure_wall(seed, dz, rival):
+    a, wall = _primed(seed)
+    a[wall] = 3.5   # below shadow_logit, above shadow_low_logit
+    if rival is not None:  # another arc cell, stronger (it owns the echo) or weaker
+        m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
+        cells, dist, _ = m.cone_cells(POSE, 0)
+        arc = cells[(np.abs(dist - Z_WALL) < 0.05) & (cells != wall)]
+        a[arc[seed % arc.size]] = rival
+    m, got = _one_reading(a, Z_WALL + dz, shadow_logit=6.0, shadow_low_logit=3.0)
+    assert np.allclose(got, _exact_step(m, a, Z_WALL + dz, 6.0, 3.0), rtol=0, atol=1e-5)
+    _, off = _one_reading(a, Z_WALL + dz, shadow_logit=6.0)
+    if dz in (-0.03, 0.0):  # the rule does act: it differs from shadow_logit alone
+        assert not np.array_equal(got, off)
+
+
+def test_shadow_low_is_refused_when_not_positive():
+    with pytest.raises(sb.ParameterError):
+        sb.Mapper(4.0, 4.0, 0.1, rig=ONE, method="fm", shadow_low_logit=0.0)
