@@ -348,7 +348,7 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
     sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
                     z_m >= sensor->z_max_m, 0.0f, 0.0f, 0.0f};
     int32_t i, live, strongest = -1;
-    float log_p, owner = INFINITY, top = -INFINITY;
+    float log_p, owner = INFINITY, top = -INFINITY, low_d = -INFINITY, low_off = INFINITY;
     sm_fm_cone_gauss(&c, fm->sigma_m);
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
@@ -375,13 +375,16 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                 top = ws->logit[i];
                 strongest = i;
             }
-    if (!(top >= fm->shadow_low_logit))
-        strongest = -1;
+    if (top >= fm->shadow_low_logit) {
+        low_d = ws->dist_m[strongest];
+        low_off = fabsf(z_m - low_d);
+    }
     for (i = live; i-- > 0;) {
         float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i], a = ws->logit[i];
-        if (step > 0.0f && owner < off + fm->sigma_m)
+        if (step > 0.0f && (owner < off + fm->sigma_m ||
+                            (low_d - ws->dist_m[i] >= 0.75f * fm->sigma_m && low_off < off + fm->sigma_m)))
             step = 0.0f;
-        if ((a >= fm->shadow_logit || i == strongest) && off < owner)
+        if (a >= fm->shadow_logit && off < owner)
             owner = off;
         grid->cells[ws->cell[i]] = fm_step(fm, a, step);
     }

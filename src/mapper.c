@@ -24,7 +24,7 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.logit_max = 9.0f;
     params->fm.failure_vs_evidence = 1;
     params->fm.shadow_logit = 6.0f;
-    params->fm.shadow_low_logit = INFINITY;
+    params->fm.shadow_low_logit = 4.0f;
     /* Tuned by the same search and data as the forward model: it still
      * clears on no-echo and loses its walls to dropouts (docs/model.md);
      * OctoMap's would be 0.85 / -0.4 / -2 / 3.5. */
