@@ -65,9 +65,9 @@ def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float,
                                sigma=p["sigma_m"], p_miss=s.p_miss, p_random=s.p_random)
     ahead, off = a[cells], np.abs(np.float32(z) - dist)
     sigma = np.float32(p["sigma_m"])
-    window = np.flatnonzero(off < 2 * sigma)
+    window = np.flatnonzero(off < np.float32(2) * sigma)
     strongest = window[np.argmax(ahead[window])] if window.size else None  # first on ties
-    if strongest is not None and not ahead[strongest] >= low:
+    if strongest is not None and not ahead[strongest] > low:
         strongest = None
     for n in range(len(cells)):  # a confident cell behind n, nearer to z (by sigma's grace)
         if ratio[n] > 0 and any(ahead[w] >= shadow and off[w] < off[n] + sigma
