@@ -348,16 +348,10 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
     sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
                     z_m >= sensor->z_max_m, 0.0f, 0.0f, 0.0f};
     int32_t i, live;
-    const float sigma = fm->sigma_m;
-    float log_p, owner = INFINITY, top = fm->shadow_low_logit, low_d = -INFINITY, low_off;
+    float log_p, owner = INFINITY;
     sm_fm_cone_gauss(&c, fm->sigma_m);
-    for (i = 0; i < c.n; i++) {
-        float a = ws->logit[i] = grid->cells[ws->cell[i]];
-        if (fabsf(z_m - ws->dist_m[i]) < 2.0f * sigma && a > top) {
-            top = a;   /* the echo window's strongest cell above shadow_low_logit */
-            low_d = ws->dist_m[i];
-        }
-    }
+    for (i = 0; i < c.n; i++)
+        ws->logit[i] = grid->cells[ws->cell[i]];
     log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);
     if (log_p == -INFINITY) {
         /* Nothing in the cone can explain the reading. */
@@ -370,21 +364,13 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
      * credit (step > 0) goes to 0 where a cell later in the cone at
      * shadow_logit or above, the nearest such to z so far (`owner`), is
      * nearer to z than this one plus sigma; it owns its echo. No test for
-     * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner).
-     * The echo window's strongest cell (within 2 sigma of z, the first on
-     * ties), if above shadow_low_logit, owns it too against the cells at
-     * least 0.75 sigma in front of it along the beam: confident relative to
-     * its own cone, however often its world's walls are seen; the cells
-     * beside it on its arc, a wall still being learnt, keep their credit.
-     * None: low_d = -inf, low_off = +inf, the test is false. */
-    low_off = fabsf(z_m - low_d);
+     * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner). */
     for (i = live; i-- > 0;) {
-        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i], a = ws->logit[i];
-        if (step > 0.0f && (owner < off + sigma ||
-                            (low_d - ws->dist_m[i] >= 0.75f * sigma && low_off < off + sigma)))
+        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i];
+        if (step > 0.0f && owner < off + fm->sigma_m)
             step = 0.0f;
-        if (a >= fm->shadow_logit && off < owner)
+        if (ws->logit[i] >= fm->shadow_logit && off < owner)
             owner = off;
-        grid->cells[ws->cell[i]] = fm_step(fm, a, step);
+        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], step);
     }
 }

@@ -57,26 +57,16 @@ def test_bad_options_are_refused(bad):
 POSE, Z_WALL = (2.0, 2.0, 0.0), 1.2
 
 
-def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float,
-                low: float = math.inf) -> np.ndarray:
+def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float) -> np.ndarray:
     cells, dist, p_hit = m.cone_cells(POSE, 0)
     s, p = m.rig.sensors[0], m.params
     _, ratio = sb.cone_mixture(a[cells], p_hit, dist, z, z_min=s.z_min_m, z_max=s.z_max_m,
                                sigma=p["sigma_m"], p_miss=s.p_miss, p_random=s.p_random)
     ahead, off = a[cells], np.abs(np.float32(z) - dist)
     sigma = np.float32(p["sigma_m"])
-    window = np.flatnonzero(off < np.float32(2) * sigma)
-    strongest = window[np.argmax(ahead[window])] if window.size else None  # first on ties
-    if strongest is not None and not ahead[strongest] > low:
-        strongest = None
     for n in range(len(cells)):  # a confident cell behind n, nearer to z (by sigma's grace)
         if ratio[n] > 0 and any(ahead[w] >= shadow and off[w] < off[n] + sigma
                                 for w in range(n + 1, len(cells))):
-            ratio[n] = 0.0
-        # or in front of the echo window's strongest cell by 0.75 sigma along the beam
-        if ratio[n] > 0 and strongest is not None and (
-                dist[strongest] - dist[n] >= np.float32(0.75) * sigma
-                and off[strongest] < off[n] + sigma):
             ratio[n] = 0.0
     step = np.clip(ratio, -p["grad_max"], p["grad_max"]).astype(np.float32)
     out = a.copy()
@@ -86,7 +76,7 @@ def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float,
 
 
 def _one_reading(a: np.ndarray, z: float, **params) -> tuple[sb.Mapper, np.ndarray]:
-    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm", **{"failure_vs_evidence": 0, "shadow_low_logit": math.inf, **params})
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm", **{"failure_vs_evidence": 0, **params})
     m._cells[:] = a.reshape(m.shape)  # the map under test, written into the C buffer
     m.update(POSE, [z])
     return m, np.array(m.logits()).ravel()
@@ -149,50 +139,3 @@ def test_shadow_leaves_an_unseen_wall_to_be_learnt():
     m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
     cells, dist, _ = m.cone_cells(POSE, 0)
     assert np.array_equal(got, exact) and (got[cells[np.abs(dist - 0.6) < 0.03]] > 0.0).all()
-
-
-# shadow_low_logit: the strongest cell within 2 sigma of z, if at least
-# shadow_low_logit, owns the echo against the cells 0.75 sigma or more in
-# front of it along the beam (not those beside it on its arc).
-@pytest.mark.parametrize("seed", range(5))
-@pytest.mark.parametrize("dz", [-0.1, -0.03, 0.0, 0.04])
-@pytest.mark.parametrize("rival", [None, 3.8, 3.2])
-def test_shadow_low_is_the_rule_on_a_fairly_sure_wall(seed, dz, rival):
-    a, wall = _primed(seed)
-    a[wall] = 3.5   # below shadow_logit, above shadow_low_logit
-    if rival is not None:  # another arc cell, stronger (it owns the echo) or weaker
-        m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
-        cells, dist, _ = m.cone_cells(POSE, 0)
-        arc = cells[(np.abs(dist - Z_WALL) < 0.05) & (cells != wall)]
-        a[arc[seed % arc.size]] = rival
-    m, got = _one_reading(a, Z_WALL + dz, shadow_logit=6.0, shadow_low_logit=3.0)
-    assert np.allclose(got, _exact_step(m, a, Z_WALL + dz, 6.0, 3.0), rtol=0, atol=1e-5)
-
-
-def test_shadow_low_keeps_the_cells_in_front_of_a_fairly_sure_jamb_from_its_echo():
-    # An echo 0.03 m short of the jamb: the exact step raises cells about
-    # 0.09-0.12 m in front of it (the band of _primed); at other ranges that
-    # band may have none to raise, which would test nothing.
-    dz = -0.03
-    # A jamb at logit 3.5, below shadow_logit: without shadow_low_logit the
-    # echo raises unknown cells in front of it; with it none 0.75 sigma or
-    # more in front (along the beam) that lie farther from z than the jamb.
-    raised_exact = raised = 0
-    for seed in range(5):
-        a, wall = _primed(seed)
-        a[wall] = 3.5
-        z = Z_WALL + dz
-        m, got = _one_reading(a, z, shadow_logit=6.0, shadow_low_logit=3.0)
-        _, exact = _one_reading(a, z, shadow_logit=6.0)
-        cells, dist, _ = m.cone_cells(POSE, 0)
-        d_wall = dist[cells == wall][0]
-        sigma = m.params["sigma_m"]
-        front = cells[(d_wall - dist >= 0.75 * sigma + 1e-4) & (np.abs(z - dist) > abs(z - d_wall) + 0.01)]
-        raised_exact += int((exact[front] > a[front]).sum())
-        raised += int((got[front] > a[front]).sum())
-    assert raised_exact > 0 and raised == 0
-
-
-def test_shadow_low_is_refused_when_not_positive():
-    with pytest.raises(sb.ParameterError):
-        sb.Mapper(4.0, 4.0, 0.1, rig=ONE, method="fm", shadow_low_logit=0.0)
