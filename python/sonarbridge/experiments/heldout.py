@@ -3,7 +3,7 @@ one judge for every method and source (simulated worlds, real logs)."""
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -99,6 +99,12 @@ def judge_summary(j: dict[str, np.ndarray]) -> dict[str, float]:
             "readings": int(e.size), "echoes": int(e.sum())}
 
 
+def pooled(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, Any]:
+    """judge_summary over all parts together, and per part."""
+    whole = {key: np.concatenate([j[key] for j in parts]) for key in parts[0]}
+    return {**judge_summary(whole), "per_sensor": [judge_summary(j) for j in parts]}
+
+
 def prediction_scores(scorer: Mapper, mapped: Mapper, frames: Sequence[Frame],
                       sigma_m: float, filt: str) -> dict[str, float]:
     """judge_sensor over every sensor of the held-out frames, on the map's
@@ -108,7 +114,6 @@ def prediction_scores(scorer: Mapper, mapped: Mapper, frames: Sequence[Frame],
     methods' maps are judged by one model."""
     logits = np.asarray(mapped.logits()).ravel()
     occupied = binary_map(mapped.probability(), filt).ravel().astype(np.float64)
-    parts = [judge_sensor(scorer, logits, frames, k, sigma_m, occupied)
-             for k in range(len(scorer.rig.sensors))]
-    s = judge_summary({key: np.concatenate([j[key] for j in parts]) for key in parts[0]})
+    s = pooled([judge_sensor(scorer, logits, frames, k, sigma_m, occupied)
+                for k in range(len(scorer.rig.sensors))])
     return {"loglik": s["loglik"], "range_err_m": s["mean_m"]}

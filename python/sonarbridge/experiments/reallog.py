@@ -22,7 +22,7 @@ from ..mapio import png_bytes, to_pixels
 from ..mapper import PARAMS, Mapper, default_params
 from ..protocol import Frame, NativeDecoder, encode
 from ..rig import Rig
-from .heldout import judge_sensor, judge_summary
+from .heldout import judge_sensor, pooled
 from .metrics import THRESHOLD
 
 RESOLUTION_M = 0.1
@@ -102,12 +102,6 @@ def judge_sigma_m(fm_params: dict[str, float]) -> float:
     """The judges' range noise: the forward mapper's sigma_m (its
     parameters as given, else the library default), for both methods."""
     return float(fm_params.get("sigma_m", default_params("fm")["sigma_m"]))
-
-
-def pooled(parts: Sequence[dict[str, np.ndarray]]) -> dict[str, Any]:
-    """judge_summary over all parts together, and per part."""
-    whole = {key: np.concatenate([j[key] for j in parts]) for key in parts[0]}
-    return {**judge_summary(whole), "per_sensor": [judge_summary(j) for j in parts]}
 
 
 def loo_parts(log: RealLog, method: str, params: dict[str, float],
