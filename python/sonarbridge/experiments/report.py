@@ -351,6 +351,9 @@ DISCUSSION = """\
   cell behind it is nearer to the echo, within σ. It opened A's tuning doors
   22 → 29 of 30 and A's clean maps here 2 → 3 of 3 and moved nothing else;
   the other closed doorways have jambs at logit 4–5, below its threshold.
+  A cone-relative owner for them (the echo window's strongest cell above
+  logit 4) opened B's hard doorway but lost up to 0.005 of F1 in six cells,
+  so it was not kept (docs/model.md section 7).
 - **Optimiser variants** (`steps_per_reading`, `prior_weight`, `joint_frame`):
   the last run that scored them (commit d3ce367's RESULTS.md) found none
   winning on both test worlds; they were removed from the library since.
