@@ -10,7 +10,7 @@ int sm_rig_paper12(sm_rig *rig)
     /* Unused slots are zeroed so copies compare equal. */
     memset(rig, 0, sizeof *rig);
     rig->n_sensors = 12;
-    for (k = 0; k < 12; k++) {
+    for (k = 0; k < rig->n_sensors; k++) {
         sm_sensor *s = &rig->sensor[k];
         float yaw = (float)k * (SM_PI_F / 6.0f);
         s->x_m = 0.25f * cosf(yaw);
