@@ -33,7 +33,7 @@ DOUBLE_HELPER = re.compile(r"^(__aeabi_(d[a-z0-9]|cd|f2d|u?i2d|u?l2d)|"
 DOUBLE_MATH = {"exp", "log", "sqrt", "cos", "sin", "tan", "atan", "atan2", "floor",
                "ceil", "fmin", "fmax", "fabs", "pow", "fmod", "round", "trunc",
                "hypot", "ldexp", "frexp", "modf", "lround"}
-TEXT_MAX = 40 * 256       # the mapper's flash budget (fail): 10114 reached, rounded up to 256
+TEXT_MAX = 40 * 256       # the mapper's flash budget (fail): 10102 reached, rounded up to 256
                           # (docs/limits.md); issue 13 wants TEXT_TARGET
 TEXT_TARGET = 8 * 1024    # what we aim for (report)
 STACK_MAX = 384           # update path (fail)

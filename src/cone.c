@@ -226,8 +226,10 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
                 continue;
             d = sqrtf(d2);
             along = vx * ax + vy * ay;
+            /* along >= 0 first: a denormal tan(half) makes along tan(half)
+             * -0 behind the apex, which |cross| = 0 would pass. */
             if (tan_half < 0.0f ? along < d * cos_half
-                                : !(fabsf(vy * ax - vx * ay) <= along * tan_half))
+                                : !(along >= 0.0f && fabsf(vy * ax - vx * ay) <= along * tan_half))
                 continue;
             if (n >= SM_MAX_CONE_CELLS)
                 return SM_ERR_CONE_TOO_BIG;

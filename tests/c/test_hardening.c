@@ -53,9 +53,33 @@ static void test_narrow_cone(void)
     }
 }
 
+/* fuzz_rig (2026-12-14 CI): a denormal cone (1e-42 rad) took the cell
+ * just behind its apex: along tan(half) underflowed to -0, and |cross| = 0
+ * passed |cross| <= -0. A cell centre 1 mm behind the sensor, on its axis. */
+static void test_denormal_cone_behind(void)
+{
+    sm_grid g;
+    sm_rig rig;
+    sm_sensor s;
+    sm_pose p = {0.126f, 0.125f, 0.0f};
+    int32_t n, i;
+    sm_rig_paper12(&rig);
+    s = rig.sensor[0];
+    s.cone_rad = 1.0e-42f;
+    CHECK(sm_rig_check(&(sm_rig){1, {s}}, 0.25f, NULL) == SM_OK, "a 1e-42 rad cone is valid");
+    sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 64 * 64, .width = 64,
+            .height = 64, .resolution_m = 0.25f}, 0.0f);
+    n = sm_cone_rasterize(&g, &s, &p, &ws);
+    sm_workspace_cone(&ws, &last);
+    CHECK(n >= 1, "the row ahead is in it: %d cells", (int)n);
+    for (i = 0; i < n; i++)
+        CHECK(last.cell[i] % 64 != 0, "cell %d is column 0, behind the apex", (int)i);
+}
+
 int main(void)
 {
     test_narrow_cone();
+    test_denormal_cone_behind();
     printf("%d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;
 }
