@@ -76,16 +76,26 @@ def check(a: argparse.Namespace) -> int:
         for name in sorted(nm_names(a.nm, elf, "--defined-only")):
             if name in ALLOCATORS or DOUBLE_HELPER.match(name) or name in DOUBLE_MATH:
                 bad.append(f"{elf}: links {name}")
-    text = sum(berkeley_text(a.size, o) for o in a.mapper)
-    print(f"mapper code (.text + .rodata of {len(a.mapper)} objects): {text} bytes "
-          f"(budget {TEXT_MAX}, target {TEXT_TARGET}{', met' if text <= TEXT_TARGET else ', above the target'})")
-    if text > TEXT_MAX:
-        bad.append(f"mapper code {text} bytes exceeds the budget of {TEXT_MAX}")
+    if a.budget_map:
+        # The budget: the library bytes of an image that calls only the
+        # mapper's API (mcu/mapper_image.c), as the linker kept them.
+        linked = linked_bytes(Path(a.budget_map).read_text())
+        text = sum(linked.values())
+        print(f"mapper as linked ({a.budget_map}: the mapper's API only): {text} bytes "
+              f"(target {TEXT_TARGET}{', met' if text <= TEXT_TARGET else ', above the target'})")
+        print("  " + ", ".join(f"{k} {v}" for k, v in sorted(linked.items())))
+    full = sum(berkeley_text(a.size, o) for o in a.mapper)
+    print(f"full library (.text + .rodata of {len(a.mapper)} objects, every feature): {full} bytes "
+          f"(budget {TEXT_MAX})")
+    if full > TEXT_MAX:
+        bad.append(f"library code {full} bytes exceeds the budget of {TEXT_MAX}")
+    if a.beside:
+        # Linked only by a firmware that calls them: reported, not budgeted.
+        print("  linked only if called: " + ", ".join(
+            f"{Path(o).name} {berkeley_text(a.size, o)}" for o in a.beside))
     if a.link_map:
         linked = linked_bytes(Path(a.link_map).read_text())
-        mapper_names = {Path(o).name for o in a.mapper}
-        print(f"  as linked into the firmware ({a.link_map}): "
-              f"{sum(v for k, v in linked.items() if k in mapper_names)} bytes")
+        print(f"  as linked into the firmware ({a.link_map}): {sum(linked.values())} bytes")
         for obj in a.unlinked:
             if linked.get(obj):
                 bad.append(f"{obj} is left out of the mapper but the firmware links "
@@ -102,7 +112,7 @@ def linked_bytes(link_map: str) -> dict[str, int]:
     from the linker's map (its memory map, after the discarded sections)."""
     out: dict[str, int] = {}
     body = link_map.split("Linker script and memory map", 1)[-1]
-    for m in re.finditer(r"^ \.(?:text|rodata)\S*\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+\S*\((\w+\.o)\)",
+    for m in re.finditer(r"^ \.(?:text|rodata)\S*\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+\S*libsonarmap\w*\.a\((\w+\.o)\)",
                          body, re.M):
         out[m.group(2)] = out.get(m.group(2), 0) + int(m.group(1), 16)
     return out
@@ -299,6 +309,8 @@ def main() -> int:
     ap.add_argument("--firmware")
     ap.add_argument("--link-map")
     ap.add_argument("--unlinked", nargs="*", default=[])
+    ap.add_argument("--budget-map")
+    ap.add_argument("--beside", nargs="*", default=[])
     a = ap.parse_args()
     return check(a) if a.mode == "check" else report(a)
 

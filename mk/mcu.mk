@@ -30,14 +30,22 @@ MCU_LDFLAGS = $(MCU_ARCH) -nostartfiles --specs=nano.specs -T mcu/mps2_an386.ld 
 MCU_LIBS    = -lm -lc -lgcc
 
 MCU_OBJ     = $(LIB_SRC:src/%.c=$(MCU_BUILD)/obj/%.o)
-# "The mapper": everything but the frame codec (firmware may link it alone),
-# the status strings both share (linked only if sm_strerror is called) and
-# the one-cone API of fm_cone.c (sm_fm_cone_*, for tests and hosts: budget.py
-# checks that the firmware image links none of it).
+# The full library's size (every feature a host build has): everything but
+# the frame codec (firmware may link it alone), the status strings both
+# share (linked only if sm_strerror is called) and the one-cone API of
+# fm_cone.c (sm_fm_cone_*, for tests and hosts: budget.py checks that the
+# firmware image links none of it). The mapper's flash budget itself is
+# counted in the budget image below, as linked.
 MCU_UNLINKED   = fm_cone.o
 MCU_MAPPER_OBJ = $(filter-out $(addprefix $(MCU_BUILD)/obj/,frame.o status.o $(MCU_UNLINKED)),$(MCU_OBJ))
+# Features a firmware links only if it calls them, reported beside the
+# budget: the rolling window, the frame codec, the inverse model, the
+# one-cone API and the status strings.
+MCU_BESIDE  = $(addprefix $(MCU_BUILD)/obj/,window.o frame.o ism.o fm_cone.o status.o)
 MCU_PLAT_HDR = mcu/platform.h
-MCU_IMAGES  = $(MCU_BUILD)/firmware.elf $(MCU_BUILD)/scenario.elf
+# The budget image (mcu/mapper_image.c): the mapper's API and nothing else.
+MCU_MAPPER_ELF = $(MCU_BUILD)/mapper.elf
+MCU_IMAGES  = $(MCU_BUILD)/firmware.elf $(MCU_BUILD)/scenario.elf $(MCU_MAPPER_ELF)
 MCU_SIZES   = $(MCU_BUILD)/sizes.o $(MCU_BUILD)/sizes_default.o
 
 .PHONY: mcu mcu-report mcu-test mcu-toolchain
@@ -67,6 +75,12 @@ $(MCU_BUILD)/firmware.elf: examples/firmware/main.c $(MCU_BUILD)/mcu/startup.o \
 	    -Wl,-Map,$(MCU_BUILD)/firmware.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
 	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
 
+$(MCU_MAPPER_ELF): mcu/mapper_image.c $(MCU_BUILD)/mcu/startup.o \
+        $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld
+	$(MCU_CC) $(CPPFLAGS) -Imcu $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
+	    -Wl,-Map,$(MCU_BUILD)/mapper.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
+	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
+
 $(MCU_BUILD)/scenario.elf: tests/mcu/scenario.c sim/rng.c sim/sim.h $(MCU_BUILD)/mcu/startup.o \
         $(MCU_BUILD)/mcu/semihost.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld
 	$(MCU_CC) $(CPPFLAGS) -Imcu -Isim $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
@@ -82,7 +96,8 @@ mcu: mcu-toolchain $(MCU_BUILD)/libsonarmap.a $(MCU_IMAGES) ## cross-build for C
 	@$(MCU_SIZE) $(MCU_OBJ) $(MCU_IMAGES)
 	@$(PYTHON) mcu/budget.py check --nm $(MCU_NM) --size $(MCU_SIZE) \
 	    --objects $(MCU_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES) \
-	    --link-map $(MCU_BUILD)/firmware.map --unlinked $(MCU_UNLINKED)
+	    --link-map $(MCU_BUILD)/firmware.map --unlinked $(MCU_UNLINKED) \
+	    --budget-map $(MCU_BUILD)/mapper.map --beside $(MCU_BESIDE)
 
 mcu-report: mcu $(MCU_SIZES) ## stack worst cases, workspace formula, flash and RAM
 	@$(PYTHON) mcu/budget.py report --nm $(MCU_NM) --size $(MCU_SIZE) \
