@@ -300,6 +300,10 @@ int sm_fm_cone_mixture(const float *logit, const float *p_hit,
 
 /* ---- Mapper ----------------------------------------------------------- */
 
+/* A library built with SM_NO_ISM defined has no inverse model (flash for
+ * forward-model firmware): sm_params_default, sm_params_check and
+ * sm_mapper_init return SM_ERR_METHOD for SM_METHOD_ISM, and the ism
+ * fields are zeroed by the first and not checked. */
 typedef enum sm_method {
     SM_METHOD_FM  = 0,     /* forward model, gradient ascent (the paper) */
     SM_METHOD_ISM = 1      /* inverse sensor model, log-odds (baseline) */

@@ -2,10 +2,13 @@
 """Budgets of the Cortex-M4F build, proven from the build's own outputs.
 
   budget.py check  --nm NM --size SIZE --objects O... --mapper O... --images ELF...
-                   [--link-map MAP --unlinked O...]
+                   [--link-map MAP --unlinked O...] [--budget-map MAP --beside O...]
       no allocator and no double-precision symbol in any object or linked
-      image, the mapper's code within its flash budget, and (with a link
-      map) the objects left out of the mapper absent from the firmware.
+      image; the mapper's code as linked into the budget image (the
+      mapper's API only, SM_NO_ISM: --budget-map) within TEXT_TARGET; the
+      full library (--mapper objects summed) within TEXT_MAX; the features
+      linked only if called (--beside) printed; and (with a link map) the
+      objects left out of the mapper absent from the firmware.
   budget.py report --nm NM --objdump OBJDUMP --ci CI... --images ELF...
                    --sizes SIZES.O... --firmware ELF
       worst-case stack of the entry points (call graph from gcc's
@@ -33,9 +36,8 @@ DOUBLE_HELPER = re.compile(r"^(__aeabi_(d[a-z0-9]|cd|f2d|u?i2d|u?l2d)|"
 DOUBLE_MATH = {"exp", "log", "sqrt", "cos", "sin", "tan", "atan", "atan2", "floor",
                "ceil", "fmin", "fmax", "fabs", "pow", "fmod", "round", "trunc",
                "hypot", "ldexp", "frexp", "modf", "lround"}
-TEXT_MAX = 40 * 256       # the mapper's flash budget (fail): 10102 reached, rounded up to 256
-                          # (docs/limits.md); issue 13 wants TEXT_TARGET
-TEXT_TARGET = 8 * 1024    # what we aim for (report)
+TEXT_MAX = 40 * 256       # the full library, every feature, summed (fail): 10102 B
+TEXT_TARGET = 8 * 1024    # the mapper as linked in the budget image (issue 13; report)
 STACK_MAX = 384           # update path (fail)
 UPDATE_ROOT = "sm_mapper_update"
 # newlib's cosf/sinf take this path only for |x| > 2^7 pi/2 (201 rad);

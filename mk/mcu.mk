@@ -43,8 +43,11 @@ MCU_MAPPER_OBJ = $(filter-out $(addprefix $(MCU_BUILD)/obj/,frame.o status.o $(M
 # one-cone API and the status strings.
 MCU_BESIDE  = $(addprefix $(MCU_BUILD)/obj/,window.o frame.o ism.o fm_cone.o status.o)
 MCU_PLAT_HDR = mcu/platform.h
-# The budget image (mcu/mapper_image.c): the mapper's API and nothing else.
+# The budget image (mcu/mapper_image.c): the mapper's API and nothing else,
+# on the library built without the inverse model (SM_NO_ISM: a firmware
+# that maps with the forward model has no use for the baseline).
 MCU_MAPPER_ELF = $(MCU_BUILD)/mapper.elf
+MCU_NO_ISM_OBJ = $(LIB_SRC:src/%.c=$(MCU_BUILD)/obj_no_ism/%.o)
 MCU_IMAGES  = $(MCU_BUILD)/firmware.elf $(MCU_BUILD)/scenario.elf $(MCU_MAPPER_ELF)
 MCU_SIZES   = $(MCU_BUILD)/sizes.o $(MCU_BUILD)/sizes_default.o
 
@@ -53,6 +56,13 @@ MCU_SIZES   = $(MCU_BUILD)/sizes.o $(MCU_BUILD)/sizes_default.o
 $(MCU_BUILD)/obj/%.o: src/%.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
 	$(MCU_CC) $(CPPFLAGS) $(MCU_ALL_CFLAGS) $(MCU_SU) -c $< -o $@
+
+$(MCU_BUILD)/obj_no_ism/%.o: src/%.c $(LIB_HDR)
+	@mkdir -p $(dir $@)
+	$(MCU_CC) $(CPPFLAGS) $(MCU_ALL_CFLAGS) -DSM_NO_ISM -c $< -o $@
+
+$(MCU_BUILD)/libsonarmap_no_ism.a: $(MCU_NO_ISM_OBJ)
+	$(MCU_AR) rcs $@ $^
 
 $(MCU_BUILD)/mcu/%.o: mcu/%.c $(MCU_PLAT_HDR) include/sonarmap.h
 	@mkdir -p $(dir $@)
@@ -76,10 +86,10 @@ $(MCU_BUILD)/firmware.elf: examples/firmware/main.c $(MCU_BUILD)/mcu/startup.o \
 	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
 
 $(MCU_MAPPER_ELF): mcu/mapper_image.c $(MCU_BUILD)/mcu/startup.o \
-        $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld
+        $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap_no_ism.a mcu/mps2_an386.ld
 	$(MCU_CC) $(CPPFLAGS) -Imcu $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
 	    -Wl,-Map,$(MCU_BUILD)/mapper.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
-	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
+	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap_no_ism.a $(MCU_LIBS)
 
 $(MCU_BUILD)/scenario.elf: tests/mcu/scenario.c sim/rng.c sim/sim.h $(MCU_BUILD)/mcu/startup.o \
         $(MCU_BUILD)/mcu/semihost.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld
@@ -95,7 +105,7 @@ mcu: mcu-toolchain $(MCU_BUILD)/libsonarmap.a $(MCU_IMAGES) ## cross-build for C
 	@echo "== arm-none-eabi-size (library objects, then the linked images)"
 	@$(MCU_SIZE) $(MCU_OBJ) $(MCU_IMAGES)
 	@$(PYTHON) mcu/budget.py check --nm $(MCU_NM) --size $(MCU_SIZE) \
-	    --objects $(MCU_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES) \
+	    --objects $(MCU_OBJ) $(MCU_NO_ISM_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES) \
 	    --link-map $(MCU_BUILD)/firmware.map --unlinked $(MCU_UNLINKED) \
 	    --budget-map $(MCU_BUILD)/mapper.map --beside $(MCU_BESIDE)
 
@@ -132,6 +142,22 @@ $(BUILD)/test_window: tests/c/test_window.c sim/sim.h $(SIM_LIB)
 
 C_TESTS += $(BUILD)/test_window
 test-c: $(BUILD)/test_window
+
+# The budget image's SM_NO_ISM build refuses the inverse model and maps the
+# forward model exactly as the full library does (tests/c/test_no_ism.c).
+NO_ISM_DEPS = tests/c/test_no_ism.c sim/rng.c sim/sim.h $(LIB_SRC) $(LIB_HDR)
+$(BUILD)/test_no_ism: $(NO_ISM_DEPS)
+	$(CC) $(SIM_CPPFLAGS) -DSM_NO_ISM $(WARN) $(CFLAGS) $< sim/rng.c $(LIB_SRC) -lm -o $@
+$(BUILD)/test_no_ism_full: $(NO_ISM_DEPS)
+	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) $< sim/rng.c $(LIB_SRC) -lm -o $@
+
+.PHONY: test-no-ism
+test-no-ism: $(BUILD)/test_no_ism $(BUILD)/test_no_ism_full
+	$(BUILD)/test_no_ism > $(BUILD)/test_no_ism.txt
+	$(BUILD)/test_no_ism_full > $(BUILD)/test_no_ism_full.txt
+	cmp $(BUILD)/test_no_ism.txt $(BUILD)/test_no_ism_full.txt
+	@echo "SM_NO_ISM: ISM refused, forward-model maps identical ($$(wc -l < $(BUILD)/test_no_ism.txt) configurations)"
+test-c: test-no-ism
 
 # The MCU checks run with make test wherever the cross compiler is
 # installed; in CI (CI=true) a missing toolchain is an error, not a skip.

@@ -1,6 +1,8 @@
 /* The inverse sensor model: classic log-odds update on the same cone. */
 #include "sm_internal.h"
 
+#ifndef SM_NO_ISM
+
 /* How far a reading's l_free reaches: to the echo arc, or for a no-echo
  * to the clearing cap (never beyond free_max_m). */
 static float free_end_m(const sm_ism_params *ism, float z_m, float z_max_m)
@@ -44,3 +46,6 @@ float sm_ism_reach_m(const sm_ism_params *ism, float z_m, float z_max_m)
     /* sm_ism_apply stops at the far edge of the echo arc. */
     return z_m + 0.5f * ism->hit_width_m < z_max_m ? z_m + 0.5f * ism->hit_width_m : z_max_m;
 }
+#else
+typedef int sm_no_ism; /* ISO C wants a declaration in every file */
+#endif

@@ -2,11 +2,21 @@
  * another through the chosen update. */
 #include "sm_internal.h"
 
+/* A method this build has: built with SM_NO_ISM, the forward model only. */
+static int method_ok(int32_t method)
+{
+#ifdef SM_NO_ISM
+    return method == SM_METHOD_FM;
+#else
+    return method == SM_METHOD_FM || method == SM_METHOD_ISM;
+#endif
+}
+
 int sm_params_default(sm_params *params, int32_t method)
 {
     if (params == NULL)
         return SM_ERR_NULL;
-    if (method != SM_METHOD_FM && method != SM_METHOD_ISM)
+    if (!method_ok(method))
         return SM_ERR_METHOD;
     params->method = method;
     params->prior_logit = 0.0f;
@@ -24,6 +34,9 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.logit_max = 9.0f;
     params->fm.failure_vs_evidence = 1;
     params->fm.shadow_logit = 6.0f;
+#ifdef SM_NO_ISM
+    memset(&params->ism, 0, sizeof params->ism);
+#else
     /* Tuned by the same search and data as the forward model: it still
      * clears on no-echo and loses its walls to dropouts (docs/model.md);
      * OctoMap's would be 0.85 / -0.4 / -2 / 3.5. */
@@ -35,6 +48,7 @@ int sm_params_default(sm_params *params, int32_t method)
     params->ism.clear_on_no_echo = 1;
     params->ism.no_echo_clear_m = INFINITY;
     params->ism.free_max_m = INFINITY;
+#endif
     return SM_OK;
 }
 
@@ -49,6 +63,7 @@ static const sm_range params_ranges[] = {
     PRM(fm.grad_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
     PRM(fm.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_80),
     PRM(fm.shadow_logit, SM_OPEN_LO, SM_B_ZERO, SM_B_INF), /* +inf: off */
+#ifndef SM_NO_ISM
     PRM(ism.l_occ, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
     PRM(ism.l_free, SM_OPEN_HI, SM_B_NEG_FLT_MAX, SM_B_ZERO),
     PRM(ism.hit_width_m, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
@@ -56,16 +71,22 @@ static const sm_range params_ranges[] = {
     PRM(ism.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
     PRM(ism.no_echo_clear_m, SM_OPEN_LO, SM_B_ZERO, SM_B_INF), /* +inf: no cap */
     PRM(ism.free_max_m, SM_OPEN_LO, SM_B_ZERO, SM_B_INF),
+#endif
 };
 
 int sm_params_check(const sm_params *params)
 {
     if (params == NULL)
         return SM_ERR_NULL;
-    if (params->method != SM_METHOD_FM && params->method != SM_METHOD_ISM)
+    if (!method_ok(params->method))
         return SM_ERR_METHOD;
     if (sm_check_ranges(params, params_ranges, SM_COUNT(params_ranges)) != SM_OK ||
-        (params->fm.failure_vs_evidence & ~1) != 0 || (params->ism.clear_on_no_echo & ~1) != 0)
+        (params->fm.failure_vs_evidence & ~1) != 0)
+        return SM_ERR_PARAM;
+#ifdef SM_NO_ISM
+    return fabsf(params->prior_logit) > params->fm.logit_max ? SM_ERR_PARAM : SM_OK;
+#else
+    if ((params->ism.clear_on_no_echo & ~1) != 0)
         return SM_ERR_PARAM;
     /* The prior must lie inside the chosen method's clamp. */
     if (params->method == SM_METHOD_FM
@@ -74,6 +95,7 @@ int sm_params_check(const sm_params *params)
                params->prior_logit > params->ism.logit_max))
         return SM_ERR_PARAM;
     return SM_OK;
+#endif
 }
 
 int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *rig,
@@ -196,9 +218,13 @@ static int update(sm_mapper *m, const sm_pose *robot, int subset, const int32_t 
         sm_count(&m->stats.readings);
         /* Only as far along the beam as the update can move a cell: for a
          * wall at 1 m that is a quarter of a 3 m cone. */
+#ifdef SM_NO_ISM
+        reach = sm_fm_reach_m(&m->params.fm, z, s->z_max_m);
+#else
         reach = m->params.method == SM_METHOD_FM
                     ? sm_fm_reach_m(&m->params.fm, z, s->z_max_m)
                     : sm_ism_reach_m(&m->params.ism, z, s->z_max_m);
+#endif
         if (reach < 0.0f)
             continue; /* this reading moves nothing */
         /* rig_check bounded every cone, so this cannot fail here. */
@@ -206,11 +232,13 @@ static int update(sm_mapper *m, const sm_pose *robot, int subset, const int32_t 
             sm_count(&m->stats.empty_cones);
             continue;
         }
-        if (m->params.method == SM_METHOD_FM)
+#ifndef SM_NO_ISM
+        if (m->params.method != SM_METHOD_FM)
+            sm_ism_apply(&m->grid, &m->params.ism, s, z, ws);
+        else
+#endif
             sm_fm_apply(&m->grid, &m->params.fm, m->params.prior_logit, s, z,
                         ws, &m->stats);
-        else
-            sm_ism_apply(&m->grid, &m->params.ism, s, z, ws);
     }
     sm_count(&m->stats.frames);
     return SM_OK;
