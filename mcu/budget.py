@@ -37,7 +37,7 @@ DOUBLE_MATH = {"exp", "log", "sqrt", "cos", "sin", "tan", "atan", "atan2", "floo
                "ceil", "fmin", "fmax", "fabs", "pow", "fmod", "round", "trunc",
                "hypot", "ldexp", "frexp", "modf", "lround"}
 TEXT_MAX = 40 * 256       # the full library, every feature, summed (fail): 10102 B
-TEXT_TARGET = 8 * 1024    # the mapper as linked in the budget image (issue 13; report)
+TEXT_TARGET = 8 * 1024    # the mapper as linked in the budget image (fail; issue 13): 7934 B
 STACK_MAX = 384           # update path (fail)
 UPDATE_ROOT = "sm_mapper_update"
 # newlib's cosf/sinf take this path only for |x| > 2^7 pi/2 (201 rad);
@@ -84,8 +84,10 @@ def check(a: argparse.Namespace) -> int:
         linked = linked_bytes(Path(a.budget_map).read_text())
         text = sum(linked.values())
         print(f"mapper as linked ({a.budget_map}: the mapper's API only): {text} bytes "
-              f"(target {TEXT_TARGET}{', met' if text <= TEXT_TARGET else ', above the target'})")
+              f"(budget {TEXT_TARGET})")
         print("  " + ", ".join(f"{k} {v}" for k, v in sorted(linked.items())))
+        if text > TEXT_TARGET:
+            bad.append(f"mapper code {text} bytes as linked exceeds the budget of {TEXT_TARGET}")
     full = sum(berkeley_text(a.size, o) for o in a.mapper)
     print(f"full library (.text + .rodata of {len(a.mapper)} objects, every feature): {full} bytes "
           f"(budget {TEXT_MAX})")

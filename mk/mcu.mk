@@ -1,6 +1,8 @@
 # Cortex-M4F cross build, budgets and the qemu test (issue 6).
 # make mcu          the library and examples/firmware for the M4F, a size
-#                   table, and the checks: no heap, no double, code budget
+#                   table, and the checks: no heap, no double, code budgets
+#                   (the mapper as linked into build/mcu/mapper.elf <= 8 KiB,
+#                   the full library summed <= 10240 B: mcu/budget.py)
 # make mcu-report   stack worst cases, workspace formula, firmware flash/RAM
 # make mcu-test     the shared scenario on qemu mps2-an386 against the host
 # Every tool can be overridden: make mcu MCU_CC=/opt/gcc-arm/bin/arm-none-eabi-gcc
