@@ -149,6 +149,7 @@ test-c: $(BUILD)/test_window
 # forward model exactly as the full library does (tests/c/test_no_ism.c).
 NO_ISM_DEPS = tests/c/test_no_ism.c sim/rng.c sim/sim.h $(LIB_SRC) $(LIB_HDR)
 $(BUILD)/test_no_ism: $(NO_ISM_DEPS)
+	@mkdir -p $(dir $@)
 	$(CC) $(SIM_CPPFLAGS) -DSM_NO_ISM $(WARN) $(CFLAGS) $< sim/rng.c $(LIB_SRC) -lm -o $@
 $(BUILD)/test_no_ism_full: $(NO_ISM_DEPS)
 	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) $< sim/rng.c $(LIB_SRC) -lm -o $@

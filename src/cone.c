@@ -35,7 +35,7 @@ static int32_t dist_bin(float d, float inv_bin, int32_t nbins)
  * arrays, then an insertion pass that only moves cells within a bin.
  * About one bin per cell keeps that pass short and the sort O(n). The
  * scan has counted the cells of each bin b into bin_count[b + 1]. */
-static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
+SM_NOINLINE static void sort_cone(sm_ws *ws, int32_t n, float inv_bin, int32_t nbins)
 {
     int32_t i, b, total;
     for (b = 0, total = 0; b < nbins; b++) {
@@ -188,8 +188,7 @@ int sm_cone_within(const sm_grid *grid, const sm_sensor *sensor,
         nbins = SM_MAX_DIST_BINS < 16 ? SM_MAX_DIST_BINS : 16;
     /* z^2 floored so that a (degenerate) z of 0 cannot make 0 * inf. */
     inv_bin = (float)nbins / (z * z > 1.0e-30f ? z * z : 1.0e-30f);
-    for (c = 0; c <= nbins; c++)
-        ws->bin_count[c] = 0;
+    memset(ws->bin_count, 0, (size_t)(nbins + 1) * sizeof ws->bin_count[0]);
 
     /* Inward normals of the two edges, the axis turned by -half and +half
      * and then by a right angle inwards: only bounds, so their rounding
