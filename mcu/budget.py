@@ -88,6 +88,10 @@ def check(a: argparse.Namespace) -> int:
         print("  " + ", ".join(f"{k} {v}" for k, v in sorted(linked.items())))
         if text > TEXT_TARGET:
             bad.append(f"mapper code {text} bytes as linked exceeds the budget of {TEXT_TARGET}")
+        for obj in a.beside:
+            if linked.get(Path(obj).name):
+                bad.append(f"the budget image links {linked[Path(obj).name]} bytes of "
+                           f"{Path(obj).name}, a feature reported beside the budget")
     full = sum(berkeley_text(a.size, o) for o in a.mapper)
     print(f"full library (.text + .rodata of {len(a.mapper)} objects, every feature): {full} bytes "
           f"(budget {TEXT_MAX})")
