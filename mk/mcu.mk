@@ -1,6 +1,8 @@
 # Cortex-M4F cross build, budgets and the qemu test (issue 6).
 # make mcu          the library and examples/firmware for the M4F, a size
-#                   table, and the checks: no heap, no double, code budget
+#                   table, and the checks: no heap, no double, code budgets
+#                   (the mapper as linked into build/mcu/mapper.elf <= 8 KiB,
+#                   the full library summed <= 10240 B: mcu/budget.py)
 # make mcu-report   stack worst cases, workspace formula, firmware flash/RAM
 # make mcu-test     the shared scenario on qemu mps2-an386 against the host
 # Every tool can be overridden: make mcu MCU_CC=/opt/gcc-arm/bin/arm-none-eabi-gcc
@@ -30,14 +32,25 @@ MCU_LDFLAGS = $(MCU_ARCH) -nostartfiles --specs=nano.specs -T mcu/mps2_an386.ld 
 MCU_LIBS    = -lm -lc -lgcc
 
 MCU_OBJ     = $(LIB_SRC:src/%.c=$(MCU_BUILD)/obj/%.o)
-# "The mapper": everything but the frame codec (firmware may link it alone),
-# the status strings both share (linked only if sm_strerror is called) and
-# the one-cone API of fm_cone.c (sm_fm_cone_*, for tests and hosts: budget.py
-# checks that the firmware image links none of it).
+# The full library's size (every feature a host build has): everything but
+# the frame codec (firmware may link it alone), the status strings both
+# share (linked only if sm_strerror is called) and the one-cone API of
+# fm_cone.c (sm_fm_cone_*, for tests and hosts: budget.py checks that the
+# firmware image links none of it). The mapper's flash budget itself is
+# counted in the budget image below, as linked.
 MCU_UNLINKED   = fm_cone.o
 MCU_MAPPER_OBJ = $(filter-out $(addprefix $(MCU_BUILD)/obj/,frame.o status.o $(MCU_UNLINKED)),$(MCU_OBJ))
+# Features a firmware links only if it calls them, reported beside the
+# budget: the rolling window, the frame codec, the inverse model, the
+# one-cone API and the status strings.
+MCU_BESIDE  = $(addprefix $(MCU_BUILD)/obj/,window.o frame.o ism.o fm_cone.o status.o)
 MCU_PLAT_HDR = mcu/platform.h
-MCU_IMAGES  = $(MCU_BUILD)/firmware.elf $(MCU_BUILD)/scenario.elf
+# The budget image (mcu/mapper_image.c): the mapper's API and nothing else,
+# on the library built without the inverse model (SM_NO_ISM: a firmware
+# that maps with the forward model has no use for the baseline).
+MCU_MAPPER_ELF = $(MCU_BUILD)/mapper.elf
+MCU_NO_ISM_OBJ = $(LIB_SRC:src/%.c=$(MCU_BUILD)/obj_no_ism/%.o)
+MCU_IMAGES  = $(MCU_BUILD)/firmware.elf $(MCU_BUILD)/scenario.elf $(MCU_MAPPER_ELF)
 MCU_SIZES   = $(MCU_BUILD)/sizes.o $(MCU_BUILD)/sizes_default.o
 
 .PHONY: mcu mcu-report mcu-test mcu-toolchain
@@ -45,6 +58,13 @@ MCU_SIZES   = $(MCU_BUILD)/sizes.o $(MCU_BUILD)/sizes_default.o
 $(MCU_BUILD)/obj/%.o: src/%.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
 	$(MCU_CC) $(CPPFLAGS) $(MCU_ALL_CFLAGS) $(MCU_SU) -c $< -o $@
+
+$(MCU_BUILD)/obj_no_ism/%.o: src/%.c $(LIB_HDR)
+	@mkdir -p $(dir $@)
+	$(MCU_CC) $(CPPFLAGS) $(MCU_ALL_CFLAGS) -DSM_NO_ISM -c $< -o $@
+
+$(MCU_BUILD)/libsonarmap_no_ism.a: $(MCU_NO_ISM_OBJ)
+	$(MCU_AR) rcs $@ $^
 
 $(MCU_BUILD)/mcu/%.o: mcu/%.c $(MCU_PLAT_HDR) include/sonarmap.h
 	@mkdir -p $(dir $@)
@@ -67,6 +87,12 @@ $(MCU_BUILD)/firmware.elf: examples/firmware/main.c $(MCU_BUILD)/mcu/startup.o \
 	    -Wl,-Map,$(MCU_BUILD)/firmware.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
 	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap.a $(MCU_LIBS)
 
+$(MCU_MAPPER_ELF): mcu/mapper_image.c $(MCU_BUILD)/mcu/startup.o \
+        $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap_no_ism.a mcu/mps2_an386.ld
+	$(MCU_CC) $(CPPFLAGS) -Imcu $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
+	    -Wl,-Map,$(MCU_BUILD)/mapper.map -o $@ $< $(MCU_BUILD)/mcu/startup.o \
+	    $(MCU_BUILD)/mcu/uart.o $(MCU_BUILD)/libsonarmap_no_ism.a $(MCU_LIBS)
+
 $(MCU_BUILD)/scenario.elf: tests/mcu/scenario.c sim/rng.c sim/sim.h $(MCU_BUILD)/mcu/startup.o \
         $(MCU_BUILD)/mcu/semihost.o $(MCU_BUILD)/libsonarmap.a mcu/mps2_an386.ld
 	$(MCU_CC) $(CPPFLAGS) -Imcu -Isim $(MCU_ALL_CFLAGS) $(MCU_LDFLAGS) \
@@ -81,8 +107,9 @@ mcu: mcu-toolchain $(MCU_BUILD)/libsonarmap.a $(MCU_IMAGES) ## cross-build for C
 	@echo "== arm-none-eabi-size (library objects, then the linked images)"
 	@$(MCU_SIZE) $(MCU_OBJ) $(MCU_IMAGES)
 	@$(PYTHON) mcu/budget.py check --nm $(MCU_NM) --size $(MCU_SIZE) \
-	    --objects $(MCU_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES) \
-	    --link-map $(MCU_BUILD)/firmware.map --unlinked $(MCU_UNLINKED)
+	    --objects $(MCU_OBJ) $(MCU_NO_ISM_OBJ) --mapper $(MCU_MAPPER_OBJ) --images $(MCU_IMAGES) \
+	    --link-map $(MCU_BUILD)/firmware.map --unlinked $(MCU_UNLINKED) \
+	    --budget-map $(MCU_BUILD)/mapper.map --beside $(MCU_BESIDE)
 
 mcu-report: mcu $(MCU_SIZES) ## stack worst cases, workspace formula, flash and RAM
 	@$(PYTHON) mcu/budget.py report --nm $(MCU_NM) --size $(MCU_SIZE) \
@@ -117,6 +144,23 @@ $(BUILD)/test_window: tests/c/test_window.c sim/sim.h $(SIM_LIB)
 
 C_TESTS += $(BUILD)/test_window
 test-c: $(BUILD)/test_window
+
+# The budget image's SM_NO_ISM build refuses the inverse model and maps the
+# forward model exactly as the full library does (tests/c/test_no_ism.c).
+NO_ISM_DEPS = tests/c/test_no_ism.c sim/rng.c sim/sim.h $(LIB_SRC) $(LIB_HDR)
+$(BUILD)/test_no_ism: $(NO_ISM_DEPS)
+	@mkdir -p $(dir $@)
+	$(CC) $(SIM_CPPFLAGS) -DSM_NO_ISM $(WARN) $(CFLAGS) $< sim/rng.c $(LIB_SRC) -lm -o $@
+$(BUILD)/test_no_ism_full: $(NO_ISM_DEPS)
+	$(CC) $(SIM_CPPFLAGS) $(WARN) $(CFLAGS) $< sim/rng.c $(LIB_SRC) -lm -o $@
+
+.PHONY: test-no-ism
+test-no-ism: $(BUILD)/test_no_ism $(BUILD)/test_no_ism_full
+	$(BUILD)/test_no_ism > $(BUILD)/test_no_ism.txt
+	$(BUILD)/test_no_ism_full > $(BUILD)/test_no_ism_full.txt
+	cmp $(BUILD)/test_no_ism.txt $(BUILD)/test_no_ism_full.txt
+	@echo "SM_NO_ISM: ISM refused, forward-model maps identical ($$(wc -l < $(BUILD)/test_no_ism.txt) configurations)"
+test-c: test-no-ism
 
 # The MCU checks run with make test wherever the cross compiler is
 # installed; in CI (CI=true) a missing toolchain is an error, not a skip.
