@@ -94,7 +94,7 @@ extern "C" {
 typedef enum sm_status {
     SM_OK               =   0, /* success */
     SM_ERR_NULL         =  -1, /* a required pointer was NULL */
-    SM_ERR_NOT_INIT     =  -2, /* grid or mapper not initialised by its _init */
+    SM_ERR_NOT_INIT     =  -2, /* grid, mapper or decoder not set up by its _init */
     SM_ERR_ARG          =  -3, /* a numeric argument is outside its range */
     SM_ERR_BUFFER       =  -4, /* a caller buffer is too small */
     SM_ERR_GRID         =  -5, /* impossible grid geometry */
@@ -272,7 +272,9 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
 /* ---- Forward sensor model --------------------------------------------- */
 
 /* P(z | cone) and the exact dP/da_i (eqs. 9-17 in O(n), docs/model.md
- * section 1) for n cells in beam order; z may be +inf. Returns SM_OK,
+ * section 1) for n cells in beam order. z = +inf: the free term alone; a
+ * finite z >= z_max takes it and the hit terms, as eq. 12 reads (the
+ * mapper passes every no-echo as +inf). Returns SM_OK,
  * SM_ERR_NULL, _BUFFER (n outside 0..SM_MAX_CONE_CELLS), _READING (z NaN or
  * < 0) or _ARG (sigma, z_max, a logit, distance or p_hit); outputs kept. */
 int sm_fm_cone_gradient(const float *logit, const float *p_hit,
@@ -423,7 +425,8 @@ int sm_mapper_update_subset(sm_mapper *mapper, const sm_pose *robot_pose,
 #define SM_FRAME_SYNC0 0xAA
 #define SM_FRAME_SYNC1 0x55
 
-/* Flag bits; the others are sent as 0 and ignored by readers. */
+/* Flag bits; senders set the others to 0 (sm_frame_encode sends flags as
+ * given) and readers ignore them. */
 #define SM_FRAME_FLAG_POSE_VALID 0x01 /* pose fields hold odometry */
 #define SM_FRAME_FLAG_SIMULATED  0x02 /* sent by firmware_sim */
 #define SM_FRAME_FLAG_ODOM_RESET 0x04 /* odometry restarted since last frame */
@@ -444,7 +447,7 @@ typedef struct sm_frame {
 int sm_frame_size(int32_t n_sensors);
 
 /* CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection) of n
- * bytes; "123456789" gives 0x29B1. */
+ * bytes; "123456789" gives 0x29B1. NULL data: 0xFFFF, the CRC of none. */
 uint16_t sm_crc16(const uint8_t *data, size_t n);
 
 /* Writes one frame into buf. Returns the bytes written, or SM_ERR_NULL,
@@ -453,7 +456,8 @@ int sm_frame_encode(const sm_frame *frame, uint8_t *buf, size_t cap);
 
 /* Decodes the frame that starts at buf[0] (no scanning). Returns its size
  * in bytes, or SM_ERR_NULL, SM_ERR_FRAME_SHORT, _SYNC, _VERSION, _LENGTH
- * (length byte and sensor count disagree) or _CRC; *frame kept on failure. */
+ * (sensor count outside 1 .. 32, or the length byte disagrees with it) or
+ * _CRC; *frame kept on failure. */
 int sm_frame_decode(const uint8_t *buf, size_t len, sm_frame *frame);
 
 /* A frame's pose (metres, radians) and ranges (metres, SM_FRAME_NO_ECHO_MM
@@ -488,9 +492,10 @@ typedef struct sm_decoder {
 int sm_decoder_init(sm_decoder *dec);
 
 /* Takes bytes from in[0..n) until a frame is complete: returns 1 with it in
- * *frame, 0 when all n were taken without one, SM_ERR_NULL; *consumed says
- * how many were taken. After a 1 call again with the rest, even none, until
- * it returns 0 (docs/protocol.md has the loop). */
+ * *frame, 0 when all n were taken without one, SM_ERR_NULL, or
+ * SM_ERR_NOT_INIT (a decoder sm_decoder_init did not set up: nothing
+ * taken); *consumed says how many were taken. After a 1 call again with
+ * the rest, even none, until it returns 0 (docs/protocol.md has the loop). */
 int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
                     size_t *consumed, sm_frame *frame);
 

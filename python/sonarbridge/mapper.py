@@ -9,7 +9,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ._sonarmap import ffi, lib
-from .errors import ParameterError, check
+from .errors import BadPoseError, BadReadingError, ParameterError, SensorCountError, check
 from .rig import Rig
 
 METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
@@ -153,31 +153,44 @@ class Mapper:
         """Applies one frame: pose (x_m, y_m, theta_rad) and one range per
         sensor in metres (inf or >= z_max: no echo). Raises a SonarmapError
         subclass, leaving the map untouched, on bad input."""
-        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
-        if len(ranges) != self._ranges.size:
-            arr = np.ascontiguousarray(ranges, dtype=np.float32)
-            check(lib.sm_mapper_update(self._m, self._pose,
-                                       ffi.from_buffer("float[]", arr), arr.size))
+        self._set_pose(pose)
+        arr = _ranges_in(ranges)
+        if arr.size != self._ranges.size:
+            check(lib.sm_mapper_update(self._m, self._pose, ffi.from_buffer("float[]", arr), arr.size))
             return
-        self._ranges[:] = ranges
+        self._ranges[:] = arr
         check(lib.sm_mapper_update(self._m, self._pose, self._ranges_c, self._ranges.size))
 
     def update_subset(self, pose: Sequence[float], sensors: Sequence[int],
                       ranges: Sequence[float]) -> None:
-        """Applies the readings of some sensors only (index into the rig)."""
-        idx = np.ascontiguousarray(sensors, dtype=np.int32)
-        arr = np.ascontiguousarray(ranges, dtype=np.float32)
-        if idx.size != arr.size:
-            raise ValueError("one range per sensor index")
-        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
+        """Applies the readings of some sensors only (index into the rig).
+        Raises as update; an index that is no integer in the rig, or a
+        count unlike the ranges', is a SensorCountError."""
+        self._set_pose(pose)
+        arr = _ranges_in(ranges)
+        raw = np.asarray(sensors)
+        if raw.ndim != 1 or raw.size != arr.size:
+            raise SensorCountError(lib.SM_ERR_SENSOR_COUNT, "one range per sensor index")
+        if raw.size and raw.dtype.kind not in "iu":
+            raise SensorCountError(lib.SM_ERR_SENSOR_COUNT, "sensor indices must be integers")
+        # Outside the rig as -1, which the core refuses (and counts); a plain
+        # int32 cast would wrap 2**32 + 1 to sensor 1.
+        idx = np.where((raw < 0) | (raw >= len(self.rig)), -1, raw).astype(np.int32)
         check(lib.sm_mapper_update_subset(self._m, self._pose, ffi.from_buffer("int32_t[]", idx),
                                           ffi.from_buffer("float[]", arr), idx.size))
 
+    def _set_pose(self, pose: Sequence[float]) -> None:
+        try:
+            self._pose.x_m, self._pose.y_m, self._pose.theta_rad = (float(v) for v in pose)
+        except (TypeError, ValueError):
+            raise BadPoseError(lib.SM_ERR_POSE, f"pose {pose!r} is not three numbers") from None
+
     def cone_cells(self, pose: Sequence[float], sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The cone of rig sensor ``sensor`` with the robot at ``pose``, as
-        the mapper sees it (``sm_cone_rasterize``): flat cell indices into
-        the (rows, cols) grid, distances in metres and the rig's p_hit of
-        each cell, nearest first. New arrays."""
+        """The cone of rig sensor ``sensor`` with the robot at ``pose`` out
+        to z_max (``sm_cone_rasterize``; an update rasterises only as far
+        as its reading can move a cell): flat cell indices into the
+        (rows, cols) grid, distances in metres and the rig's p_hit of each
+        cell, nearest first. New arrays."""
         cells, dist, _, p_hit = self.cone_geometry(pose, sensor)
         return cells, dist, p_hit
 
@@ -244,6 +257,22 @@ class Mapper:
                         occupied_thresh=occupied_thresh, free_thresh=free_thresh)
 
 
+def _ranges_in(ranges: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Ranges as float32 for the C core, which judges (and counts) them. A
+    range negative before rounding stays negative: -1e-50 would round to
+    -0.0, which the core takes for 0."""
+    try:
+        wide = np.asarray(ranges, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadReadingError(lib.SM_ERR_READING, "ranges must be numbers") from None
+    if wide.ndim != 1:
+        raise SensorCountError(lib.SM_ERR_SENSOR_COUNT, "ranges must be one number per sensor")
+    with np.errstate(over="ignore"):      # beyond float32: +inf, a no-echo
+        out = np.ascontiguousarray(wide, dtype=np.float32)
+    out[wide < 0.0] = -1.0
+    return out
+
+
 def _cone_call(fn: Any, logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float,
                sigma: float) -> tuple[float, np.ndarray]:
     a = np.ascontiguousarray(logits, dtype=np.float32)
@@ -278,7 +307,8 @@ def cone_mixture(logits: Any, p_hit: Any, dist_m: Any, z: float, z_min: float = 
                  p_random: float = 0.0) -> tuple[float, np.ndarray]:
     """log P' and d log P'/da for one cone under a sensor's failure mixture
     P' = c + (1 - p_miss - p_random) P (``sm_fm_cone_mixture``); returns
-    (log P', ratio)."""
+    (log P', ratio). The defaults are the paper's bare model (no failure
+    terms, sigma 0.05 m), not the mapper's (default_params, Rig)."""
     sensor = ffi.new("sm_sensor *")
     sensor.z_min_m, sensor.z_max_m, sensor.p_miss, sensor.p_random = z_min, z_max, p_miss, p_random
 

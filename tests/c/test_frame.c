@@ -221,8 +221,32 @@ static void test_reading_conversions(void)
     CHECK(sm_crc16((const uint8_t *)"123456789", 9) == 0x29B1, "CRC-16/CCITT-FALSE check value");
 }
 
+/* A decoder that never went through sm_decoder_init: its len is garbage.
+ * Before the guard, feeding it ran memcpy and the resync scan off buf
+ * (ASan: stack-buffer-overflow in sm_decoder_feed). */
+static void test_decoder_not_init(void)
+{
+    sm_decoder d;
+    sm_frame f;
+    uint8_t bytes[64];
+    size_t used = 12345;
+    memset(&d, 0, sizeof d);
+    memset(bytes, SM_FRAME_SYNC0, sizeof bytes);
+    d.len = sizeof d.buf + 1;
+    CHECK(sm_decoder_feed(&d, bytes, sizeof bytes, &used, &f) == SM_ERR_NOT_INIT &&
+          used == 12345 && d.len == sizeof d.buf + 1 && d.bytes_discarded == 0,
+          "uninitialised decoder: refused, nothing taken");
+    d.len = (size_t)-1;
+    CHECK(sm_decoder_feed(&d, bytes, sizeof bytes, &used, &f) == SM_ERR_NOT_INIT,
+          "len SIZE_MAX refused");
+    CHECK(sm_decoder_init(&d) == SM_OK && sm_decoder_feed(&d, bytes, sizeof bytes, &used, &f) == 0 &&
+          used == sizeof bytes, "after init it takes the bytes");
+    CHECK(sm_crc16(NULL, 5) == 0xFFFFu, "CRC of NULL is the init value");
+}
+
 int main(int argc, char **argv)
 {
+    test_decoder_not_init();
     test_vectors(argc > 1 ? argv[1] : "docs/protocol_vectors.txt");
     test_stream_with_garbage();
     test_reading_conversions();

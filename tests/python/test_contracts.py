@@ -74,6 +74,37 @@ def test_errors_name_the_problem():
     assert isinstance(sb.BadPoseError(-12), ValueError)
 
 
+def test_input_the_core_cannot_see_is_refused_as_the_core_would():
+    """Conversions on the way to float32 / int32 must not turn bad input into
+    good: the review found -1e-50 accepted (it rounds to -0.0) and index
+    2**32 + 1 applied as sensor 1 (an int32 cast wraps)."""
+    m = sb.Mapper(5.0, 5.0, 0.1)
+    pose = (2.5, 2.5, 0.0)
+    before = m.logits().copy()
+    for ranges in ([1.0] * 11 + [-1e-50], np.array([1.0] * 11 + [-1e-300])):
+        with pytest.raises(sb.BadReadingError):
+            m.update(pose, ranges)
+    with pytest.raises(sb.BadReadingError):
+        m.update_subset(pose, [3], [-1e-45 / 10])
+    for index in ([2**32 + 1], np.array([2**32 + 1], np.int64), [-(2**32) + 1], [12]):
+        with pytest.raises(sb.SensorCountError):
+            m.update_subset(pose, index, [1.0])
+    assert m.stats.rejected == 7, "each refusal goes through the core and is counted"
+    assert m.stats.readings == 0 and np.array_equal(m.logits(), before)
+    for bad_pose in ((1.0, 2.0), ("a", 1.0, 0.0), None, (1.0, 2.0, 3.0, 4.0)):
+        with pytest.raises(sb.BadPoseError):
+            m.update(bad_pose, [1.0] * 12)
+    with pytest.raises(sb.BadReadingError):
+        m.update(pose, ["a"] * 12)
+    with pytest.raises(sb.SensorCountError):
+        m.update_subset(pose, [1.5], [1.0])
+    with pytest.raises(sb.SensorCountError):
+        m.update_subset(pose, [1, 2], [1.0])
+    assert np.array_equal(m.logits(), before)
+    m.update(pose, [1e40] * 12)              # beyond float32: a no-echo each
+    assert m.stats.no_echo == 12
+
+
 def test_rig_validation_names_the_sensor():
     rig = sb.Rig.paper12()
     bad = sb.Rig(rig.sensors[:3] + (sb.Sensor(0.0, 0.0, 0.0, cone_rad=4.0),), "bad")
