@@ -100,11 +100,12 @@ typedef enum sm_status {
     SM_ERR_GRID         =  -5, /* impossible grid geometry */
     SM_ERR_SENSOR_COUNT =  -6, /* rig or frame sensor count is wrong */
     SM_ERR_CONE_ANGLE   =  -7, /* cone angle <= 0 or > pi, or not finite */
-    SM_ERR_Z_RANGE      =  -8, /* z_min < 0, or z_max <= z_min, or not finite */
+    SM_ERR_Z_RANGE      =  -8, /* z_min < 0, z_max <= z_min or > SM_RANGE_MAX_M,
+                                  or not finite */
     SM_ERR_CONE_TOO_BIG =  -9, /* cone may hold more than SM_MAX_CONE_CELLS */
     SM_ERR_P_HIT        = -10, /* sensor model: p_max outside (0, 1], sigma_phi
-                                  < 1e-6, falloff < 0, or p_miss / p_random
-                                  out of range */
+                                  < 1e-6, falloff < 0 (either not finite), or
+                                  p_miss / p_random out of range */
     SM_ERR_PARAM        = -11, /* mapper parameter invalid */
     SM_ERR_POSE         = -12, /* pose not finite, or outside the world range
                                   (SM_WORLD_MAX_CELLS; frames: +-2147 km) */
@@ -215,7 +216,7 @@ int sm_rig_check(const sm_rig *rig, float resolution_m, int32_t *bad_sensor);
 /* Upper bound on the cells of one cone at a resolution (docs/limits.md).
  * Returns it (INT32_MAX if larger), or SM_ERR_ARG for a cone outside
  * (0, pi], z_max outside (0, SM_RANGE_MAX_M] or a resolution out of range. */
-int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m);
+int sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m);
 
 /* A pose in the world (robot or sensor): position and heading. */
 typedef struct sm_pose {
@@ -250,22 +251,25 @@ typedef struct sm_cone {
 
 /* Fills *cone with the last cone rasterised in ws: by sm_cone_rasterize, or
  * by an update (cut at the reach of its last applied reading); 0 cells in a
- * zeroed or freshly bound workspace. Returns n_cells or SM_ERR_NULL. */
+ * zeroed or freshly bound workspace. Returns n_cells, SM_ERR_NULL, or
+ * SM_ERR_NOT_INIT for a workspace neither zeroed nor used (*cone kept). */
 int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone);
 
 /* ---- Poses and the cone rasteriser ----------------------------------- */
 
 /* World pose of `sensor` on a robot at `robot`, heading wrapped to
- * [-pi, pi]. Returns SM_OK, SM_ERR_NULL or SM_ERR_POSE (robot pose not
- * finite); `out` is untouched on failure. */
+ * [-pi, pi]. Returns SM_OK, SM_ERR_NULL, SM_ERR_POSE (robot pose not
+ * finite) or SM_ERR_ARG (the sensor's mount not finite); `out` is
+ * untouched on failure. */
 int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
                          sm_pose *out);
 
 /* The cone into ws (sm_workspace_cone): grid cells whose centres lie
  * within z_max and half the cone angle of the sensor, clipped to the grid,
- * by distance, then |bearing|, then index; `sensor` as sm_rig_check accepts.
- * Returns the count, or SM_ERR_NULL, _NOT_INIT, _POSE, _ARG (z_max, cone
- * angle) or _CONE_TOO_BIG; ws empty then (ws untouched for SM_ERR_NULL). */
+ * by distance, then |bearing|, then index. Returns the count, or
+ * SM_ERR_NULL, _NOT_INIT, _POSE, _ARG (z_max outside [0, SM_RANGE_MAX_M],
+ * cone angle outside (0, pi], or a p_hit lobe sm_rig_check refuses) or
+ * _CONE_TOO_BIG; ws empty then (ws untouched for SM_ERR_NULL). */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws);
 
@@ -345,8 +349,10 @@ typedef struct sm_ism_params {
 } sm_ism_params;
 
 /* Both methods: a reading is applied only if the robot moved min_travel_m
- * or turned min_turn_rad since that sensor's last applied one (0 turns a
- * test off); skipped ones count in stats.stationary (docs/model.md s. 4). */
+ * or turned min_turn_rad since that sensor's last applied one. A test at 0
+ * never passes, so with one at 0 only the other gates; both 0: every
+ * reading applies. Skipped ones count in stats.stationary (docs/model.md
+ * section 4). */
 typedef struct sm_params {
     int32_t method;        /* an sm_method */
     float prior_logit;     /* every cell's starting logit (0 = p 0.5), within
@@ -374,13 +380,15 @@ typedef struct sm_stats {
     uint64_t short_reads;  /* readings below z_min, raised to z_min */
     uint64_t underflow;    /* forward-model readings skipped: no cell of the
                               cone can explain them (P = 0 even in logs) */
-    uint64_t empty_cones;  /* readings whose cone lies wholly off the grid */
+    uint64_t empty_cones;  /* readings whose cone holds no cell centre of the
+                              grid (off it, or too narrow or short) */
     uint64_t stationary;   /* readings skipped: robot had not moved since that
                               sensor's last applied reading (sm_params) */
 } sm_stats;
 
 /* A grid, a rig, parameters and a workspace bound together; the cells and
- * the workspace are the caller's and must outlive it. Read-only fields;
+ * the workspace are the caller's and must outlive it. Read-only fields,
+ * but `grid` may be scrolled (sm_grid_follow / _recenter on &mapper->grid);
  * `stats` is yours to read at any time. */
 typedef struct sm_mapper {
     sm_grid grid;
@@ -518,7 +526,8 @@ typedef void (*sm_scroll_out_fn)(void *user, const sm_grid *grid,
 
 /* Scrolls by whole cells: cell (c, r) then holds what (c + d_col, r + d_row)
  * held, new cells start at prior_logit; grid->cells moves within `buffer`
- * (the memory the grid was set up on), so re-read it. Returns SM_OK,
+ * (the memory the grid was set up on, n_buffer floats), so re-read it;
+ * on_scroll_out may be NULL. Returns SM_OK,
  * SM_ERR_NULL, _NOT_INIT, _BUFFER or _ARG (prior, |d| >= 2^30, outside the
  * world); nothing changes on failure. */
 int sm_grid_recenter(sm_grid *grid, float *buffer, size_t n_buffer,

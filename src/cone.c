@@ -111,6 +111,14 @@ static void cut_half_plane(float nx, float ny, float vy, float margin,
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws)
 {
+    if (grid == NULL || sensor == NULL || sensor_pose == NULL || ws == NULL)
+        return SM_ERR_NULL;
+    /* The mapper's sensors passed sm_rig_check at init; a caller's here may
+     * not have, and its lobe fills p_hit. */
+    if (!sm_lobe_ok(sensor)) {
+        sm_ws_of(ws)->n_cells = 0;
+        return SM_ERR_ARG;
+    }
     /* No cut: the reach is capped at z_max. */
     return sm_cone_within(grid, sensor, sensor_pose, INFINITY, sm_ws_of(ws));
 }
@@ -120,6 +128,8 @@ int sm_workspace_cone(const sm_workspace *ws, sm_cone *cone)
     const sm_ws *w = (const sm_ws *)(const void *)ws;
     if (ws == NULL || cone == NULL)
         return SM_ERR_NULL;
+    if (w->n_cells < 0 || w->n_cells > SM_MAX_CONE_CELLS)
+        return SM_ERR_NOT_INIT;   /* neither zeroed nor used: garbage */
     cone->cell = w->cell;
     cone->dist_m = w->dist_m;
     cone->bearing_rad = w->bearing_rad;

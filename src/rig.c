@@ -36,7 +36,7 @@ int sm_rig_paper12(sm_rig *rig)
     return SM_OK;
 }
 
-int32_t sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
+int sm_cone_cells_bound(float cone_rad, float z_max_m, float resolution_m)
 {
     float rho, area;
     int32_t n;
@@ -81,6 +81,11 @@ const sm_range sm_failure_ranges[SM_FAILURE_ROWS] = {
     SEN(p_random, SM_OPEN_HI, SM_ERR_P_HIT, SM_B_ZERO, SM_B_ONE),
 };
 
+int sm_lobe_ok(const sm_sensor *s)
+{
+    return sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) == SM_OK;
+}
+
 static int check_sensor(const sm_sensor *s, float resolution_m)
 {
     int rc = sm_check_ranges(s, sensor_ranges, SM_COUNT(sensor_ranges));
@@ -88,8 +93,7 @@ static int check_sensor(const sm_sensor *s, float resolution_m)
         return rc;
     if (!(s->z_max_m > s->z_min_m))
         return SM_ERR_Z_RANGE;
-    if (sm_check_ranges(s, p_hit_ranges, SM_COUNT(p_hit_ranges)) != SM_OK ||
-        !sm_failure_ok(s))
+    if (!sm_lobe_ok(s) || !sm_failure_ok(s))
         return SM_ERR_P_HIT;
     /* Every argument checked above, so this is a count, not an error. */
     return sm_cone_cells_bound(s->cone_rad, s->z_max_m, resolution_m) > SM_MAX_CONE_CELLS
@@ -144,6 +148,8 @@ int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
     if (!sm_finite(robot->x_m) || !sm_finite(robot->y_m) ||
         !sm_finite(robot->theta_rad))
         return SM_ERR_POSE;
+    if (!sm_finite(sensor->x_m) || !sm_finite(sensor->y_m) || !sm_finite(sensor->yaw_rad))
+        return SM_ERR_ARG;
     theta = wrap_angle(robot->theta_rad);
     c = cosf(theta);
     s = sinf(theta);

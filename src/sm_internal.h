@@ -107,6 +107,10 @@ int sm_check_ranges(const void *obj, const sm_range *table, int32_t n);
  * else SM_OK (grid.c). */
 int sm_grid_args(const sm_grid *grid, const void *a, const void *b);
 
+/* A sensor's p_hit lobe (p_max, sigma_phi, falloff) is as sm_rig_check
+ * accepts it (rig.c); sm_cone_rasterize checks it for callers' sensors. */
+int sm_lobe_ok(const sm_sensor *s);
+
 /* A sensor's failure probabilities are a valid mixture weight
  * (sm_sensor): rig.c and fm_cone.c check them alike. */
 #define SM_FAILURE_ROWS 2

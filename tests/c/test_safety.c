@@ -176,6 +176,48 @@ static void test_mount_range(void)
     CHECK(sm_rig_check(&rig, 0.1f, &bad) == SM_OK, "mount on the limit");
 }
 
+/* Contract review: the public calls a host makes with its own sensors
+ * and workspaces check them. Before: p_max NaN rasterised with SM_OK and
+ * p_hit NaN, p_max 5 gave p_hit 1.19, a mount of inf gave SM_OK and a NaN
+ * pose, and a workspace of garbage reported its n_cells as a count. */
+static void test_host_calls_check_their_inputs(void)
+{
+    static sm_workspace junk;
+    sm_grid g;
+    sm_rig rig;
+    sm_sensor s;
+    sm_pose robot = {0.0f, 0.0f, 0.0f}, out = {1.0f, 2.0f, 3.0f};
+    sm_cone kept = {NULL, NULL, NULL, NULL, 77};
+    float bad[] = {NAN, 5.0f, 0.0f, -0.1f};
+    int k;
+    sm_rig_paper12(&rig);
+    CHECK(sm_grid_init(&g, &(sm_grid_config){.cells = cells, .n_cells = 64 * 64,
+            .width = 64, .height = 64, .resolution_m = 0.1f, .origin_x_m = -3.2f,
+            .origin_y_m = -3.2f}, 0.0f) == SM_OK, "grid");
+    for (k = 0; k < 4; k++) {
+        s = rig.sensor[0];
+        s.p_max = bad[k];
+        CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_ARG &&
+              sm_workspace_cone(&ws, &last) == 0, "p_max %g refused", (double)bad[k]);
+    }
+    s = rig.sensor[0];
+    s.sigma_phi_rad = NAN;
+    CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_ARG, "sigma_phi NaN refused");
+    s = rig.sensor[0];
+    s.falloff_per_m = INFINITY;
+    CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_ARG, "falloff inf refused");
+    CHECK(sm_cone_rasterize(&g, &rig.sensor[0], &robot, &ws) > 0, "the rig's own sensor rasterises");
+    s = rig.sensor[0];
+    s.x_m = INFINITY;
+    CHECK(sm_sensor_world_pose(&s, &robot, &out) == SM_ERR_ARG && out.x_m == 1.0f, "mount inf");
+    s = rig.sensor[0];
+    s.yaw_rad = NAN;
+    CHECK(sm_sensor_world_pose(&s, &robot, &out) == SM_ERR_ARG && out.theta_rad == 3.0f, "yaw NaN");
+    memset(&junk, 0xA5, sizeof junk);
+    CHECK(sm_workspace_cone(&junk, &kept) == SM_ERR_NOT_INIT && kept.n_cells == 77,
+          "garbage workspace refused, cone kept");
+}
+
 int main(void)
 {
     test_mapper_oob_geometry();
@@ -184,6 +226,7 @@ int main(void)
     test_recenter_origin_overflow();
     test_recenter_mapper();
     test_mount_range();
+    test_host_calls_check_their_inputs();
     printf("test_safety: %d passed, %d failed\n", n_pass, n_fail);
     return n_fail != 0;
 }
