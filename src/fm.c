@@ -348,7 +348,7 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
     sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
                     z_m >= sensor->z_max_m, 0.0f, 0.0f, 0.0f};
     int32_t i, live;
-    float log_p, owner = INFINITY;
+    float log_p, owner = INFINITY, owner_free = INFINITY;
     sm_fm_cone_gauss(&c, fm->sigma_m);
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
@@ -364,13 +364,18 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
      * credit (step > 0) goes to 0 where a cell later in the cone at
      * shadow_logit or above, the nearest such to z so far (`owner`), is
      * nearer to z than this one plus sigma; it owns its echo. No test for
-     * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner). */
+     * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner).
+     * A cell the map holds free (below the prior) is shadowed the same way
+     * by a cell at shadow_free_logit or above (`owner_free`): an echo the
+     * reflector explains as well is no evidence against free space. */
     for (i = live; i-- > 0;) {
-        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i];
-        if (step > 0.0f && owner < off + fm->sigma_m)
+        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i], a = ws->logit[i];
+        if (step > 0.0f && (a < prior_logit ? fminf(owner, owner_free) : owner) < off + fm->sigma_m)
             step = 0.0f;
-        if (ws->logit[i] >= fm->shadow_logit && off < owner)
+        if (a >= fm->shadow_logit && off < owner)
             owner = off;
-        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], step);
+        if (a >= fm->shadow_free_logit && off < owner_free)
+            owner_free = off;
+        grid->cells[ws->cell[i]] = fm_step(fm, a, step);
     }
 }
