@@ -1,10 +1,12 @@
 """Doorway variants on tuning data only (docs/model.md section 7).
 
 For each variant (a JSON object of Mapper keywords over tuned.json's forward
-model): world A's forward-model F1 on seeds 101-110 (clean, hard, realistic)
-and doors open of 30 clean, 10 hard, 10 realistic seeds; with --corridor, the
-real corridor's side-wall recall, free interiors and leave-one-out error.
-Logs are recorded once into --logs and reused.
+model): a tuning world's forward-model F1 on seeds 101-110 (clean, hard,
+realistic) and maps with every door open of 30 clean, 10 hard, 10 realistic
+seeds, and how often each door closed; with --corridor, the real corridor's
+side-wall recall, free interiors and leave-one-out error. Tuning worlds
+only: A (tune_a, one doorway) and C (tune_c, four doorways whose jambs are
+seen from few places). Logs are recorded once into --logs and reused.
 
     python experiments/doors_tune.py --logs /tmp/doorlogs '{}' '{"shadow_logit": 5}'
 """
@@ -23,12 +25,12 @@ import numpy as np
 from sonarbridge.experiments.configs import Config
 from sonarbridge.experiments.jobs import _frames, _reachable, _truth, real_rig_log
 from sonarbridge.experiments.logs import record, replay
-from sonarbridge.experiments.metrics import map_scores
+from sonarbridge.experiments.metrics import THRESHOLD, map_scores
 from sonarbridge.experiments.reallog import (blank_map, build_map, leave_one_out, load_real_log,
                                              side_wall_reference, side_wall_scores)
 from sonarbridge.sources import find_firmware_sim
 
-YAML = str(resources.files("sonarbridge") / "worlds" / "tune_a.yaml")
+TUNING_WORLDS = {"A": "tune_a", "C": "tune_c"}   # never an evaluation world
 TUNED = Path(__file__).with_name("tuned.json")
 RUNS = [(s, "paper") for s in range(101, 131)] + [(s, c) for c in ("hard", "realistic") for s in range(101, 111)]
 
@@ -37,34 +39,46 @@ def _fm() -> dict[str, Any]:
     return json.loads(TUNED.read_text())["tuning"]["fm"]
 
 
-def _job(job: tuple[str, dict[str, Any]]) -> tuple[float, bool]:
-    log, extra = job
+def _yaml(world: str) -> str:
+    return str(resources.files("sonarbridge") / "worlds" / f"{TUNING_WORLDS[world]}.yaml")
+
+
+def _job(job: tuple[str, str, dict[str, Any]]) -> tuple[float, list[bool]]:
+    """F1 and, per door, whether it stayed open (map_scores' door_open)."""
+    log, world, extra = job
     cfg = Config.from_json(_fm()["config"])
     cfg.params = {**cfg.params, **extra}
-    truth = _truth(YAML)
+    truth = _truth(_yaml(world))
     m = replay(cfg.mapper(truth), _frames(log))
-    s = map_scores(m.probability(), truth, _reachable(log, YAML), cfg.filt)
-    return s["f1"], bool(s["door_open"])
+    reach = _reachable(log, _yaml(world))
+    s = map_scores(m.probability(), truth, reach, cfg.filt)
+    pred = m.probability() > THRESHOLD
+    return s["f1"], [not pred[d.cells].any() for d in truth.doors]
 
 
-def world_a(variants: list[dict[str, Any]], logs: Path, jobs: int) -> None:
+def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: int) -> None:
     logs.mkdir(parents=True, exist_ok=True)
     paths = {}
     for seed, cond in RUNS:
-        p = logs / f"A_{cond}_{seed}.log"
+        p = logs / f"{world}_{cond}_{seed}.log"
         if not p.exists():
-            record(find_firmware_sim(), Path(YAML), seed, cond, p)
+            record(find_firmware_sim(), Path(_yaml(world)), seed, cond, p)
         paths[seed, cond] = str(p)
-    print("variant | A clean | A hard | A realistic | doors clean | hard | realistic | closed clean seeds")
+    print(f"variant | {world} clean | {world} hard | {world} realistic | doors clean | hard | realistic"
+          " | closed clean seeds | closes per door, clean/hard/realistic")
     with multiprocessing.get_context("fork").Pool(jobs) as pool:
         for v in variants:
             t0 = time.time()
-            r = dict(zip(RUNS, pool.map(_job, [(paths[k], v) for k in RUNS])))
+            r = dict(zip(RUNS, pool.map(_job, [(paths[k], world, v) for k in RUNS])))
             f1 = [f"{np.mean([r[s, c][0] for s in range(101, 111)]):.3f}" for c in ("paper", "hard", "realistic")]
-            doors = [f"{sum(r[s, c][1] for s in range(101, 101 + n))}/{n}"
+            doors = [f"{sum(all(r[s, c][1]) for s in range(101, 101 + n))}/{n}"
                      for c, n in (("paper", 30), ("hard", 10), ("realistic", 10))]
-            closed = [s for s in range(101, 131) if not r[s, "paper"][1]]
-            print(" | ".join([json.dumps(v), *f1, *doors, str(closed)]), f"({time.time() - t0:.0f} s)", flush=True)
+            closed = [s for s in range(101, 131) if not all(r[s, "paper"][1])]
+            per_door = " / ".join(",".join(str(sum(not r[k][1][d] for k in RUNS if k[1] == c))
+                                           for d in range(len(r[101, c][1])))
+                                  for c in ("paper", "hard", "realistic"))
+            print(" | ".join([json.dumps(v), *f1, *doors, str(closed), per_door]),
+                  f"({time.time() - t0:.0f} s)", flush=True)
 
 
 def corridor(variants: list[dict[str, Any]], folder: str) -> None:
@@ -84,12 +98,15 @@ def corridor(variants: list[dict[str, Any]], folder: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("variants", nargs="+", help="JSON objects of Mapper keywords, e.g. '{}'")
-    ap.add_argument("--logs", type=Path, required=True, help="folder for world A's logs (recorded once)")
+    ap.add_argument("--logs", type=Path, required=True, help="folder for the worlds' logs (recorded once)")
+    ap.add_argument("--world", action="append", choices=sorted(TUNING_WORLDS),
+                    help="tuning world(s) to score [default: A]")
     ap.add_argument("--corridor", help="a real log folder (robond-corridor1) to score too")
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
     variants = [json.loads(v) for v in a.variants]
-    world_a(variants, a.logs, a.jobs)
+    for world in a.world or ["A"]:
+        tuning_world(world, variants, a.logs, a.jobs)
     if a.corridor:
         corridor(variants, a.corridor)
 

@@ -95,6 +95,25 @@ def tune_a() -> None:
           doors=[(8.0, 4.5, 8.1, 5.4)])
 
 
+def tune_c() -> None:
+    """Tuning world C (doorways only; docs/model.md section 7): a long room
+    below a wall with three 0.9 m doors, two rooms above split by a wall
+    with a 0.8 m door. The route passes the lower doors twice (2 m and
+    1 m off), enters through one and crosses into the second upper room
+    once, so most jambs are seen from few places (unlike A's)."""
+    c = Canvas(14.0, 9.0)
+    c.outline()
+    c.wall_x(4.0, 0.0, 14.0)
+    c.wall_y(7.0, 4.1, 9.0)
+    c.box(5.0, 0.8, 6.0, 1.3)                      # a crate in the long room
+    c.box(10.5, 6.9, 10.9, 7.3)                    # a pillar in the right upper room
+    doors = [(2.0, 4.0, 2.9, 4.1), (9.5, 4.0, 10.4, 4.1), (12.0, 4.0, 12.9, 4.1),
+             (7.0, 6.0, 7.1, 6.8)]
+    route = [(1.0, 2.0), (13.0, 2.0), (13.0, 3.0), (2.45, 3.0), (2.45, 6.4), (12.5, 6.4),
+             (12.5, 8.0), (8.0, 8.0)]
+    write("tune_c", c, route, "world C (tuning): doors passed twice, two crossed once", doors=doors)
+
+
 def test_b() -> None:
     """Test world B (the paper's harder second map): a slanted wall, a
     narrow corridor, alcoves and a corner room seen from one pass only, a
@@ -220,6 +239,7 @@ if __name__ == "__main__":
     doorway()
     office()
     tune_a()
+    tune_c()
     test_b()
     eval_corridor()
     eval_office()
