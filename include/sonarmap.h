@@ -320,9 +320,11 @@ typedef enum sm_method {
  * failure_vs_evidence, cells at the prior do not block the beam in the
  * mixture's weight (docs/model.md section 2). An echo z does not raise a
  * cell n if a cell w later in the cone has logit >= shadow_logit and
- * |z - d_w| < |z - d_n| + sigma_m (the confident reflector owns its echo):
+ * |z - d_w| < |z - d_n| + sigma_m (the confident reflector owns its echo),
+ * nor, if a_n < prior_logit, when such a w with d_w >= d_n + 0.75 sigma_m
+ * has logit >= shadow_free_logit (free space in front of a reflector):
  * such steps are set to 0, so the update is then no longer the exact
- * gradient; with no cell at shadow_logit or above it is (docs/model.md
+ * gradient; with no cell at either threshold or above it is (docs/model.md
  * section 7). */
 typedef struct sm_fm_params {
     float sigma_m;         /* range noise delta of the model, >= 1e-6 (paper: 0.05) */
@@ -331,6 +333,7 @@ typedef struct sm_fm_params {
     float logit_max;       /* logit clamp, in (0, 80]; 9 keeps sigmoid off 0 and 1 */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
     float shadow_logit;    /* > 0 (6); +inf, or above logit_max: off */
+    float shadow_free_logit; /* > 0 (+inf: off) */
 } sm_fm_params;
 
 /* Inverse-model update: cells nearer than z - hit_width/2 get l_free w,

@@ -342,13 +342,46 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
     (void)sm_fm_mixture(sensor, c->z_m, log_p, ws->grad, live);
 }
 
+/* Writes the steps of ws->grad (cells past `live` have ratio 0: they keep
+ * their logits), backward for the shadow rules (sonarmap.h, docs/model.md
+ * section 7): an echo's credit (step > 0) goes to 0 where a cell later in
+ * the cone at shadow_logit or above, the nearest such to z so far
+ * (`owner`), is nearer to z than this one plus sigma; it owns its echo. A
+ * cell the map holds free (below the prior) is shadowed so by a cell at
+ * shadow_free_logit or above too, if that lies 0.75 sigma or more farther
+ * along the beam (`front`, over the cells j > i the lagging index has
+ * passed): an echo that a fairly sure reflector behind the cell explains
+ * as well is no evidence against the free space the map holds there,
+ * while cells beside the reflector on its arc and cells at or above the
+ * prior (a wall still being learnt) keep their credit. No test for a
+ * no-echo (no step > 0, g = 0) or thresholds of +inf (no owner). Out of
+ * line, so its frame sits beside the passes', not on top of them. */
+SM_NOINLINE static void shadow_steps(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
+                                     float z_m, const sm_ws *ws, int32_t live)
+{
+    const float behind_m = 0.75f * fm->sigma_m;
+    float owner = INFINITY, front = INFINITY;
+    int32_t i, j;
+    for (i = live, j = live - 1; i-- > 0;) {
+        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i], a = ws->logit[i];
+        for (; j > i && ws->dist_m[j] >= ws->dist_m[i] + behind_m; j--)
+            if (ws->logit[j] >= fm->shadow_free_logit && fabsf(z_m - ws->dist_m[j]) < front)
+                front = fabsf(z_m - ws->dist_m[j]);
+        if (step > 0.0f && (a < prior_logit && front < owner ? front : owner) < off + fm->sigma_m)
+            step = 0.0f;
+        if (a >= fm->shadow_logit && off < owner)
+            owner = off;
+        grid->cells[ws->cell[i]] = fm_step(fm, a, step);
+    }
+}
+
 void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
                  const sm_sensor *sensor, float z_m, sm_ws *ws, sm_stats *stats)
 {
     sm_fm_cone c = {ws->logit, ws->p_hit, ws->dist_m, ws->n_cells, z_m,
                     z_m >= sensor->z_max_m, 0.0f, 0.0f, 0.0f};
     int32_t i, live;
-    float log_p, owner = INFINITY;
+    float log_p;
     sm_fm_cone_gauss(&c, fm->sigma_m);
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
@@ -359,18 +392,5 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
         return;
     }
     weigh(fm, prior_logit, sensor, &c, ws, log_p, live);
-    /* Cells past `live` have ratio 0: they keep their logits. Backward for
-     * the shadow rule (sonarmap.h, docs/model.md section 7): an echo's
-     * credit (step > 0) goes to 0 where a cell later in the cone at
-     * shadow_logit or above, the nearest such to z so far (`owner`), is
-     * nearer to z than this one plus sigma; it owns its echo. No test for
-     * a no-echo (no step > 0, g = 0) or shadow_logit = +inf (no owner). */
-    for (i = live; i-- > 0;) {
-        float off = fabsf(z_m - ws->dist_m[i]), step = ws->grad[i];
-        if (step > 0.0f && owner < off + fm->sigma_m)
-            step = 0.0f;
-        if (ws->logit[i] >= fm->shadow_logit && off < owner)
-            owner = off;
-        grid->cells[ws->cell[i]] = fm_step(fm, ws->logit[i], step);
-    }
+    shadow_steps(grid, fm, prior_logit, z_m, ws, live);
 }

@@ -34,6 +34,7 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.logit_max = 9.0f;
     params->fm.failure_vs_evidence = 1;
     params->fm.shadow_logit = 6.0f;
+    params->fm.shadow_free_logit = INFINITY;
 #ifdef SM_NO_ISM
     memset(&params->ism, 0, sizeof params->ism);
 #else
@@ -63,6 +64,7 @@ static const sm_range params_ranges[] = {
     PRM(fm.grad_max, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
     PRM(fm.logit_max, SM_OPEN_LO, SM_B_ZERO, SM_B_80),
     PRM(fm.shadow_logit, SM_OPEN_LO, SM_B_ZERO, SM_B_INF), /* +inf: off */
+    PRM(fm.shadow_free_logit, SM_OPEN_LO, SM_B_ZERO, SM_B_INF),
 #ifndef SM_NO_ISM
     PRM(ism.l_occ, SM_OPEN_LO, SM_B_ZERO, SM_B_FLT_MAX),
     PRM(ism.l_free, SM_OPEN_HI, SM_B_NEG_FLT_MAX, SM_B_ZERO),

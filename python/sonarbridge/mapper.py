@@ -25,6 +25,7 @@ PARAMS: dict[str, tuple[str | None, str]] = {
     "logit_max": ("fm", "logit_max"),
     "failure_vs_evidence": ("fm", "failure_vs_evidence"),
     "shadow_logit": ("fm", "shadow_logit"),
+    "shadow_free_logit": ("fm", "shadow_free_logit"),
     "l_occ": ("ism", "l_occ"),
     "l_free": ("ism", "l_free"),
     "hit_width_m": ("ism", "hit_width_m"),

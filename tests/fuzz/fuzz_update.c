@@ -26,6 +26,7 @@ static void fuzz_params(fz *f, sm_params *p)
     if (which & 0x0010) p->fm.logit_max = fz_float(f, 0.0f, 90.0f);
     if (which & 0x0020) p->fm.failure_vs_evidence = (int32_t)fz_int(f, 0, 2);
     if (which & 0x0040) p->fm.shadow_logit = fz_float(f, -1.0f, 12.0f);
+    if (which & 0x0080) p->fm.shadow_free_logit = fz_float(f, -1.0f, 12.0f);
     if (which & 0x0100) p->ism.l_occ = fz_float(f, 0.0f, 3.0f);
     if (which & 0x0200) p->ism.l_free = fz_float(f, -3.0f, 0.0f);
     if (which & 0x0400) p->ism.hit_width_m = fz_float(f, 0.0f, 0.5f);

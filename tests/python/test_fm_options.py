@@ -42,6 +42,7 @@ def test_evidence_responsibility_clears_unexplored_space():
 
 @pytest.mark.parametrize("bad", [{"failure_vs_evidence": 2}, {"min_travel_m": -0.1},
                                  {"shadow_logit": 0.0}, {"shadow_logit": math.nan},
+                                 {"shadow_free_logit": -1.0}, {"shadow_free_logit": math.nan},
                                  {"min_turn_rad": math.nan}, {"no_echo_clear_m": 0.0},
                                  {"free_max_m": math.nan}])
 def test_bad_options_are_refused(bad):
@@ -57,15 +58,20 @@ def test_bad_options_are_refused(bad):
 POSE, Z_WALL = (2.0, 2.0, 0.0), 1.2
 
 
-def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float) -> np.ndarray:
+def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float,
+                shadow_free: float = math.inf, prior: float = 0.0) -> np.ndarray:
     cells, dist, p_hit = m.cone_cells(POSE, 0)
     s, p = m.rig.sensors[0], m.params
     _, ratio = sb.cone_mixture(a[cells], p_hit, dist, z, z_min=s.z_min_m, z_max=s.z_max_m,
                                sigma=p["sigma_m"], p_miss=s.p_miss, p_random=s.p_random)
     ahead, off = a[cells], np.abs(np.float32(z) - dist)
     sigma = np.float32(p["sigma_m"])
+    behind = np.float32(0.75) * sigma
     for n in range(len(cells)):  # a confident cell behind n, nearer to z (by sigma's grace)
-        if ratio[n] > 0 and any(ahead[w] >= shadow and off[w] < off[n] + sigma
+        if ratio[n] > 0 and any(off[w] < off[n] + sigma and
+                                (ahead[w] >= shadow or  # a free n: a fairly sure w 0.75 sigma on
+                                 ahead[n] < prior and ahead[w] >= shadow_free
+                                 and dist[w] >= dist[n] + behind)
                                 for w in range(n + 1, len(cells))):
             ratio[n] = 0.0
     step = np.clip(ratio, -p["grad_max"], p["grad_max"]).astype(np.float32)
@@ -139,3 +145,76 @@ def test_shadow_leaves_an_unseen_wall_to_be_learnt():
     m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
     cells, dist, _ = m.cone_cells(POSE, 0)
     assert np.array_equal(got, exact) and (got[cells[np.abs(dist - 0.6) < 0.03]] > 0.0).all()
+
+
+# shadow_free_logit (docs/model.md section 7): for cells the map holds free
+# (below the prior), a second owner threshold, if the owner lies 0.75 sigma
+# or more farther along the beam; checked the same way, and cells at or
+# above the prior, or beside the owner, keep the exact step.
+def _jamb(seed: int, logit: float) -> tuple[np.ndarray, float]:
+    """_primed's map with its jamb at `logit` (seen a few times, below
+    shadow_logit) and unknown cells 0.05-0.2 m in front of it; the jamb's
+    distance."""
+    a, wall = _primed(seed)
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
+    cells, dist, _ = m.cone_cells(POSE, 0)
+    d_wall = float(dist[cells == wall][0])
+    band = cells[(dist > d_wall - 0.2) & (dist < d_wall - 0.05)]
+    a[band] = np.random.default_rng(seed + 100).uniform(-1, 1, band.size)
+    a[wall] = logit
+    return a, d_wall
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("dz", [-0.1, -0.06, -0.03, 0.0, 0.04, 0.1])
+def test_shadow_free_is_the_rule_on_a_jamb(seed, dz):
+    a, d_wall = _jamb(seed, 4.5)
+    m, got = _one_reading(a, d_wall + dz, shadow_free_logit=4.0)
+    assert np.allclose(got, _exact_step(m, a, d_wall + dz, 6.0, 4.0), rtol=0, atol=1e-5)
+
+
+def test_shadow_free_keeps_free_cells_in_front_free_and_spares_the_rest():
+    # On echoes 0.09-0.12 m in front of a jamb at 4.5 the exact step raises
+    # cells 0.1 m or more in front of it, below the prior and above it;
+    # with the rule at 4 none below is raised, and those above move as
+    # without the rule.
+    raised_free = raised_rest = 0
+    for seed in range(5):
+        a, d_wall = _jamb(seed, 4.5)
+        for z in (d_wall - 0.12, d_wall - 0.09):
+            m, got = _one_reading(a, z, shadow_free_logit=4.0)
+            _, exact = _one_reading(a, z, shadow_free_logit=math.inf)
+            cells, dist, _ = m.cone_cells(POSE, 0)
+            front = cells[dist < d_wall - 0.1]
+            free, rest = front[a[front] < 0.0], front[a[front] >= 0.0]
+            assert not (got[free] > a[free]).any() and np.array_equal(got[rest], exact[rest])
+            raised_free += int((exact[free] > a[free]).sum())
+            raised_rest += int((exact[rest] > a[rest]).sum())
+    assert raised_free > 5 and raised_rest > 5
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_shadow_free_spares_the_cells_beside_its_owner(seed):
+    # Free cells less than 0.75 sigma nearer than the jamb (its arc, a
+    # wall being learnt) move as without the rule.
+    a, d_wall = _jamb(seed, 4.5)
+    m, got = _one_reading(a, d_wall - 0.03, shadow_free_logit=4.0)
+    _, exact = _one_reading(a, d_wall - 0.03, shadow_free_logit=math.inf)
+    cells, dist, _ = m.cone_cells(POSE, 0)
+    beside = cells[(dist > d_wall - 0.08) & (dist <= d_wall)]
+    assert beside.size and np.array_equal(got[beside], exact[beside])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_shadow_free_below_its_threshold_is_the_default_step(seed):
+    a, d_wall = _jamb(seed, 3.5)
+    _, got = _one_reading(a, d_wall - 0.03, shadow_free_logit=4.0)
+    _, default = _one_reading(a, d_wall - 0.03)
+    assert np.array_equal(got, default)
+
+
+def test_shadow_free_leaves_an_unseen_wall_to_be_learnt():
+    fresh = np.zeros(40 * 40, np.float32)  # at the prior: nothing is held free
+    _, got = _one_reading(fresh, 0.6, shadow_free_logit=1.0, failure_vs_evidence=1)
+    _, exact = _one_reading(fresh, 0.6, shadow_free_logit=math.inf, failure_vs_evidence=1)
+    assert np.array_equal(got, exact)
