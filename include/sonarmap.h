@@ -333,7 +333,7 @@ typedef struct sm_fm_params {
     float logit_max;       /* logit clamp, in (0, 80]; 9 keeps sigmoid off 0 and 1 */
     int32_t failure_vs_evidence; /* 1: failure terms weigh against the map's evidence */
     float shadow_logit;    /* > 0 (6); +inf, or above logit_max: off */
-    float shadow_free_logit; /* > 0 (+inf: off) */
+    float shadow_free_logit; /* > 0 (4); +inf: off */
 } sm_fm_params;
 
 /* Inverse-model update: cells nearer than z - hit_width/2 get l_free w,

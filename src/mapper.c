@@ -34,7 +34,7 @@ int sm_params_default(sm_params *params, int32_t method)
     params->fm.logit_max = 9.0f;
     params->fm.failure_vs_evidence = 1;
     params->fm.shadow_logit = 6.0f;
-    params->fm.shadow_free_logit = INFINITY;
+    params->fm.shadow_free_logit = 4.0f;
 #ifdef SM_NO_ISM
     memset(&params->ism, 0, sizeof params->ism);
 #else

@@ -82,7 +82,9 @@ def _exact_step(m: sb.Mapper, a: np.ndarray, z: float, shadow: float,
 
 
 def _one_reading(a: np.ndarray, z: float, **params) -> tuple[sb.Mapper, np.ndarray]:
-    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm", **{"failure_vs_evidence": 0, **params})
+    # Each rule alone unless a test names both: shadow_free_logit is on by default.
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm",
+                  **{"failure_vs_evidence": 0, "shadow_free_logit": math.inf, **params})
     m._cells[:] = a.reshape(m.shape)  # the map under test, written into the C buffer
     m.update(POSE, [z])
     return m, np.array(m.logits()).ravel()

@@ -353,7 +353,13 @@ DISCUSSION = """\
   the other closed doorways have jambs at logit 4–5, below its threshold.
   A cone-relative owner for them (the echo window's strongest cell above
   logit 4) opened B's hard doorway but lost up to 0.005 of F1 in six cells,
-  so it was not kept (docs/model.md section 7).
+  so it was not kept. Also kept (`shadow_free_logit` 4, chosen on tuning
+  worlds A and a second one, C, whose jambs do not saturate): a cell the map
+  holds free gets no credit from an echo that a cell at logit 4 or more, at
+  least 0.75 σ behind it, explains as well. Evaluated once before it was
+  kept, it opened every clean doorway and B's hard one and lost up to 0.0011
+  of F1 in five cells; the keep was decided after that look
+  (docs/model.md section 7).
 - **Optimiser variants** (`steps_per_reading`, `prior_weight`, `joint_frame`):
   the last run that scored them (commit d3ce367's RESULTS.md) found none
   winning on both test worlds; they were removed from the library since.
