@@ -16,15 +16,30 @@ static int die(const char *msg)
     return 1;
 }
 
-/* The rig, checked against the world's resolution. */
-static int load_rig(sm_rig *rig, const char *name, float resolution_m, char *err, size_t err_len)
+/* The rig, checked against the world's resolution, also as the sonar
+ * samples it: with the simulator's p_hit lobe (--p-max, --sigma-phi) in
+ * place of each sensor's, which the rasteriser would otherwise refuse at
+ * every ping, leaving a ring that never echoes. */
+static int load_rig(sm_rig *rig, const char *name, const sim_sonar_model *model,
+                    float resolution_m, char *err, size_t err_len)
 {
-    int32_t bad_sensor;
+    sm_rig sampled;
+    int32_t bad_sensor, k;
     int rc;
     if (fw_rig_load(rig, name, err, err_len) != 0)
         return -1;
     if ((rc = sm_rig_check(rig, resolution_m, &bad_sensor)) != SM_OK) {
         snprintf(err, err_len, "rig %s, sensor %d: %s", name, (int)bad_sensor, sm_strerror(rc));
+        return -1;
+    }
+    sampled = *rig;
+    for (k = 0; k < sampled.n_sensors; k++) {
+        sampled.sensor[k].p_max = model->p_max;
+        sampled.sensor[k].sigma_phi_rad = model->sigma_phi_rad;
+    }
+    if ((rc = sm_rig_check(&sampled, resolution_m, &bad_sensor)) != SM_OK) {
+        snprintf(err, err_len, "--p-max %g with --sigma-phi %g: %s", (double)model->p_max,
+                 (double)model->sigma_phi_rad, sm_strerror(rc));
         return -1;
     }
     return 0;
@@ -52,7 +67,7 @@ int main(int argc, char **argv)
     if (sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
         return die(err);
     if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0 ||
-        load_rig(&rig, opt.rig_name, world.resolution_m, err, sizeof err) != 0 ||
+        load_rig(&rig, opt.rig_name, &opt.model, world.resolution_m, err, sizeof err) != 0 ||
         sim_sonar_init(&sonar, &opt.model, opt.realistic ? &opt.real : NULL, &rig, opt.seed,
                        err, sizeof err) != 0 ||
         fw_emit_open(&link, &opt, slave, sizeof slave, err, sizeof err) != 0)

@@ -267,9 +267,9 @@ int sm_sensor_world_pose(const sm_sensor *sensor, const sm_pose *robot,
 /* The cone into ws (sm_workspace_cone): grid cells whose centres lie
  * within z_max and half the cone angle of the sensor, clipped to the grid,
  * by distance, then |bearing|, then index. Returns the count, or
- * SM_ERR_NULL, _NOT_INIT, _POSE, _ARG (z_max outside [0, SM_RANGE_MAX_M],
- * cone angle outside (0, pi], or a p_hit lobe sm_rig_check refuses) or
- * _CONE_TOO_BIG; ws empty then (ws untouched for SM_ERR_NULL). */
+ * SM_ERR_NULL, _P_HIT (a p_hit lobe sm_rig_check refuses), _NOT_INIT,
+ * _POSE, _ARG (z_max outside [0, SM_RANGE_MAX_M], cone angle outside
+ * (0, pi]) or _CONE_TOO_BIG; ws empty then (ws untouched for SM_ERR_NULL). */
 int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
                       const sm_pose *sensor_pose, sm_workspace *ws);
 

@@ -272,6 +272,13 @@ def report(a: argparse.Namespace) -> int:
     print(f"  update path (sm_mapper_update): {update} bytes (budget {STACK_MAX})")
     if update > STACK_MAX:
         bad.append(f"update path needs {update} bytes of stack > {STACK_MAX}")
+    if a.ci_budget:
+        # The budget image's library (SM_NO_ISM) has its own call graphs.
+        f, c = read_callgraphs(a.ci_budget)
+        lean, path, _ = worst_path(UPDATE_ROOT, f, c, image_frames, wrapped_calls)
+        print(f"  the same in the budget image's build: {lean} bytes ({' > '.join(path)})")
+        if lean > STACK_MAX:
+            bad.append(f"budget image: update path needs {lean} bytes of stack > {STACK_MAX}")
     print("\nworkspace (caller-owned scratch, one per mapper):")
     print("  sizeof(sm_workspace) = 40*SM_MAX_CONE_CELLS + 2*(SM_MAX_DIST_BINS + 1) "
           "rounded up to 4 + 12*SM_MAX_SENSORS + 4 bytes")
@@ -317,6 +324,7 @@ def main() -> int:
     ap.add_argument("--mapper", nargs="*", default=[])
     ap.add_argument("--images", nargs="*", default=[])
     ap.add_argument("--ci", nargs="*", default=[])
+    ap.add_argument("--ci-budget", nargs="*", default=[])
     ap.add_argument("--sizes", nargs="*", default=[])
     ap.add_argument("--firmware")
     ap.add_argument("--link-map")

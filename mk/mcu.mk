@@ -61,7 +61,7 @@ $(MCU_BUILD)/obj/%.o: src/%.c $(LIB_HDR)
 
 $(MCU_BUILD)/obj_no_ism/%.o: src/%.c $(LIB_HDR)
 	@mkdir -p $(dir $@)
-	$(MCU_CC) $(CPPFLAGS) $(MCU_ALL_CFLAGS) -DSM_NO_ISM -c $< -o $@
+	$(MCU_CC) $(CPPFLAGS) $(MCU_ALL_CFLAGS) $(MCU_SU) -DSM_NO_ISM -c $< -o $@
 
 $(MCU_BUILD)/libsonarmap_no_ism.a: $(MCU_NO_ISM_OBJ)
 	$(MCU_AR) rcs $@ $^
@@ -113,7 +113,8 @@ mcu: mcu-toolchain $(MCU_BUILD)/libsonarmap.a $(MCU_IMAGES) ## cross-build for C
 
 mcu-report: mcu $(MCU_SIZES) ## stack worst cases, workspace formula, flash and RAM
 	@$(PYTHON) mcu/budget.py report --nm $(MCU_NM) --size $(MCU_SIZE) \
-	    --objdump $(MCU_OBJDUMP) --ci $(MCU_OBJ:.o=.ci) --images $(MCU_IMAGES) \
+	    --objdump $(MCU_OBJDUMP) --ci $(MCU_OBJ:.o=.ci) --ci-budget $(MCU_NO_ISM_OBJ:.o=.ci) \
+	    --images $(MCU_IMAGES) \
 	    --sizes $(MCU_SIZES) --firmware $(MCU_BUILD)/firmware.elf
 
 # The host half: the same scenario and library sources, the same limits.

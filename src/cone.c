@@ -117,7 +117,7 @@ int sm_cone_rasterize(const sm_grid *grid, const sm_sensor *sensor,
      * not have, and its lobe fills p_hit. */
     if (!sm_lobe_ok(sensor)) {
         sm_ws_of(ws)->n_cells = 0;
-        return SM_ERR_ARG;
+        return SM_ERR_P_HIT;   /* as sm_rig_check says it */
     }
     /* No cut: the reach is capped at z_max. */
     return sm_cone_within(grid, sensor, sensor_pose, INFINITY, sm_ws_of(ws));

@@ -212,8 +212,10 @@ int sm_decoder_feed(sm_decoder *dec, const uint8_t *in, size_t n,
         return SM_ERR_NULL;
     /* A decoder that skipped sm_decoder_init (or was overwritten): with
      * len past buf the copies below would run off it. */
-    if (dec->len > sizeof dec->buf)
+    if (dec->len > sizeof dec->buf) {
+        *consumed = 0;
         return SM_ERR_NOT_INIT;
+    }
     for (;;) {
         int rc = sm_frame_decode(dec->buf, dec->len, frame);
         if (rc > 0) {

@@ -152,15 +152,15 @@ class Mapper:
 
     def update(self, pose: Sequence[float], ranges: Sequence[float] | np.ndarray) -> None:
         """Applies one frame: pose (x_m, y_m, theta_rad) and one range per
-        sensor in metres (inf or >= z_max: no echo). Raises a SonarmapError
-        subclass, leaving the map untouched, on bad input."""
+        sensor in metres (inf or >= z_max: no echo), rounded to float32 as
+        the core takes them. Raises a SonarmapError subclass, leaving the
+        map untouched, on bad input."""
         self._set_pose(pose)
-        arr = _ranges_in(ranges)
-        if arr.size != self._ranges.size:
-            check(lib.sm_mapper_update(self._m, self._pose, ffi.from_buffer("float[]", arr), arr.size))
+        if _ranges_into(self._ranges, self._ranges_c, ranges):
+            check(lib.sm_mapper_update(self._m, self._pose, self._ranges_c, self._ranges.size))
             return
-        self._ranges[:] = arr
-        check(lib.sm_mapper_update(self._m, self._pose, self._ranges_c, self._ranges.size))
+        arr = _ranges_in(ranges)    # another count (the core says so), or not numbers
+        check(lib.sm_mapper_update(self._m, self._pose, ffi.from_buffer("float[]", arr), arr.size))
 
     def update_subset(self, pose: Sequence[float], sensors: Sequence[int],
                       ranges: Sequence[float]) -> None:
@@ -181,10 +181,7 @@ class Mapper:
                                           ffi.from_buffer("float[]", arr), idx.size))
 
     def _set_pose(self, pose: Sequence[float]) -> None:
-        try:
-            self._pose.x_m, self._pose.y_m, self._pose.theta_rad = (float(v) for v in pose)
-        except (TypeError, ValueError):
-            raise BadPoseError(lib.SM_ERR_POSE, f"pose {pose!r} is not three numbers") from None
+        _pose_in(self._pose, pose)
 
     def cone_cells(self, pose: Sequence[float], sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The cone of rig sensor ``sensor`` with the robot at ``pose`` out
@@ -199,7 +196,7 @@ class Mapper:
                       sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """As cone_cells, with each cell's |bearing| off the beam axis
         (radians) before p_hit: (cells, dist_m, bearing_rad, p_hit)."""
-        self._pose.x_m, self._pose.y_m, self._pose.theta_rad = pose
+        _pose_in(self._pose, pose)
         if not 0 <= sensor < len(self.rig):
             raise IndexError(f"sensor {sensor} of a {len(self.rig)}-sensor rig")
         sp = ffi.new("sm_pose *")
@@ -258,20 +255,46 @@ class Mapper:
                         occupied_thresh=occupied_thresh, free_thresh=free_thresh)
 
 
+def _pose_in(out: Any, pose: Sequence[float]) -> None:
+    """pose (x_m, y_m, theta_rad) into a C sm_pose, or BadPoseError."""
+    try:
+        out.x_m, out.y_m, out.theta_rad = (float(v) for v in pose)
+    except (TypeError, ValueError, OverflowError):
+        raise BadPoseError(lib.SM_ERR_POSE, f"pose {pose!r} is not three numbers") from None
+
+
+def _ranges_into(out: np.ndarray, out_c: Any, ranges: Sequence[float] | np.ndarray) -> bool:
+    """Copies as many ranges as `out` holds into it as float32, rounded as
+    C rounds a double to a float (beyond float32: +inf; below its least
+    subnormal: 0, so -1e-50 is a zero range). False, `out` then unspecified,
+    when the count differs or a value is no number."""
+    try:
+        if len(ranges) != out.size:
+            return False
+        if isinstance(ranges, np.ndarray):
+            if ranges.dtype == out.dtype:
+                out[:] = ranges
+            else:
+                with np.errstate(over="ignore"):
+                    out[:] = ranges
+        else:
+            out_c[0:out.size] = ranges   # cffi: a C cast per value, no warning
+    except (TypeError, ValueError, OverflowError):
+        return False
+    return True
+
+
 def _ranges_in(ranges: Sequence[float] | np.ndarray) -> np.ndarray:
-    """Ranges as float32 for the C core, which judges (and counts) them. A
-    range negative before rounding stays negative: -1e-50 would round to
-    -0.0, which the core takes for 0."""
+    """Ranges of any count as float32 for the core, which judges the count;
+    BadReadingError if they are no numbers."""
     try:
         wide = np.asarray(ranges, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise BadReadingError(lib.SM_ERR_READING, "ranges must be numbers") from None
     if wide.ndim != 1:
         raise SensorCountError(lib.SM_ERR_SENSOR_COUNT, "ranges must be one number per sensor")
     with np.errstate(over="ignore"):      # beyond float32: +inf, a no-echo
-        out = np.ascontiguousarray(wide, dtype=np.float32)
-    out[wide < 0.0] = -1.0
-    return out
+        return np.ascontiguousarray(wide, dtype=np.float32)
 
 
 def _cone_call(fn: Any, logits: Any, p_hit: Any, dist_m: Any, z: float, z_max: float,

@@ -234,7 +234,7 @@ static void test_decoder_not_init(void)
     memset(bytes, SM_FRAME_SYNC0, sizeof bytes);
     d.len = sizeof d.buf + 1;
     CHECK(sm_decoder_feed(&d, bytes, sizeof bytes, &used, &f) == SM_ERR_NOT_INIT &&
-          used == 12345 && d.len == sizeof d.buf + 1 && d.bytes_discarded == 0,
+          used == 0 && d.len == sizeof d.buf + 1 && d.bytes_discarded == 0,
           "uninitialised decoder: refused, nothing taken");
     d.len = (size_t)-1;
     CHECK(sm_decoder_feed(&d, bytes, sizeof bytes, &used, &f) == SM_ERR_NOT_INIT,

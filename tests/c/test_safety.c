@@ -197,15 +197,15 @@ static void test_host_calls_check_their_inputs(void)
     for (k = 0; k < 4; k++) {
         s = rig.sensor[0];
         s.p_max = bad[k];
-        CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_ARG &&
+        CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_P_HIT &&
               sm_workspace_cone(&ws, &last) == 0, "p_max %g refused", (double)bad[k]);
     }
     s = rig.sensor[0];
     s.sigma_phi_rad = NAN;
-    CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_ARG, "sigma_phi NaN refused");
+    CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_P_HIT, "sigma_phi NaN refused");
     s = rig.sensor[0];
     s.falloff_per_m = INFINITY;
-    CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_ARG, "falloff inf refused");
+    CHECK(sm_cone_rasterize(&g, &s, &robot, &ws) == SM_ERR_P_HIT, "falloff inf refused");
     CHECK(sm_cone_rasterize(&g, &rig.sensor[0], &robot, &ws) > 0, "the rig's own sensor rasterises");
     s = rig.sensor[0];
     s.x_m = INFINITY;

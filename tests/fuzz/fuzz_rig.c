@@ -111,8 +111,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (which & (1u << k))
             fz_sensor(&f, &rig.sensor[k]);
 
-    /* The rasteriser alone takes any sensor, grid and pose (it checks only
-     * what keeps its own arithmetic finite): an error code or a cone. */
+    /* The rasteriser alone takes any sensor, grid and pose (it checks what
+     * keeps its arithmetic finite and the p_hit lobe): an error code or a
+     * cone whose p_hit are probabilities. */
     {
         static float small[64 * 64];
         sm_grid g;
@@ -129,13 +130,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             rc = sm_cone_rasterize(&g, &rig.sensor[0], &p, &ws);
             sm_workspace_cone(&ws, &last);
             FUZZ_CHECK(rc == SM_ERR_POSE || rc == SM_ERR_ARG || rc == SM_ERR_CONE_TOO_BIG ||
+                       rc == SM_ERR_P_HIT ||
                        (rc >= 0 && rc <= SM_MAX_CONE_CELLS && rc <= gw * gh),
                        "rasterize: %d", rc);
             FUZZ_CHECK(last.n_cells == (rc > 0 ? rc : 0), "n_cells %d after %d", last.n_cells, rc);
-            /* p_hit needs a checked sensor (sm_rig_check): not looked at. */
             for (k = 0; k < rc; k++)
-                FUZZ_CHECK(last.cell[k] >= 0 && last.cell[k] < gw * gh && isfinite(last.dist_m[k]),
-                           "cell %d: %d at %g m", k, last.cell[k], (double)last.dist_m[k]);
+                FUZZ_CHECK(last.cell[k] >= 0 && last.cell[k] < gw * gh && isfinite(last.dist_m[k]) &&
+                           last.p_hit[k] >= 0.0f && last.p_hit[k] <= 1.0f,
+                           "cell %d: %d at %g m, p_hit %g", k, last.cell[k],
+                           (double)last.dist_m[k], (double)last.p_hit[k]);
         }
     }
 

@@ -75,34 +75,43 @@ def test_errors_name_the_problem():
 
 
 def test_input_the_core_cannot_see_is_refused_as_the_core_would():
-    """Conversions on the way to float32 / int32 must not turn bad input into
-    good: the review found -1e-50 accepted (it rounds to -0.0) and index
-    2**32 + 1 applied as sensor 1 (an int32 cast wraps)."""
+    """Conversions on the way to int32 / float32 must not turn bad input
+    into good: the review found index 2**32 + 1 applied as sensor 1 (an
+    int32 cast wraps). Ranges are rounded to float32 as C rounds a double:
+    -1e-30 stays negative (refused), -1e-50 is below float32's least
+    subnormal and becomes a zero range (a short reading, raised to z_min)."""
     m = sb.Mapper(5.0, 5.0, 0.1)
     pose = (2.5, 2.5, 0.0)
     before = m.logits().copy()
-    for ranges in ([1.0] * 11 + [-1e-50], np.array([1.0] * 11 + [-1e-300])):
+    for ranges in ([1.0] * 11 + [-1e-30], np.array([1.0] * 11 + [-1e-30])):
         with pytest.raises(sb.BadReadingError):
             m.update(pose, ranges)
     with pytest.raises(sb.BadReadingError):
-        m.update_subset(pose, [3], [-1e-45 / 10])
+        m.update_subset(pose, [3], [-1e-30])
     for index in ([2**32 + 1], np.array([2**32 + 1], np.int64), [-(2**32) + 1], [12]):
         with pytest.raises(sb.SensorCountError):
             m.update_subset(pose, index, [1.0])
     assert m.stats.rejected == 7, "each refusal goes through the core and is counted"
     assert m.stats.readings == 0 and np.array_equal(m.logits(), before)
-    for bad_pose in ((1.0, 2.0), ("a", 1.0, 0.0), None, (1.0, 2.0, 3.0, 4.0)):
+    for bad_pose in ((1.0, 2.0), ("a", 1.0, 0.0), None, (1.0, 2.0, 3.0, 4.0), (10**400, 2.5, 0.0)):
         with pytest.raises(sb.BadPoseError):
             m.update(bad_pose, [1.0] * 12)
-    with pytest.raises(sb.BadReadingError):
-        m.update(pose, ["a"] * 12)
+    for bad in (["a"] * 12, [10**400] * 12, ["a"] * 5):
+        with pytest.raises(sb.BadReadingError):
+            m.update(pose, bad)
     with pytest.raises(sb.SensorCountError):
         m.update_subset(pose, [1.5], [1.0])
     with pytest.raises(sb.SensorCountError):
         m.update_subset(pose, [1, 2], [1.0])
+    with pytest.raises(sb.BadPoseError):
+        m.cone_cells((1.0, 2.0), 0)
     assert np.array_equal(m.logits(), before)
-    m.update(pose, [1e40] * 12)              # beyond float32: a no-echo each
+    m.update(pose, [1e40] * 6 + list(np.full(6, 1e40)))   # beyond float32: no echoes
     assert m.stats.no_echo == 12
+    m.update((2.0, 2.5, 0.0), [-1e-50] * 12)
+    assert m.stats.short_reads == 12
+    m.update((1.5, 2.5, 0.0), np.full(12, 1e40))           # a float64 array alike
+    assert m.stats.no_echo == 24
 
 
 def test_rig_validation_names_the_sensor():

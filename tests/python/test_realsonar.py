@@ -269,6 +269,9 @@ def test_bias_is_fixed_per_sensor_and_drawn_per_seed(tmp):
     (["--sonar", "realistic", "--streak-fraction", "1"], "streaks"),
     (["--sonar", "realistic", "--escape-deg", "95"], "[0, 90]"),
     (["--sonar", "realistic", "--streak-fraction", "0.9", "--streak-frames", "2"], "at least 9 frames"),
+    # A lobe the rasteriser refuses made a ring that never echoed, exit 0.
+    (["--sigma-phi", "1e-7"], "--sigma-phi 1e-07"),
+    (["--p-max", "0"], "--p-max 0 "),
 ])
 def test_bad_sonar_options_are_refused_in_one_line(tmp, args, message):
     p = subprocess.run([FWSIM, "--world", str(ROOT / "worlds" / "doorway.yaml"), "--fast",
