@@ -269,12 +269,13 @@ DISCUSSION = """\
 - **Harder sonar.** The forward model now holds its walls: F1 0.82–0.93 on
   A, B and doorway, 0.90 / 0.75 / 0.80 on eval_corridor / eval_office /
   eval_hall, so ≥ 0.70 everywhere and far above the tuned inverse model
-  (0.08–0.25), which clears on every dropout. Doors: B keeps its door open
-  in 2 of 3 maps and eval_office in 1 of 3 (clean sonar too: neither method
-  keeps every eval_office door open). Against the hand-set inverse model
-  that never clears on no-echo the forward model is ahead by ≥ 0.05 on A,
-  B, doorway and eval_office, by 0.035 on eval_corridor (0.901 vs 0.866)
-  and 0.031 on eval_hall (0.804 vs 0.773): "≥ inverse + 0.05" holds against
+  (0.08–0.25), which clears on every dropout. Doors: eval_office closes its
+  doorway in 1 of 3 maps, every other world opens it in every map (under
+  clean sonar every world does, since `shadow_free_logit`, below). Against
+  the hand-set inverse model that never clears on no-echo the forward model
+  is ahead by ≥ 0.05 on A, B, doorway and eval_office, by 0.036 on
+  eval_corridor (0.902 vs 0.866) and 0.031 on eval_hall (0.804 vs 0.773),
+  and that model keeps every hard doorway open: "≥ inverse + 0.05" holds against
   the tuned baseline everywhere, against a robust one on four worlds of six.
 - **Realistic sonar.** The forward model gets F1 0.25–0.71 (tuned inverse
   0.06–0.20, hand-set no-clear inverse 0.20–0.79): better than the hand-set
