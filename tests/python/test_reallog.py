@@ -229,3 +229,23 @@ def test_a_log_shorter_than_a_bootstrap_block_is_scored(tmp_path):
     for key in ("cast_err_m", "loglik", "model_err_m"):
         lo, hi = d[key]["ci95"]
         assert math.isfinite(lo) and lo <= d[key]["mean"] + 1e-12 and d[key]["mean"] <= hi + 1e-12
+
+
+def test_the_corridor_with_a_calibrated_rig(tmp_path):
+    """reallog.calibrated: calibrate fits the rig on the log, both methods map
+    with it, and RESULTS.md's section is written from the result."""
+    log = reallog.load_real_log(corridor(tmp_path / "c"), None)
+    params = {"fm": {}, "ism": {}}
+    r = reallog.calibrated(log, params, tmp_path)
+    c = r["calibration"]
+    assert len(c["sensors"]) == len(YAWS) and c["sigma_m"] > 0
+    assert c["held_out_loglik"] == max(c["history"]), "calibrate keeps its best iteration"
+    for m in ("fm", "ism"):
+        s = r["methods"][m]
+        assert (tmp_path / f"reallog_cal_{m}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        # Under the calibrated model too, a map of this clean corridor beats a blank one.
+        assert s["leave_one_out"]["loglik"] > r["blank"]["loglik"]
+    assert r["methods"]["fm"]["params"]["sigma_m"] == pytest.approx(c["sigma_m"], rel=1e-6)
+    from sonarbridge.experiments.report import calibrated_lines
+    text = "\n".join(calibrated_lines(r))
+    assert "| p_miss |" in text and text.count("\n| fm |") == 1 and "reallog_cal_fm.png" in text

@@ -31,7 +31,7 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import check_params, evaluate, load_real_log
+from .reallog import calibrated, check_params, evaluate, load_real_log
 from .report import write_results
 from .truth import load_truth
 
@@ -200,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         log = real_rig_log(load_real_log(args.tune_real_log, None), tuned["fm"],
                            {"falloff_per_m": tuning.get("real_rig", {}).get("falloff_per_m", 0.0)})
         real = evaluate(log, {m: tuned[m].params for m in ("fm", "ism")}, out)
+        real["calibrated"] = calibrated(log, {m: tuned[m].params for m in ("fm", "ism")}, out)
     scores: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = {}
     maps: dict[str, dict[str, Any]] = {}
     for (w, s, c, cfg), r in zip(keys, runs):

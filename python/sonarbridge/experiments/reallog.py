@@ -10,7 +10,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -295,8 +295,10 @@ def check_params(path: str | Path, params: dict[str, dict[str, Any]]) -> None:
                                  f"parameter with a number (known: {', '.join(PARAMS)})")
 
 
-def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None) -> dict[str, Any]:
-    """Every score of both methods; with `out`, the pictures too."""
+def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None,
+             tag: str = "") -> dict[str, Any]:
+    """Every score of both methods; with `out`, the pictures too
+    (reallog_{tag}{method}.png)."""
     t0 = time.monotonic()
     n = len(log.rig)
     probe = blank_map(log, "fm", {})
@@ -320,10 +322,27 @@ def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None
         result["methods"][method] = {"params": full.params, "leave_one_out": pooled(parts[method]),
                                      "side_wall": side_wall_scores(ref, six.probability())}
         if out is not None:
-            picture(out / f"reallog_{method}.png", log, full, six, ref)
+            picture(out / f"reallog_{tag}{method}.png", log, full, six, ref)
     result["fm_minus_ism"] = paired(log, parts["fm"], parts["ism"])
     result["elapsed_s"] = time.monotonic() - t0
     return result
+
+
+def calibrated(log: RealLog, params: dict[str, dict[str, float]],
+               out: Path | None = None) -> dict[str, Any]:
+    """evaluate() on the rig ``sonarbridge calibrate`` fits to this same log
+    (in-sample: fitted and scored on one log), the forward model mapping
+    with its fitted sigma_m, as ``--replay LOG --rig CALIBRATED.toml``
+    would; the judges take the calibrated rig and sigma_m as well.
+    Pictures as reallog_cal_{method}.png."""
+    from ..calibrate import calibrate
+    fit = calibrate(list(log.frames), log.rig, report=lambda _line: None)
+    rig = fit.model.rig(log.rig)
+    r = evaluate(RealLog(log.name, log.frames, rig),
+                 {"fm": {**params["fm"], "sigma_m": fit.model.sigma_m}, "ism": params["ism"]}, out, "cal_")
+    r["calibration"] = {"held_out_loglik": fit.log_likelihood, "history": list(fit.history),
+                        "sigma_m": fit.model.sigma_m, "sensors": [asdict(s) for s in fit.model.sensors]}
+    return r
 
 
 def summary_lines(r: dict[str, Any]) -> list[str]:

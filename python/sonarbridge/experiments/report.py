@@ -184,24 +184,54 @@ def tuning_lines(tuning: dict[str, Any]) -> list[str]:
     return lines
 
 
+def method_rows(methods: dict[str, Any], third: str) -> list[str]:
+    """A real log's table per method: the cast's leave-one-out, then `third`
+    (the cast on echoes only, or the beam model's log-likelihood), wall
+    recall and free interiors."""
+    title, fmt = {"echo_mean_m": ("LOO echoes only m", ".2f"), "loglik": ("log-lik.", ".3f")}[third]
+    lines = [f"| method | LOO mean / median m | {title} | wall recall points / cells | interiors free |",
+             "| --- | --- | --- | --- | --- |"]
+    for m, s in methods.items():
+        loo, sw = s["leave_one_out"], s["side_wall"]
+        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo[third]:{fmt}} | "
+                     f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.2f} % |")
+    return lines
+
+
 def real_lines(real: dict[str, Any]) -> list[str]:
     c = real["ceiling"]
     lines = [f"`{real['log']}`: {real['frames']} frames, rig {real['rig']} (failure terms and falloff as "
              f"frozen above), side sonars {real['side_sensors']}; {real['resolution_m']} m cells, "
              f"occupied p > {real['threshold']}. Evidence ceiling: {100 * c['points']:.0f} % of the side "
              f"echoes ({100 * c['cells']:.0f} % of their cells) lie on or next to an echo arc of the other "
-             "six sonars.", "",
-             "| method | LOO mean / median m | LOO echoes only m | wall recall points / cells | interiors free |",
-             "| --- | --- | --- | --- | --- |"]
-    for m, s in real["methods"].items():
-        loo, sw = s["leave_one_out"], s["side_wall"]
-        lines.append(f"| {m} | {loo['mean_m']:.2f} / {loo['median_m']:.2f} | {loo['echo_mean_m']:.2f} | "
-                     f"{sw['wall_recall']:.3f} / {sw['wall_recall_cells']:.3f} | {100 * sw['interior_free']:.1f} % |")
+             "six sonars.", "", *method_rows(real["methods"], "echo_mean_m")]
     if "blank" in real:
         lines += ["", *loo_judge_lines(real)]
     lines += ["", "Left: map of all eight sonars; right: without the side sonars, their echoes green where "
               "the map holds them, red where not; route blue.", "",
               "![corridor, forward model](reallog_fm.png)", "", "![corridor, inverse model](reallog_ism.png)"]
+    return lines
+
+
+def calibrated_lines(cal: dict[str, Any]) -> list[str]:
+    """The corridor mapped with the rig ``sonarbridge calibrate`` fits to it."""
+    c = cal["calibration"]
+    fits = cal["calibration"]["sensors"]
+    yaws = cal.get("yaws_deg") or [f"#{k}" for k in range(len(fits))]
+    lines = [f"`sonarbridge calibrate` on this log (docs/calibration.md), then both methods on its rig, the "
+             f"forward model with its σ {c['sigma_m']:.3g} m: what a user with this robot gets from "
+             "`calibrate LOG` and `--replay LOG --rig CALIBRATED.toml`. In-sample (fitted and scored on the "
+             f"same log). Held-out log-likelihood of the fit {c['held_out_loglik']:.3f} nats per reading; "
+             "the judges below use the calibrated model, so their log-likelihoods do not compare with the "
+             "frozen table's.", "",
+             "| sensor (yaw) | " + " | ".join(f"{y}°" if isinstance(y, (int, float)) else str(y) for y in yaws) + " |",
+             "| --- |" + " --- |" * len(fits),
+             "| p_max | " + " | ".join(f"{f['p_max']:.2f}" for f in fits) + " |",
+             "| σφ rad | " + " | ".join(f"{f['sigma_phi_rad']:.3g}" for f in fits) + " |",
+             "| p_miss | " + " | ".join(f"{f['p_miss']:.3f}" for f in fits) + " |", "",
+             *method_rows(cal["methods"], "loglik")]
+    lines += ["", "![corridor, forward model, calibrated rig](reallog_cal_fm.png)", "",
+              "![corridor, inverse model, calibrated rig](reallog_cal_ism.png)"]
     return lines
 
 
@@ -297,7 +327,12 @@ DISCUSSION = """\
   p_miss, p_random and σφ barely move it; the range falloff does (the
   corridor chose 1.0 for robond8: 0.173 → 0.256; p_miss 0.5 then 0.268), and 1.5 reaches 0.287 but
   clutters the side beams (98.7 % free). The target is out of reach for a
-  mapper that believes its no-echoes at all; not met, not forced.
+  mapper that believes its no-echoes at all; not met, not forced. A rig
+  calibrated on the log itself (`sonarbridge calibrate`, in-sample, its own
+  section above) does not lift it either: recall 0.245 (inverse 0.166) with
+  98.97 % of the interiors free; the fit puts every p_max at 1 and the
+  misses into p_miss (0.83 for the 7.5° sonar), and its σ of 0.025 m thins
+  the forward model's walls.
 - **The corridor's leave-one-out error.** Forward 1.41 m against inverse 1.03 m
   (median 0.87 vs 0.08). Not because the forward model concentrates an
   echo on few arc cells that the 0.7 cast misses: within 0.15 m of a held-out
@@ -411,6 +446,8 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
             lines += [f"### World {w}", "", *table(s), ""]
     if real is not None:
         lines += ["## The real corridor, frozen parameters", "", *real_lines(real), ""]
+        if "calibrated" in real:
+            lines += ["## The real corridor, calibrated rig", "", *calibrated_lines(real["calibrated"]), ""]
     lines += ["", DISCUSSION]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
