@@ -2,8 +2,8 @@
 
 For each variant (a JSON object of Mapper keywords over tuned.json's forward
 model): a tuning world's forward-model F1 on seeds 101-110 (clean, hard,
-realistic) and maps with every door open of 30 clean, 10 hard, 10 realistic
-seeds, and how often each door closed; with --corridor, the real corridor's
+realistic) and maps with every door open of 30 clean, 10 hard (--hard-seeds:
+more), 10 realistic seeds, and how often each door closed; with --corridor, the real corridor's
 side-wall recall, free interiors and leave-one-out error. Tuning worlds
 only: A (tune_a, one doorway) and C (tune_c, four doorways whose jambs are
 seen from few places). Logs are recorded once into --logs and reused.
@@ -32,7 +32,11 @@ from sonarbridge.sources import find_firmware_sim
 
 TUNING_WORLDS = {"A": "tune_a", "C": "tune_c"}   # never an evaluation world
 TUNED = Path(__file__).with_name("tuned.json")
-RUNS = [(s, "paper") for s in range(101, 131)] + [(s, c) for c in ("hard", "realistic") for s in range(101, 111)]
+
+
+def runs(hard_seeds: int = 10) -> list[tuple[int, str]]:
+    return ([(s, "paper") for s in range(101, 131)] + [(s, "hard") for s in range(101, 101 + hard_seeds)]
+            + [(s, "realistic") for s in range(101, 111)])
 
 
 def _fm() -> dict[str, Any]:
@@ -56,7 +60,9 @@ def _job(job: tuple[str, str, dict[str, Any]]) -> tuple[float, list[bool]]:
     return s["f1"], [not pred[d.cells].any() for d in truth.doors]
 
 
-def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: int) -> None:
+def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: int,
+                 hard_seeds: int = 10) -> None:
+    RUNS = runs(hard_seeds)
     logs.mkdir(parents=True, exist_ok=True)
     paths = {}
     for seed, cond in RUNS:
@@ -65,15 +71,15 @@ def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: i
             record(find_firmware_sim(), Path(_yaml(world)), seed, cond, p)
         paths[seed, cond] = str(p)
     print(f"variant | {world} clean | {world} hard | {world} realistic | doors clean | hard | realistic"
-          " | closed clean seeds | closes per door, clean/hard/realistic")
+          " | closed clean and hard maps | closes per door, clean/hard/realistic")
     with multiprocessing.get_context("fork").Pool(jobs) as pool:
         for v in variants:
             t0 = time.time()
             r = dict(zip(RUNS, pool.map(_job, [(paths[k], world, v) for k in RUNS])))
             f1 = [f"{np.mean([r[s, c][0] for s in range(101, 111)]):.3f}" for c in ("paper", "hard", "realistic")]
             doors = [f"{sum(all(r[s, c][1]) for s in range(101, 101 + n))}/{n}"
-                     for c, n in (("paper", 30), ("hard", 10), ("realistic", 10))]
-            closed = [s for s in range(101, 131) if not all(r[s, "paper"][1])]
+                     for c, n in (("paper", 30), ("hard", hard_seeds), ("realistic", 10))]
+            closed = [k for k in RUNS if k[1] != "realistic" and not all(r[k][1])]
             per_door = " / ".join(",".join(str(sum(not r[k][1][d] for k in RUNS if k[1] == c))
                                            for d in range(len(r[101, c][1])))
                                   for c in ("paper", "hard", "realistic"))
@@ -103,10 +109,11 @@ def main() -> None:
                     help="tuning world(s) to score [default: A]")
     ap.add_argument("--corridor", help="a real log folder (robond-corridor1) to score too")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--hard-seeds", type=int, default=10, help="hard-sonar seeds from 101 [default: 10]")
     a = ap.parse_args()
     variants = [json.loads(v) for v in a.variants]
     for world in a.world or ["A"]:
-        tuning_world(world, variants, a.logs, a.jobs)
+        tuning_world(world, variants, a.logs, a.jobs, a.hard_seeds)
     if a.corridor:
         corridor(variants, a.corridor)
 
