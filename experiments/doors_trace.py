@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--cond", default="hard")
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--variant", default="{}", help="JSON Mapper keywords over tuned.json")
-    ap.add_argument("--last", type=int, default=12, help="steps to print per closed cell")
+    ap.add_argument("--last", type=int, default=12, help="last steps to print per closed cell (0: none)")
     a = ap.parse_args()
     truth = _truth(_yaml(a.world))
     cfg = Config.from_json(_fm()["config"])
@@ -104,7 +104,7 @@ def main() -> None:
     for rc, t in tally.items():
         print(f"cell {rc}: " + "; ".join(f"{k}: {len(v)} steps, up {sum(x for x in v if x > 0):+.1f}, "
                                          f"down {sum(x for x in v if x < 0):+.1f}" for k, v in sorted(t.items())))
-        print("\n".join(steps[rc][-a.last:]))
+        print("\n".join(steps[rc][max(0, len(steps[rc]) - a.last):]))
 
 
 if __name__ == "__main__":
