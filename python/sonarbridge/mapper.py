@@ -155,7 +155,7 @@ class Mapper:
         sensor in metres (inf or >= z_max: no echo), rounded to float32 as
         the core takes them. Raises a SonarmapError subclass, leaving the
         map untouched, on bad input."""
-        self._set_pose(pose)
+        _pose_in(self._pose, pose)
         if _ranges_into(self._ranges, self._ranges_c, ranges):
             check(lib.sm_mapper_update(self._m, self._pose, self._ranges_c, self._ranges.size))
             return
@@ -167,7 +167,7 @@ class Mapper:
         """Applies the readings of some sensors only (index into the rig).
         Raises as update; an index that is no integer in the rig, or a
         count unlike the ranges', is a SensorCountError."""
-        self._set_pose(pose)
+        _pose_in(self._pose, pose)
         arr = _ranges_in(ranges)
         raw = np.asarray(sensors)
         if raw.ndim != 1 or raw.size != arr.size:
@@ -179,9 +179,6 @@ class Mapper:
         idx = np.where((raw < 0) | (raw >= len(self.rig)), -1, raw).astype(np.int32)
         check(lib.sm_mapper_update_subset(self._m, self._pose, ffi.from_buffer("int32_t[]", idx),
                                           ffi.from_buffer("float[]", arr), idx.size))
-
-    def _set_pose(self, pose: Sequence[float]) -> None:
-        _pose_in(self._pose, pose)
 
     def cone_cells(self, pose: Sequence[float], sensor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The cone of rig sensor ``sensor`` with the robot at ``pose`` out

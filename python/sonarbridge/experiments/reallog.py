@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..calibrate import calibrate
 from ..errors import USER_ERRORS, InputError, one_line
 from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
 from ..mapio import png_bytes, to_pixels
@@ -335,7 +336,6 @@ def calibrated(log: RealLog, params: dict[str, dict[str, float]],
     with its fitted sigma_m, as ``--replay LOG --rig CALIBRATED.toml``
     would; the judges take the calibrated rig and sigma_m as well.
     Pictures as reallog_cal_{method}.png."""
-    from ..calibrate import calibrate
     fit = calibrate(list(log.frames), log.rig, report=lambda _line: None)
     rig = fit.model.rig(log.rig)
     r = evaluate(RealLog(log.name, log.frames, rig),
