@@ -85,19 +85,15 @@ int sm_params_check(const sm_params *params)
     if (sm_check_ranges(params, params_ranges, SM_COUNT(params_ranges)) != SM_OK ||
         (params->fm.failure_vs_evidence & ~1) != 0)
         return SM_ERR_PARAM;
-#ifdef SM_NO_ISM
-    return fabsf(params->prior_logit) > params->fm.logit_max ? SM_ERR_PARAM : SM_OK;
-#else
+    /* The prior must lie inside the chosen method's clamp. */
+#ifndef SM_NO_ISM
     if ((params->ism.clear_on_no_echo & ~1) != 0)
         return SM_ERR_PARAM;
-    /* The prior must lie inside the chosen method's clamp. */
-    if (params->method == SM_METHOD_FM
-            ? fabsf(params->prior_logit) > params->fm.logit_max
-            : (params->prior_logit < params->ism.logit_min ||
-               params->prior_logit > params->ism.logit_max))
-        return SM_ERR_PARAM;
-    return SM_OK;
+    if (params->method != SM_METHOD_FM)
+        return params->prior_logit < params->ism.logit_min ||
+               params->prior_logit > params->ism.logit_max ? SM_ERR_PARAM : SM_OK;
 #endif
+    return fabsf(params->prior_logit) > params->fm.logit_max ? SM_ERR_PARAM : SM_OK;
 }
 
 int sm_mapper_init(sm_mapper *mapper, const sm_grid_config *grid, const sm_rig *rig,
