@@ -98,9 +98,9 @@ def check(a: argparse.Namespace) -> int:
                            f"{Path(obj).name}, a feature reported beside the budget")
     full = sum(berkeley_text(a.size, o) for o in a.mapper)
     print(f"full library (.text + .rodata of {len(a.mapper)} objects, every feature): {full} bytes "
-          f"(budget {TEXT_MAX})")
+          f"(regression cap {TEXT_MAX})")
     if full > TEXT_MAX:
-        bad.append(f"library code {full} bytes exceeds the budget of {TEXT_MAX}")
+        bad.append(f"library code {full} bytes exceeds its regression cap of {TEXT_MAX}")
     if a.beside:
         # Linked only by a firmware that calls them: reported, not budgeted.
         print("  linked only if called: " + ", ".join(
