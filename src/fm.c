@@ -105,7 +105,7 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     /* sm_exp_neg is 0 below -87.34 anyway. */
     const float g_arg_max = tiny > 0.0f ? SM_NEG_LOG_TINY : 87.4f;
     const float far_m = echo && !free_end ? z_m + sqrtf(g_arg_max / k) : INFINITY;
-    float u = 1.0f, t = free_end ? 1.0f + c->long_w : 0.0f;
+    float u = 1.0f, t = free_end ? 1.0f : 0.0f;
     /* b_r, b_s zeroed for gcc -fanalyzer (make lint), which loses track
      * of m between the kernels that fill them and the loops that read. */
     float b_p[SM_BLOCK], b_r[SM_BLOCK] = {0}, b_s[SM_BLOCK] = {0}, b_d[SM_BLOCK];
@@ -143,15 +143,10 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
         } else {
             cells(sigmoid_cells, m, logit + b, b_r, b_s);
         }
-        if (echo) {
+        if (echo)
             cells(gauss_cells, m, dist_m + b, b_d, z_m, k, eta, g_arg_max);
-            if (c->long_w > 0.0f)
-                for (j = 0; j < m; j++)
-                    if (dist_m[b + j] < z_m)
-                        b_d[j] += c->long_w / (c->z_max_m - dist_m[b + j]);
-        } else {
+        else
             memset(b_d, 0, sizeof b_d);
-        }
         cells(terms_cells, m, p_hit + b, b_p, b_r, b_s, b_d);
         for (j = m - 1; j >= 0; j--) {
             i = b + j;
@@ -164,16 +159,6 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
     return t;
 }
 
-
-static float log_kernel(const sm_fm_cone *c, float d)
-{
-    float dz = c->z_m - d, a = c->log_eta - dz * dz * c->k, b, t;
-    if (!(c->long_w > 0.0f) || !(d < c->z_m))
-        return a;
-    b = logf(c->long_w) - logf(c->z_max_m - d);
-    t = fmaxf(a, b);
-    return t + logf(expf(a - t) + expf(b - t));
-}
 
 /* The log-domain pass of sm_fm_cone_ratio (see the header). ratio[]
  * first holds the log of each cell's term of P, then the result.
@@ -191,12 +176,12 @@ SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
         sigmoid2(logit[i], &r, &s);
         /* log p + log r, not log q: p r underflows to 0 for a subnormal p. */
         ratio[i] = (echo && p > 0.0f && r > 0.0f)
-                       ? log_u + sm_log(p) + sm_log(r) + log_kernel(c, dist_m[i])
+                       ? log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k
                        : -INFINITY;
         top = fmaxf(top, ratio[i]);
         log_u += sm_log((1.0f - p) + p * s);
     }
-    l_free = free_end ? log_u + logf(1.0f + c->long_w) : -INFINITY;
+    l_free = free_end ? log_u : -INFINITY;
     top = fmaxf(top, l_free);
     if (top == -INFINITY) {
         memset(ratio, 0, (size_t)n * sizeof *ratio);
@@ -242,13 +227,6 @@ float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da)
     return cone_passes(c, 0.0f, dP_da, NULL, NULL, NULL);
 }
 
-#include <stdlib.h>
-static float proto_p_long(void)
-{
-    const char *e = getenv("SM_P_LONG");
-    return e ? (float)atof(e) : 0.0f;
-}
-
 /* The failure mixture P' = c + w P of a reading (docs/model.md), in logs:
  * log c (-inf when c = 0) and log w. */
 static void mixture_logs(const sm_sensor *s, float z_m, float *log_c, float *log_w)
@@ -260,7 +238,7 @@ static void mixture_logs(const sm_sensor *s, float z_m, float *log_c, float *log
     *log_c = c > 0.0f ? logf(c) : -INFINITY;
     if (z_m < s->z_max_m)
         *log_c -= logf(s->z_max_m - s->z_min_m);
-    *log_w = logf(1.0f - s->p_miss - s->p_random - proto_p_long());
+    *log_w = logf(1.0f - s->p_miss - s->p_random);
 }
 
 /* ratio[0 .. live) (the base model's (1/P) dP/da) scaled by lambda =
@@ -316,17 +294,17 @@ static float evidence_log_p(const sm_fm_cone *c, float a0)
     sigmoid2(a0, &r0, &s0);
     for (i = 0; i < n && log_u > -INFINITY; i++) {
         float p = p_hit[i], r, s, dz = z_m - dist_m[i], e = dz * dz * k;
-        int hit = echo && (e < 50.0f || (c->long_w > 0.0f && dist_m[i] < z_m)), blocks = logit[i] > a0;
+        int hit = echo && e < 50.0f, blocks = logit[i] > a0;
         if (!(p > 0.0f) || !(hit || blocks))
             continue;
         sigmoid2(logit[i], &r, &s);
         if (hit && p * r > 0.0f)
-            lse_add(&top, &sum, log_u + sm_log(p * r) + log_kernel(c, dist_m[i]));
+            lse_add(&top, &sum, log_u + sm_log(p * r) + log_eta - e);
         if (blocks)
             log_u += sm_log(1.0f - p * ((r - r0) / s0));
     }
     if (free_end && log_u > -INFINITY)
-        lse_add(&top, &sum, log_u + logf(1.0f + c->long_w));
+        lse_add(&top, &sum, log_u);
     /* A term of -inf (log eta of a huge sigma) adds 0 to sum, so top is
      * -inf only with sum = 0, where -inf + log 0 is -inf. */
     return top + logf(sum);
@@ -405,14 +383,6 @@ void sm_fm_apply(sm_grid *grid, const sm_fm_params *fm, float prior_logit,
     int32_t i, live;
     float log_p;
     sm_fm_cone_gauss(&c, fm->sigma_m);
-    if (!c.free_end) {
-        float pl = proto_p_long();
-        c.long_w = pl / (1.0f - sensor->p_miss - sensor->p_random - pl);
-        c.z_max_m = sensor->z_max_m;
-    } else {
-        float pl = proto_p_long();
-        c.long_w = pl / (1.0f - sensor->p_miss - sensor->p_random - pl);
-    }
     for (i = 0; i < c.n; i++)
         ws->logit[i] = grid->cells[ws->cell[i]];
     log_p = sm_fm_cone_log_ratio(&c, ws->grad, ws->u.rs.r, ws->u.rs.s, &live);

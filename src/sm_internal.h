@@ -364,8 +364,6 @@ typedef struct sm_fm_cone {
     float k;               /* 1 / (2 sigma^2), sigma the model's range noise */
     float eta;             /* the Gaussian's peak, 1 / sqrt(2 pi sigma^2) */
     float log_eta;
-    float long_w;          /* PROTO multipath weight p_long / w */
-    float z_max_m;
 } sm_fm_cone;
 
 /* Sets k, eta and log_eta for range noise sigma_m (fm.c). */
