@@ -249,3 +249,49 @@ def test_the_corridor_with_a_calibrated_rig(tmp_path):
     from sonarbridge.experiments.report import calibrated_lines
     text = "\n".join(calibrated_lines(r))
     assert "| p_miss |" in text and text.count("\n| fm |") == 1 and "reallog_cal_fm.png" in text
+
+
+def test_frontier_settings_cover_the_grid_then_random_rigs():
+    grid = {"fm": {"falloff_per_m": (0.0, 1.0), "echoes_only": (0, 1)}, "ism": {"l_occ": (0.3, 0.6, 1.2)}}
+    s = reallog.frontier_settings(grid, samples=50, seed=3)
+    assert len(s) == 4 + 3 + 50
+    assert s[:4] == [("fm", {"falloff_per_m": f, "echoes_only": e}) for f in (0.0, 1.0) for e in (0, 1)]
+    for method, d in s[7:]:
+        assert method == "fm" and set(d) == set(reallog.FRONTIER_RANDOM)
+        assert d["p_miss"] + d["p_random"] < 1          # a rig sm_rig_check accepts
+        for k, (lo, hi) in reallog.FRONTIER_RANDOM.items():
+            assert lo <= d[k] <= hi
+    assert s == reallog.frontier_settings(grid, samples=50, seed=3)    # seeded: a rerun reproduces it
+
+
+def test_frontier_applies_each_setting(tmp_path):
+    log = reallog.load_real_log(corridor(tmp_path / "c"), None)
+    ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
+    flat = {"sigma_phi_rad": 1.0}
+    rows = reallog.frontier(log, {"fm": {}, "ism": {}}, ref,
+                            [("fm", {}), ("fm", flat), ("fm", {**flat, "echoes_only": 1}),
+                             ("ism", {}), ("ism", {"l_occ": 1.2})])
+    narrow, wide, echoes, ism, strong = rows
+    assert [r["method"] for r in rows] == ["fm", "fm", "fm", "ism", "ism"]
+    # This corridor's readings come from its cones' edges, 10 degrees off
+    # axis: robond8's lobe (sigma_phi 6 degrees) gives them a quarter of the
+    # axis's p_hit there, a flat lobe (a rig key) all of it, and more wall.
+    assert wide["wall_recall"] > narrow["wall_recall"]
+    # Every reading is an echo (the farthest, 1.2 / sin 17.5 deg, is 4 m):
+    # leaving out the no-echoes leaves the same map.
+    assert (echoes["wall_recall"], echoes["interior_free"]) == (wide["wall_recall"], wide["interior_free"])
+    # A mapper keyword: a stronger inverse-model hit marks more of the wall.
+    assert strong["wall_recall"] > ism["wall_recall"]
+
+
+def test_frontier_table_reads_the_best_per_level():
+    from sonarbridge.experiments.report import frontier_lines
+    rows = [{"method": "fm", "setting": {"falloff_per_m": 2.0}, "wall_recall": 0.4, "interior_free": 0.96},
+            {"method": "fm", "setting": {"falloff_per_m": 1.0}, "wall_recall": 0.3, "interior_free": 0.991},
+            {"method": "ism", "setting": {"l_occ": 0.6}, "wall_recall": 0.2, "interior_free": 0.999},
+            {"method": "fm", "setting": {"echoes_only": 1}, "wall_recall": 0.25, "interior_free": 0.985}]
+    table = {ln.split(" | ")[0]: ln.split(" | ")[1:] for ln in frontier_lines(rows) if ln.startswith("| 9")}
+    assert table["| 99.5 %"] == ["0.200", "ism: l_occ 0.6", "–", "0.200 |"]
+    assert table["| 99.0 %"] == ["0.300", "fm: falloff_per_m 1", "–", "0.200 |"]
+    assert table["| 98.0 %"] == ["0.300", "fm: falloff_per_m 1", "0.250", "0.200 |"]
+    assert table["| 95.0 %"] == ["0.400", "fm: falloff_per_m 2", "0.250", "0.200 |"]

@@ -31,7 +31,8 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import calibrated, check_params, evaluate, load_real_log
+from .reallog import (blank_map, calibrated, check_params, evaluate, frontier, load_real_log,
+                      side_wall_reference)
 from .report import write_results
 from .truth import load_truth
 
@@ -199,8 +200,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.tune_real_log and not args.quick:
         log = real_rig_log(load_real_log(args.tune_real_log, None), tuned["fm"],
                            {"falloff_per_m": tuning.get("real_rig", {}).get("falloff_per_m", 0.0)})
-        real = evaluate(log, {m: tuned[m].params for m in ("fm", "ism")}, out)
-        real["calibrated"] = calibrated(log, {m: tuned[m].params for m in ("fm", "ism")}, out)
+        frozen = {m: tuned[m].params for m in ("fm", "ism")}
+        real = evaluate(log, frozen, out)
+        real["calibrated"] = calibrated(log, frozen, out)
+        real["frontier"] = frontier(log, frozen, side_wall_reference(log, blank_map(log, "fm", {})))
     scores: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = {}
     maps: dict[str, dict[str, Any]] = {}
     for (w, s, c, cfg), r in zip(keys, runs):

@@ -6,11 +6,12 @@ docs/evaluation.md, "Real logs"). ``python -m sonarbridge.experiments
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -83,13 +84,15 @@ def blank_map(log: RealLog, method: str, params: dict[str, float],
 
 
 def build_map(log: RealLog, method: str, params: dict[str, float], sensors: Sequence[int],
-              resolution_m: float = RESOLUTION_M) -> Mapper:
-    """A map from the readings of `sensors` only (indices into the rig)."""
+              resolution_m: float = RESOLUTION_M, echoes_only: bool = False) -> Mapper:
+    """A map from the readings of `sensors` only (indices into the rig);
+    with `echoes_only`, their no-echo readings are left out too."""
     m = blank_map(log, method, params, resolution_m)
-    idx = list(sensors)
     for f in log.frames:
         r = f.ranges_m
-        m.update_subset(f.pose, idx, [r[k] for k in idx])
+        idx = [k for k in sensors if not (echoes_only and r[k] >= log.rig.sensors[k].z_max_m)]
+        if idx:
+            m.update_subset(f.pose, idx, [r[k] for k in idx])
     return m
 
 
@@ -233,6 +236,56 @@ def ceiling(ref: SideWall) -> dict[str, float]:
     their cell or a neighbour: what any map of those sonars could hold."""
     cells = np.unique(ref.points_rc, axis=0)
     return {"points": float(near(ref.arcs, ref.points_rc).mean()), "cells": float(near(ref.arcs, cells).mean())}
+
+
+# The frontier (docs/evaluation.md, "Real logs"): a grid over the settings
+# that move side-wall recall, well past the tuned ones, then random rig
+# settings of the forward model. Rig keys change every sensor of the log's
+# rig; the rest are mapper keywords; echoes_only 1 leaves the no-echo
+# readings out.
+FRONTIER_GRID: dict[str, dict[str, tuple[float, ...]]] = {
+    "fm": {"falloff_per_m": (0.0, 0.5, 1.0, 1.5, 2.0), "p_miss": (0.1, 0.5, 0.8),
+           "sigma_m": (0.12, 0.2), "echoes_only": (0, 1)},
+    "ism": {"l_occ": (0.275, 0.6, 1.2), "l_free": (-0.32, -0.1, -0.03),
+            "clear_on_no_echo": (0, 1), "free_max_m": (math.inf, 1.5)}}
+FRONTIER_RANDOM = {"falloff_per_m": (0.5, 3.0), "p_miss": (0.05, 0.9), "p_max": (0.3, 1.0),
+                   "sigma_phi_rad": (math.radians(2.0), math.radians(12.0)), "p_random": (0.0, 0.1),
+                   "sigma_m": (0.08, 0.4)}
+FRONTIER_SAMPLES = 200
+RIG_KEYS = ("falloff_per_m", "p_miss", "p_max", "sigma_phi_rad", "p_random")
+
+
+def frontier_settings(grid: dict[str, dict[str, tuple[float, ...]]] = FRONTIER_GRID,
+                      samples: int = FRONTIER_SAMPLES, seed: int = 0) -> list[tuple[str, dict[str, float]]]:
+    """(method, setting) of the grid, in its order, then `samples` forward-
+    model settings drawn uniformly from FRONTIER_RANDOM (p_random cut so
+    p_miss + p_random < 1)."""
+    out = [(m, dict(zip(axes, v))) for m, axes in grid.items() for v in itertools.product(*axes.values())]
+    rng = np.random.default_rng(seed)
+    for _ in range(samples):
+        d = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in FRONTIER_RANDOM.items()}
+        d["p_random"] = min(d["p_random"], 0.99 - d["p_miss"])
+        out.append(("fm", d))
+    return out
+
+
+def frontier(log: RealLog, params: dict[str, dict[str, float]], ref: SideWall,
+             settings: Sequence[tuple[str, dict[str, float]]] | None = None) -> list[dict[str, Any]]:
+    """Side-wall recall and free interiors of the map without the side
+    sonars for each (method, setting) over that method's `params`
+    (default: frontier_settings()): how far either mapper gets on this log
+    at all. Not a tuning: it looks at the scores."""
+    rows = []
+    for method, setting in frontier_settings() if settings is None else settings:
+        rig_changes = {k: v for k, v in setting.items() if k in RIG_KEYS}
+        kw = {k: v for k, v in setting.items() if k not in RIG_KEYS and k != "echoes_only"}
+        run = replace(log, rig=log.rig.with_sensors(**rig_changes)) if rig_changes else log
+        m = build_map(run, method, {**params[method], **kw}, ref.others,
+                      echoes_only=bool(setting.get("echoes_only", 0)))
+        sw = side_wall_scores(ref, m.probability())
+        rows.append({"method": method, "setting": setting, "wall_recall": sw["wall_recall"],
+                     "interior_free": sw["interior_free"]})
+    return rows
 
 
 def picture(path: Path, log: RealLog, full: Mapper, six: Mapper, ref: SideWall) -> Path:

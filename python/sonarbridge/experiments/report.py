@@ -235,6 +235,42 @@ def calibrated_lines(cal: dict[str, Any]) -> list[str]:
     return lines
 
 
+FRONTIER_FREE = (0.995, 0.99, 0.98, 0.95)   # levels of free interiors the frontier table reads
+
+
+def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """The best side-wall recall any tried setting reaches per level of
+    free interiors: overall (with the setting), forward model with the
+    no-echoes left out, inverse model."""
+    def best(free: float, pred: Any = lambda r: True) -> str:
+        ok = [r for r in rows if pred(r) and r["interior_free"] >= free]
+        return f"{max(r['wall_recall'] for r in ok):.3f}" if ok else "–"
+
+    def setting(free: float) -> str:
+        ok = [r for r in rows if r["interior_free"] >= free]
+        if not ok:
+            return "–"
+        b = max(ok, key=lambda r: r["wall_recall"])
+        return f"{b['method']}: " + ", ".join(f"{k} {v:.3g}" for k, v in b["setting"].items())
+
+    n_fm = sum(1 for r in rows if r["method"] == "fm" and "p_max" not in r["setting"])
+    n_ism = sum(1 for r in rows if r["method"] == "ism")
+    lines = [f"How far either mapper gets on this log at all: the maps without the side sonars for "
+             f"{len(rows)} settings (`reallog.frontier`): a forward-model grid of {n_fm} (the rig's "
+             "falloff and p_miss, σ, and every no-echo reading used or left out), an inverse-model grid "
+             f"of {n_ism} (l_occ, l_free, clearing on no-echo, the free-space cap) and "
+             f"{len(rows) - n_fm - n_ism} random forward-model rig settings (falloff, p_miss, p_max, σφ, "
+             "p_random, σ). It looks at the scores, so it chooses nothing: no setting here is used "
+             "anywhere else.", "",
+             "| interiors free ≥ | best recall | its setting | forward, no-echoes left out | inverse |",
+             "| --- | --- | --- | --- | --- |"]
+    for free in FRONTIER_FREE:
+        lines.append(f"| {100 * free:.1f} % | {best(free)} | {setting(free)} | "
+                     f"{best(free, lambda r: r['setting'].get('echoes_only') == 1)} | "
+                     f"{best(free, lambda r: r['method'] == 'ism')} |")
+    return lines
+
+
 def loo_judge_lines(real: dict[str, Any]) -> list[str]:
     """Leave-one-sensor-out by all three judges, combined and per sensor:
     the cast first (the issue's measure), then the beam model's
@@ -326,8 +362,13 @@ DISCUSSION = """\
   empty) and by echoes of the ±22.5° / −7.5° sonars passing the walls' cells.
   p_miss, p_random and σφ barely move it; the range falloff does (the
   corridor chose 1.0 for robond8: 0.173 → 0.256; p_miss 0.5 then 0.268), and 1.5 reaches 0.287 but
-  clutters the side beams (98.7 % free). The target is out of reach for a
-  mapper that believes its no-echoes at all; not met, not forced. A rig
+  clutters the side beams (98.7 % free). No setting tried reaches the target
+  (the section "every setting tried" above): over 296 settings of either
+  mapper the best recall with ≥ 99 % of the interiors free is 0.281 (inverse
+  model 0.266; forward model with every no-echo left out 0.212, so
+  disbelieving no-echoes does not help); the least clutter any setting pays
+  for recall ≥ 0.35 is 3.8 % of the side beams' interiors occupied (recall
+  0.362 at 96.2 % free). Not met, not forced. A rig
   calibrated on the log itself (`sonarbridge calibrate`, in-sample, its own
   section above) does not lift it either: recall 0.245 (inverse 0.166) with
   98.97 % of the interiors free; the fit puts every p_max at 1 and the
@@ -448,6 +489,8 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
         lines += ["## The real corridor, frozen parameters", "", *real_lines(real), ""]
         if "calibrated" in real:
             lines += ["## The real corridor, calibrated rig", "", *calibrated_lines(real["calibrated"]), ""]
+        if "frontier" in real:
+            lines += ["## The real corridor, every setting tried", "", *frontier_lines(real["frontier"]), ""]
     lines += ["", DISCUSSION]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
