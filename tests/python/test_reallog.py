@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -295,3 +296,36 @@ def test_frontier_table_reads_the_best_per_level():
     assert table["| 99.0 %"] == ["0.300", "fm: falloff_per_m 1", "–", "0.200 |"]
     assert table["| 98.0 %"] == ["0.300", "fm: falloff_per_m 1", "0.250", "0.200 |"]
     assert table["| 95.0 %"] == ["0.400", "fm: falloff_per_m 2", "0.250", "0.200 |"]
+
+
+def test_loo_front_keeps_what_nothing_beats_on_both():
+    rows = [{"wall_recall": 0.30, "interior_free": 0.995, "loo_mean_m": 1.4},
+            {"wall_recall": 0.28, "interior_free": 0.995, "loo_mean_m": 1.5},    # beaten by the first
+            {"wall_recall": 0.25, "interior_free": 0.999, "loo_mean_m": 1.1},
+            {"wall_recall": 0.40, "interior_free": 0.95, "loo_mean_m": 0.5},     # too cluttered to count
+            {"wall_recall": 0.20, "interior_free": 0.991, "loo_mean_m": 1.1}]    # ties the third's LOO
+    assert [r["wall_recall"] for r in reallog.loo_front(rows)] == [0.30, 0.25]
+    assert [r["wall_recall"] for r in reallog.loo_front(rows, free_min=0.9)] == [0.40]
+
+
+def test_trade_off_scores_each_setting_and_the_inverse_model_on_its_rig(tmp_path):
+    from types import SimpleNamespace
+    from sonarbridge.experiments.__main__ import trade_off
+    from sonarbridge.experiments.configs import defaults
+    from sonarbridge.experiments.report import trade_off_lines
+    folder = corridor(tmp_path / "c")
+    serial = SimpleNamespace(map=lambda f, jobs: [f(j) for j in jobs])
+    rows = trade_off(serial, str(folder), {"fm": defaults("fm"), "ism": defaults("ism")}, samples=4)
+    assert len(rows) == 4
+    # Each row is that setting's headline: its rig keys on the rig, sigma_m on the mapper.
+    log = reallog.load_real_log(folder, None)
+    ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
+    s = rows[2]["setting"]
+    rig = {k: v for k, v in s.items() if k in reallog.RIG_KEYS}
+    direct = reallog.headline(replace(log, rig=log.rig.with_sensors(**rig)), "fm",
+                              {"sigma_m": s["sigma_m"]}, ref)
+    assert {k: rows[2][k] for k in direct} == direct
+    front = reallog.loo_front(rows)
+    assert all("ism" in r for r in front) and not any("ism" in r for r in rows if r not in front)
+    frozen = {m: {"side_wall": {"wall_recall": 0.2}, "leave_one_out": {"mean_m": 1.0}} for m in ("fm", "ism")}
+    assert sum(ln.startswith("| 0.") or ln.startswith("| 1.") for ln in trade_off_lines(rows, frozen)) == len(front)

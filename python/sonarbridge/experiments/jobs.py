@@ -45,10 +45,11 @@ def _real(folder: str) -> tuple[RealLog, SideWall]:
 
 
 def real_rig_log(log: RealLog, cfg: Config, rig_changes: dict[str, float]) -> RealLog:
-    """The log with the configuration's failure terms (tuned on paper12)
-    and `rig_changes` on its own rig; p_max and sigma_phi stay the rig's:
-    they belong to its beam geometry, not to paper12's 90 degree cones."""
-    return dataclasses.replace(log, rig=log.rig.with_sensors(**cfg.failure(), **rig_changes))
+    """The log with the configuration's failure terms (tuned on paper12),
+    then `rig_changes` (which may replace them), on its own rig; p_max and
+    sigma_phi stay the rig's unless changed: they belong to its beam
+    geometry, not to paper12's 90 degree cones."""
+    return dataclasses.replace(log, rig=log.rig.with_sensors(**{**cfg.failure(), **rig_changes}))
 
 
 def real_job(job: tuple[str, dict[str, Any], dict[str, float]]) -> dict[str, float]:

@@ -288,6 +288,18 @@ def frontier(log: RealLog, params: dict[str, dict[str, float]], ref: SideWall,
     return rows
 
 
+def loo_front(rows: Sequence[dict[str, Any]], free_min: float = 0.99) -> list[dict[str, Any]]:
+    """The rows (wall_recall, interior_free, loo_mean_m) with interiors at
+    least `free_min` free that no other such row beats on both recall and
+    the cast's leave-one-out error, by recall, highest first."""
+    out: list[dict[str, Any]] = []
+    for r in sorted((r for r in rows if r["interior_free"] >= free_min),
+                    key=lambda r: (-r["wall_recall"], r["loo_mean_m"])):
+        if all(r["loo_mean_m"] < o["loo_mean_m"] for o in out):
+            out.append(r)
+    return out
+
+
 def picture(path: Path, log: RealLog, full: Mapper, six: Mapper, ref: SideWall) -> Path:
     """All-sensor map | map without the side sonars, its reference points
     green where the map holds them, red where not; the route in blue."""

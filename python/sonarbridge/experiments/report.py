@@ -7,6 +7,7 @@ import numpy as np
 
 from .configs import EVAL_WORLDS, SONAR_TITLES
 from .objective import real_value
+from .reallog import loo_front
 
 # Score key -> (column header, format).
 COLUMNS: dict[str, tuple[str, str]] = {
@@ -271,6 +272,28 @@ def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[str]:
+    """The (wall recall, cast LOO) front of the random forward-model rig
+    settings, each beside the inverse model on the same rig."""
+    front = loo_front(rows)
+    fm, ism = frozen["fm"], frozen["ism"]
+    lines = ["Wall recall against the cast's leave-one-out error: the same "
+             f"{len(rows)} random forward-model rig settings, each also scored by leave-one-out "
+             "(`trade_off`), and the inverse model on each front setting's rig (its lobe is the "
+             "rig's). The front: settings with ≥ 99 % of the interiors free that no other beats on "
+             "both. Frozen (the tables above): forward recall "
+             f"{fm['side_wall']['wall_recall']:.3f}, LOO {fm['leave_one_out']['mean_m']:.2f} m; inverse "
+             f"{ism['side_wall']['wall_recall']:.3f}, {ism['leave_one_out']['mean_m']:.2f} m.", "",
+             "| forward recall | interiors free | forward LOO m | inverse recall / LOO m, same rig | setting |",
+             "| --- | --- | --- | --- | --- |"]
+    for r in front:
+        i = r.get("ism")
+        other = f"{i['wall_recall']:.3f} / {i['loo_mean_m']:.2f}" if i else "–"
+        lines.append(f"| {r['wall_recall']:.3f} | {100 * r['interior_free']:.2f} % | {r['loo_mean_m']:.2f} | "
+                     f"{other} | " + ", ".join(f"{k} {v:.3g}" for k, v in r["setting"].items()) + " |")
+    return lines
+
+
 def loo_judge_lines(real: dict[str, Any]) -> list[str]:
     """Leave-one-sensor-out by all three judges, combined and per sensor:
     the cast first (the issue's measure), then the beam model's
@@ -390,7 +413,12 @@ DISCUSSION = """\
   the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
   1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
   0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
-  directions on a specular corridor. A cast that passes surfaces the map shows
+  directions on a specular corridor, as the trade-off table above measures:
+  over 200 random rig settings (with σ) the forward model's cast error comes
+  down to the inverse model's on the same rig (1.01 m) only where its wall
+  recall has fallen to the inverse model's too (0.175–0.177 against
+  0.179–0.183); holding a quarter of the walls (recall ≥ 0.25) costs 1.20 m
+  or more. A cast that passes surfaces the map shows
   met beyond 40° (measured, docs/model.md section 3) halves the forward model's
   median (0.87 → 0.41 m) but not its mean (1.38 m) and raises the inverse
   model's to 1.22 m: forward ≤ inverse holds for neither cast. **The issue's
@@ -491,6 +519,8 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
             lines += ["## The real corridor, calibrated rig", "", *calibrated_lines(real["calibrated"]), ""]
         if "frontier" in real:
             lines += ["## The real corridor, every setting tried", "", *frontier_lines(real["frontier"]), ""]
+        if "trade_off" in real:
+            lines += [*trade_off_lines(real["trade_off"], real["methods"]), ""]
     lines += ["", DISCUSSION]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
