@@ -254,33 +254,48 @@ def test_the_corridor_with_a_calibrated_rig(tmp_path):
 
 def test_frontier_settings_cover_the_grid_then_random_rigs():
     grid = {"fm": {"falloff_per_m": (0.0, 1.0), "echoes_only": (0, 1)}, "ism": {"l_occ": (0.3, 0.6, 1.2)}}
-    s = reallog.frontier_settings(grid, samples=50, seed=3)
-    assert len(s) == 4 + 3 + 50
-    assert s[:4] == [("fm", {"falloff_per_m": f, "echoes_only": e}) for f in (0.0, 1.0) for e in (0, 1)]
-    for method, d in s[7:]:
-        assert method == "fm" and set(d) == set(reallog.FRONTIER_RANDOM)
+    g = reallog.grid_settings(grid)
+    assert g == [("fm", {"falloff_per_m": f, "echoes_only": e}) for f in (0.0, 1.0) for e in (0, 1)] + [
+        ("ism", {"l_occ": v}) for v in (0.3, 0.6, 1.2)]
+    s = reallog.random_settings(50, seed=3)
+    assert len(s) == 50
+    for d in s:
+        assert set(d) == set(reallog.FRONTIER_RANDOM)
         assert d["p_miss"] + d["p_random"] < 1          # a rig sm_rig_check accepts
         for k, (lo, hi) in reallog.FRONTIER_RANDOM.items():
             assert lo <= d[k] <= hi
-    assert s == reallog.frontier_settings(grid, samples=50, seed=3)    # seeded: a rerun reproduces it
+    assert s == reallog.random_settings(50, seed=3)    # seeded: a rerun reproduces it
+    assert reallog.split_setting({"p_max": 0.5, "sigma_m": 0.2, "echoes_only": 1}) == (
+        {"p_max": 0.5}, {"sigma_m": 0.2}, True)
 
 
-def test_frontier_applies_each_setting(tmp_path):
+def test_echoes_only_leaves_out_exactly_the_no_echoes(tmp_path):
+    # The middle sonar of three never echoes (5 m is its z_max): leaving out
+    # no-echoes must give the map of the outer two, and differ from all three.
+    log = wall_ahead(tmp_path, (2.05, 5.0, 2.05))
+    only = reallog.build_map(log, "fm", {}, [0, 1, 2], echoes_only=True).logits()
+    outer = reallog.build_map(log, "fm", {}, [0, 2]).logits()
+    every = reallog.build_map(log, "fm", {}, [0, 1, 2]).logits()
+    assert np.array_equal(only, outer) and not np.array_equal(only, every)
+
+
+def test_frontier_applies_each_setting(tmp_path, monkeypatch):
     log = reallog.load_real_log(corridor(tmp_path / "c"), None)
     ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
     flat = {"sigma_phi_rad": 1.0}
+    seen = []
+    build = reallog.build_map
+    monkeypatch.setattr(reallog, "build_map", lambda *a, **k: seen.append(k["echoes_only"]) or build(*a, **k))
     rows = reallog.frontier(log, {"fm": {}, "ism": {}}, ref,
                             [("fm", {}), ("fm", flat), ("fm", {**flat, "echoes_only": 1}),
                              ("ism", {}), ("ism", {"l_occ": 1.2})])
-    narrow, wide, echoes, ism, strong = rows
+    narrow, wide, _, ism, strong = rows
     assert [r["method"] for r in rows] == ["fm", "fm", "fm", "ism", "ism"]
+    assert seen == [False, False, True, False, False]
     # This corridor's readings come from its cones' edges, 10 degrees off
     # axis: robond8's lobe (sigma_phi 6 degrees) gives them a quarter of the
     # axis's p_hit there, a flat lobe (a rig key) all of it, and more wall.
     assert wide["wall_recall"] > narrow["wall_recall"]
-    # Every reading is an echo (the farthest, 1.2 / sin 17.5 deg, is 4 m):
-    # leaving out the no-echoes leaves the same map.
-    assert (echoes["wall_recall"], echoes["interior_free"]) == (wide["wall_recall"], wide["interior_free"])
     # A mapper keyword: a stronger inverse-model hit marks more of the wall.
     assert strong["wall_recall"] > ism["wall_recall"]
 
@@ -316,14 +331,12 @@ def test_trade_off_scores_each_setting_and_the_inverse_model_on_its_rig(tmp_path
     folder = corridor(tmp_path / "c")
     serial = SimpleNamespace(map=lambda f, jobs: [f(j) for j in jobs])
     rows = trade_off(serial, str(folder), {"fm": defaults("fm"), "ism": defaults("ism")}, samples=4)
-    assert len(rows) == 4
+    assert [r["setting"] for r in rows] == reallog.random_settings(4)     # the frontier's own
     # Each row is that setting's headline: its rig keys on the rig, sigma_m on the mapper.
     log = reallog.load_real_log(folder, None)
     ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
-    s = rows[2]["setting"]
-    rig = {k: v for k, v in s.items() if k in reallog.RIG_KEYS}
-    direct = reallog.headline(replace(log, rig=log.rig.with_sensors(**rig)), "fm",
-                              {"sigma_m": s["sigma_m"]}, ref)
+    rig, kw, _ = reallog.split_setting(rows[2]["setting"])
+    direct = reallog.headline(replace(log, rig=log.rig.with_sensors(**rig)), "fm", kw, ref)
     assert {k: rows[2][k] for k in direct} == direct
     front = reallog.loo_front(rows)
     assert all("ism" in r for r in front) and not any("ism" in r for r in rows if r not in front)

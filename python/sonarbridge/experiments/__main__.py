@@ -31,8 +31,8 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import (FRONTIER_SAMPLES, RIG_KEYS, blank_map, calibrated, check_params, evaluate, frontier, frontier_settings,
-                      load_real_log, loo_front, side_wall_reference)
+from .reallog import (FRONTIER_SAMPLES, blank_map, calibrated, check_params, evaluate, frontier, load_real_log,
+                      loo_front, random_settings, side_wall_reference, split_setting)
 from .report import write_results
 from .truth import load_truth
 
@@ -127,21 +127,21 @@ def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
 
 def trade_off(pool: Any, folder: str, tuned: dict[str, Config],
               samples: int = FRONTIER_SAMPLES) -> list[dict[str, Any]]:
-    """Side-wall recall against the cast's leave-one-out error (real_job's
-    headline) for the frontier's random forward-model settings on the real
-    log, and the inverse model on the same rig for those on the front
-    (reallog.loo_front): how much of one a setting buys with the other."""
-    settings = [s for m, s in frontier_settings(samples=samples) if m == "fm" and "p_max" in s]
-
-    def rig(s: dict[str, float]) -> dict[str, float]:
-        return {k: v for k, v in s.items() if k in RIG_KEYS}
-    cfgs = [dataclasses.replace(tuned["fm"], params={**tuned["fm"].params,
-                                                     **{k: v for k, v in s.items() if k not in RIG_KEYS}})
-            for s in settings]
-    rows = [{"setting": s, **h} for s, h in
-            zip(settings, pool.map(real_job, [(folder, c.to_json(), rig(s)) for c, s in zip(cfgs, settings)]))]
+    """The frontier's random forward-model settings (reallog.random_settings)
+    on the real log, each by real_job's headline (side-wall recall, free
+    interiors, the cast's leave-one-out error), and the inverse model on
+    the rig of each one on the front (reallog.loo_front; of a rig it reads
+    only sigma_phi): how much recall a setting gives for the other."""
+    settings = random_settings(samples)
+    jobs = []
+    for s in settings:
+        rig, kw, _ = split_setting(s)
+        cfg = dataclasses.replace(tuned["fm"], params={**tuned["fm"].params, **kw})
+        jobs.append((folder, cfg.to_json(), rig))
+    rows = [{"method": "fm", "setting": s, "random": True, **h}
+            for s, h in zip(settings, pool.map(real_job, jobs))]
     front = loo_front(rows)
-    for r, h in zip(front, pool.map(real_job, [(folder, tuned["ism"].to_json(), rig(r["setting"]))
+    for r, h in zip(front, pool.map(real_job, [(folder, tuned["ism"].to_json(), split_setting(r["setting"])[0])
                                                for r in front])):
         r["ism"] = h
     return rows
@@ -225,8 +225,8 @@ def main(argv: list[str] | None = None) -> int:
             params = {m: tuned[m].params for m in ("fm", "ism")}
             real = evaluate(log, params, out)
             real["calibrated"] = calibrated(log, params, out)
-            real["frontier"] = frontier(log, params, side_wall_reference(log, blank_map(log, "fm", {})))
-            real["trade_off"] = trade_off(pool, args.tune_real_log, tuned)
+            real["frontier"] = (frontier(log, params, side_wall_reference(log, blank_map(log, "fm", {})))
+                                + trade_off(pool, args.tune_real_log, tuned))
     scores: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = {}
     maps: dict[str, dict[str, Any]] = {}
     for (w, s, c, cfg), r in zip(keys, runs):

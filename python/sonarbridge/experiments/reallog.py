@@ -26,6 +26,7 @@ from ..protocol import Frame, NativeDecoder, encode
 from ..rig import Rig
 from .heldout import judge_sensor, pooled
 from .metrics import THRESHOLD
+from .objective import FREE_MIN
 
 RESOLUTION_M = 0.1
 INTERIOR_MARGIN_M = 0.3     # beam interior ends this far before the echo
@@ -86,7 +87,8 @@ def blank_map(log: RealLog, method: str, params: dict[str, float],
 def build_map(log: RealLog, method: str, params: dict[str, float], sensors: Sequence[int],
               resolution_m: float = RESOLUTION_M, echoes_only: bool = False) -> Mapper:
     """A map from the readings of `sensors` only (indices into the rig);
-    with `echoes_only`, their no-echo readings are left out too."""
+    with `echoes_only`, their no-echo readings are left out too (as never
+    made: the motion gate then measures from the last echo applied)."""
     m = blank_map(log, method, params, resolution_m)
     for f in log.frames:
         r = f.ranges_m
@@ -238,16 +240,16 @@ def ceiling(ref: SideWall) -> dict[str, float]:
     return {"points": float(near(ref.arcs, ref.points_rc).mean()), "cells": float(near(ref.arcs, cells).mean())}
 
 
-# The frontier (docs/evaluation.md, "Real logs"): a grid over the settings
-# that move side-wall recall, well past the tuned ones, then random rig
-# settings of the forward model. Rig keys change every sensor of the log's
-# rig; the rest are mapper keywords; echoes_only 1 leaves the no-echo
-# readings out.
+# The frontier (docs/evaluation.md, "Real logs"): the side-wall test for a
+# grid over the settings that move recall, well past the tuned ones, and for
+# random rig settings of the forward model (those also by leave-one-out, in
+# the experiments' trade_off). A setting holds rig keys (every sensor of the
+# log's rig), mapper keywords and echoes_only (1: no-echo readings left out).
 FRONTIER_GRID: dict[str, dict[str, tuple[float, ...]]] = {
     "fm": {"falloff_per_m": (0.0, 0.5, 1.0, 1.5, 2.0), "p_miss": (0.1, 0.5, 0.8),
            "sigma_m": (0.12, 0.2), "echoes_only": (0, 1)},
-    "ism": {"l_occ": (0.275, 0.6, 1.2), "l_free": (-0.32, -0.1, -0.03),
-            "clear_on_no_echo": (0, 1), "free_max_m": (math.inf, 1.5)}}
+    "ism": {"l_occ": (0.275, 0.6, 1.2), "l_free": (-0.32, -0.1, -0.03), "hit_width_m": (0.123, 0.25),
+            "clear_on_no_echo": (0, 1), "no_echo_clear_m": (math.inf, 1.0), "free_max_m": (math.inf, 1.5)}}
 FRONTIER_RANDOM = {"falloff_per_m": (0.5, 3.0), "p_miss": (0.05, 0.9), "p_max": (0.3, 1.0),
                    "sigma_phi_rad": (math.radians(2.0), math.radians(12.0)), "p_random": (0.0, 0.1),
                    "sigma_m": (0.08, 0.4)}
@@ -255,43 +257,52 @@ FRONTIER_SAMPLES = 200
 RIG_KEYS = ("falloff_per_m", "p_miss", "p_max", "sigma_phi_rad", "p_random")
 
 
-def frontier_settings(grid: dict[str, dict[str, tuple[float, ...]]] = FRONTIER_GRID,
-                      samples: int = FRONTIER_SAMPLES, seed: int = 0) -> list[tuple[str, dict[str, float]]]:
-    """(method, setting) of the grid, in its order, then `samples` forward-
-    model settings drawn uniformly from FRONTIER_RANDOM (p_random cut so
-    p_miss + p_random < 1)."""
-    out = [(m, dict(zip(axes, v))) for m, axes in grid.items() for v in itertools.product(*axes.values())]
+def grid_settings(grid: dict[str, dict[str, tuple[float, ...]]] = FRONTIER_GRID) -> list[tuple[str, dict[str, float]]]:
+    """(method, setting) of every grid point, in the grid's order."""
+    return [(m, dict(zip(axes, v))) for m, axes in grid.items() for v in itertools.product(*axes.values())]
+
+
+def random_settings(samples: int = FRONTIER_SAMPLES, seed: int = 0) -> list[dict[str, float]]:
+    """Forward-model settings drawn uniformly from FRONTIER_RANDOM, p_random
+    cut so that p_miss + p_random < 1 (a rig sm_rig_check accepts)."""
     rng = np.random.default_rng(seed)
+    out = []
     for _ in range(samples):
         d = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in FRONTIER_RANDOM.items()}
         d["p_random"] = min(d["p_random"], 0.99 - d["p_miss"])
-        out.append(("fm", d))
+        out.append(d)
     return out
+
+
+def split_setting(setting: dict[str, float]) -> tuple[dict[str, float], dict[str, float], bool]:
+    """A setting's rig changes, mapper keywords and echoes_only."""
+    rig = {k: v for k, v in setting.items() if k in RIG_KEYS}
+    kw = {k: v for k, v in setting.items() if k not in RIG_KEYS and k != "echoes_only"}
+    return rig, kw, bool(setting.get("echoes_only", 0))
 
 
 def frontier(log: RealLog, params: dict[str, dict[str, float]], ref: SideWall,
              settings: Sequence[tuple[str, dict[str, float]]] | None = None) -> list[dict[str, Any]]:
     """Side-wall recall and free interiors of the map without the side
-    sonars for each (method, setting) over that method's `params`
-    (default: frontier_settings()): how far either mapper gets on this log
-    at all. Not a tuning: it looks at the scores."""
+    sonars for each (method, setting; default grid_settings()) over that
+    method's `params`. The best of these is what was found, in-sample, not
+    a bound, and none is adopted (RESULTS.md says why)."""
     rows = []
-    for method, setting in frontier_settings() if settings is None else settings:
-        rig_changes = {k: v for k, v in setting.items() if k in RIG_KEYS}
-        kw = {k: v for k, v in setting.items() if k not in RIG_KEYS and k != "echoes_only"}
-        run = replace(log, rig=log.rig.with_sensors(**rig_changes)) if rig_changes else log
-        m = build_map(run, method, {**params[method], **kw}, ref.others,
-                      echoes_only=bool(setting.get("echoes_only", 0)))
+    for method, setting in grid_settings() if settings is None else settings:
+        rig, kw, echoes_only = split_setting(setting)
+        run = replace(log, rig=log.rig.with_sensors(**rig)) if rig else log
+        m = build_map(run, method, {**params[method], **kw}, ref.others, echoes_only=echoes_only)
         sw = side_wall_scores(ref, m.probability())
         rows.append({"method": method, "setting": setting, "wall_recall": sw["wall_recall"],
                      "interior_free": sw["interior_free"]})
     return rows
 
 
-def loo_front(rows: Sequence[dict[str, Any]], free_min: float = 0.99) -> list[dict[str, Any]]:
+def loo_front(rows: Sequence[dict[str, Any]], free_min: float = FREE_MIN) -> list[dict[str, Any]]:
     """The rows (wall_recall, interior_free, loo_mean_m) with interiors at
-    least `free_min` free that no other such row beats on both recall and
-    the cast's leave-one-out error, by recall, highest first."""
+    least `free_min` free that no other such row matches on both recall and
+    the cast's leave-one-out error and beats on one, by recall, highest
+    first (of rows equal on both, the first)."""
     out: list[dict[str, Any]] = []
     for r in sorted((r for r in rows if r["interior_free"] >= free_min),
                     key=lambda r: (-r["wall_recall"], r["loo_mean_m"])):

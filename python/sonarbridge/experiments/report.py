@@ -1,12 +1,12 @@
 """experiments/RESULTS.md from the scores: tables of mean +- std over seeds."""
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .configs import EVAL_WORLDS, SONAR_TITLES
-from .objective import real_value
+from .objective import FREE_MIN, real_value
 from .reallog import loo_front
 
 # Score key -> (column header, format).
@@ -240,53 +240,52 @@ FRONTIER_FREE = (0.995, 0.99, 0.98, 0.95)   # levels of free interiors the front
 
 
 def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
-    """The best side-wall recall any tried setting reaches per level of
-    free interiors: overall (with the setting), forward model with the
-    no-echoes left out, inverse model."""
-    def best(free: float, pred: Any = lambda r: True) -> str:
+    """The best side-wall recall found per level of free interiors: over
+    every setting (with it), the forward model with the no-echoes left out,
+    the inverse model."""
+    def best(free: float, pred: Callable[[dict[str, Any]], bool] = lambda r: True) -> dict[str, Any] | None:
         ok = [r for r in rows if pred(r) and r["interior_free"] >= free]
-        return f"{max(r['wall_recall'] for r in ok):.3f}" if ok else "–"
+        return max(ok, key=lambda r: r["wall_recall"]) if ok else None
 
-    def setting(free: float) -> str:
-        ok = [r for r in rows if r["interior_free"] >= free]
-        if not ok:
-            return "–"
-        b = max(ok, key=lambda r: r["wall_recall"])
-        return f"{b['method']}: " + ", ".join(f"{k} {v:.3g}" for k, v in b["setting"].items())
+    def recall(r: dict[str, Any] | None) -> str:
+        return f"{r['wall_recall']:.3f}" if r else "–"
 
-    n_fm = sum(1 for r in rows if r["method"] == "fm" and "p_max" not in r["setting"])
-    n_ism = sum(1 for r in rows if r["method"] == "ism")
-    lines = [f"How far either mapper gets on this log at all: the maps without the side sonars for "
-             f"{len(rows)} settings (`reallog.frontier`): a forward-model grid of {n_fm} (the rig's "
-             "falloff and p_miss, σ, and every no-echo reading used or left out), an inverse-model grid "
-             f"of {n_ism} (l_occ, l_free, clearing on no-echo, the free-space cap) and "
-             f"{len(rows) - n_fm - n_ism} random forward-model rig settings (falloff, p_miss, p_max, σφ, "
-             "p_random, σ). It looks at the scores, so it chooses nothing: no setting here is used "
-             "anywhere else.", "",
+    n_random = sum(1 for r in rows if r.get("random"))
+    n_fm = sum(1 for r in rows if r["method"] == "fm") - n_random
+    n_ism = len(rows) - n_fm - n_random
+    lines = [f"The best side-wall recall found on this log: the maps without the side sonars for {len(rows)} "
+             f"settings (`reallog.frontier`, `trade_off`): a forward-model grid of {n_fm} (the rig's falloff "
+             f"and p_miss, σ, and every no-echo reading used or left out), an inverse-model grid of {n_ism} "
+             "(l_occ, l_free, hit width, clearing on no-echo and its cap, the free-space cap) and "
+             f"{n_random} random forward-model rig settings (falloff, p_miss, p_max, σφ, p_random, σ). "
+             "What was found, in-sample, not a bound; the inverse model was searched less (a grid, no "
+             "random settings). Nothing here is adopted (below, \"The corridor's wall recall\").", "",
              "| interiors free ≥ | best recall | its setting | forward, no-echoes left out | inverse |",
              "| --- | --- | --- | --- | --- |"]
     for free in FRONTIER_FREE:
-        lines.append(f"| {100 * free:.1f} % | {best(free)} | {setting(free)} | "
-                     f"{best(free, lambda r: r['setting'].get('echoes_only') == 1)} | "
-                     f"{best(free, lambda r: r['method'] == 'ism')} |")
+        b = best(free)
+        setting = (f"{b['method']}: " + ", ".join(f"{k} {v:.3g}" for k, v in b["setting"].items())) if b else "–"
+        lines.append(f"| {100 * free:.1f} % | {recall(b)} | {setting} | "
+                     f"{recall(best(free, lambda r: r['setting'].get('echoes_only') == 1))} | "
+                     f"{recall(best(free, lambda r: r['method'] == 'ism'))} |")
     return lines
 
 
 def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[str]:
     """The (wall recall, cast LOO) front of the random forward-model rig
     settings, each beside the inverse model on the same rig."""
-    front = loo_front(rows)
+    scored = [r for r in rows if "loo_mean_m" in r]
     fm, ism = frozen["fm"], frozen["ism"]
-    lines = ["Wall recall against the cast's leave-one-out error: the same "
-             f"{len(rows)} random forward-model rig settings, each also scored by leave-one-out "
-             "(`trade_off`), and the inverse model on each front setting's rig (its lobe is the "
-             "rig's). The front: settings with ≥ 99 % of the interiors free that no other beats on "
-             "both. Frozen (the tables above): forward recall "
-             f"{fm['side_wall']['wall_recall']:.3f}, LOO {fm['leave_one_out']['mean_m']:.2f} m; inverse "
-             f"{ism['side_wall']['wall_recall']:.3f}, {ism['leave_one_out']['mean_m']:.2f} m.", "",
+    lines = [f"Wall recall against the cast's leave-one-out error: the {len(scored)} random forward-model "
+             "settings, each also scored by leave-one-out (`trade_off`), and the inverse model on each front "
+             "setting's rig (of a rig it reads only σφ). The front: settings with at least "
+             f"{100 * FREE_MIN:.0f} % of the interiors free that no other matches on both and beats on one. "
+             f"Frozen (the tables above): forward recall {fm['side_wall']['wall_recall']:.3f}, LOO "
+             f"{fm['leave_one_out']['mean_m']:.2f} m; inverse {ism['side_wall']['wall_recall']:.3f}, "
+             f"{ism['leave_one_out']['mean_m']:.2f} m.", "",
              "| forward recall | interiors free | forward LOO m | inverse recall / LOO m, same rig | setting |",
              "| --- | --- | --- | --- | --- |"]
-    for r in front:
+    for r in loo_front(scored):
         i = r.get("ism")
         other = f"{i['wall_recall']:.3f} / {i['loo_mean_m']:.2f}" if i else "–"
         lines.append(f"| {r['wall_recall']:.3f} | {100 * r['interior_free']:.2f} % | {r['loo_mean_m']:.2f} | "
@@ -386,12 +385,19 @@ DISCUSSION = """\
   p_miss, p_random and σφ barely move it; the range falloff does (the
   corridor chose 1.0 for robond8: 0.173 → 0.256; p_miss 0.5 then 0.268), and 1.5 reaches 0.287 but
   clutters the side beams (98.7 % free). No setting tried reaches the target
-  (the section "every setting tried" above): over 296 settings of either
-  mapper the best recall with ≥ 99 % of the interiors free is 0.281 (inverse
-  model 0.266; forward model with every no-echo left out 0.212, so
-  disbelieving no-echoes does not help); the least clutter any setting pays
-  for recall ≥ 0.35 is 3.8 % of the side beams' interiors occupied (recall
-  0.362 at 96.2 % free). Not met, not forced. A rig
+  (the section "every setting tried" above, an in-sample search of 404
+  settings: what it found, not a bound): with ≥ 99 % of the interiors free the
+  best found is 0.283 (an inverse model with l_occ 1.2 and a 0.25 m hit band)
+  and 0.281 for the forward model (a random rig setting); with every no-echo
+  left out the forward model gets 0.212, so disbelieving no-echoes does not
+  help; recall ≥ 0.35 came only with 3.8 % of the side beams' interiors
+  occupied (0.362 at 96.2 % free). Not met, not forced. Nothing found there
+  is adopted: 0.281 against the frozen 0.268 is 6 of 481 correlated points,
+  the best of 200 draws scored on the log that would also judge it. It does
+  say that "forward recall ≥ inverse" holds against the tuned inverse model
+  (0.191), not against every inverse model: one whose settings are picked on
+  this log by looking holds more than the frozen forward model (0.283
+  against 0.268, at 99.2 % free). A rig
   calibrated on the log itself (`sonarbridge calibrate`, in-sample, its own
   section above) does not lift it either: recall 0.245 (inverse 0.166) with
   98.97 % of the interiors free; the fit puts every p_max at 1 and the
@@ -413,12 +419,14 @@ DISCUSSION = """\
   the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
   1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
   0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
-  directions on a specular corridor, as the trade-off table above measures:
-  over 200 random rig settings (with σ) the forward model's cast error comes
-  down to the inverse model's on the same rig (1.01 m) only where its wall
-  recall has fallen to the inverse model's too (0.175–0.177 against
-  0.179–0.183); holding a quarter of the walls (recall ≥ 0.25) costs 1.20 m
-  or more. A cast that passes surfaces the map shows
+  directions on a specular corridor, for the forward model at least, as
+  the trade-off table above measures over 200 random rig settings (with σ):
+  at two of them the forward model's cast error is below the inverse
+  model's on the same rig (0.96 and 0.98 m against 1.01 m), so the LOO
+  criterion is met there, but its wall recall has then fallen below the
+  inverse model's (0.175 and 0.177 against 0.179 and 0.183), so "forward
+  recall ≥ inverse" fails instead, and 0.35 is far off; holding a quarter of
+  the walls (recall ≥ 0.25) costs 1.20 m or more. A cast that passes surfaces the map shows
   met beyond 40° (measured, docs/model.md section 3) halves the forward model's
   median (0.87 → 0.41 m) but not its mean (1.38 m) and raises the inverse
   model's to 1.22 m: forward ≤ inverse holds for neither cast. **The issue's
@@ -519,8 +527,7 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
             lines += ["## The real corridor, calibrated rig", "", *calibrated_lines(real["calibrated"]), ""]
         if "frontier" in real:
             lines += ["## The real corridor, every setting tried", "", *frontier_lines(real["frontier"]), ""]
-        if "trade_off" in real:
-            lines += [*trade_off_lines(real["trade_off"], real["methods"]), ""]
+            lines += [*trade_off_lines(real["frontier"], real["methods"]), ""]
     lines += ["", DISCUSSION]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
