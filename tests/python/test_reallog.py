@@ -311,6 +311,24 @@ def test_frontier_table_reads_the_best_per_level():
     assert table["| 99.0 %"] == ["0.300", "fm: falloff_per_m 1", "–", "0.200 |"]
     assert table["| 98.0 %"] == ["0.300", "fm: falloff_per_m 1", "0.250", "0.200 |"]
     assert table["| 95.0 %"] == ["0.400", "fm: falloff_per_m 2", "0.250", "0.200 |"]
+    said = frontier_lines(rows)[-1]
+    assert "0.300 for the forward model and 0.200 for the inverse model" in said
+    assert "4.0 % of the side beams' interiors occupied (0.400 at 96.0 % free)" in said
+
+
+def test_trade_off_summary_reads_the_front():
+    from sonarbridge.experiments.report import trade_off_lines
+    def row(recall, loo, ism=None):
+        r = {"method": "fm", "setting": {"p_max": 0.5}, "wall_recall": recall, "interior_free": 0.995,
+             "loo_mean_m": loo}
+        return {**r, "ism": {"wall_recall": ism[0], "loo_mean_m": ism[1]}} if ism else r
+    frozen = {m: {"side_wall": {"wall_recall": 0.2}, "leave_one_out": {"mean_m": 1.0}} for m in ("fm", "ism")}
+    rows = [row(0.30, 1.4, (0.19, 1.0)), row(0.26, 1.2, (0.19, 1.0)), row(0.17, 0.9, (0.18, 1.0)),
+            row(0.24, 1.3)]                                       # beaten by the second: off the front
+    said = trade_off_lines(rows, frozen)[-1]
+    assert "1 of the settings meet the cast criterion" in said and "(0.90 m against 1.00 m)" in said
+    assert "holds fewer of the walls" in said and "(0.170 against 0.180)" in said
+    assert "recall ≥ 0.25) cost a cast error of 1.20 m or more" in said
 
 
 def test_loo_front_keeps_what_nothing_beats_on_both():

@@ -120,8 +120,8 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
         fr, ir = f["side_wall"]["wall_recall"], i["side_wall"]["wall_recall"]
         ff = f["side_wall"]["interior_free"]
         fl, il = f["leave_one_out"]["mean_m"], i["leave_one_out"]["mean_m"]
-        out.append(f"- **Real corridor: side-wall recall ≥ 0.35 with ≥ 99 % of beam interiors free** — "
-                   f"{_met(fr >= 0.35 and ff >= 0.99)}: forward {fr:.3f} with {100 * ff:.1f} % free "
+        out.append(f"- **Real corridor: side-wall recall ≥ {TARGET_RECALL} with ≥ {100 * FREE_MIN:.0f} % of beam "
+                   f"interiors free** — {_met(fr >= TARGET_RECALL and ff >= FREE_MIN)}: forward {fr:.3f} with {100 * ff:.1f} % free "
                    f"(evidence ceiling {real['ceiling']['points']:.3f}).")
         out.append(f"- **Real corridor: forward recall ≥ inverse recall** — {_met(fr >= ir)}: "
                    f"{fr:.3f} vs {ir:.3f}.")
@@ -237,6 +237,7 @@ def calibrated_lines(cal: dict[str, Any]) -> list[str]:
 
 
 FRONTIER_FREE = (0.995, 0.99, 0.98, 0.95)   # levels of free interiors the frontier table reads
+TARGET_RECALL = 0.35                       # issue 9's side-wall recall on the real corridor
 
 
 def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
@@ -268,6 +269,14 @@ def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(f"| {100 * free:.1f} % | {recall(b)} | {setting} | "
                      f"{recall(best(free, lambda r: r['setting'].get('echoes_only') == 1))} | "
                      f"{recall(best(free, lambda r: r['method'] == 'ism'))} |")
+    far = [r for r in rows if r["wall_recall"] >= TARGET_RECALL]
+    least = max(far, key=lambda r: r["interior_free"]) if far else None
+    lines += ["", f"With at least {100 * FREE_MIN:.0f} % of the interiors free the best found is "
+              f"{recall(best(FREE_MIN, lambda r: r['method'] == 'fm'))} for the forward model and "
+              f"{recall(best(FREE_MIN, lambda r: r['method'] == 'ism'))} for the inverse model. "
+              + (f"Recall ≥ {TARGET_RECALL} came only with {100 * (1 - least['interior_free']):.1f} % of the side "
+                 f"beams' interiors occupied ({least['wall_recall']:.3f} at {100 * least['interior_free']:.1f} % "
+                 "free)." if least else f"No setting reached recall {TARGET_RECALL}.")]
     return lines
 
 
@@ -285,11 +294,28 @@ def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[
              f"{ism['leave_one_out']['mean_m']:.2f} m.", "",
              "| forward recall | interiors free | forward LOO m | inverse recall / LOO m, same rig | setting |",
              "| --- | --- | --- | --- | --- |"]
-    for r in loo_front(scored):
+    front = loo_front(scored)
+    for r in front:
         i = r.get("ism")
         other = f"{i['wall_recall']:.3f} / {i['loo_mean_m']:.2f}" if i else "–"
         lines.append(f"| {r['wall_recall']:.3f} | {100 * r['interior_free']:.2f} % | {r['loo_mean_m']:.2f} | "
                      f"{other} | " + ", ".join(f"{k} {v:.3g}" for k, v in r["setting"].items()) + " |")
+    beat = [r for r in front if "ism" in r and r["loo_mean_m"] <= r["ism"]["loo_mean_m"]]
+    quarter = [r["loo_mean_m"] for r in scored if r["wall_recall"] >= 0.25 and r["interior_free"] >= FREE_MIN]
+    if not beat:
+        said = "On the front no setting meets the cast criterion (a forward error at most the inverse model's)."
+    else:
+        fm_loo = ", ".join(f"{r['loo_mean_m']:.2f}" for r in beat)
+        ism_loo = ", ".join(f"{r['ism']['loo_mean_m']:.2f}" for r in beat)
+        recalls = ", ".join(f"{r['wall_recall']:.3f} against {r['ism']['wall_recall']:.3f}" for r in beat)
+        fewer = all(r["wall_recall"] < r["ism"]["wall_recall"] for r in beat)
+        said = (f"On the front, {len(beat)} of the settings meet the cast criterion, a forward error at most "
+                f"the inverse model's on the same rig ({fm_loo} m against {ism_loo} m); there the forward model "
+                f"holds {'fewer' if fewer else 'not always fewer'} of the walls than the inverse model on that "
+                f"rig ({recalls}).")
+    if quarter:
+        said += f" Holding a quarter of the walls (recall ≥ 0.25) cost a cast error of {min(quarter):.2f} m or more."
+    lines += ["", said]
     return lines
 
 
@@ -385,19 +411,15 @@ DISCUSSION = """\
   p_miss, p_random and σφ barely move it; the range falloff does (the
   corridor chose 1.0 for robond8: 0.173 → 0.256; p_miss 0.5 then 0.268), and 1.5 reaches 0.287 but
   clutters the side beams (98.7 % free). No setting tried reaches the target
-  (the section "every setting tried" above, an in-sample search of 404
-  settings: what it found, not a bound): with ≥ 99 % of the interiors free the
-  best found is 0.283 (an inverse model with l_occ 1.2 and a 0.25 m hit band)
-  and 0.281 for the forward model (a random rig setting); with every no-echo
-  left out the forward model gets 0.212, so disbelieving no-echoes does not
-  help; recall ≥ 0.35 came only with 3.8 % of the side beams' interiors
-  occupied (0.362 at 96.2 % free). Not met, not forced. Nothing found there
-  is adopted: 0.281 against the frozen 0.268 is 6 of 481 correlated points,
-  the best of 200 draws scored on the log that would also judge it. It does
-  say that "forward recall ≥ inverse" holds against the tuned inverse model
-  (0.191), not against every inverse model: one whose settings are picked on
-  this log by looking holds more than the frozen forward model (0.283
-  against 0.268, at 99.2 % free). A rig
+  (the section "every setting tried" above: an in-sample search of both
+  mappers, what it found, not a bound); leaving out every no-echo does not
+  help either, so disbelieving no-echoes is not the way. Not met, not forced.
+  Nothing found there is adopted: the best forward setting's gain over the
+  frozen one is a few of 481 correlated points, the best of 200 draws scored
+  on the log that would also judge it. It does show that "forward recall ≥
+  inverse" holds against the tuned inverse model, not against every inverse
+  model: one whose l_occ and hit band are picked on this log by looking holds
+  more of the walls than the frozen forward model. A rig
   calibrated on the log itself (`sonarbridge calibrate`, in-sample, its own
   section above) does not lift it either: recall 0.245 (inverse 0.166) with
   98.97 % of the interiors free; the fit puts every p_max at 1 and the
@@ -419,14 +441,10 @@ DISCUSSION = """\
   the side sonars are predicted better by the forward map (−90°: 1.50 / 0.17 vs
   1.78 / 0.30), the near-forward ones far better by the inverse (7.5°: 0.77 /
   0.92 vs 0.21 / 0.00). Side-wall recall and this LOO pull in opposite
-  directions on a specular corridor, for the forward model at least, as
-  the trade-off table above measures over 200 random rig settings (with σ):
-  at two of them the forward model's cast error is below the inverse
-  model's on the same rig (0.96 and 0.98 m against 1.01 m), so the LOO
-  criterion is met there, but its wall recall has then fallen below the
-  inverse model's (0.175 and 0.177 against 0.179 and 0.183), so "forward
-  recall ≥ inverse" fails instead, and 0.35 is far off; holding a quarter of
-  the walls (recall ≥ 0.25) costs 1.20 m or more. A cast that passes surfaces the map shows
+  directions on a specular corridor, for the forward model at least (the
+  trade-off table above, 200 random rig settings with σ): the settings whose
+  cast error reaches the inverse model's hold fewer walls than it, so one
+  criterion is met only by failing the other, and 0.35 is far off. A cast that passes surfaces the map shows
   met beyond 40° (measured, docs/model.md section 3) halves the forward model's
   median (0.87 → 0.41 m) but not its mean (1.38 m) and raises the inverse
   model's to 1.22 m: forward ≤ inverse holds for neither cast. **The issue's
