@@ -7,6 +7,9 @@ more), 10 realistic seeds, and how often each door closed; with --corridor, the 
 side-wall recall, free interiors and leave-one-out error. Tuning worlds
 only: A (tune_a, one doorway) and C (tune_c, four doorways whose jambs are
 seen from few places). Logs are recorded once into --logs and reused.
+With --rig, the maps take that rig instead of tuned.json's paper12 one,
+and its [model] keys (a calibrated sigma_m) over tuned.json's, as the
+bridge's CLI does: what a calibrated rig (`sonarbridge calibrate`) buys.
 
     python experiments/doors_tune.py --logs /tmp/doorlogs '{}' '{"shadow_logit": 5}'
 """
@@ -28,6 +31,8 @@ from sonarbridge.experiments.logs import record, replay
 from sonarbridge.experiments.metrics import THRESHOLD, map_scores
 from sonarbridge.experiments.reallog import (blank_map, build_map, leave_one_out, load_real_log,
                                              side_wall_reference, side_wall_scores)
+from sonarbridge.mapper import Mapper
+from sonarbridge.rig import Rig
 from sonarbridge.sources import find_firmware_sim
 
 TUNING_WORLDS = {"A": "tune_a", "C": "tune_c"}   # never an evaluation world
@@ -47,13 +52,20 @@ def _yaml(world: str) -> str:
     return str(resources.files("sonarbridge") / "worlds" / f"{TUNING_WORLDS[world]}.yaml")
 
 
-def _job(job: tuple[str, str, dict[str, Any]]) -> tuple[float, list[bool]]:
+def _job(job: tuple[str, str, dict[str, Any], str | None]) -> tuple[float, list[bool]]:
     """F1 and, per door, whether it stayed open (map_scores' door_open)."""
-    log, world, extra = job
+    log, world, extra, rig_file = job
     cfg = Config.from_json(_fm()["config"])
-    cfg.params = {**cfg.params, **extra}
     truth = _truth(_yaml(world))
-    m = replay(cfg.mapper(truth), _frames(log))
+    if rig_file is None:
+        cfg.params = {**cfg.params, **extra}
+        mapper = cfg.mapper(truth)
+    else:
+        rig = Rig.from_toml(rig_file)
+        width, height = truth.size_m
+        mapper = Mapper(width, height, truth.resolution_m, truth.origin_m, rig, method="fm",
+                        **{**cfg.params, **rig.model, **extra})
+    m = replay(mapper, _frames(log))
     reach = _reachable(log, _yaml(world))
     s = map_scores(m.probability(), truth, reach, cfg.filt)
     pred = m.probability() > THRESHOLD
@@ -61,7 +73,7 @@ def _job(job: tuple[str, str, dict[str, Any]]) -> tuple[float, list[bool]]:
 
 
 def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: int,
-                 hard_seeds: int = 10) -> None:
+                 hard_seeds: int = 10, rig_file: str | None = None) -> None:
     RUNS = runs(hard_seeds)
     logs.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -75,7 +87,7 @@ def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: i
     with multiprocessing.get_context("fork").Pool(jobs) as pool:
         for v in variants:
             t0 = time.time()
-            r = dict(zip(RUNS, pool.map(_job, [(paths[k], world, v) for k in RUNS])))
+            r = dict(zip(RUNS, pool.map(_job, [(paths[k], world, v, rig_file) for k in RUNS])))
             f1 = [f"{np.mean([r[s, c][0] for s in range(101, 111)]):.3f}" for c in ("paper", "hard", "realistic")]
             doors = [f"{sum(all(r[s, c][1]) for s in range(101, 101 + n))}/{n}"
                      for c, n in (("paper", 30), ("hard", hard_seeds), ("realistic", 10))]
@@ -110,10 +122,11 @@ def main() -> None:
     ap.add_argument("--corridor", help="a real log folder (robond-corridor1) to score too")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--hard-seeds", type=int, default=10, help="hard-sonar seeds from 101 [default: 10]")
+    ap.add_argument("--rig", help="a rig TOML to map with (e.g. sonarbridge calibrate's) [tuned.json's]")
     a = ap.parse_args()
     variants = [json.loads(v) for v in a.variants]
     for world in a.world or ["A"]:
-        tuning_world(world, variants, a.logs, a.jobs, a.hard_seeds)
+        tuning_world(world, variants, a.logs, a.jobs, a.hard_seeds, a.rig)
     if a.corridor:
         corridor(variants, a.corridor)
 

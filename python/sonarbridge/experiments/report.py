@@ -398,8 +398,9 @@ DISCUSSION = """\
   tuning seed 101, the forward model's F1 at the old p_miss is 0.362 with it
   and 0.917 with `--escape-deg 90 --escape-width-deg 0`. A 90° cone near a
   wall almost always meets it beyond 20° somewhere, so no-echoes are the
-  common case. A per-rig calibrated p_miss (`sonarbridge calibrate`) is the
-  next step. An incidence-aware p_hit from map normals was measured and does
+  common case. A rig calibrated on a realistic tuning log (`sonarbridge
+  calibrate`, docs/calibration.md) does not help: it fits p_miss 0.04–0.37 and
+  loses 0.06–0.15 of F1 on both tuning worlds. An incidence-aware p_hit from map normals was measured and does
   not pay (A realistic 0.630 → 0.600 at 40°, docs/model.md section 3): the
   walls the escape erases are cleared before the map holds a normal for them.
 - **The corridor's wall recall.** 0.268 (forward) and 0.191 (inverse) against an
