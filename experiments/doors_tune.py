@@ -124,6 +124,8 @@ def main() -> None:
     ap.add_argument("--hard-seeds", type=int, default=10, help="hard-sonar seeds from 101 [default: 10]")
     ap.add_argument("--rig", help="a rig TOML to map with (e.g. sonarbridge calibrate's) [tuned.json's]")
     a = ap.parse_args()
+    if a.rig and a.corridor:
+        ap.error("--rig maps the tuning worlds only; the corridor keeps its own rig (robond8)")
     variants = [json.loads(v) for v in a.variants]
     for world in a.world or ["A"]:
         tuning_world(world, variants, a.logs, a.jobs, a.hard_seeds, a.rig)

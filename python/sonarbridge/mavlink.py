@@ -264,15 +264,39 @@ class MavlinkDecoder:
             return BAD_CHECK if "CRC" in str(exc) else BAD_HEADER
         if isinstance(msg, mav.MAVLink_unknown):
             # No CRC_EXTRA to check it by: believed only if another
-            # message starts right after it.
+            # message starts right after it and no message we can check
+            # starts inside it (a false start must not swallow real ones).
             if end - pos == size:
                 return WAIT
             if buf[pos + size] not in _STARTS_SET:
                 return BAD_HEADER
+            inside = self._checked_inside(buf, pos, size, end)
+            if inside != TAKEN:
+                return inside
             self.stats.unknown_messages += 1
         else:
             self._count(msg, buf[pos])
             self._frames += self._message(msg)
+        return TAKEN
+
+    def _checked_inside(self, buf: bytearray, pos: int, size: int, end: int) -> int:
+        """For an unknown message at pos: BAD_HEADER if a known message
+        with a good CRC starts inside it, WAIT if one may but is not all in
+        yet, else TAKEN (nothing inside contradicts it)."""
+        for q in range(pos + 1, pos + size):
+            if buf[q] not in _STARTS_SET:
+                continue
+            n = _measure(buf, q, end)
+            if n is None or (n and end - q < n):
+                return WAIT
+            if not n:
+                continue
+            try:
+                inner = self._mav.decode(bytearray(buf[q:q + n]))
+            except mav.MAVError:
+                continue
+            if not isinstance(inner, mav.MAVLink_unknown):
+                return BAD_HEADER
         return TAKEN
 
     def _count(self, msg: Any, stx: int) -> None:

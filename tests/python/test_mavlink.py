@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m
 
@@ -458,6 +458,10 @@ def test_cli_simulated_autopilot_live_equals_its_replay(tmp_path):
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 700), st.booleans()), min_size=1, max_size=12),
        st.lists(st.binary(max_size=24), min_size=12, max_size=12), st.integers(1, 64))
+# Found by Hypothesis: FE 78 00 before a v1 message reads as a 128-byte
+# message of an unknown id whose next byte happened to be a start byte; it
+# swallowed the two real messages inside it.
+@example([(0, False)] * 4 + [(0, True)] * 5, [b""] * 7 + [b"\xfex\x00", b"\x00" * 10] + [b""] * 3, 1)
 def test_any_garbage_and_chunking_delivers_exactly_the_messages(readings, garbage, chunk):
     """Garbage between messages, FD/FE bytes and all, never costs a good
     message nor makes one up (v1 and v2 mixed)."""

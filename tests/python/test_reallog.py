@@ -314,21 +314,62 @@ def test_frontier_table_reads_the_best_per_level():
     said = frontier_lines(rows)[-1]
     assert "0.300 for the forward model and 0.200 for the inverse model" in said
     assert "4.0 % of the side beams' interiors occupied (0.400 at 96.0 % free)" in said
+    # Of two settings past 0.35 the one with the freer interiors is quoted; an
+    # inverse model ahead at 99 % does not hide the forward model's best there.
+    more = rows + [{"method": "fm", "setting": {}, "wall_recall": 0.36, "interior_free": 0.97},
+                   {"method": "ism", "setting": {}, "wall_recall": 0.33, "interior_free": 0.992}]
+    said = frontier_lines(more)[-1]
+    assert "0.300 for the forward model and 0.330 for the inverse model" in said
+    assert "only with 3.0 % of the side beams' interiors occupied (0.360 at 97.0 % free)" in said
+    reached = rows + [{"method": "fm", "setting": {}, "wall_recall": 0.36, "interior_free": 0.995}]
+    assert "came with 0.5 % of the side beams' interiors occupied" in frontier_lines(reached)[-1]
+    assert "No setting reached recall" in frontier_lines(rows[1:3])[-1]
+
+
+def _trade_row(recall: float, loo: float, ism: tuple[float, float] | None = None,
+               free: float = 0.995) -> dict:
+    r = {"method": "fm", "setting": {"p_max": 0.5}, "wall_recall": recall, "interior_free": free,
+         "loo_mean_m": loo}
+    return {**r, "ism": {"wall_recall": ism[0], "loo_mean_m": ism[1]}} if ism else r
+
+
+FROZEN = {m: {"side_wall": {"wall_recall": 0.2}, "leave_one_out": {"mean_m": 1.0}} for m in ("fm", "ism")}
 
 
 def test_trade_off_summary_reads_the_front():
     from sonarbridge.experiments.report import trade_off_lines
-    def row(recall, loo, ism=None):
-        r = {"method": "fm", "setting": {"p_max": 0.5}, "wall_recall": recall, "interior_free": 0.995,
-             "loo_mean_m": loo}
-        return {**r, "ism": {"wall_recall": ism[0], "loo_mean_m": ism[1]}} if ism else r
-    frozen = {m: {"side_wall": {"wall_recall": 0.2}, "leave_one_out": {"mean_m": 1.0}} for m in ("fm", "ism")}
-    rows = [row(0.30, 1.4, (0.19, 1.0)), row(0.26, 1.2, (0.19, 1.0)), row(0.17, 0.9, (0.18, 1.0)),
-            row(0.24, 1.3)]                                       # beaten by the second: off the front
-    said = trade_off_lines(rows, frozen)[-1]
-    assert "1 of the settings meet the cast criterion" in said and "(0.90 m against 1.00 m)" in said
-    assert "holds fewer of the walls" in said and "(0.170 against 0.180)" in said
-    assert "recall ≥ 0.25) cost a cast error of 1.20 m or more" in said
+    rows = [_trade_row(0.30, 1.4, (0.19, 1.0)), _trade_row(0.26, 1.2, (0.19, 1.0)),
+            _trade_row(0.17, 0.9, (0.18, 1.0)), _trade_row(0.16, 0.8, (0.15, 0.8)),   # a tie meets it
+            _trade_row(0.24, 1.3),                                 # beaten by the second: off the front
+            _trade_row(0.15, 0.95, (0.2, 1.0)),                    # beaten by the third: not counted
+            _trade_row(0.27, 0.5, free=0.98)]                      # too cluttered: neither front nor quarter
+    said = trade_off_lines(rows, FROZEN)[-1]
+    assert "2 of the settings meet the cast criterion" in said and "(0.90, 0.80 m against 1.00, 0.80 m)" in said
+    assert "holds not always fewer of the walls" in said and "0.160 against 0.150" in said
+    assert "with at least 99 % free cost a cast error of 1.20 m or more" in said
+    fewer = trade_off_lines(rows[:3], FROZEN)[-1]
+    assert "holds fewer of the walls" in fewer and "(0.170 against 0.180)" in fewer
+    as_many = trade_off_lines([rows[0], _trade_row(0.18, 0.9, (0.18, 1.0))], FROZEN)[-1]
+    assert "holds not always fewer of the walls" in as_many
+    none = trade_off_lines([_trade_row(0.30, 1.4, (0.19, 1.0)), _trade_row(0.2, 1.1)], FROZEN)[-1]
+    assert "no setting meets the cast criterion" in none and "1 front setting(s) have no inverse-model score" in none
+
+
+def test_stale_claims_name_what_the_results_no_longer_show():
+    from sonarbridge.experiments.report import stale_claims
+    def real(rows, frozen=0.25):
+        return {"frontier": rows, "methods": {"fm": {"side_wall": {"wall_recall": frozen}}}}
+    grid = [{"method": "ism", "setting": {}, "wall_recall": 0.28, "interior_free": 0.995},
+            {"method": "fm", "setting": {"echoes_only": 1}, "wall_recall": 0.2, "interior_free": 0.995}]
+    holds = grid + [_trade_row(0.17, 0.9, (0.18, 1.0))]
+    assert stale_claims(real(holds)) == []
+    broken = grid + [_trade_row(0.36, 0.9, (0.18, 1.0))]          # reaches the target, and beats the ism
+    assert stale_claims(real(broken)) == ["no setting tried reaches the target",
+                                          "the settings whose cast error reaches the inverse model's hold "
+                                          "fewer walls than it"]
+    assert stale_claims(real(holds, frozen=0.3)) == [
+        "an inverse model picked on this log holds more of the walls than the frozen forward model"]
+    assert stale_claims(real(holds, frozen=0.1)) == ["leaving out every no-echo does not help"]
 
 
 def test_loo_front_keeps_what_nothing_beats_on_both():

@@ -271,12 +271,15 @@ def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
                      f"{recall(best(free, lambda r: r['method'] == 'ism'))} |")
     far = [r for r in rows if r["wall_recall"] >= TARGET_RECALL]
     least = max(far, key=lambda r: r["interior_free"]) if far else None
+    if least is None:
+        reach = f"No setting reached recall {TARGET_RECALL}."
+    else:
+        reach = (f"Recall ≥ {TARGET_RECALL} came {'with' if least['interior_free'] >= FREE_MIN else 'only with'} "
+                 f"{100 * (1 - least['interior_free']):.1f} % of the side beams' interiors occupied "
+                 f"({least['wall_recall']:.3f} at {100 * least['interior_free']:.1f} % free).")
     lines += ["", f"With at least {100 * FREE_MIN:.0f} % of the interiors free the best found is "
               f"{recall(best(FREE_MIN, lambda r: r['method'] == 'fm'))} for the forward model and "
-              f"{recall(best(FREE_MIN, lambda r: r['method'] == 'ism'))} for the inverse model. "
-              + (f"Recall ≥ {TARGET_RECALL} came only with {100 * (1 - least['interior_free']):.1f} % of the side "
-                 f"beams' interiors occupied ({least['wall_recall']:.3f} at {100 * least['interior_free']:.1f} % "
-                 "free)." if least else f"No setting reached recall {TARGET_RECALL}.")]
+              f"{recall(best(FREE_MIN, lambda r: r['method'] == 'ism'))} for the inverse model. " + reach]
     return lines
 
 
@@ -302,8 +305,10 @@ def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[
                      f"{other} | " + ", ".join(f"{k} {v:.3g}" for k, v in r["setting"].items()) + " |")
     beat = [r for r in front if "ism" in r and r["loo_mean_m"] <= r["ism"]["loo_mean_m"]]
     quarter = [r["loo_mean_m"] for r in scored if r["wall_recall"] >= 0.25 and r["interior_free"] >= FREE_MIN]
+    unscored = sum("ism" not in r for r in front)
     if not beat:
-        said = "On the front no setting meets the cast criterion (a forward error at most the inverse model's)."
+        said = ("On the front no setting meets the cast criterion (a forward error at most the inverse model's)"
+                + (f"; {unscored} front setting(s) have no inverse-model score." if unscored else "."))
     else:
         fm_loo = ", ".join(f"{r['loo_mean_m']:.2f}" for r in beat)
         ism_loo = ", ".join(f"{r['ism']['loo_mean_m']:.2f}" for r in beat)
@@ -314,9 +319,28 @@ def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[
                 f"holds {'fewer' if fewer else 'not always fewer'} of the walls than the inverse model on that "
                 f"rig ({recalls}).")
     if quarter:
-        said += f" Holding a quarter of the walls (recall ≥ 0.25) cost a cast error of {min(quarter):.2f} m or more."
+        said += (f" Holding a quarter of the walls (recall ≥ 0.25) with at least {100 * FREE_MIN:.0f} % free cost "
+                 f"a cast error of {min(quarter):.2f} m or more.")
     lines += ["", said]
     return lines
+
+
+def stale_claims(real: dict[str, Any]) -> list[str]:
+    """The claims DISCUSSION makes of the corridor's frontier and trade-off,
+    as text, that these results no longer bear out (a rerun on other
+    data or code must not leave them standing unmarked)."""
+    rows, frozen = real["frontier"], real["methods"]["fm"]["side_wall"]["wall_recall"]
+    ok = [r for r in rows if r["interior_free"] >= FREE_MIN]
+    echo_free = [r["wall_recall"] for r in ok if r["setting"].get("echoes_only") == 1]
+    beat = [r for r in loo_front([r for r in rows if "loo_mean_m" in r])
+            if "ism" in r and r["loo_mean_m"] <= r["ism"]["loo_mean_m"]]
+    checks = {"no setting tried reaches the target": all(r["wall_recall"] < TARGET_RECALL for r in ok),
+              "leaving out every no-echo does not help": max(echo_free, default=0.0) <= frozen,
+              "an inverse model picked on this log holds more of the walls than the frozen forward model":
+                  any(r["method"] == "ism" and r["wall_recall"] > frozen for r in ok),
+              "the settings whose cast error reaches the inverse model's hold fewer walls than it":
+                  all(r["wall_recall"] < r["ism"]["wall_recall"] for r in beat)}
+    return [claim for claim, holds in checks.items() if not holds]
 
 
 def loo_judge_lines(real: dict[str, Any]) -> list[str]:
@@ -399,8 +423,11 @@ DISCUSSION = """\
   and 0.917 with `--escape-deg 90 --escape-width-deg 0`. A 90° cone near a
   wall almost always meets it beyond 20° somewhere, so no-echoes are the
   common case. A rig calibrated on a realistic tuning log (`sonarbridge
-  calibrate`, docs/calibration.md) does not help: it fits p_miss 0.04–0.37 and
-  loses 0.06–0.15 of F1 on both tuning worlds. An incidence-aware p_hit from map normals was measured and does
+  calibrate`, docs/calibration.md) does not help: it loses 0.06–0.15 of F1 on
+  both tuning worlds under every sonar, opens more of world C's hard and
+  realistic doorways and closes clean ones; with its p_miss put back to 0.5
+  the hard and realistic F1 return (A realistic 0.638 against 0.628), the
+  clean F1 does not. An incidence-aware p_hit from map normals was measured and does
   not pay (A realistic 0.630 → 0.600 at 40°, docs/model.md section 3): the
   walls the escape erases are cleared before the map holds a normal for them.
 - **The corridor's wall recall.** 0.268 (forward) and 0.191 (inverse) against an
@@ -548,6 +575,10 @@ def write_results(path: Any, scores: dict[str, dict[str, Scores]], tuning: dict[
             lines += ["## The real corridor, every setting tried", "", *frontier_lines(real["frontier"]), ""]
             lines += [*trade_off_lines(real["frontier"], real["methods"]), ""]
     lines += ["", DISCUSSION]
+    stale = stale_claims(real) if real is not None and "frontier" in real else []
+    if stale:
+        lines += ["", "**Stale:** these results no longer bear out the discussion's claims that "
+                  + "; that ".join(stale) + "."]
     lines += ["", "## Figures (seed 1, paper sonar): true world and route | forward model | inverse model", ""]
     lines += [f"![world {w}]({p.name})" for w, p in figures.items()]
     path.write_text("\n".join(lines) + "\n")
