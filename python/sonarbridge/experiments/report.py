@@ -9,6 +9,9 @@ from .configs import EVAL_WORLDS, SONAR_TITLES
 from .objective import FREE_MIN, real_value
 from .reallog import loo_front
 
+FRONTIER_FREE = (0.995, 0.99, 0.98, 0.95)   # levels of free interiors the frontier table reads
+TARGET_RECALL = 0.35                       # issue 9's side-wall recall on the real corridor
+
 # Score key -> (column header, format).
 COLUMNS: dict[str, tuple[str, str]] = {
     "mse": ("MSE (map)", ".4f"), "mse_reach": ("MSE (reachable)", ".4f"),
@@ -121,8 +124,8 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
         ff = f["side_wall"]["interior_free"]
         fl, il = f["leave_one_out"]["mean_m"], i["leave_one_out"]["mean_m"]
         out.append(f"- **Real corridor: side-wall recall ≥ {TARGET_RECALL} with ≥ {100 * FREE_MIN:.0f} % of beam "
-                   f"interiors free** — {_met(fr >= TARGET_RECALL and ff >= FREE_MIN)}: forward {fr:.3f} with {100 * ff:.1f} % free "
-                   f"(evidence ceiling {real['ceiling']['points']:.3f}).")
+                   f"interiors free** — {_met(fr >= TARGET_RECALL and ff >= FREE_MIN)}: forward {fr:.3f} with "
+                   f"{100 * ff:.1f} % free (evidence ceiling {real['ceiling']['points']:.3f}).")
         out.append(f"- **Real corridor: forward recall ≥ inverse recall** — {_met(fr >= ir)}: "
                    f"{fr:.3f} vs {ir:.3f}.")
         out.append(f"- **Real corridor: forward leave-one-out error ≤ inverse** (the issue's measure, cone "
@@ -236,10 +239,6 @@ def calibrated_lines(cal: dict[str, Any]) -> list[str]:
     return lines
 
 
-FRONTIER_FREE = (0.995, 0.99, 0.98, 0.95)   # levels of free interiors the frontier table reads
-TARGET_RECALL = 0.35                       # issue 9's side-wall recall on the real corridor
-
-
 def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
     """The best side-wall recall found per level of free interiors: over
     every setting (with it), the forward model with the no-echoes left out,
@@ -283,6 +282,13 @@ def frontier_lines(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def meets_cast(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The trade-off front's settings whose cast error is at most the
+    inverse model's on the same rig (the issue's LOO criterion)."""
+    return [r for r in loo_front([r for r in rows if "loo_mean_m" in r])
+            if "ism" in r and r["loo_mean_m"] <= r["ism"]["loo_mean_m"]]
+
+
 def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[str]:
     """The (wall recall, cast LOO) front of the random forward-model rig
     settings, each beside the inverse model on the same rig."""
@@ -303,7 +309,7 @@ def trade_off_lines(rows: list[dict[str, Any]], frozen: dict[str, Any]) -> list[
         other = f"{i['wall_recall']:.3f} / {i['loo_mean_m']:.2f}" if i else "–"
         lines.append(f"| {r['wall_recall']:.3f} | {100 * r['interior_free']:.2f} % | {r['loo_mean_m']:.2f} | "
                      f"{other} | " + ", ".join(f"{k} {v:.3g}" for k, v in r["setting"].items()) + " |")
-    beat = [r for r in front if "ism" in r and r["loo_mean_m"] <= r["ism"]["loo_mean_m"]]
+    beat = meets_cast(rows)
     quarter = [r["loo_mean_m"] for r in scored if r["wall_recall"] >= 0.25 and r["interior_free"] >= FREE_MIN]
     unscored = sum("ism" not in r for r in front)
     if not beat:
@@ -332,8 +338,7 @@ def stale_claims(real: dict[str, Any]) -> list[str]:
     rows, frozen = real["frontier"], real["methods"]["fm"]["side_wall"]["wall_recall"]
     ok = [r for r in rows if r["interior_free"] >= FREE_MIN]
     echo_free = [r["wall_recall"] for r in ok if r["setting"].get("echoes_only") == 1]
-    beat = [r for r in loo_front([r for r in rows if "loo_mean_m" in r])
-            if "ism" in r and r["loo_mean_m"] <= r["ism"]["loo_mean_m"]]
+    beat = meets_cast(rows)
     checks = {"no setting tried reaches the target": all(r["wall_recall"] < TARGET_RECALL for r in ok),
               "leaving out every no-echo does not help": max(echo_free, default=0.0) <= frozen,
               "an inverse model picked on this log holds more of the walls than the frozen forward model":
