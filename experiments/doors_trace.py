@@ -24,6 +24,7 @@ import numpy as np
 from doors_tune import _fm, _yaml
 from sonarbridge.experiments.configs import Config
 from sonarbridge.experiments.jobs import _frames, _truth
+from sonarbridge.experiments.logs import replay
 from sonarbridge.experiments.metrics import THRESHOLD
 
 
@@ -45,10 +46,7 @@ def main() -> None:
     frames = _frames(str(log))
 
     # Pass 1: which door cells end closed.
-    m = cfg.mapper(truth)
-    for f in frames:
-        m.update(f.pose, f.ranges_m)
-    p = m.probability()
+    p = replay(cfg.mapper(truth), frames).probability()
     rows, cols = truth.occupied.shape
     watch = []
     for d, door in enumerate(truth.doors):

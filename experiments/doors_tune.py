@@ -31,7 +31,6 @@ from sonarbridge.experiments.logs import record, replay
 from sonarbridge.experiments.metrics import THRESHOLD, map_scores
 from sonarbridge.experiments.reallog import (blank_map, build_map, leave_one_out, load_real_log,
                                              side_wall_reference, side_wall_scores)
-from sonarbridge.mapper import Mapper
 from sonarbridge.rig import Rig
 from sonarbridge.sources import find_firmware_sim
 
@@ -57,15 +56,9 @@ def _job(job: tuple[str, str, dict[str, Any], str | None]) -> tuple[float, list[
     log, world, extra, rig_file = job
     cfg = Config.from_json(_fm()["config"])
     truth = _truth(_yaml(world))
-    if rig_file is None:
-        cfg.params = {**cfg.params, **extra}
-        mapper = cfg.mapper(truth)
-    else:
-        rig = Rig.from_toml(rig_file)
-        width, height = truth.size_m
-        mapper = Mapper(width, height, truth.resolution_m, truth.origin_m, rig, method="fm",
-                        **{**cfg.params, **rig.model, **extra})
-    m = replay(mapper, _frames(log))
+    rig = Rig.from_toml(rig_file) if rig_file is not None else None
+    cfg.params = {**cfg.params, **(rig.model if rig is not None else {}), **extra}
+    m = replay(cfg.mapper(truth, rig), _frames(log))
     reach = _reachable(log, _yaml(world))
     s = map_scores(m.probability(), truth, reach, cfg.filt)
     pred = m.probability() > THRESHOLD

@@ -61,9 +61,11 @@ class Config:
     def failure(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in FAILURE_FIELDS}
 
-    def mapper(self, truth: Truth) -> Mapper:
+    def mapper(self, truth: Truth, rig: Rig | None = None) -> Mapper:
+        """A fresh mapper on the truth's grid, with this configuration's
+        rig or `rig` (a calibrated one, say)."""
         width, height = truth.size_m
-        return Mapper(width, height, truth.resolution_m, truth.origin_m, self.rig(),
+        return Mapper(width, height, truth.resolution_m, truth.origin_m, rig or self.rig(),
                       method=self.method, **self.params)
 
     def to_json(self) -> dict[str, Any]:
