@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from sonarbridge.experiments.configs import Config
+from sonarbridge.experiments.configs import Config, json_load
 from sonarbridge.experiments.jobs import _frames, _reachable, _truth, real_rig_log
 from sonarbridge.experiments.logs import record, replay
 from sonarbridge.experiments.metrics import THRESHOLD, map_scores
@@ -44,7 +44,7 @@ def runs(hard_seeds: int = 10) -> list[tuple[int, str]]:
 
 
 def _fm() -> dict[str, Any]:
-    return json.loads(TUNED.read_text())["tuning"]["fm"]
+    return json_load(TUNED.read_text())["tuning"]["fm"]
 
 
 def _yaml(world: str) -> str:
@@ -93,7 +93,7 @@ def tuning_world(world: str, variants: list[dict[str, Any]], logs: Path, jobs: i
 
 
 def corridor(variants: list[dict[str, Any]], folder: str) -> None:
-    tuned = json.loads(TUNED.read_text())["tuning"]
+    tuned = json_load(TUNED.read_text())["tuning"]
     fm = Config.from_json(tuned["fm"]["config"])
     log = real_rig_log(load_real_log(folder, None), fm,
                        {"falloff_per_m": tuned.get("real_rig", {}).get("falloff_per_m", 0.0)})

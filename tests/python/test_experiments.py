@@ -4,15 +4,16 @@ parameters of experiments/tuned.json."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
-from sonarbridge.experiments.__main__ import main
-from sonarbridge.experiments.configs import Config, search_samples
+from sonarbridge.experiments.__main__ import load_tuned, main
+from sonarbridge.experiments.configs import Config, json_load, json_text, search_samples
 from sonarbridge.experiments.jobs import real_rig_log
 from sonarbridge.experiments.objective import pick
-from sonarbridge.experiments.reallog import RealLog
+from sonarbridge.experiments.reallog import RealLog, load_params
 from sonarbridge.rig import Rig
 from sonarbridge.experiments.logs import decode, record
 from sonarbridge.experiments.truth import load_truth, reachable_cells
@@ -27,12 +28,45 @@ def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("exp")
     assert main(["--quick", "--out", str(out), "--worlds", str(ROOT / "worlds"),
                  "--params", str(TUNED), "--jobs", "1"]) == 0
-    return json.loads((out / "results.json").read_text()), out
+    return json_load((out / "results.json").read_text()), out
 
 
 def labels(scores):
     fm, ism = (next(l for l in scores if l.startswith(m)) for m in ("fm", "ism"))
     return fm, ism
+
+
+def strict(text):
+    """json.loads that refuses Python's Infinity / NaN literals, as jq does."""
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_results_json_is_standard_json(quick):
+    _, out = quick
+    strict((out / "results.json").read_text())
+    with pytest.raises(ValueError):
+        strict(json.dumps({"x": math.inf}))
+    assert strict(json_text({"a": math.inf, "b": [math.nan, -math.inf, 0.5], "c": ({"d": 1},)})) == \
+        {"a": "inf", "b": ["nan", "-inf", 0.5], "c": [{"d": 1}]}
+
+
+def test_an_infinite_parameter_survives_the_file_round_trip(tmp_path):
+    """free_max_m = inf (no free-space cap) is written as "inf" and both
+    readers of a tuned.json, the experiments' and --real-log's, read a float
+    infinity back."""
+    ism = Config("ism", "ism", params={"free_max_m": math.inf, "l_occ": 1.5})
+    fm = Config("fm", "fm", params={"shadow_logit": math.inf})
+    path = tmp_path / "tuned.json"
+    path.write_text(json_text({"tuning": {"fm": {"config": fm.to_json()},
+                                          "ism": {"config": ism.to_json()}}}))
+    doc = strict(path.read_text())
+    assert doc["tuning"]["ism"]["config"]["params"]["free_max_m"] == "inf"
+    tuned, _ = load_tuned(path, required=True)
+    assert tuned["ism"].params == {"free_max_m": math.inf, "l_occ": 1.5}
+    assert tuned["fm"].params["shadow_logit"] == math.inf
+    assert load_params(str(path))["ism"] == {"free_max_m": math.inf, "l_occ": 1.5}
 
 
 def test_forward_model_maps_the_doorway_world_and_keeps_it_open(quick, capsys):

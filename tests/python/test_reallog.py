@@ -13,6 +13,7 @@ import pytest
 import sonarbridge as sb
 from sonarbridge.experiments import heldout, reallog
 from sonarbridge.experiments.__main__ import main as experiments
+from sonarbridge.experiments.configs import json_load
 from sonarbridge.importers import Record, Recording, rig_path, write_log
 
 YAWS = (-90, -37.5, -22.5, -7.5, 7.5, 22.5, 37.5, 90)       # robond8, 20 degree cones
@@ -107,7 +108,7 @@ def test_cli_writes_json_and_pictures(tmp_path, capsys):
     params.write_text(json.dumps({"ism": {"l_occ": 0.6}}))
     assert experiments(["--real-log", str(corridor(tmp_path / "c")), "--out", str(out),
                         "--params", str(params)]) == 0
-    r = json.loads((out / "reallog.json").read_text())
+    r = json_load((out / "reallog.json").read_text())
     assert r["frames"] == FRAMES and set(r["methods"]) == {"fm", "ism"}
     assert r["methods"]["ism"]["params"]["l_occ"] == pytest.approx(0.6)
     for m in ("fm", "ism"):
@@ -225,7 +226,7 @@ def test_a_log_shorter_than_a_bootstrap_block_is_scored(tmp_path):
         (folder / name).write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
     assert experiments(["--real-log", str(folder), "--out", str(out)]) == 0
-    d = json.loads((out / "reallog.json").read_text())["fm_minus_ism"]
+    d = json_load((out / "reallog.json").read_text())["fm_minus_ism"]
     assert d["block_frames"] == 12
     for key in ("cast_err_m", "loglik", "model_err_m"):
         lo, hi = d[key]["ci95"]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import multiprocessing
 import sys
 import tempfile
@@ -25,7 +24,7 @@ import numpy as np
 from ..errors import USER_ERRORS, InputError, one_line
 from ..mapper import default_params
 from ..sources import find_firmware_sim
-from .configs import EVAL_WORLDS, Config, defaults, search_samples
+from .configs import EVAL_WORLDS, Config, defaults, json_load, json_text, search_samples
 from .figure import write_figure
 from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
@@ -164,7 +163,7 @@ def load_tuned(path: Path | None, required: bool) -> tuple[dict[str, Config], di
     if path is None or (not required and not path.is_file()):
         return {m: defaults(m) for m in ("fm", "ism")}, {}
     try:
-        d = json.loads(path.read_text())
+        d = json_load(path.read_text())
         tuned = {m: Config.from_json(d["tuning"][m]["config"]) for m in ("fm", "ism")}
     except OSError as exc:
         raise InputError(f"--params {path}: {exc.strerror}") from None
@@ -209,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             tune_logs = {c: [log_path(TUNE_WORLD, s, c) for s in TUNE_SEEDS] for c in SONAR_CONDITIONS}
             tuned, tuning = tune(pool, tune_logs, yamls[TUNE_WORLD], args.budget, args.tune_real_log)
-            (out / "tuned.json").write_text(json.dumps({"tuning": tuning}, indent=1) + "\n")
+            (out / "tuned.json").write_text(json_text({"tuning": tuning}))
         configs = [tuned["fm"], tuned["ism"], *robust_ism(tuned["ism"])]
         # The held-out forward model: the tuned one's sensor model and sigma_m.
         scorer = dataclasses.replace(tuned["fm"], label="scorer", filt="none",
@@ -237,10 +236,10 @@ def main(argv: list[str] | None = None) -> int:
     figures = {w: write_figure(out / f"fig4_{worlds[w]}.png", load_truth(yamls[w]), m["route"],
                                m["fm"], m["ism"]) for w, m in maps.items()}
     elapsed = time.monotonic() - t0
-    (out / "results.json").write_text(json.dumps(
+    (out / "results.json").write_text(json_text(
         {"scores": scores, "tuning": tuning, "seeds": seeds,
          "held_out_every": HELD_OUT_EVERY, "elapsed_s": elapsed, "real": real,
-         "configs": [c.to_json() for c in configs]}, indent=1) + "\n")
+         "configs": [c.to_json() for c in configs]}))
     if not args.quick:
         write_results(out / "RESULTS.md", scores, tuning, configs, seeds,
                       figures, real, elapsed, " ".join(["python -m sonarbridge.experiments", *(argv or sys.argv[1:])]))

@@ -4,6 +4,7 @@ the tuning search spaces; and the scenarios they are scored in: the sonar
 conditions and the worlds kept for evaluation only."""
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
@@ -74,6 +75,43 @@ class Config:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "Config":
         return cls(**d)
+
+
+_NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
+def _finite_only(doc: Any) -> Any:
+    if isinstance(doc, float) and not math.isfinite(doc):
+        return str(doc)
+    if isinstance(doc, dict):
+        return {k: _finite_only(v) for k, v in doc.items()}
+    if isinstance(doc, (list, tuple)):
+        return [_finite_only(v) for v in doc]
+    return doc
+
+
+def _non_finite_back(doc: Any) -> Any:
+    if isinstance(doc, str):
+        return _NON_FINITE.get(doc, doc)
+    if isinstance(doc, dict):
+        return {k: _non_finite_back(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_non_finite_back(v) for v in doc]
+    return doc
+
+
+def json_text(doc: Any) -> str:
+    """doc as standard JSON for the experiments' files. JSON has no
+    infinity (Python writes a bare Infinity, which jq, JavaScript and serde
+    reject), so a non-finite float is written as the string "inf", "-inf"
+    or "nan"; json_load reads them back as floats."""
+    return json.dumps(_finite_only(doc), indent=1, allow_nan=False) + "\n"
+
+
+def json_load(text: str) -> Any:
+    """The document of json_text (or any JSON): a string "inf", "-inf" or
+    "nan" is read as that float. Raises ValueError on text that is not JSON."""
+    return _non_finite_back(json.loads(text))
 
 
 def defaults(method: str) -> Config:

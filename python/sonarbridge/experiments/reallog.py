@@ -24,6 +24,7 @@ from ..mapio import png_bytes, to_pixels
 from ..mapper import PARAMS, Mapper, default_params
 from ..protocol import Frame, NativeDecoder, encode
 from ..rig import Rig
+from .configs import json_load, json_text
 from .heldout import judge_sensor, pooled
 from .metrics import THRESHOLD
 from .objective import FREE_MIN
@@ -349,7 +350,7 @@ def load_params(path: str | None) -> dict[str, dict[str, float]]:
     if path is None:
         return {"fm": {}, "ism": {}}
     try:
-        d = json.loads(Path(path).read_text())
+        d = json_load(Path(path).read_text())
         if "tuning" in d:
             out = {m: dict(d["tuning"][m]["config"]["params"]) for m in ("fm", "ism")}
         else:
@@ -452,7 +453,7 @@ def main(args: argparse.Namespace) -> int:
         # A bad folder, rig or --params file: one line, as every CLI here.
         print(f"sonarbridge.experiments: {one_line(exc)}", file=sys.stderr)
         return 1
-    (out / "reallog.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "reallog.json").write_text(json_text(result))
     print("\n".join(summary_lines(result)))
     print(f"sonarbridge.experiments: real log scored in {result['elapsed_s']:.1f} s; wrote {out}/reallog.json, "
           f"reallog_fm.png, reallog_ism.png")
