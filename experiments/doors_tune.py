@@ -29,7 +29,7 @@ from sonarbridge.experiments.configs import Config, json_load
 from sonarbridge.experiments.jobs import _frames, _reachable, _truth, real_rig_log
 from sonarbridge.experiments.logs import record, replay
 from sonarbridge.experiments.metrics import THRESHOLD, map_scores
-from sonarbridge.experiments.reallog import (blank_map, build_map, leave_one_out, load_real_log,
+from sonarbridge.experiments.reallog import (build_map, leave_one_out, load_real_log,
                                              side_wall_reference, side_wall_scores)
 from sonarbridge.rig import Rig
 from sonarbridge.sources import find_firmware_sim
@@ -97,7 +97,7 @@ def corridor(variants: list[dict[str, Any]], folder: str) -> None:
     fm = Config.from_json(tuned["fm"]["config"])
     log = real_rig_log(load_real_log(folder, None), fm,
                        {"falloff_per_m": tuned.get("real_rig", {}).get("falloff_per_m", 0.0)})
-    ref = side_wall_reference(log, blank_map(log, "fm", {}))
+    ref = side_wall_reference(log)
     for v in variants:
         params = {**fm.params, **v}
         sw = side_wall_scores(ref, build_map(log, "fm", params, ref.others).probability())

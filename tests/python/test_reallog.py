@@ -96,7 +96,7 @@ def test_ceiling_follows_the_geometry(tmp_path):
     # 1.2 / tan(47.5 deg) = 1.10 m ahead of the robot: the first 1.1 m of
     # wall beside the route (less one cell of tolerance) is in no echo arc.
     log = reallog.load_real_log(corridor(tmp_path / "c"), None)
-    ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
+    ref = reallog.side_wall_reference(log)
     route_m = (FRAMES - 1) * STEP_M
     expect = 1 - (HALF_WIDTH_M / math.tan(math.radians(47.5)) - 0.1) / route_m
     assert reallog.ceiling(ref)["points"] == pytest.approx(expect, abs=0.05)
@@ -282,7 +282,7 @@ def test_echoes_only_leaves_out_exactly_the_no_echoes(tmp_path):
 
 def test_frontier_applies_each_setting(tmp_path, monkeypatch):
     log = reallog.load_real_log(corridor(tmp_path / "c"), None)
-    ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
+    ref = reallog.side_wall_reference(log)
     flat = {"sigma_phi_rad": 1.0}
     seen = []
     build = reallog.build_map
@@ -394,7 +394,7 @@ def test_trade_off_scores_each_setting_and_the_inverse_model_on_its_rig(tmp_path
     assert [r["setting"] for r in rows] == reallog.random_settings(4)     # the frontier's own
     # Each row is that setting's headline: its rig keys on the rig, sigma_m on the mapper.
     log = reallog.load_real_log(folder, None)
-    ref = reallog.side_wall_reference(log, reallog.blank_map(log, "fm", {}))
+    ref = reallog.side_wall_reference(log)
     rig, kw, _ = reallog.split_setting(rows[2]["setting"])
     direct = reallog.headline(replace(log, rig=log.rig.with_sensors(**rig)), "fm", kw, ref)
     assert {k: rows[2][k] for k in direct} == direct

@@ -30,7 +30,7 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import (FRONTIER_SAMPLES, blank_map, calibrated, check_params, evaluate, frontier, load_real_log,
+from .reallog import (FRONTIER_SAMPLES, calibrated, check_params, evaluate, frontier, load_real_log,
                       loo_front, random_settings, side_wall_reference, split_setting)
 from .report import write_results
 from .truth import load_truth
@@ -222,9 +222,10 @@ def main(argv: list[str] | None = None) -> int:
             log = real_rig_log(load_real_log(args.tune_real_log, None), tuned["fm"],
                                {"falloff_per_m": tuning.get("real_rig", {}).get("falloff_per_m", 0.0)})
             params = {m: tuned[m].params for m in ("fm", "ism")}
-            real = evaluate(log, params, out)
+            ref = side_wall_reference(log)
+            real = evaluate(log, params, out, ref=ref)
             real["calibrated"] = calibrated(log, params, out)
-            real["frontier"] = (frontier(log, params, side_wall_reference(log, blank_map(log, "fm", {})))
+            real["frontier"] = (frontier(log, params, ref)
                                 + trade_off(pool, args.tune_real_log, tuned))
     scores: dict[str, dict[str, dict[str, list[dict[str, Any]]]]] = {}
     maps: dict[str, dict[str, Any]] = {}

@@ -14,7 +14,7 @@ import dataclasses
 from ..mapper import default_params
 from ..protocol import Frame
 from .configs import Config
-from .reallog import RealLog, SideWall, blank_map, headline, load_real_log, side_wall_reference
+from .reallog import RealLog, SideWall, headline, load_real_log, side_wall_reference
 from .heldout import held_out, prediction_scores
 from .logs import decode, replay
 from .metrics import FILTERS, map_scores
@@ -41,7 +41,7 @@ def _reachable(log: str, yaml_path: str) -> np.ndarray:
 @lru_cache(maxsize=2)
 def _real(folder: str) -> tuple[RealLog, SideWall]:
     log = load_real_log(folder, None)
-    return log, side_wall_reference(log, blank_map(log, "fm", {}))
+    return log, side_wall_reference(log)
 
 
 def real_rig_log(log: RealLog, cfg: Config, rig_changes: dict[str, float]) -> RealLog:

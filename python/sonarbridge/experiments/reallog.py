@@ -187,11 +187,13 @@ def near(mask: np.ndarray, rc: np.ndarray) -> np.ndarray:
                    for dr in (-1, 0, 1) for dc in (-1, 0, 1)], axis=0)
 
 
-def side_wall_reference(log: RealLog, probe: Mapper) -> SideWall:
+def side_wall_reference(log: RealLog, probe: Mapper | None = None) -> SideWall:
     """Side echoes as world points (sensor pose + z along the beam axis),
     the side beams' interiors (cone cells with d < z - INTERIOR_MARGIN_M)
     and the others' echo arcs (|d - z| <= ARC_HALF_WIDTH_M). `probe` is
-    any mapper on the evaluation grid (only its rasteriser is used)."""
+    any mapper on the evaluation grid (only its rasteriser is used; default
+    a blank one)."""
+    probe = blank_map(log, "fm", {}) if probe is None else probe
     side = side_sensors(log.rig)
     if not side:
         raise ImportFailed(f"rig {log.rig.name!r} has no sensor at +-90 degrees: no side-wall test")
@@ -374,13 +376,13 @@ def check_params(path: str | Path, params: dict[str, dict[str, Any]]) -> None:
 
 
 def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None,
-             tag: str = "") -> dict[str, Any]:
+             tag: str = "", ref: SideWall | None = None) -> dict[str, Any]:
     """Every score of both methods; with `out`, the pictures too
-    (reallog_{tag}{method}.png)."""
+    (reallog_{tag}{method}.png). `ref`: the log's side_wall_reference, if
+    the caller has it already."""
     t0 = time.monotonic()
     n = len(log.rig)
-    probe = blank_map(log, "fm", {})
-    ref = side_wall_reference(log, probe)
+    ref = ref or side_wall_reference(log)
     result: dict[str, Any] = {
         "log": log.name, "frames": len(log.frames), "rig": log.rig.name, "sensors": n,
         "side_sensors": ref.side, "resolution_m": RESOLUTION_M, "threshold": THRESHOLD,
