@@ -1,6 +1,7 @@
 """Doorway variants on tuning data only (docs/model.md section 7).
 
-For each variant (a JSON object of Mapper keywords over tuned.json's forward
+For each variant (a JSON object of Mapper keywords, or of the rig fields in
+RIG_FIELDS: p_hit model and failure terms, over tuned.json's forward
 model): a tuning world's forward-model F1 on seeds 101-110 (clean, hard,
 realistic) and maps with every door open of 30 clean, 10 hard (--hard-seeds:
 more), 10 realistic seeds, and how often each door closed; with --corridor, the real corridor's
@@ -16,6 +17,7 @@ bridge's CLI does: what a calibrated rig (`sonarbridge calibrate`) buys.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing
 import time
@@ -36,6 +38,9 @@ from sonarbridge.sources import find_firmware_sim
 
 TUNING_WORLDS = {"A": "tune_a", "C": "tune_c"}   # never an evaluation world
 TUNED = Path(__file__).with_name("tuned.json")
+# Variant keys that set the mapper rig's p_hit model or failure terms (Config
+# fields) rather than Mapper keywords.
+RIG_FIELDS = ("p_max", "sigma_phi_rad", "falloff_per_m", "p_miss", "p_random")
 
 
 def runs(hard_seeds: int = 10) -> list[tuple[int, str]]:
@@ -57,7 +62,10 @@ def _job(job: tuple[str, str, dict[str, Any], str | None]) -> tuple[float, list[
     cfg = Config.from_json(_fm()["config"])
     truth = _truth(_yaml(world))
     rig = Rig.from_toml(rig_file) if rig_file is not None else None
-    cfg.params = {**cfg.params, **(rig.model if rig is not None else {}), **extra}
+    rig_keys = {k: v for k, v in extra.items() if k in RIG_FIELDS}
+    cfg = dataclasses.replace(cfg, **rig_keys)
+    cfg.params = {**cfg.params, **(rig.model if rig is not None else {}),
+                  **{k: v for k, v in extra.items() if k not in RIG_FIELDS}}
     m = replay(cfg.mapper(truth, rig), _frames(log))
     reach = _reachable(log, _yaml(world))
     s = map_scores(m.probability(), truth, reach, cfg.filt)
