@@ -116,7 +116,7 @@ def corridor(variants: list[dict[str, Any]], folder: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("variants", nargs="+", help="JSON objects of Mapper keywords, e.g. '{}'")
+    ap.add_argument("variants", nargs="+", help="JSON objects of Mapper keywords or RIG_FIELDS, e.g. '{}'")
     ap.add_argument("--logs", type=Path, required=True, help="folder for the worlds' logs (recorded once)")
     ap.add_argument("--world", action="append", choices=sorted(TUNING_WORLDS),
                     help="tuning world(s) to score [default: A]")
@@ -128,6 +128,9 @@ def main() -> None:
     if a.rig and a.corridor:
         ap.error("--rig maps the tuning worlds only; the corridor keeps its own rig (robond8)")
     variants = [json.loads(v) for v in a.variants]
+    if (a.rig or a.corridor) and any(k in RIG_FIELDS for v in variants for k in v):
+        ap.error(f"variant keys {', '.join(RIG_FIELDS)} set tuned.json's paper12 rig: not with --rig "
+                 "(its own rig) or --corridor (robond8's)")
     for world in a.world or ["A"]:
         tuning_world(world, variants, a.logs, a.jobs, a.hard_seeds, a.rig)
     if a.corridor:
