@@ -107,7 +107,9 @@ static uint8_t *read_pgm(const char *path, long *cols, long *rows, long *maxval,
     }
     if (fread(magic, 1, 2, fp) != 2 || magic[0] != 'P' || (magic[1] != '5' && magic[1] != '2') ||
         !pgm_token(fp, cols) || !pgm_token(fp, rows) || !pgm_token(fp, maxval) ||
-        *cols < 1 || *rows < 1 || *maxval < 1 || *maxval > 255 || *cols * *rows > (1L << 28)) {
+        *cols < 1 || *rows < 1 || *maxval < 1 || *maxval > 255 ||
+        /* each side first: their product may overflow a long (and did) */
+        *cols > (1L << 28) || *rows > (1L << 28) / *cols) {
         snprintf(err, err_len, "world image %s: not an 8-bit PGM (P5 or P2)", path);
         fclose(fp);
         return NULL;
