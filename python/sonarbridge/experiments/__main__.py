@@ -12,16 +12,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import multiprocessing
+import os
+import signal
+import subprocess
 import sys
 import tempfile
 import time
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
-from ..errors import USER_ERRORS, InputError, one_line
+from ..errors import USER_ERRORS, InputError, UsageError, one_line
 from ..mapper import default_params
 from ..sources import find_firmware_sim
 from .configs import EVAL_WORLDS, Config, defaults, json_load, json_text, search_samples
@@ -30,8 +33,10 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import (FRONTIER_SAMPLES, calibrated, check_params, evaluate, frontier, load_real_log,
-                      loo_front, random_settings, side_wall_reference, split_setting)
+from .reallog import (FRONTIER_SAMPLES, NOT_TUNED, calibrated, check_params, evaluate, frontier,
+                      load_real_log, loo_front, random_settings, read_params_file, side_wall_reference,
+                      side_wall_sensors, split_setting, tuned_config)
+from .reallog import load_inputs as load_real_log_inputs, score as score_real_log
 from .report import write_results
 from .truth import load_truth
 
@@ -41,34 +46,147 @@ TUNE_SEEDS = (101, 102)           # never used for testing
 QUICK_FRAMES = 300
 FULL_OUT = "experiments"
 QUICK_OUT = "build/experiments-quick"
+NAME = "sonarbridge.experiments"
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line and exit 1, as every mistake here (README)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(1, f"{NAME}: {message} (see {self.prog} --help)\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
+
+
+# Options some modes do not read, refused there rather than ignored:
+# option -> (dest, its default once the mode is known).
+MODE_OPTIONS = {"--quick": ("quick", False), "--worlds": ("worlds", None), "--seeds": ("seeds", 5),
+                "--budget": ("budget", 24), "--jobs": ("jobs", 2), "--eval-worlds": ("eval_worlds", False),
+                "--tune-real-log": ("tune_real_log", None), "--rig": ("rig", None)}
+
+
+def ignored_options(args: argparse.Namespace) -> tuple[list[str], str]:
+    """The options given that this run would not read, and why."""
+    if args.real_log:
+        unread, why = [o for o in MODE_OPTIONS if o != "--rig"], "--real-log scores that log only"
+    elif args.quick:
+        unread, why = ["--seeds", "--budget", "--tune-real-log", "--rig"], \
+            "--quick maps seed 1 with frozen parameters, no tuning, no real log"
+    elif args.params:
+        unread, why = ["--budget", "--rig"], "--params freezes the parameters: no tuning"
+    else:
+        unread, why = ["--rig"], "only --real-log reads a rig (the worlds are recorded with paper12)"
+    given = [o for o in unread if getattr(args, MODE_OPTIONS[o][0]) not in (None, False)]
+    return given, why
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m sonarbridge.experiments", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = OneLineParser(prog="python -m sonarbridge.experiments", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", help="folder for RESULTS.md, results.json, figures [default "
                                   f"{FULL_OUT}; with --quick {QUICK_OUT}, so that a quick look "
                                   "never overwrites the committed results]")
-    ap.add_argument("--worlds", default=str(resources.files("sonarbridge") / "worlds"),
-                    help="folder of tune_a, test_b, doorway (.yaml) [default: the shipped worlds]")
-    ap.add_argument("--seeds", type=int, default=5, help="test seeds 1..N per world and condition")
-    ap.add_argument("--budget", type=int, default=24, help="random-search samples per method")
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--worlds", help="folder of tune_a, test_b, doorway (.yaml) [default: the shipped worlds]")
+    ap.add_argument("--seeds", type=_positive_int, help="test seeds 1..N per world and condition [default 5]")
+    ap.add_argument("--budget", type=_positive_int,
+                    help="random-search samples per method [default 24; not with --params or --quick]")
+    ap.add_argument("--jobs", type=_positive_int, help="worker processes [default 2]")
     ap.add_argument("--params", help="tuned.json to use instead of tuning")
     ap.add_argument("--eval-worlds", action="store_true",
                     help=f"also score on {', '.join(EVAL_WORLDS.values())} (never used for tuning)")
     ap.add_argument("--tune-real-log", metavar="DIR",
-                    help="a real RoboND log folder: picks among the best on A (objective.py), then scored")
+                    help="a real RoboND log folder: picks among the best on A (objective.py), then "
+                         "scored (with --params: scored only); not with --quick")
     ap.add_argument("--quick", action="store_true",
                     help=f"seed 1, first {QUICK_FRAMES} frames, paper sonar, no tuning"
-                         " (uses --params or <out>/tuned.json or the library defaults)")
+                         f" (uses --params or {FULL_OUT}/tuned.json, if there, or the library defaults)")
     real = ap.add_argument_group("a real log, no ground truth (docs/evaluation.md, Real logs)")
-    real.add_argument("--real-log", metavar="DIR", help="RoboND folder or native LOG: score it, nothing else")
-    real.add_argument("--rig", help="its rig [robond8, or LOG's .rig.toml]")
+    real.add_argument("--real-log", metavar="DIR",
+                      help="RoboND folder or native LOG: score it, nothing else (with --rig, --params, --out)")
+    real.add_argument("--rig", help="its rig [robond8 for a folder; for a LOG, as --replay LOG "
+                                    "takes it: LOG.meta.json's rig, else LOG's .rig.toml, else paper12]")
     args = ap.parse_args(argv)
+    given, why = ignored_options(args)
+    if given:
+        ap.error(f"{given[0]} does nothing here: {why}")
+    for dest, default in MODE_OPTIONS.values():
+        if getattr(args, dest) is None:
+            setattr(args, dest, default)
+    if args.worlds is None:
+        args.worlds = str(resources.files("sonarbridge") / "worlds")
     if args.out is None:
         args.out = QUICK_OUT if args.quick else FULL_OUT
     return args
+
+
+class OutFolder:
+    """--out, made (with any missing parents) when the run starts so that a
+    folder that cannot be is found before any map; on failure or interrupt
+    the folders this run made are removed again if they are still empty,
+    and written() says which files the run wrote."""
+
+    def __init__(self, path: str) -> None:
+        self.path = Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise UsageError(f"--out {path}: is a file, not a folder")
+        self.made = [p for p in (self.path, *self.path.parents) if not p.exists()]
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--out {path}: cannot make the folder: {exc.strerror}") from None
+        if not os.access(self.path, os.W_OK | os.X_OK):
+            raise UsageError(f"--out {path}: the folder is not writable")
+        self.before = self._files()
+
+    def _files(self) -> dict[Path, int]:
+        return {p: p.stat().st_mtime_ns for p in self.path.iterdir() if p.is_file()}
+
+    def written(self) -> list[Path]:
+        """Files new or changed since the run started."""
+        before = self.before
+        return sorted(p for p, t in self._files().items() if before.get(p) != t)
+
+    def clean_up(self) -> None:
+        for p in self.made:             # deepest first
+            try:
+                p.rmdir()
+            except OSError:
+                return
+
+
+def check_worlds(worlds_dir: Path, stems: Any) -> dict[str, str]:
+    """The world files, each read once here so that a missing or broken one
+    stops the run before firmware_sim records anything."""
+    yamls = {}
+    for w, stem in stems.items():
+        path = worlds_dir / f"{stem}.yaml"
+        if not path.is_file():
+            raise UsageError(f"--worlds {worlds_dir}: no {path.name} (the folder must hold "
+                             f"{', '.join(s + '.yaml' for s in stems.values())})")
+        try:
+            load_truth(path)
+        except USER_ERRORS as exc:
+            raise UsageError(f"--worlds {worlds_dir}: {one_line(exc)}") from None
+        yamls[w] = str(path)
+    return yamls
+
+
+def quiet_pool(jobs: int) -> Any:
+    """A fork pool whose workers ignore SIGINT: Ctrl-C reaches the main
+    process only, which ends the pool (no worker tracebacks, no orphans)."""
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return multiprocessing.get_context("fork").Pool(jobs)
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
@@ -162,42 +280,36 @@ def load_tuned(path: Path | None, required: bool) -> tuple[dict[str, Config], di
     InputError naming it, found before any map is built."""
     if path is None or (not required and not path.is_file()):
         return {m: defaults(m) for m in ("fm", "ism")}, {}
-    try:
-        d = json_load(path.read_text())
-        tuned = {m: Config.from_json(d["tuning"][m]["config"]) for m in ("fm", "ism")}
-    except OSError as exc:
-        raise InputError(f"--params {path}: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"--params {path}: not a tuned.json (experiments/tuned.json is one): "
-                         "not text") from None
-    except (ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise InputError(f"--params {path}: not a tuned.json (experiments/tuned.json is one): "
-                         f"{type(exc).__name__} {exc}") from None
+    d = read_params_file(path)
+    tuned = {}
+    for m in ("fm", "ism"):
+        entry = tuned_config(path, d, m)
+        try:
+            tuned[m] = Config.from_json(entry)
+        except TypeError:
+            known = [f.name for f in dataclasses.fields(Config)]
+            bad = next((k for k in entry if k not in known), None)
+            raise InputError(f"--params {path}: {NOT_TUNED}: tuning.{m}.config " +
+                             (f"has an unknown entry {bad!r}" if bad else "lacks "
+                              + ", ".join(k for k in ("label", "method") if k not in entry))) from None
+    for m, cfg in tuned.items():
+        if not isinstance(cfg.params, dict):
+            raise InputError(f"--params {path}: {NOT_TUNED}: tuning.{m}.config.params is "
+                             f"not an object")
     check_params(path, {m: cfg.params for m, cfg in tuned.items()})
     return tuned, d
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    if args.real_log:
-        from .reallog import main as real_log_main
-        return real_log_main(args)
-    t0 = time.monotonic()
-    try:
-        frozen = load_tuned(Path(args.params) if args.params else Path(FULL_OUT) / "tuned.json",
-                            required=bool(args.params)) if args.quick or args.params else None
-    except USER_ERRORS as exc:
-        print(f"sonarbridge.experiments: {one_line(exc)}", file=sys.stderr)
-        return 1
-    out, worlds_dir = Path(args.out), Path(args.worlds)
-    out.mkdir(parents=True, exist_ok=True)
+def run(args: argparse.Namespace, argv: list[str] | None, out_folder: OutFolder, yamls: dict[str, str],
+        frozen: tuple[dict[str, Config], dict[str, Any]] | None, t0: float) -> str:
+    """The experiment itself, every input checked; returns the last line to say."""
+    out = out_folder.path
     fwsim = find_firmware_sim()
     worlds = {**WORLDS, **(EVAL_WORLDS if args.eval_worlds else {})}
-    yamls = {w: str(worlds_dir / f"{stem}.yaml") for w, stem in worlds.items()}
     seeds = [1] if args.quick else list(range(1, args.seeds + 1))
     conditions = ["paper"] if args.quick else list(SONAR_CONDITIONS)
     frames = QUICK_FRAMES if args.quick else None
-    with tempfile.TemporaryDirectory() as tmp, multiprocessing.get_context("fork").Pool(args.jobs) as pool:
+    with tempfile.TemporaryDirectory() as tmp, quiet_pool(args.jobs) as pool:
         def log_path(world: str, seed: int, cond: str) -> str:
             return str(record(fwsim, Path(yamls[world]), seed, cond,
                               Path(tmp) / f"{world}_{cond}_{seed}.log", frames))
@@ -218,7 +330,7 @@ def main(argv: list[str] | None = None) -> int:
                                     s == seeds[0] and c == "paper" and cfg in configs[:2])
                                    for (w, s, c, cfg) in keys])
         real = None
-        if args.tune_real_log and not args.quick:
+        if args.tune_real_log:
             log = real_rig_log(load_real_log(args.tune_real_log, None), tuned["fm"],
                                {"falloff_per_m": tuning.get("real_rig", {}).get("falloff_per_m", 0.0)})
             params = {m: tuned[m].params for m in ("fm", "ism")}
@@ -244,8 +356,61 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quick:
         write_results(out / "RESULTS.md", scores, tuning, configs, seeds,
                       figures, real, elapsed, " ".join(["python -m sonarbridge.experiments", *(argv or sys.argv[1:])]))
-    print(f"sonarbridge.experiments: {len(runs)} maps in {elapsed:.0f} s; wrote {out}")
+    return f"{len(runs)} maps in {elapsed:.0f} s; wrote {out}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Every input (paths, files, worlds, logs, rigs) checked before anything
+    is recorded or mapped; a mistake is one line and exit 1, Ctrl-C one line
+    and exit 130."""
+    args = parse_args(argv)
+    t0 = time.monotonic()
+    out_folder: OutFolder | None = None
+    try:
+        if args.real_log:
+            log, params = load_real_log_inputs(args)
+            out_folder = OutFolder(args.out)
+            score_real_log(log, params, out_folder.path)
+            return 0
+        frozen = load_tuned(Path(args.params) if args.params else Path(FULL_OUT) / "tuned.json",
+                            required=bool(args.params)) if args.quick or args.params else None
+        yamls = check_worlds(Path(args.worlds), {**WORLDS, **(EVAL_WORLDS if args.eval_worlds else {})})
+        if args.tune_real_log:
+            try:
+                side_wall_sensors(load_real_log(args.tune_real_log, None).rig)
+            except InputError as exc:
+                raise UsageError(f"--tune-real-log: {exc}") from None
+        out_folder = OutFolder(args.out)
+        said = run(args, argv, out_folder, yamls, frozen, t0)
+    except KeyboardInterrupt:
+        return stopped(out_folder, "interrupted", 130)
+    except subprocess.CalledProcessError as exc:
+        if exc.returncode == -signal.SIGINT:      # Ctrl-C reached firmware_sim first
+            return stopped(out_folder, "interrupted", 130)
+        tail = (exc.stderr or b"").decode(errors="replace").strip().splitlines()
+        return stopped(out_folder, f"firmware_sim failed (exit {exc.returncode}): "
+                                   f"{tail[-1] if tail else ' '.join(map(str, exc.cmd))}", 1)
+    except USER_ERRORS as exc:
+        return stopped(out_folder, one_line(exc), 1)
+    print(f"{NAME}: {said}")
     return 0
+
+
+def stopped(out_folder: OutFolder | None, why: str, code: int) -> int:
+    """One line for a run that ended early, naming what it wrote, if
+    anything; the --out folders it made are removed if still empty. A
+    second Ctrl-C does not cut this short."""
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        written = out_folder.written() if out_folder is not None else []
+        if out_folder is not None and not written:
+            out_folder.clean_up()
+        tail = f"; wrote {', '.join(map(str, written))}" if written else \
+            ("; nothing written" if code == 130 else "")
+        print(f"{NAME}: {why}{tail}", file=sys.stderr)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    return code
 
 
 if __name__ == "__main__":

@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -18,8 +16,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..calibrate import calibrate
-from ..errors import USER_ERRORS, InputError, one_line
+from ..errors import InputError, SonarbridgeError
 from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
+from ..logmeta import meta_path, read_meta
 from ..mapio import png_bytes, to_pixels
 from ..mapper import PARAMS, Mapper, default_params
 from ..protocol import Frame, NativeDecoder, encode
@@ -45,9 +44,11 @@ class RealLog:
 
 def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
     """A RoboND folder (poses.txt + measurement.txt; rig robond8 unless
-    given) or a native LOG file with its LOG.rig.toml (or --rig). Frames go
-    through the importer's encoder and the native decoder, so they carry
-    exactly what ``--replay`` would map."""
+    given) or a native LOG file with the rig ``--replay LOG`` maps it with
+    (log_rig). Frames go through the importer's encoder and the native
+    decoder, so they carry exactly what ``--replay`` would map; a log whose
+    frames do not match the rig's sensor count is an ImportFailed here,
+    before any map."""
     path = Path(folder)
     if not path.exists():
         raise ImportFailed(f"{path}: no such folder or log")
@@ -56,9 +57,12 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
                                   measurements=str(path / "measurement.txt"), rig=rig or "robond8")
         rec = plugin("robond").open(args)
         data = b"".join(encode(to_frame(i, r, rec.rig)) for i, r in enumerate(rec.records))
-        rig_obj = rec.rig
+        rig_obj, rig_from = rec.rig, f"rig {rig or 'robond8'}"
     else:
-        rig_obj = load_rig(rig or str(rig_path(path)))
+        if path.suffix == ".toml":
+            raise ImportFailed(f"{path} is a rig file, not a log: give the log (its frames) "
+                               f"and, if need be, this rig with --rig")
+        rig_obj, rig_from = log_rig(path, rig)
         try:
             data = path.read_bytes()
         except OSError as exc:
@@ -67,7 +71,30 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
     frames = tuple(f for f in dec.feed(data) if f.pose_valid)
     if not frames:
         raise ImportFailed(f"{path}: no frame with a pose")
+    for i, f in enumerate(frames):
+        if len(f.ranges_m) != len(rig_obj):
+            raise ImportFailed(f"{path}: the log has {len(f.ranges_m)} ranges per frame"
+                               f"{f' (frame {i})' if i else ''} and the rig {rig_obj.name!r} "
+                               f"({rig_from}) has {len(rig_obj)} sensors: give the log's rig with --rig")
     return RealLog(path.name, frames, rig_obj)
+
+
+def log_rig(log: Path, rig: str | None) -> tuple[Rig, str]:
+    """The rig of a native log and where it came from, as ``--replay LOG``
+    takes it: --rig, else the sidecar LOG.meta.json's rig (logmeta), else
+    the importer's LOG.rig.toml (rig_path), else the bridge's paper12."""
+    if rig is not None:
+        return load_rig(rig), f"--rig {rig}"
+    meta = read_meta(log)
+    if meta is not None:
+        return meta.rig, f"from {meta_path(log)}"
+    beside = rig_path(log)
+    if beside.exists():
+        try:
+            return Rig.named(str(beside)), f"from {beside}"
+        except (SonarbridgeError, OSError) as exc:
+            raise ImportFailed(f"rig file {beside} (of the log {log}): {exc}") from None
+    return Rig.paper12(), f"the default: no --rig, {meta_path(log).name} or {beside.name}"
 
 
 def grid_geometry(log: RealLog, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
@@ -103,6 +130,14 @@ def side_sensors(rig: Rig) -> list[int]:
     """The perpendicular sonars: yaw +-90 degrees (within 1 degree)."""
     return [k for k, s in enumerate(rig.sensors)
             if abs(abs(math.remainder(s.yaw_rad, 2 * math.pi)) - math.pi / 2) < SIDE_TOLERANCE_RAD]
+
+
+def side_wall_sensors(rig: Rig) -> list[int]:
+    """side_sensors, or an ImportFailed if there is none: no side-wall test."""
+    side = side_sensors(rig)
+    if not side:
+        raise ImportFailed(f"rig {rig.name!r} has no sensor at +-90 degrees: no side-wall test")
+    return side
 
 
 def judge_sigma_m(fm_params: dict[str, float]) -> float:
@@ -194,9 +229,7 @@ def side_wall_reference(log: RealLog, probe: Mapper | None = None) -> SideWall:
     any mapper on the evaluation grid (only its rasteriser is used; default
     a blank one)."""
     probe = blank_map(log, "fm", {}) if probe is None else probe
-    side = side_sensors(log.rig)
-    if not side:
-        raise ImportFailed(f"rig {log.rig.name!r} has no sensor at +-90 degrees: no side-wall test")
+    side = side_wall_sensors(log.rig)
     others = [k for k in range(len(log.rig)) if k not in side]
     rows, cols = probe.shape
     points, interior = [], []
@@ -346,21 +379,62 @@ def headline(log: RealLog, method: str, params: dict[str, float], ref: SideWall)
             "loo_mean_m": loo["mean_m"], "loo_median_m": loo["median_m"]}
 
 
+NOT_TUNED = "not a tuned.json (experiments/tuned.json is one)"
+
+
+def _kind(node: Any) -> str:
+    return {dict: "an object", list: "a list", str: "a string"}.get(type(node), f"a {type(node).__name__}")
+
+
+def tuned_config(path: str | Path, doc: Any, method: str) -> dict[str, Any]:
+    """tuning.<method>.config of a tuned.json's document, else an
+    InputError naming the entry that is missing or not an object."""
+    node, where = doc, "the file"
+    for key in ("tuning", method, "config"):
+        if not isinstance(node, dict):
+            raise InputError(f"--params {path}: {NOT_TUNED}: {where} is {_kind(node)}, not an object")
+        if key not in node:
+            raise InputError(f"--params {path}: {NOT_TUNED}: {where} has no {key!r}")
+        node, where = node[key], f"{'' if where == 'the file' else where + '.'}{key}"
+    if not isinstance(node, dict):
+        raise InputError(f"--params {path}: {NOT_TUNED}: {where} is {_kind(node)}, not an object")
+    return node
+
+
+def read_params_file(path: str | Path) -> Any:
+    """The JSON document of a --params file; an InputError naming it if it
+    cannot be read or is no JSON."""
+    try:
+        return json_load(Path(path).read_text())
+    except OSError as exc:
+        raise InputError(f"--params {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"--params {path}: {NOT_TUNED}: not text") from None
+    except ValueError as exc:
+        raise InputError(f"--params {path}: not JSON: {exc}") from None
+
+
 def load_params(path: str | None) -> dict[str, dict[str, float]]:
     """Mapper keywords per method: {} (library defaults), a JSON
     {"fm": {...}, "ism": {...}}, or the experiments' tuned.json."""
     if path is None:
         return {"fm": {}, "ism": {}}
-    try:
-        d = json_load(Path(path).read_text())
-        if "tuning" in d:
-            out = {m: dict(d["tuning"][m]["config"]["params"]) for m in ("fm", "ism")}
-        else:
-            out = {m: dict(d.get(m, {})) for m in ("fm", "ism")}
-    except json.JSONDecodeError as exc:
-        raise InputError(f"--params {path}: {exc}") from None
-    except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise InputError(f"--params {path}: missing or bad field {exc}") from None
+    d = read_params_file(path)
+    if not isinstance(d, dict):
+        raise InputError(f"--params {path}: the file is {_kind(d)}; give "
+                         '{"fm": {...}, "ism": {...}} or a tuned.json')
+    if "tuning" in d:
+        given = {m: tuned_config(path, d, m).get("params", {}) for m in ("fm", "ism")}
+    else:
+        unknown = [k for k in d if k not in ("fm", "ism")]
+        if unknown:
+            raise InputError(f"--params {path}: unknown entry {unknown[0]!r}; give "
+                             '{"fm": {...}, "ism": {...}} or a tuned.json')
+        given = {m: d.get(m, {}) for m in ("fm", "ism")}
+    for m, v in given.items():
+        if not isinstance(v, dict):
+            raise InputError(f"--params {path}: the {m} parameters are {_kind(v)}, not an object")
+    out = {m: dict(v) for m, v in given.items()}
     check_params(path, out)
     return out
 
@@ -443,20 +517,20 @@ def summary_lines(r: dict[str, Any]) -> list[str]:
     return lines
 
 
-def main(args: argparse.Namespace) -> int:
-    """--real-log DIR [--rig RIG] [--params P.json] [--out DIR]: writes
-    reallog.json and reallog_{fm,ism}.png to --out."""
-    out = Path(args.out)
+def load_inputs(args: argparse.Namespace) -> tuple[RealLog, dict[str, dict[str, float]]]:
+    """--real-log DIR [--rig RIG] [--params P.json]: the log and the
+    parameters, each checked (one-line errors) before anything is written."""
     try:
-        out.mkdir(parents=True, exist_ok=True)
         log = load_real_log(args.real_log, args.rig)
-        result = evaluate(log, load_params(args.params), out)
-    except USER_ERRORS as exc:
-        # A bad folder, rig or --params file: one line, as every CLI here.
-        print(f"sonarbridge.experiments: {one_line(exc)}", file=sys.stderr)
-        return 1
+    except ImportFailed as exc:
+        raise ImportFailed(f"--real-log: {exc}") from None
+    return log, load_params(args.params)
+
+
+def score(log: RealLog, params: dict[str, dict[str, float]], out: Path) -> None:
+    """Writes reallog.json and reallog_{fm,ism}.png to `out` (a folder)."""
+    result = evaluate(log, params, out)
     (out / "reallog.json").write_text(json_text(result))
     print("\n".join(summary_lines(result)))
     print(f"sonarbridge.experiments: real log scored in {result['elapsed_s']:.1f} s; wrote {out}/reallog.json, "
           f"reallog_fm.png, reallog_ism.png")
-    return 0

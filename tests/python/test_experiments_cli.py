@@ -1,0 +1,270 @@
+"""python -m sonarbridge.experiments as a new user meets it: every mistake
+one line on stderr and exit 1, found before anything is recorded, mapped
+or written; options a mode would ignore refused; a real log's rig found as
+``--replay`` finds it; Ctrl-C one line and exit 130, nothing left behind.
+Small hand-made logs only: no run here maps a world."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import sonarbridge as sb
+from sonarbridge.experiments import __main__ as cli
+from sonarbridge.experiments import reallog
+from sonarbridge.importers import import_to, rig_path
+from sonarbridge.logmeta import LogMeta, meta_path, write_meta
+from conftest import ROOT
+from test_reallog import corridor
+
+TUNED = ROOT / "experiments" / "tuned.json"
+PY = sys.executable
+
+
+def run(argv, capsys):
+    """main(argv) in process: exit code and stderr's lines."""
+    try:
+        rc = cli.main([str(a) for a in argv])
+    except SystemExit as exc:           # argparse
+        rc = exc.code
+    return rc, capsys.readouterr().err.strip().splitlines()
+
+
+def refused(argv, capsys, needle):
+    rc, err = run(argv, capsys)
+    assert rc == 1, err
+    assert len(err) == 1 and err[0].startswith("sonarbridge.experiments: ") and needle in err[0], err
+    assert "Error" not in err[0], err        # no Python exception names (KeyError, ...)
+    return err[0]
+
+
+def native_log(tmp: Path, name: str = "office.log") -> Path:
+    """The 8-sonar corridor of test_reallog as `sonarbridge import robond`
+    writes it: LOG, LOG.meta.json (the rig --replay takes) and LOG's .rig.toml."""
+    folder = corridor(tmp / (name + ".src"))
+    log = tmp / name
+    import_to("robond", argparse.Namespace(poses=str(folder / "poses.txt"), rig="robond8",
+                                           measurements=str(folder / "measurement.txt"), out=str(log)))
+    assert meta_path(log).is_file() and rig_path(log).is_file()
+    return log
+
+
+def no_map(monkeypatch):
+    """Any map built from here on fails the test."""
+    def built(*_a, **_k):
+        raise AssertionError("a map was built")
+    monkeypatch.setattr(reallog, "blank_map", built)
+    monkeypatch.setattr(cli, "record", built)
+
+
+# ---- usage: one line, exit 1, nothing recorded or made ----------------------
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--jobs", "0"], "--jobs"), (["--jobs", "-1"], "--jobs"), (["--seeds", "0"], "--seeds"),
+    (["--budget", "0"], "--budget"), (["--jobs", "two"], "--jobs"), (["--bogus"], "--bogus"),
+    (["--quick", "--tune-real-log", "nope"], "--tune-real-log does nothing"),
+    (["--quick", "--seeds", "3"], "--seeds does nothing"),
+    (["--quick", "--budget", "3"], "--budget does nothing"),
+    (["--params", TUNED, "--budget", "3"], "--budget does nothing"),
+    (["--quick", "--rig", "robond8"], "--rig does nothing"),
+    (["--real-log", "x", "--quick"], "--quick does nothing"),
+    (["--real-log", "x", "--jobs", "2"], "--jobs does nothing"),
+    (["--real-log", "x", "--worlds", "w"], "--worlds does nothing"),
+    (["--real-log", "x", "--eval-worlds"], "--eval-worlds does nothing"),
+    (["--real-log", "x", "--tune-real-log", "y"], "--tune-real-log does nothing"),
+])
+def test_options_that_cannot_be_right_or_would_be_ignored(tmp_path, capsys, monkeypatch, argv, needle):
+    no_map(monkeypatch)
+    refused([*argv, "--out", tmp_path / "out"], capsys, needle)
+    assert not (tmp_path / "out").exists()
+
+
+def test_help_still_exits_0(capsys):
+    rc, _ = run(["--help"], capsys)
+    assert rc == 0
+
+
+def test_every_path_is_checked_before_anything_is_recorded(tmp_path, capsys, monkeypatch):
+    no_map(monkeypatch)
+    out = tmp_path / "out"
+    refused(["--quick", "--worlds", tmp_path / "nope", "--out", out], capsys, "no tune_a.yaml")
+    partial = tmp_path / "w"
+    partial.mkdir()
+    (partial / "tune_a.yaml").write_text((ROOT / "worlds" / "tune_a.yaml").read_text())
+    refused(["--quick", "--worlds", partial, "--out", out], capsys, "tune_a.pgm")   # its image
+    (partial / "tune_a.pgm").write_bytes((ROOT / "worlds" / "tune_a.pgm").read_bytes())
+    refused(["--quick", "--worlds", partial, "--out", out], capsys, "no test_b.yaml")
+    refused(["--params", TUNED, "--tune-real-log", tmp_path / "nope", "--out", out], capsys,
+            "--tune-real-log: ")
+    assert not out.exists()
+    refused(["--quick", "--out", "/proc/x"], capsys, "--out /proc/x")
+    afile = tmp_path / "a-file"
+    afile.write_text("x")
+    refused(["--quick", "--out", afile], capsys, "is a file, not a folder")
+    refused(["--real-log", native_log(tmp_path), "--out", afile], capsys, "is a file, not a folder")
+
+
+# ---- real logs: the rig as --replay finds it, a mismatch found at once -------
+
+def test_a_rig_of_another_sensor_count_is_refused_before_any_map(tmp_path, capsys, monkeypatch):
+    log = native_log(tmp_path)
+    no_map(monkeypatch)
+    line = refused(["--real-log", log, "--rig", "pioneer-p3dx", "--out", tmp_path / "out"], capsys,
+                   "the log has 8 ranges per frame")
+    assert "pioneer-p3dx" in line and "16 sensors" in line
+    # The sidecar's rig does not match either: it is named as the rig's source.
+    meta = LogMeta(sb.Rig.named("pioneer-p3dx"), source="test")
+    write_meta(log, meta)
+    line = refused(["--real-log", log, "--out", tmp_path / "out"], capsys, "16 sensors")
+    assert str(meta_path(log)) in line
+    assert not (tmp_path / "out").exists()
+
+
+def scored_rig(tmp_path, capsys, log):
+    out = tmp_path / "out"
+    rc, err = run(["--real-log", log, "--out", out], capsys)
+    assert rc == 0, err
+    return json.loads((out / "reallog.json").read_text())["rig"]
+
+
+def renamed(rig_name: str, name: str) -> sb.Rig:
+    rig = sb.Rig.named(rig_name)
+    return sb.Rig(rig.sensors, name, rig.protocols, rig.model)
+
+
+def test_a_native_log_takes_its_sidecar_rig_as_replay_does(tmp_path, capsys):
+    """import writes LOG.meta.json and LOG's .rig.toml; --replay reads the
+    first. With only the sidecar the log is scored on its rig; with both,
+    the sidecar's wins; with only the .rig.toml, that."""
+    log = native_log(tmp_path)
+    rig_path(log).unlink()
+    write_meta(log, LogMeta(renamed("robond8", "sidecar8"), source="test"))
+    assert scored_rig(tmp_path, capsys, log) == "sidecar8"
+    rig_path(log).write_text(renamed("robond8", "beside8").to_toml())
+    assert scored_rig(tmp_path, capsys, log) == "sidecar8"
+    meta_path(log).unlink()
+    assert scored_rig(tmp_path, capsys, log) == "beside8"
+
+
+def test_rig_files_are_named_as_the_user_knows_them(tmp_path, capsys, monkeypatch):
+    log = native_log(tmp_path)
+    no_map(monkeypatch)
+    out = tmp_path / "out"
+    # A rig file given as the log: said so, no "office.rig.rig.toml".
+    line = refused(["--real-log", rig_path(log), "--out", out], capsys, "is a rig file, not a log")
+    assert ".rig.rig." not in line
+    # A broken .rig.toml beside a log without sidecar: that file is named, not a --rig never given.
+    meta_path(log).unlink()
+    rig_path(log).write_text("name = 3\n[[sensor]]\n")
+    line = refused(["--real-log", log, "--out", out], capsys, f"rig file {rig_path(log)}")
+    assert "--rig" not in line.split(":")[1]
+    assert not out.exists()
+
+
+# ---- --params in user terms ---------------------------------------------------
+
+@pytest.mark.parametrize("doc,needle", [
+    ({"tuning": {"fm": {}}}, "tuning.fm has no 'config'"),
+    ({"tuning": []}, "tuning is a list, not an object"),
+    ([1, 2], "a list"),
+    ({"tuning": {"fm": {"config": {"label": "a", "method": "fm", "stepz": 1}},
+                 "ism": {"config": {"label": "b", "method": "ism"}}}}, "unknown entry 'stepz'"),
+])
+def test_a_bad_tuned_json_reads_in_the_files_terms(tmp_path, capsys, monkeypatch, doc, needle):
+    """Both readers, the --quick run's and --real-log's: the entry that is
+    missing or wrong is named, never a KeyError or AttributeError."""
+    no_map(monkeypatch)
+    path = tmp_path / "tuned.json"
+    path.write_text(json.dumps(doc))
+    refused(["--quick", "--params", path, "--out", tmp_path / "out"], capsys, needle)
+    if "unknown entry" not in needle:       # --real-log reads the mapper keywords only
+        refused(["--real-log", native_log(tmp_path), "--params", path, "--out", tmp_path / "out"],
+                capsys, needle)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_plain_params_file_with_a_stray_key_is_refused(tmp_path, capsys):
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps({"fn": {"sigma_m": 0.2}}))
+    refused(["--real-log", native_log(tmp_path), "--params", path, "--out", tmp_path / "out"], capsys,
+            "unknown entry 'fn'")
+
+
+# ---- Ctrl-C ---------------------------------------------------------------------
+
+def test_ctrl_c_before_anything_is_written_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    def interrupted(*_a, **_k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "record", interrupted)
+    out = tmp_path / "a" / "out"
+    rc, err = run(["--quick", "--params", TUNED, "--jobs", "1", "--out", out], capsys)
+    assert rc == 130 and err == ["sonarbridge.experiments: interrupted; nothing written"]
+    assert not (tmp_path / "a").exists()
+    monkeypatch.setattr(reallog, "evaluate", interrupted)
+    rc, err = run(["--real-log", native_log(tmp_path), "--out", out], capsys)
+    assert rc == 130 and err == ["sonarbridge.experiments: interrupted; nothing written"]
+    assert not (tmp_path / "a").exists()
+
+
+def test_ctrl_c_says_what_was_written(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("kept")
+
+    def evaluate(log, params, out_, **_k):
+        (out_ / "reallog_fm.png").write_bytes(b"x")
+        raise KeyboardInterrupt
+    monkeypatch.setattr(reallog, "evaluate", evaluate)
+    rc, err = run(["--real-log", native_log(tmp_path), "--out", out], capsys)
+    assert rc == 130 and err == [f"sonarbridge.experiments: interrupted; wrote {out / 'reallog_fm.png'}"]
+    assert (out / "old.txt").read_text() == "kept"
+
+
+def children(pid: int) -> list[int]:
+    """Every live descendant of pid (from /proc)."""
+    parent = {}
+    for d in Path("/proc").iterdir():
+        try:
+            stat = (d / "stat").read_text()
+        except (OSError, ValueError):
+            continue
+        if d.name.isdigit():
+            parent[int(d.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
+@pytest.mark.parametrize("after_s", [0.0, 0.8])
+def test_ctrl_c_in_a_run_with_workers(tmp_path, after_s):
+    """SIGINT to the whole process group (what a terminal's Ctrl-C sends),
+    while firmware_sim records or the workers map: exit 130, one line, no
+    worker traceback, no process left, no empty folder."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen([PY, "-m", "sonarbridge.experiments", "--quick", "--params", str(TUNED),
+                             "--jobs", "2", "--out", str(out)], cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t_end = time.monotonic() + 60
+    while len(children(proc.pid)) < 2 and time.monotonic() < t_end:   # the pool is up
+        time.sleep(0.02)
+    time.sleep(after_s)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sonarbridge.experiments: interrupted"), err
+    time.sleep(0.2)
+    with pytest.raises(ProcessLookupError):
+        os.killpg(proc.pid, 0)
+    assert out.exists() == ("wrote" in lines[0])
