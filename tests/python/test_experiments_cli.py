@@ -124,6 +124,11 @@ def test_a_rig_of_another_sensor_count_is_refused_before_any_map(tmp_path, capsy
     write_meta(log, meta)
     line = refused(["--real-log", log, "--out", tmp_path / "out"], capsys, "16 sensors")
     assert str(meta_path(log)) in line
+    # A RoboND folder: said as plainly (the importer would call each line garbled).
+    line = refused(["--real-log", corridor(tmp_path / "folder"), "--rig", "pioneer-p3dx", "--out",
+                    tmp_path / "out"], capsys, "the log has 8 ranges per frame")
+    assert "16 sensors" in line
+    refused(["--real-log", log, "--rig", "nope", "--out", tmp_path / "out"], capsys, "--rig nope: unknown rig")
     assert not (tmp_path / "out").exists()
 
 

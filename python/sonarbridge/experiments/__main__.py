@@ -73,19 +73,18 @@ MODE_OPTIONS = {"--quick": ("quick", False), "--worlds": ("worlds", None), "--se
                 "--tune-real-log": ("tune_real_log", None), "--rig": ("rig", None)}
 
 
-def ignored_options(args: argparse.Namespace) -> tuple[list[str], str]:
-    """The options given that this run would not read, and why."""
+def ignored_options(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """The options given that this run would not read, each with why."""
     if args.real_log:
-        unread, why = [o for o in MODE_OPTIONS if o != "--rig"], "--real-log scores that log only"
-    elif args.quick:
-        unread, why = ["--seeds", "--budget", "--tune-real-log", "--rig"], \
-            "--quick maps seed 1 with frozen parameters, no tuning, no real log"
-    elif args.params:
-        unread, why = ["--budget", "--rig"], "--params freezes the parameters: no tuning"
+        unread = {o: "--real-log scores that log only" for o in MODE_OPTIONS if o != "--rig"}
     else:
-        unread, why = ["--rig"], "only --real-log reads a rig (the worlds are recorded with paper12)"
-    given = [o for o in unread if getattr(args, MODE_OPTIONS[o][0]) not in (None, False)]
-    return given, why
+        quick = "--quick maps seed 1 with frozen parameters: no tuning, no real log"
+        unread = {"--rig": "only --real-log reads a rig (the worlds are recorded with paper12)"}
+        if args.quick:
+            unread.update({"--seeds": quick, "--budget": quick, "--tune-real-log": quick})
+        elif args.params:
+            unread["--budget"] = "--params freezes the parameters: no tuning"
+    return [(o, why) for o, why in unread.items() if getattr(args, MODE_OPTIONS[o][0]) not in (None, False)]
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -114,9 +113,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     real.add_argument("--rig", help="its rig [robond8 for a folder; for a LOG, as --replay LOG "
                                     "takes it: LOG.meta.json's rig, else LOG's .rig.toml, else paper12]")
     args = ap.parse_args(argv)
-    given, why = ignored_options(args)
-    if given:
-        ap.error(f"{given[0]} does nothing here: {why}")
+    for option, why in ignored_options(args)[:1]:
+        ap.error(f"{option} does nothing here: {why}")
     for dest, default in MODE_OPTIONS.values():
         if getattr(args, dest) is None:
             setattr(args, dest, default)

@@ -11,13 +11,14 @@ import math
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, NoReturn, Sequence
 
 import numpy as np
 
 from ..calibrate import calibrate
-from ..errors import InputError, SonarbridgeError
-from ..importers import ImportFailed, load_rig, plugin, rig_path, to_frame
+from ..errors import InputError, SonarbridgeError, one_line
+from ..importers import ImportFailed, plugin, rig_path, to_frame
+from ..importers.text import read_lines
 from ..logmeta import meta_path, read_meta
 from ..mapio import png_bytes, to_pixels
 from ..mapper import PARAMS, Mapper, default_params
@@ -53,11 +54,15 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
     if not path.exists():
         raise ImportFailed(f"{path}: no such folder or log")
     if path.is_dir():
-        args = argparse.Namespace(poses=str(path / "poses.txt"),
-                                  measurements=str(path / "measurement.txt"), rig=rig or "robond8")
+        rig_obj, rig_from = named_rig(rig or "robond8", "--rig" if rig else "the default")
+        measurements = path / "measurement.txt"
+        counts = {len(fields) - 1 for _, fields in read_lines(measurements)}
+        if len(counts) == 1 and counts != {len(rig_obj)}:
+            mismatch(measurements, counts.pop(), rig_obj, rig_from)
+        args = argparse.Namespace(poses=str(path / "poses.txt"), measurements=str(measurements),
+                                  rig=rig or "robond8")
         rec = plugin("robond").open(args)
         data = b"".join(encode(to_frame(i, r, rec.rig)) for i, r in enumerate(rec.records))
-        rig_obj, rig_from = rec.rig, f"rig {rig or 'robond8'}"
     else:
         if path.suffix == ".toml":
             raise ImportFailed(f"{path} is a rig file, not a log: give the log (its frames) "
@@ -73,10 +78,22 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
         raise ImportFailed(f"{path}: no frame with a pose")
     for i, f in enumerate(frames):
         if len(f.ranges_m) != len(rig_obj):
-            raise ImportFailed(f"{path}: the log has {len(f.ranges_m)} ranges per frame"
-                               f"{f' (frame {i})' if i else ''} and the rig {rig_obj.name!r} "
-                               f"({rig_from}) has {len(rig_obj)} sensors: give the log's rig with --rig")
+            mismatch(path, len(f.ranges_m), rig_obj, rig_from, i)
     return RealLog(path.name, frames, rig_obj)
+
+
+def mismatch(log: Path, ranges: int, rig: Rig, rig_from: str, frame: int = 0) -> NoReturn:
+    raise ImportFailed(f"{log}: the log has {ranges} ranges per frame{f' (frame {frame})' if frame else ''}"
+                       f" and the rig {rig.name!r} ({rig_from}) has {len(rig)} sensors: give the "
+                       f"log's rig with --rig")
+
+
+def named_rig(name: str, where: str) -> tuple[Rig, str]:
+    """Rig.named, and where it came from; an ImportFailed saying which file or option."""
+    try:
+        return Rig.named(name), f"{where} {name}"
+    except (SonarbridgeError, OSError) as exc:
+        raise ImportFailed(f"{where} {name}: {one_line(exc)}") from None
 
 
 def log_rig(log: Path, rig: str | None) -> tuple[Rig, str]:
@@ -84,16 +101,13 @@ def log_rig(log: Path, rig: str | None) -> tuple[Rig, str]:
     takes it: --rig, else the sidecar LOG.meta.json's rig (logmeta), else
     the importer's LOG.rig.toml (rig_path), else the bridge's paper12."""
     if rig is not None:
-        return load_rig(rig), f"--rig {rig}"
+        return named_rig(rig, "--rig")
     meta = read_meta(log)
     if meta is not None:
         return meta.rig, f"from {meta_path(log)}"
     beside = rig_path(log)
     if beside.exists():
-        try:
-            return Rig.named(str(beside)), f"from {beside}"
-        except (SonarbridgeError, OSError) as exc:
-            raise ImportFailed(f"rig file {beside} (of the log {log}): {exc}") from None
+        return named_rig(str(beside), "rig file")
     return Rig.paper12(), f"the default: no --rig, {meta_path(log).name} or {beside.name}"
 
 
@@ -520,11 +534,7 @@ def summary_lines(r: dict[str, Any]) -> list[str]:
 def load_inputs(args: argparse.Namespace) -> tuple[RealLog, dict[str, dict[str, float]]]:
     """--real-log DIR [--rig RIG] [--params P.json]: the log and the
     parameters, each checked (one-line errors) before anything is written."""
-    try:
-        log = load_real_log(args.real_log, args.rig)
-    except ImportFailed as exc:
-        raise ImportFailed(f"--real-log: {exc}") from None
-    return log, load_params(args.params)
+    return load_real_log(args.real_log, args.rig), load_params(args.params)
 
 
 def score(log: RealLog, params: dict[str, dict[str, float]], out: Path) -> None:
