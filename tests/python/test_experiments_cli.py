@@ -111,6 +111,20 @@ def test_every_path_is_checked_before_anything_is_recorded(tmp_path, capsys, mon
     refused(["--real-log", native_log(tmp_path), "--out", afile], capsys, "is a file, not a folder")
 
 
+def test_a_simulator_that_refuses_a_world_is_one_line(tmp_path, capsys, monkeypatch):
+    """A world the Python side reads but firmware_sim refuses: its own last
+    word, exit 1 (was a CalledProcessError traceback); nothing left."""
+    fake = tmp_path / "firmware_sim"
+    fake.write_text("#!/bin/sh\necho 'starting' >&2\necho 'firmware_sim: route leaves the map' >&2\nexit 3\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("SONARBRIDGE_FIRMWARE_SIM", str(fake))
+    out = tmp_path / "out"
+    line = refused(["--quick", "--params", TUNED, "--jobs", "1", "--out", out], capsys,
+                   "firmware_sim failed (exit 3): firmware_sim: route leaves the map")
+    assert "starting" not in line
+    assert not out.exists()
+
+
 # ---- real logs: the rig as --replay finds it, a mismatch found at once -------
 
 def test_a_rig_of_another_sensor_count_is_refused_before_any_map(tmp_path, capsys, monkeypatch):
