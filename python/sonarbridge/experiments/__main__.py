@@ -24,6 +24,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from ..__main__ import _positive_int   # the bridge's: one rule for counts
 from ..errors import USER_ERRORS, InputError, UsageError, one_line
 from ..mapper import default_params
 from ..sources import find_firmware_sim
@@ -56,16 +57,6 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(1, f"{NAME}: {message} (see {self.prog} --help)\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
-
-
 # Options some modes do not read, refused there rather than ignored:
 # option -> (dest, its default once the mode is known).
 MODE_OPTIONS = {"--quick": ("quick", False), "--worlds": ("worlds", None), "--seeds": ("seeds", 5),
@@ -89,12 +80,15 @@ def ignored_options(args: argparse.Namespace) -> list[tuple[str, str]]:
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = OneLineParser(prog="python -m sonarbridge.experiments", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="A mistake (an option, path or file that cannot be right, or one this "
+                              "mode would ignore) is one line on stderr and exit 1, found before "
+                              "anything is recorded; Ctrl-C exits 130 saying what was written.")
     ap.add_argument("--out", help="folder for RESULTS.md, results.json, figures [default "
                                   f"{FULL_OUT}; with --quick {QUICK_OUT}, so that a quick look "
                                   "never overwrites the committed results]")
     ap.add_argument("--worlds", help="folder of tune_a, test_b, doorway (.yaml) [default: the shipped worlds]")
-    ap.add_argument("--seeds", type=_positive_int, help="test seeds 1..N per world and condition [default 5]")
+    ap.add_argument("--seeds", type=_positive_int, help="test seeds 1..N per world and condition [default 5; not with --quick]")
     ap.add_argument("--budget", type=_positive_int,
                     help="random-search samples per method [default 24; not with --params or --quick]")
     ap.add_argument("--jobs", type=_positive_int, help="worker processes [default 2]")
