@@ -63,11 +63,24 @@ def _c_params(method: str, params: dict[str, float]) -> Any:
         if key not in PARAMS:
             raise TypeError(f"unknown mapper parameter {key!r}; known: {', '.join(PARAMS)}")
         sub, field = PARAMS[key]
-        setattr(getattr(c, sub) if sub else c, field, value)
+        setattr(getattr(c, sub) if sub else c, field, _c_value(key, field, value))
     status = lib.sm_params_check(c)
     if status < 0:
         check(status, _params_culprit(method, params))
     return c
+
+
+def _c_value(key: str, field: str, value: Any) -> Any:
+    """A parameter as its C field takes it: a number, and for the integer
+    fields a whole one in int32 (1.0 from a TOML table or JSON file is 1).
+    Anything else is a ParameterError naming it, not cffi's TypeError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(lib.SM_ERR_PARAM, f"mapper parameter {key} = {value!r}: not a number")
+    if field not in _INT_FIELDS:
+        return value
+    if not (math.isfinite(value) and value == int(value) and -2**31 <= value < 2**31):
+        raise ParameterError(lib.SM_ERR_PARAM, f"mapper parameter {key} = {value!r}: not a whole number within int32")
+    return int(value)
 
 
 def _params_culprit(method: str, params: dict[str, float]) -> str:
@@ -78,7 +91,7 @@ def _params_culprit(method: str, params: dict[str, float]) -> str:
         alone = ffi.new("sm_params *")
         lib.sm_params_default(alone, METHODS[method])
         sub, field = PARAMS[key]
-        setattr(getattr(alone, sub) if sub else alone, field, value)
+        setattr(getattr(alone, sub) if sub else alone, field, _c_value(key, field, value))
         if lib.sm_params_check(alone) < 0:
             bad.append(f"{key} = {value!r}")
     if bad:

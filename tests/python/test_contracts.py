@@ -71,6 +71,14 @@ def test_errors_name_the_problem():
         sb.Mapper(5.0, 5.0, 0.1, learning_rate=-1.0)
     with pytest.raises(sb.ParameterError):
         sb.Mapper(5.0, 5.0, 0.1, method="laser")
+    # An integer field from a TOML [model] table or JSON arrives as 1.0: taken.
+    # Anything not whole, or not a number, is a ParameterError, not cffi's TypeError.
+    assert sb.Mapper(5.0, 5.0, 0.1, method="ism", clear_on_no_echo=1.0).params["clear_on_no_echo"] == 1
+    for bad in (1.5, 2.0 ** 40, math.nan, "1", True):
+        with pytest.raises(sb.ParameterError, match="clear_on_no_echo"):
+            sb.Mapper(5.0, 5.0, 0.1, method="ism", clear_on_no_echo=bad)
+    with pytest.raises(sb.ParameterError, match="sigma_m = 'wide': not a number"):
+        sb.Mapper(5.0, 5.0, 0.1, sigma_m="wide")
     assert isinstance(sb.BadPoseError(-12), ValueError)
 
 
