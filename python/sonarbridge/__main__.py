@@ -27,9 +27,11 @@ from typing import Any, BinaryIO, NoReturn
 
 from . import __version__, links
 from .bridge import Bridge, LineWatch
-from .errors import USER_ERRORS, PortGone, SourceError, UsageError, one_line
+from .errors import USER_ERRORS, PortGone, SonarmapError, SourceError, UsageError, one_line
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
-from .mapio import load_map, map_paths, remove_stale_temps
+from .mapper import Mapper
+from .mapio import load_map, map_paths
+from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
@@ -226,9 +228,11 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     rig = Rig.named(args.rig) if args.rig else (
         recorded.rig if recorded else None if derive else Rig.paper12())
     method = args.method or (recorded.method if recorded else None) or DEFAULT_METHOD
-    # A rig file's [model] (e.g. a calibrated sigma_m), then a recording's exact parameters.
-    params = {**(rig.model if rig is not None else {}),
-              **(recorded.params if recorded and recorded.method == method else {})}
+    # A recording's exact parameters, then an explicit --rig's [model] (e.g.
+    # a calibrated sigma_m): options given at replay override the recording,
+    # and the recorded rig carries no [model] (docs/protocol.md).
+    params = {**(recorded.params if recorded and recorded.method == method else {}),
+              **(model_of(args.rig, rig, method) if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:
@@ -261,6 +265,16 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     source = "replay" if args.replay else "simulate" if args.simulate else "port"
     return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), protocol,
                    frames, source), recorded
+
+
+def model_of(name: str, rig: Rig, method: str) -> dict[str, float]:
+    """The rig file's [model], tried on a small mapper so that a bad value
+    is refused with the file and the key named, before any work."""
+    try:
+        Mapper(1.0, 1.0, 1.0, method=method, **rig.model)
+    except SonarmapError as exc:
+        raise UsageError(f"--rig {name} [model]: {exc}") from None
+    return rig.model
 
 
 def open_source(args: argparse.Namespace) -> Source:
@@ -366,7 +380,8 @@ def save_or_say(bridge: Bridge, out: str, said: set[str]) -> bool:
     try:
         return save(bridge, out)
     except OSError as exc:
-        why = (f"cannot save the map to {map_paths(out)[0]}: {exc.strerror or exc}; the "
+        why = (f"cannot save the map to {exc.filename or map_paths(out)[0]}: "
+               f"{exc.strerror or exc}; the "
                f"previous map is kept, mapping goes on")
         if why not in said:
             said.add(why)
@@ -374,20 +389,24 @@ def save_or_say(bridge: Bridge, out: str, said: set[str]) -> bool:
         return False
 
 
-def check_outputs(args: argparse.Namespace) -> None:
+def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
     """Fail at start, not after an hour of mapping, if a result cannot be
-    written, and never record over the log being replayed."""
-    for name, path in (("--out", args.out), ("--record", args.record),
-                       ("--stats-json", args.stats_json)):
-        if path is None:
-            continue
-        target = map_paths(path)[0] if name == "--out" else Path(path)
-        folder = target.absolute().parent
-        if not folder.is_dir() or not os.access(folder, os.W_OK):
-            raise UsageError(f"{name} {path}: folder {folder} is missing or not writable")
-    if args.record and args.replay and Path(args.record).exists() and \
-            os.path.samefile(args.record, args.replay):
-        raise UsageError(f"--record {args.record} is the log being replayed")
+    written, and never write over an input (a log, its sidecar, the rig,
+    the world, the route)."""
+    outputs = [(f"--out {args.out}", p) for p in map_paths(args.out)]
+    if args.record:
+        outputs += [(f"--record {args.record}", Path(args.record)),
+                    (f"--record {args.record}: its sidecar", meta_path(args.record))]
+    if args.stats_json:
+        outputs.append((f"--stats-json {args.stats_json}", Path(args.stats_json)))
+    if derives_rig:
+        outputs.append(("the derived rig", links.rig_path_beside(args.out)))
+    world = [(f"--world {args.world}", p)
+             for p in (map_paths(world_file(args.world))[:2] if args.simulate else ())]
+    check_outputs(outputs, file_inputs([
+        (f"--replay {args.replay}", args.replay),
+        (f"the sidecar of --replay {args.replay}", args.replay and meta_path(args.replay)),
+        (f"--rig {args.rig}", args.rig), (f"--route {args.route}", args.route), *world]))
 
 
 def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:
@@ -416,7 +435,7 @@ def run(args: argparse.Namespace) -> int:
     plan, recorded = plan_map(args)
     if recorded is not None:
         log.info("%s: map, rig and parameters from %s", args.replay, meta_path(args.replay))
-    check_outputs(args)
+    check_paths(args, plan.rig is None)
     if remove_stale_temps(map_paths(args.out)):
         log.info("removed the temporaries of an interrupted save beside %s", map_paths(args.out)[0])
     source = open_source(args)
@@ -428,11 +447,17 @@ def run(args: argparse.Namespace) -> int:
             plan = dataclasses.replace(plan, rig=rig)
         mapper = plan.mapper()
         decoder = decoder_for(plan.protocol, plan.rig)
-        record: BinaryIO | None = open(args.record, "wb") if args.record else None
+        record: BinaryIO | None = None
         if args.record:
             # The parameters as the mapper holds them, not the options:
             # a replay under other library defaults gets the same map.
-            write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames, plan.source))
+            sidecar = write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames,
+                                                         plan.source))
+            try:
+                record = open(args.record, "wb")
+            except OSError:
+                sidecar.unlink(missing_ok=True)   # no sidecar without its log
+                raise
     except BaseException:
         source.close()
         raise
@@ -495,13 +520,20 @@ def run(args: argparse.Namespace) -> int:
         try:
             save(bridge, args.out)
         except OSError as exc:
-            say(f"cannot save the map to {map_paths(args.out)[0]}: {exc.strerror or exc}"
-                + ("; an earlier save of it is there" if map_paths(args.out)[1].exists() else ""))
+            earlier = all(p.is_file() for p in map_paths(args.out)[:2])
+            say(f"cannot save the map to {exc.filename or map_paths(args.out)[0]}: "
+                f"{exc.strerror or exc}"
+                + ("; an earlier save of it is there" if earlier else ""))
             exit_code = exit_code or 1
         if args.stats_json:
             summary = bridge.summary()
             summary["duration_s"] = time.monotonic() - t_start
-            Path(args.stats_json).write_text(json.dumps(summary, indent=2) + "\n")
+            try:
+                write_atomically({Path(args.stats_json):
+                                  (json.dumps(summary, indent=2) + "\n").encode()})
+            except OSError as exc:
+                say(f"cannot write --stats-json {exc.filename}: {exc.strerror or exc}")
+                exit_code = exit_code or 1
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
     if view is not None:

@@ -25,7 +25,9 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import USER_ERRORS, CalibrationError, one_line
+from .logmeta import meta_path
 from .mapper import Mapper, default_params
+from .outputs import check_outputs, file_inputs, write_atomically
 from .protocol import Frame, NativeDecoder
 from .rig import Rig, Sensor
 
@@ -643,12 +645,6 @@ def rig_toml(rig: Rig, result: Result, source: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="sonarbridge calibrate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -672,15 +668,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
+        log, out = Path(args.log), Path(args.out)
+        check_outputs([(f"-o {out}", out)], file_inputs([
+            (f"LOG {log}", log), (f"the sidecar of {log}", meta_path(log)),
+            (f"--rig {args.rig}", args.rig)]))
         rig = Rig.named(args.rig)
-        log = Path(args.log)
         frames = load_frames(log, rig)
         res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
                         min_readings=args.min_readings, min_echoes=args.min_echoes,
                         sigma_m=args.sigma_m, epochs=args.epochs, max_cells=args.max_cells,
                         report=lambda line: tqdm.write(line, file=sys.stderr))
-        out = Path(args.out)
-        write_atomic(out, rig_toml(rig, res, log.name))
+        write_atomically({out: rig_toml(rig, res, log.name).encode()})
         print(f"calibrate: held-out log-likelihood {res.log_likelihood:.4f} per reading "
               f"{describe(res.model)}; wrote {out}", file=sys.stderr)
         return 0

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError
-from .mapio import write_atomically
 from .mapper import PARAMS, Mapper
+from .outputs import write_atomically
 from .rig import Rig
 
 FORMAT = "sonarbridge-log-meta"
@@ -81,9 +81,9 @@ class LogMeta:
                    Grid(mapper.resolution, cols, rows, mapper.origin), protocol, frames, source)
 
 
-def _number(v: Any) -> float:
+def _number(key: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"parameter value {v!r} is not a number")
+        raise InputError(f"params: {key} = {v!r} is not a number")
     return v
 
 
@@ -98,8 +98,8 @@ def exact_params(mapper: Mapper) -> dict[str, float]:
     return out
 
 
-def write_meta(log_path: str | Path, meta: LogMeta) -> Path:
-    """Writes the sidecar of ``log_path`` atomically; returns its path."""
+def meta_bytes(meta: LogMeta) -> bytes:
+    """The sidecar's text (docs/protocol.md, "Log metadata")."""
     rig = {"name": meta.rig.name, "sensor": [asdict(s) for s in meta.rig.sensors]}
     g = meta.grid
     grid = None if g is None else {"resolution_m": g.resolution_m, "cols": g.cols,
@@ -107,9 +107,25 @@ def write_meta(log_path: str | Path, meta: LogMeta) -> Path:
     doc = {"format": FORMAT, "version": VERSION, "protocol": meta.protocol,
            "source": meta.source, "method": meta.method, "params": meta.params,
            "grid": grid, "frames": meta.frames, "rig": rig}
+    return (json.dumps(doc, indent=1) + "\n").encode()
+
+
+def write_meta(log_path: str | Path, meta: LogMeta) -> Path:
+    """Writes the sidecar of ``log_path`` atomically; returns its path."""
     path = meta_path(log_path)
-    write_atomically({path: (json.dumps(doc, indent=1) + "\n").encode()})
+    write_atomically({path: meta_bytes(meta)})
     return path
+
+
+def _params(doc: Any) -> dict[str, float]:
+    """The sidecar's mapper parameters: known keys with numbers (their
+    ranges are the mapper's to check)."""
+    if not isinstance(doc, dict):
+        raise InputError(f"params must be an object, not {doc!r}")
+    for key in doc:
+        if key not in PARAMS:
+            raise InputError(f"params: unknown key {key!r} (known: {', '.join(PARAMS)})")
+    return {str(k): _number(k, v) for k, v in doc.items()}
 
 
 def read_meta(log_path: str | Path) -> LogMeta | None:
@@ -138,7 +154,7 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
         frames = doc.get("frames")
         return LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"),
                        None if method is None else str(method),
-                       {str(k): _number(v) for k, v in (doc.get("params") or {}).items()},
+                       _params(doc.get("params") or {}),
                        grid, str(doc.get("protocol", "native")),
                        None if frames is None else int(frames), str(doc.get("source", "")))
     except (KeyError, TypeError, IndexError, AttributeError) as exc:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 import struct
-import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .outputs import write_atomically
 
 
 # map_server's occupied_thresh where a world's YAML leaves it out.
@@ -129,55 +129,6 @@ def draw_scale_bar(img: np.ndarray, px_per_m: float) -> None:
     img[y + k:y + 2 * k, left + pad:left + pad + bar_px] = 0          # the bar
     img[y:y + 3 * k, left + pad:left + pad + k] = 0                   # its end ticks
     img[y:y + 3 * k, left + pad + bar_px - k:left + pad + bar_px] = 0
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _temp_prefix(path: Path) -> str:
-    return f".{path.name}.tmp."
-
-
-def remove_stale_temps(paths: list[Path] | tuple[Path, ...]) -> int:
-    """Removes the temporaries a killed writer left beside ``paths`` (a
-    SIGKILL mid-save skips write_atomically's clean-up); returns how many."""
-    removed = 0
-    for path in paths:
-        for tmp in path.parent.glob(_temp_prefix(path) + "*"):
-            try:
-                tmp.unlink()
-                removed += 1
-            except OSError:
-                pass
-    return removed
-
-
-def write_atomically(files: dict[Path, bytes]) -> list[Path]:
-    """Writes every file to a temporary beside it, then renames them one
-    after another: each file is the old one or the new one, never half
-    written. (The renames are not one transaction: a crash between them can
-    leave a new PGM beside the previous YAML, which still describes it.)"""
-    temps: list[tuple[str, Path]] = []
-    mode = 0o666 & ~_umask()  # mkstemp makes 0600; maps are for others to read
-    try:
-        for path, data in files.items():
-            fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), dir=path.parent)
-            temps.append((tmp, path))
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fchmod(f.fileno(), mode)
-                os.fsync(f.fileno())
-        for tmp, path in temps:
-            os.replace(tmp, path)
-    finally:
-        for tmp, _ in temps:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    return list(files)
 
 
 def map_yaml(image_name: str, resolution: float, origin: tuple[float, float],

@@ -12,15 +12,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
-import os
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Protocol, Sequence
+from typing import Any, BinaryIO, Callable, Iterable, Iterator, Protocol, Sequence
 
 from ..errors import USER_ERRORS, ImportFailed, SonarmapError, one_line
-from ..logmeta import LogMeta, write_meta
+from ..logmeta import LogMeta, meta_bytes, meta_path
+from ..outputs import check_outputs, file_inputs, write_atomically
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
 from ..rig import Rig
 
@@ -130,53 +129,67 @@ class Summary:
     t_last_s: float = math.nan
 
 
-def write_log(rec: Recording, out: Path, progress: bool | None = None, desc: str = "import") -> Summary:
-    """Encodes every record into `out` (atomically: a failed import leaves
-    no partial log) and returns the counts. Refuses a recording with no
-    frame. progress: None = a tqdm bar on a terminal only."""
-    from tqdm import tqdm
-    summary = Summary()
-    folder = out.absolute().parent
-    if not folder.is_dir():
-        raise ImportFailed(f"-o {out}: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=folder)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)      # as open() would have made it
-    try:
-        with os.fdopen(fd, "wb") as f:
-            with tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
-                      file=sys.stderr, disable=None if progress is None else not progress) as bar:
-                for r in bar:
-                    frame = to_frame(summary.frames, r, rec.rig)
-                    f.write(encode(frame))
-                    if summary.frames == 0:
-                        summary.t_first_s = r.t_s
-                    summary.t_last_s = r.t_s
-                    summary.frames += 1
-                    summary.readings += len(frame.range_mm)
-                    summary.no_echo += frame.range_mm.count(NO_ECHO_MM)
+def encoder(rec: Recording, summary: Summary, progress: bool | None = None,
+            desc: str = "import") -> Callable[[BinaryIO], None]:
+    """What streams every record into the log file, counting into
+    ``summary``; it refuses a recording with no frame. progress: None = a
+    tqdm bar on a terminal only."""
+    def write(f: BinaryIO) -> None:
+        from tqdm import tqdm
+        with tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
+                  file=sys.stderr, disable=None if progress is None else not progress) as bar:
+            for r in bar:
+                frame = to_frame(summary.frames, r, rec.rig)
+                f.write(encode(frame))
+                if summary.frames == 0:
+                    summary.t_first_s = r.t_s
+                summary.t_last_s = r.t_s
+                summary.frames += 1
+                summary.readings += len(frame.range_mm)
+                summary.no_echo += frame.range_mm.count(NO_ECHO_MM)
         if summary.frames == 0:
             raise ImportFailed("the input holds no complete frame: nothing imported")
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    return write
+
+
+def write_log(rec: Recording, out: Path, progress: bool | None = None, desc: str = "import") -> Summary:
+    """Encodes every record into `out` (atomically: a failed import leaves
+    no partial log) and returns the counts."""
+    summary = Summary()
+    check_outputs([(f"-o {out}", out)], [])
+    write_atomically({out: encoder(rec, summary, progress, desc)})
     return summary
 
 
+def outputs_of(args: argparse.Namespace) -> list[tuple[str, Path]]:
+    """-o LOG and the files beside it: its rig and its sidecar."""
+    out = Path(args.out)
+    return [(f"-o {out}", out), (f"-o {out}: its rig", rig_path(out)),
+            (f"-o {out}: its sidecar", meta_path(out))]
+
+
+def inputs_of(args: argparse.Namespace) -> list[tuple[str, Path]]:
+    """Every option of the plug-in that names an existing file (the
+    recording, a --rig file); -o is the output."""
+    return file_inputs([(f"{k} {v}", v) for k, v in vars(args).items()
+                        if isinstance(v, str) and k not in ("out", "format")])
+
+
 def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[str, int]]:
-    """Runs plug-in `name` on parsed arguments; writes args.out and its rig."""
+    """Runs plug-in `name` on parsed arguments; writes args.out, its rig and
+    its sidecar as one atomic write (all three or none)."""
+    check_outputs(outputs_of(args), inputs_of(args))
     rec = plugin(name).open(args)
     out = Path(args.out)
-    summary = write_log(rec, out, desc=name)
     rp = rig_path(out)
     origin = "geometry from the source" if rec.geometry_from_source else "the --rig given"
-    rp.write_text(rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
-                                          f"{origin}{'; ' + rec.note if rec.note else ''}"))
+    summary = Summary()
+    toml = rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
+                                   f"{origin}{'; ' + rec.note if rec.note else ''}")
     # The log's sidecar, as --record writes it: `--replay LOG` then takes this
     # rig with no flags (the map geometry and method stay the replay's).
-    write_meta(out, LogMeta(rec.rig, source=f"import {name}"))
+    write_atomically({out: encoder(rec, summary, desc=name), rp: toml.encode(),
+                      meta_path(out): meta_bytes(LogMeta(rec.rig, source=f"import {name}"))})
     return summary, rp, rec.dropped
 
 
