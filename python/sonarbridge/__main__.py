@@ -10,16 +10,35 @@ as it grows.
 """
 from __future__ import annotations
 
-import argparse
+import os
+import signal
+
+
+def _quit_early(signum: int, frame: object) -> None:
+    os.write(2, b"sonarbridge: interrupted\n")
+    os._exit(130)
+
+
+# A Ctrl-C while numpy and the C library load (about 0.4 s) ends the
+# program with one line, not a traceback out of an import; main() takes
+# over once they are loaded (the run loop's Ctrl-C saves the map).
+_SIGINT_BEFORE = signal.getsignal(signal.SIGINT)
+if _SIGINT_BEFORE is signal.default_int_handler:   # not ignored, not someone else's
+    try:
+        signal.signal(signal.SIGINT, _quit_early)
+    except ValueError:      # imported outside the main thread
+        _SIGINT_BEFORE = None
+else:
+    _SIGINT_BEFORE = None
+
+import argparse  # noqa: E402  (the imports the handler covers)
 import dataclasses
 import importlib
 import itertools
 import json
 import logging
 import math
-import os
 import re
-import signal
 import sys
 import time
 from pathlib import Path
@@ -29,12 +48,15 @@ from . import __version__, links
 from .bridge import Bridge, LineWatch
 from .errors import USER_ERRORS, PortGone, SonarmapError, SourceError, UsageError, one_line
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
-from .mapper import Mapper
 from .mapio import load_map, map_paths
+from .mapper import Mapper
 from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
+
+if _SIGINT_BEFORE is not None:
+    signal.signal(signal.SIGINT, _SIGINT_BEFORE)
 
 log = logging.getLogger("sonarbridge")
 
@@ -575,7 +597,11 @@ def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> Se
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in TOOLS:
-        return int(importlib.import_module(TOOLS[argv[0]]).main(argv[1:]))
+        try:
+            return int(importlib.import_module(TOOLS[argv[0]]).main(argv[1:]))
+        except KeyboardInterrupt:
+            sys.stderr.write(f"sonarbridge {argv[0]}: interrupted\n")
+            return 130
     logging.getLogger().handlers[:] = [SAY]
     developer = "--traceback" in argv
     try:
