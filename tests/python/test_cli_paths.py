@@ -1,0 +1,222 @@
+"""What the command line writes, checked before any work: no output over an
+input (log, sidecar, rig, poses), no half-written or stray files when an
+output cannot be written, messages naming the user's path; a rig's [model]
+applied and validated on a replay; an early Ctrl-C quiet."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import sonarbridge as sb
+from sonarbridge.logmeta import meta_path
+from sonarbridge.outputs import write_atomically
+
+PY = sys.executable
+POSES = "1000 0 0 0\n1500 0 0 0\n2000 250 -40 3590\n"
+MEAS = ("1000 5110 1190 2320 2360 5110 5110 2160 1190\n"
+        "1500 5110 1190 2320 2360 5110 5110 2160 1190\n"
+        "2000 1000 4990 5000 170 300 5010 2160 1210\n")
+
+
+def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "sonarbridge", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd)
+
+
+def refused(res: subprocess.CompletedProcess, *needles: str) -> str:
+    """rc 1 with one line holding every needle."""
+    lines = [l for l in res.stderr.splitlines() if l.strip()]
+    assert res.returncode == 1 and len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+def snapshot(folder: Path) -> dict[str, bytes | None]:
+    """Every entry of a folder with its bytes (None for a folder)."""
+    return {p.name: None if p.is_dir() else p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    """A --record'ed doorway drive (100 frames) with its sidecar."""
+    folder = tmp_path_factory.mktemp("rec")
+    res = cli("--simulate", "--frames", "100", "--record", "r.log", "--out", "r", cwd=folder)
+    assert res.returncode == 0, res.stderr
+    return folder / "r.log"
+
+
+@pytest.fixture()
+def here(tmp_path, recorded) -> Path:
+    """A folder holding the recorded log L.log, its sidecar, a paper12 rig
+    file R.toml and RoboND poses and measurements."""
+    (tmp_path / "L.log").write_bytes(recorded.read_bytes())
+    meta_path(tmp_path / "L.log").write_bytes(meta_path(recorded).read_bytes())
+    (tmp_path / "R.toml").write_text(sb.Rig.paper12().to_toml())
+    (tmp_path / "pz.txt").write_text(POSES)
+    (tmp_path / "mz.txt").write_text(MEAS)
+    return tmp_path
+
+
+# ---- 1. outputs never replace inputs ---------------------------------------
+
+@pytest.mark.parametrize("args, needles", [
+    (["import", "robond", "pz.txt", "mz.txt", "-o", "pz.txt"], ["-o pz.txt", "poses"]),
+    (["import", "robond", "pz.txt", "mz.txt", "-o", "mz.txt"], ["-o mz.txt", "measurements"]),
+    # the rig written beside i.log is i.rig.toml, the --rig given
+    (["import", "robond", "pz.txt", "mz.txt", "--rig", "i.rig.toml", "-o", "i.log"],
+     ["-o i.log: its rig", "rig i.rig.toml"]),
+    (["--replay", "L.log", "--stats-json", "L.log"], ["--stats-json L.log", "--replay L.log"]),
+    (["--replay", "L.log", "--stats-json", "L.log.meta.json"], ["sidecar"]),
+    (["--replay", "L.log", "--record", "L.log"], ["--record L.log"]),
+    (["--replay", "L.log", "--rig", "R.toml", "--stats-json", "R.toml"], ["--rig R.toml"]),
+    (["--replay", "L.log", "--out", "m.pgm", "--stats-json", "m.yaml"], ["--out m.pgm"]),
+    (["--replay", "L.log", "--out", "L.log.meta.json.pgm", "--record", "L.log.meta.json.pgm"], []),
+    (["calibrate", "L.log", "--rig", "R.toml", "-o", "L.log"], ["-o L.log", "LOG L.log"]),
+    (["calibrate", "L.log", "--rig", "R.toml", "-o", "R.toml"], ["-o R.toml", "--rig R.toml"]),
+])
+def test_an_output_over_an_input_is_refused_before_any_work(here, args, needles):
+    (here / "i.rig.toml").write_bytes((here / "R.toml").read_bytes())
+    before = snapshot(here)
+    refused(cli(*args, cwd=here, timeout=30), *needles, "same file")
+    assert snapshot(here) == before
+
+
+def test_a_symlink_to_the_log_is_the_log(here):
+    (here / "s.json").symlink_to("L.log")
+    before = (here / "L.log").read_bytes()
+    refused(cli("--replay", "L.log", "--stats-json", "s.json", cwd=here), "--replay L.log")
+    assert (here / "L.log").read_bytes() == before
+
+
+# ---- 2. a rig's [model] on a replay -----------------------------------------
+
+@pytest.mark.parametrize("model, key", [("sigma_m = nan", "sigma_m"), ("sigma_m = -1", "sigma_m"),
+                                        ("logit_max = -3", "logit_max"),
+                                        ("learning_rate = nan", "learning_rate")])
+def test_a_bad_model_value_in_the_rig_is_refused_on_a_replay(here, model, key):
+    (here / "M.toml").write_text(sb.Rig.paper12().to_toml() + f"\n[model]\n{model}\n")
+    refused(cli("--replay", "L.log", "--rig", "M.toml", "--out", "m", cwd=here), "M.toml", key)
+    assert not (here / "m.pgm").exists()
+
+
+def test_the_rig_model_beats_the_recorded_parameters(here):
+    """--rig M.toml with [model] sigma_m = 0.5 makes the map the recording
+    would have made with sigma_m 0.5: the same as a replay whose sidecar
+    says 0.5 (float32 0.5 is exact), and not the plain replay's map."""
+    (here / "M.toml").write_text(sb.Rig.paper12().to_toml() + "\n[model]\nsigma_m = 0.5\n")
+    (here / "S.log").write_bytes((here / "L.log").read_bytes())
+    doc = json.loads(meta_path(here / "L.log").read_text())
+    assert doc["params"]["sigma_m"] != 0.5
+    doc["params"]["sigma_m"] = 0.5
+    meta_path(here / "S.log").write_text(json.dumps(doc))
+    for args in (["--out", "plain"], ["--rig", "M.toml", "--out", "rig"],
+                 ["--rig", "R.toml", "--out", "rig_no_model"]):
+        res = cli("--replay", "L.log", *args, cwd=here)
+        assert res.returncode == 0, res.stderr
+    assert cli("--replay", "S.log", "--out", "sidecar", cwd=here).returncode == 0
+    pgm = {name: (here / f"{name}.pgm").read_bytes()
+           for name in ("plain", "rig", "rig_no_model", "sidecar")}
+    assert pgm["rig"] == pgm["sidecar"]
+    assert pgm["rig"] != pgm["plain"]
+    assert pgm["rig_no_model"] == pgm["plain"]
+
+
+# ---- 3. an unknown key in a sidecar ------------------------------------------
+
+def test_an_unknown_sidecar_parameter_is_one_line(here):
+    doc = json.loads(meta_path(here / "L.log").read_text())
+    doc["params"] = {"bogus": 1}
+    meta_path(here / "L.log").write_text(json.dumps(doc))
+    refused(cli("--replay", "L.log", cwd=here), "L.log.meta.json", "bogus")
+
+
+# ---- 4. and 5. unwritable outputs, found first, leave nothing -----------------
+
+@pytest.mark.parametrize("folder, args, needles", [
+    ("adir", ["calibrate", "L.log", "--rig", "R.toml", "-o", "adir"], ["adir is a folder"]),
+    ("dd.yaml", ["--replay", "L.log", "--out", "dd.pgm"], ["dd.yaml is a folder"]),
+    ("dd.png", ["--replay", "L.log", "--out", "dd.pgm"], ["dd.png is a folder"]),
+    ("i.rig.toml", ["import", "robond", "pz.txt", "mz.txt", "-o", "i.log"], ["i.rig.toml"]),
+    ("i.log.meta.json", ["import", "robond", "pz.txt", "mz.txt", "-o", "i.log"],
+     ["i.log.meta.json"]),
+    ("r.log.meta.json", ["--simulate", "--frames", "5", "--record", "r.log"],
+     ["r.log.meta.json"]),
+    ("adir", ["--replay", "L.log", "--stats-json", "adir"], ["adir is a folder"]),
+])
+def test_an_output_that_is_a_folder_is_refused_and_nothing_is_left(here, folder, args, needles):
+    (here / folder).mkdir()
+    before = snapshot(here)
+    line = refused(cli(*args, cwd=here, timeout=30), *needles)
+    assert ".tmp" not in line
+    assert snapshot(here) == before
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--simulate", "--out", "/proc/x", "--save-every", "1"], "--out /proc/x"),
+    (["calibrate", "L.log", "--rig", "R.toml", "-o", "/nonexistent/x.toml"], "-o /nonexistent"),
+    (["import", "robond", "pz.txt", "mz.txt", "-o", "/nonexistent/x.log"], "/nonexistent"),
+    (["--replay", "L.log", "--stats-json", "/nonexistent/s.json"], "/nonexistent"),
+])
+def test_an_unwritable_place_is_refused_at_once(here, args, needle):
+    before = snapshot(here)
+    line = refused(cli(*args, cwd=here, timeout=15), needle)
+    assert ".tmp" not in line
+    assert snapshot(here) == before
+
+
+def test_a_failed_multi_file_write_puts_back_what_it_renamed(tmp_path):
+    """The second file cannot be renamed into place (a folder is there): the
+    first one is back to its earlier bytes, a third that did not exist is
+    not created, no temporary stays, and the error names the folder."""
+    old, blocked, new = tmp_path / "a.pgm", tmp_path / "a.yaml", tmp_path / "a.png"
+    old.write_bytes(b"earlier map")
+    blocked.mkdir()
+    with pytest.raises(OSError) as err:
+        write_atomically({old: b"new map", new: b"new png", blocked: b"new yaml"})
+    assert err.value.filename == str(blocked)
+    assert old.read_bytes() == b"earlier map"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pgm", "a.yaml"]
+
+
+def test_a_failed_write_of_a_stream_leaves_nothing(tmp_path):
+    def stream(f):
+        f.write(b"half")
+        raise ValueError("bad record")
+    with pytest.raises(ValueError):
+        write_atomically({tmp_path / "x.toml": b"rig", tmp_path / "x.log": stream})
+    assert not list(tmp_path.iterdir())
+
+
+# ---- 6. an early Ctrl-C -------------------------------------------------------
+
+def _loading(pid: int, needle: str) -> bool:
+    try:
+        return needle in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc")
+@pytest.mark.parametrize("args", [["--replay", "L.log", "--out", "m"],
+                                  ["import", "robond", "pz.txt", "mz.txt", "-o", "i.log"]])
+def test_ctrl_c_while_the_libraries_load_is_quiet(here, args):
+    """SIGINT the moment numpy's compiled core is mapped into the process
+    (its import goes on for tens of milliseconds after): exit 130, one
+    line, no traceback."""
+    proc = subprocess.Popen([PY, "-m", "sonarbridge", *args], cwd=here,
+                            stderr=subprocess.PIPE, text=True)
+    t_end = time.monotonic() + 30
+    while not _loading(proc.pid, "numpy") and proc.poll() is None and time.monotonic() < t_end:
+        time.sleep(0.0005)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and len(err.splitlines()) <= 1, err
