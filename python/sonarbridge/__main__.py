@@ -72,6 +72,7 @@ DEFAULT_RESOLUTION_M = 0.1
 DEFAULT_MAP_SIZE = "70x70"
 DEFAULT_BAUD = 115200
 DEFAULT_PROTOCOL = "native"
+DEFAULT_SEED = 1
 # The logits alone take 4 bytes a cell, saving as much again: refuse a map
 # that would take gigabytes because of a typo in --resolution.
 MAX_MAP_CELLS = 100_000_000
@@ -150,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      f"map_server W.yaml (or W.pgm with W.yaml beside it) "
                                      f"[default {DEFAULT_WORLD}]")
     sim.add_argument("--route", help="CSV waypoints x,y in metres [default <world>_route.csv]")
-    sim.add_argument("--seed", type=int, default=1, help="[default %(default)s]")
+    sim.add_argument("--seed", type=int, help=f"[default {DEFAULT_SEED}]")
     sim.add_argument("--rate", type=_positive_float,
                      help="frames per second [default: as fast as the line takes]")
     sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
@@ -210,10 +211,37 @@ def join_negative_values(ap: argparse.ArgumentParser, argv: list[str]) -> list[s
     return out
 
 
+# Options of one source only (README, "Connecting a robot"): given with
+# another they would be ignored in silence. (attribute, option, source)
+SOURCE_ONLY = (("baud", "--baud", "port"), ("reconnect", "--reconnect", "port"),
+               ("world", "--world", "simulate"), ("route", "--route", "simulate"),
+               ("seed", "--seed", "simulate"), ("rate", "--rate", "simulate"),
+               ("sim_arg", "--sim-arg", "simulate"))
+
+
+def source_of(args: argparse.Namespace) -> str:
+    """replay, simulate or port (an explicit --replay or --simulate beats
+    a $SONARBRIDGE_PORT default)."""
+    return "replay" if args.replay else "simulate" if args.simulate else "port"
+
+
+def refuse_other_sources_options(args: argparse.Namespace) -> None:
+    source = source_of(args)
+    stray = [f"{option} (--{owner} only)" for attr, option, owner in SOURCE_ONLY
+             if owner != source and getattr(args, attr) not in (None, False, [])]
+    if stray:
+        raise UsageError(f"not options of --{source}: {', '.join(stray)}")
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    """The bridge's options; UsageError for a bad environment default."""
+    """The bridge's options; UsageError for a bad environment default or an
+    option of another source."""
     ap = build_parser()
     args = ap.parse_args(join_negative_values(ap, argv))
+    if args.port or args.simulate or args.replay:
+        refuse_other_sources_options(args)
+    if args.seed is None:
+        args.seed = DEFAULT_SEED
     if args.baud is None:
         env = _env("SONARBRIDGE_BAUD")
         try:
@@ -284,7 +312,7 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     if cols < 1 or rows < 1:
         raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
-    source = "replay" if args.replay else "simulate" if args.simulate else "port"
+    source = source_of(args)
     return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), protocol,
                    frames, source), recorded
 

@@ -213,6 +213,24 @@ def test_baud_from_the_environment(tmp_path, value):
     assert helped.returncode == 0 and "Traceback" not in helped.stderr
 
 
+@pytest.mark.parametrize("args, needles", [
+    (["--replay", "LOG", "--world", "office", "--seed", "5", "--rate", "3", "--route",
+      "missing.csv", "--sim-arg=--flip=0.1", "--reconnect", "--baud", "9"],
+     ["not options of --replay", "--world", "--seed", "--rate", "--route", "--sim-arg",
+      "--reconnect", "--baud"]),
+    (["--replay", "LOG", "--seed", "1"], ["--seed (--simulate only)"]),
+    (["--simulate", "--baud", "9600", "--reconnect"], ["--baud", "--reconnect (--port only)"]),
+    (["--port", "loop://", "--world", "office"], ["not options of --port", "--world"]),
+])
+def test_options_of_another_source_are_refused(tmp_path, sim_log, args, needles):
+    res = cli(*[str(sim_log) if a == "LOG" else a for a in args], cwd=tmp_path, timeout=30)
+    line = one_line(res)
+    assert res.returncode == 1
+    for needle in needles:
+        assert needle in line, line
+    assert not list(tmp_path.iterdir())
+
+
 def test_help_shows_every_default(tmp_path):
     text = cli("--help", cwd=tmp_path).stdout
     for needle in ("default fm", "default 0.1", "default paper12", "default doorway",
