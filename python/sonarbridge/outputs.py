@@ -40,13 +40,11 @@ def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
         if path.is_dir():
             raise UsageError(f"{name}: {path} is a folder")
         folder = path.absolute().parent
-        if not folder.is_dir():
-            raise UsageError(f"{name}: folder {folder} does not exist")
         try:
             fd, probe = tempfile.mkstemp(prefix=_temp_prefix(path), dir=folder)
         except OSError as exc:
-            raise UsageError(f"{name}: cannot write in folder {folder}: "
-                             f"{exc.strerror or exc}") from None
+            raise UsageError(f"{name}: folder {folder} is missing or not writable "
+                             f"({exc.strerror or exc})") from None
         os.close(fd)
         os.unlink(probe)
 

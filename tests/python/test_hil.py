@@ -309,7 +309,7 @@ def test_record_never_overwrites_the_replayed_log(tmp_path):
                    check=True, capture_output=True, timeout=60)
     size = log.stat().st_size
     res = bridge_cli("--replay", str(log), "--record", str(log), "--out", str(tmp_path / "m.pgm"))
-    assert res.returncode == 1 and "is the log being replayed" in res.stderr
+    assert res.returncode == 1 and "the same file as --replay" in res.stderr
     assert log.stat().st_size == size
     res = bridge_cli("--replay", str(log), "--out", str(tmp_path / "nowhere" / "m.pgm"))
     assert res.returncode == 1 and "missing or not writable" in res.stderr
