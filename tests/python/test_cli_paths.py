@@ -218,5 +218,7 @@ def test_ctrl_c_while_the_libraries_load_is_quiet(here, args):
         time.sleep(0.0005)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130, err
+    # 130 when the signal lands in the imports (it does on any machine we
+    # know); 0 if a very fast one got past them first and ended gracefully.
+    assert proc.returncode in (130, 0), err
     assert "Traceback" not in err and len(err.splitlines()) <= 1, err
