@@ -10,16 +10,35 @@ as it grows.
 """
 from __future__ import annotations
 
-import argparse
+import os
+import signal
+
+
+def _quit_early(signum: int, frame: object) -> None:
+    os.write(2, b"sonarbridge: interrupted\n")
+    os._exit(130)
+
+
+# A Ctrl-C while numpy and the C library load (about 0.4 s) ends the
+# program with one line, not a traceback out of an import; main() takes
+# over once they are loaded (the run loop's Ctrl-C saves the map).
+_SIGINT_BEFORE = signal.getsignal(signal.SIGINT)
+if _SIGINT_BEFORE is signal.default_int_handler:   # not ignored, not someone else's
+    try:
+        signal.signal(signal.SIGINT, _quit_early)
+    except ValueError:      # imported outside the main thread
+        _SIGINT_BEFORE = None
+else:
+    _SIGINT_BEFORE = None
+
+import argparse  # noqa: E402  (the imports the handler covers)
 import dataclasses
 import importlib
 import itertools
 import json
 import logging
 import math
-import os
 import re
-import signal
 import sys
 import time
 from pathlib import Path
@@ -27,12 +46,17 @@ from typing import Any, BinaryIO, NoReturn
 
 from . import __version__, links
 from .bridge import Bridge, LineWatch
-from .errors import USER_ERRORS, PortGone, SourceError, UsageError, one_line
+from .errors import USER_ERRORS, PortGone, SonarmapError, SourceError, UsageError, one_line
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
-from .mapio import load_map, map_paths, remove_stale_temps
+from .mapio import load_map, map_paths
+from .mapper import Mapper
+from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
+
+if _SIGINT_BEFORE is not None:
+    signal.signal(signal.SIGINT, _SIGINT_BEFORE)
 
 log = logging.getLogger("sonarbridge")
 
@@ -48,6 +72,7 @@ DEFAULT_RESOLUTION_M = 0.1
 DEFAULT_MAP_SIZE = "70x70"
 DEFAULT_BAUD = 115200
 DEFAULT_PROTOCOL = "native"
+DEFAULT_SEED = 1
 # The logits alone take 4 bytes a cell, saving as much again: refuse a map
 # that would take gigabytes because of a typo in --resolution.
 MAX_MAP_CELLS = 100_000_000
@@ -126,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      f"map_server W.yaml (or W.pgm with W.yaml beside it) "
                                      f"[default {DEFAULT_WORLD}]")
     sim.add_argument("--route", help="CSV waypoints x,y in metres [default <world>_route.csv]")
-    sim.add_argument("--seed", type=int, default=1, help="[default %(default)s]")
+    sim.add_argument("--seed", type=int, help=f"[default {DEFAULT_SEED}]")
     sim.add_argument("--rate", type=_positive_float,
                      help="frames per second [default: as fast as the line takes]")
     sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
@@ -186,10 +211,37 @@ def join_negative_values(ap: argparse.ArgumentParser, argv: list[str]) -> list[s
     return out
 
 
+# Options of one source only (README, "Connecting a robot"): given with
+# another they would be ignored in silence. (attribute, option, source)
+SOURCE_ONLY = (("baud", "--baud", "port"), ("reconnect", "--reconnect", "port"),
+               ("world", "--world", "simulate"), ("route", "--route", "simulate"),
+               ("seed", "--seed", "simulate"), ("rate", "--rate", "simulate"),
+               ("sim_arg", "--sim-arg", "simulate"))
+
+
+def source_of(args: argparse.Namespace) -> str:
+    """replay, simulate or port (an explicit --replay or --simulate beats
+    a $SONARBRIDGE_PORT default)."""
+    return "replay" if args.replay else "simulate" if args.simulate else "port"
+
+
+def refuse_other_sources_options(args: argparse.Namespace) -> None:
+    source = source_of(args)
+    stray = [f"{option} (--{owner} only)" for attr, option, owner in SOURCE_ONLY
+             if owner != source and getattr(args, attr) not in (None, False, [])]
+    if stray:
+        raise UsageError(f"not options of --{source}: {', '.join(stray)}")
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    """The bridge's options; UsageError for a bad environment default."""
+    """The bridge's options; UsageError for a bad environment default or an
+    option of another source."""
     ap = build_parser()
     args = ap.parse_args(join_negative_values(ap, argv))
+    if args.port or args.simulate or args.replay:
+        refuse_other_sources_options(args)
+    if args.seed is None:
+        args.seed = DEFAULT_SEED
     if args.baud is None:
         env = _env("SONARBRIDGE_BAUD")
         try:
@@ -226,9 +278,11 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     rig = Rig.named(args.rig) if args.rig else (
         recorded.rig if recorded else None if derive else Rig.paper12())
     method = args.method or (recorded.method if recorded else None) or DEFAULT_METHOD
-    # A rig file's [model] (e.g. a calibrated sigma_m), then a recording's exact parameters.
-    params = {**(rig.model if rig is not None else {}),
-              **(recorded.params if recorded and recorded.method == method else {})}
+    # A recording's exact parameters, then an explicit --rig's [model] (e.g.
+    # a calibrated sigma_m): options given at replay override the recording,
+    # and the recorded rig carries no [model] (docs/protocol.md).
+    params = {**(recorded.params if recorded and recorded.method == method else {}),
+              **(model_of(args.rig, rig, method) if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:
@@ -258,9 +312,19 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     if cols < 1 or rows < 1:
         raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
-    source = "replay" if args.replay else "simulate" if args.simulate else "port"
+    source = source_of(args)
     return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), protocol,
                    frames, source), recorded
+
+
+def model_of(name: str, rig: Rig, method: str) -> dict[str, float]:
+    """The rig file's [model], tried on a small mapper so that a bad value
+    is refused with the file and the key named, before any work."""
+    try:
+        Mapper(1.0, 1.0, 1.0, method=method, **rig.model)
+    except SonarmapError as exc:
+        raise UsageError(f"--rig {name} [model]: {exc}") from None
+    return rig.model
 
 
 def open_source(args: argparse.Namespace) -> Source:
@@ -366,7 +430,8 @@ def save_or_say(bridge: Bridge, out: str, said: set[str]) -> bool:
     try:
         return save(bridge, out)
     except OSError as exc:
-        why = (f"cannot save the map to {map_paths(out)[0]}: {exc.strerror or exc}; the "
+        why = (f"cannot save the map to {exc.filename or map_paths(out)[0]}: "
+               f"{exc.strerror or exc}; the "
                f"previous map is kept, mapping goes on")
         if why not in said:
             said.add(why)
@@ -374,20 +439,24 @@ def save_or_say(bridge: Bridge, out: str, said: set[str]) -> bool:
         return False
 
 
-def check_outputs(args: argparse.Namespace) -> None:
+def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
     """Fail at start, not after an hour of mapping, if a result cannot be
-    written, and never record over the log being replayed."""
-    for name, path in (("--out", args.out), ("--record", args.record),
-                       ("--stats-json", args.stats_json)):
-        if path is None:
-            continue
-        target = map_paths(path)[0] if name == "--out" else Path(path)
-        folder = target.absolute().parent
-        if not folder.is_dir() or not os.access(folder, os.W_OK):
-            raise UsageError(f"{name} {path}: folder {folder} is missing or not writable")
-    if args.record and args.replay and Path(args.record).exists() and \
-            os.path.samefile(args.record, args.replay):
-        raise UsageError(f"--record {args.record} is the log being replayed")
+    written, and never write over an input (a log, its sidecar, the rig,
+    the world, the route)."""
+    outputs = [(f"--out {args.out}", p) for p in map_paths(args.out)]
+    if args.record:
+        outputs += [(f"--record {args.record}", Path(args.record)),
+                    (f"--record {args.record}: its sidecar", meta_path(args.record))]
+    if args.stats_json:
+        outputs.append((f"--stats-json {args.stats_json}", Path(args.stats_json)))
+    if derives_rig:
+        outputs.append(("the derived rig", links.rig_path_beside(args.out)))
+    world = [(f"--world {args.world}", p)
+             for p in (map_paths(world_file(args.world))[:2] if args.simulate else ())]
+    check_outputs(outputs, file_inputs([
+        (f"--replay {args.replay}", args.replay),
+        (f"the sidecar of --replay {args.replay}", args.replay and meta_path(args.replay)),
+        (f"--rig {args.rig}", args.rig), (f"--route {args.route}", args.route), *world]))
 
 
 def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:
@@ -416,7 +485,7 @@ def run(args: argparse.Namespace) -> int:
     plan, recorded = plan_map(args)
     if recorded is not None:
         log.info("%s: map, rig and parameters from %s", args.replay, meta_path(args.replay))
-    check_outputs(args)
+    check_paths(args, plan.rig is None)
     if remove_stale_temps(map_paths(args.out)):
         log.info("removed the temporaries of an interrupted save beside %s", map_paths(args.out)[0])
     source = open_source(args)
@@ -428,11 +497,17 @@ def run(args: argparse.Namespace) -> int:
             plan = dataclasses.replace(plan, rig=rig)
         mapper = plan.mapper()
         decoder = decoder_for(plan.protocol, plan.rig)
-        record: BinaryIO | None = open(args.record, "wb") if args.record else None
+        record: BinaryIO | None = None
         if args.record:
             # The parameters as the mapper holds them, not the options:
             # a replay under other library defaults gets the same map.
-            write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames, plan.source))
+            sidecar = write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames,
+                                                         plan.source))
+            try:
+                record = open(args.record, "wb")
+            except OSError:
+                sidecar.unlink(missing_ok=True)   # no sidecar without its log
+                raise
     except BaseException:
         source.close()
         raise
@@ -495,13 +570,20 @@ def run(args: argparse.Namespace) -> int:
         try:
             save(bridge, args.out)
         except OSError as exc:
-            say(f"cannot save the map to {map_paths(args.out)[0]}: {exc.strerror or exc}"
-                + ("; an earlier save of it is there" if map_paths(args.out)[1].exists() else ""))
+            earlier = all(p.is_file() for p in map_paths(args.out)[:2])
+            say(f"cannot save the map to {exc.filename or map_paths(args.out)[0]}: "
+                f"{exc.strerror or exc}"
+                + ("; an earlier save of it is there" if earlier else ""))
             exit_code = exit_code or 1
         if args.stats_json:
             summary = bridge.summary()
             summary["duration_s"] = time.monotonic() - t_start
-            Path(args.stats_json).write_text(json.dumps(summary, indent=2) + "\n")
+            try:
+                write_atomically({Path(args.stats_json):
+                                  (json.dumps(summary, indent=2) + "\n").encode()})
+            except OSError as exc:
+                say(f"cannot write --stats-json {exc.filename}: {exc.strerror or exc}")
+                exit_code = exit_code or 1
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, signal.default_int_handler)
     if view is not None:
@@ -543,7 +625,11 @@ def reconnect(args: argparse.Namespace, old: SerialSource, why: Exception) -> Se
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in TOOLS:
-        return int(importlib.import_module(TOOLS[argv[0]]).main(argv[1:]))
+        try:
+            return int(importlib.import_module(TOOLS[argv[0]]).main(argv[1:]))
+        except KeyboardInterrupt:
+            sys.stderr.write(f"sonarbridge {argv[0]}: interrupted\n")
+            return 130
     logging.getLogger().handlers[:] = [SAY]
     developer = "--traceback" in argv
     try:
