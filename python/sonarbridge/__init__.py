@@ -6,6 +6,15 @@ inverse-model baseline), map export, and the serial frame bridge.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # what _HOME loads lazily, for type checkers and editors
+    from .errors import (BadPoseError, BadReadingError, FrameError, InputError, ParameterError,
+                         RigError, SensorCountError, SonarbridgeError, SonarmapError, SourceError)
+    from .mapio import GridMap, load_map, save_map
+    from .mapper import (Mapper, MapperStats, cone_gradient, cone_mixture, cone_ratio,
+                         default_params)
+    from .rig import Rig, Sensor
 
 # Each public name and its module, imported on first use: `import sonarbridge`
 # loads neither numpy nor the C library until a name needs them, so that the

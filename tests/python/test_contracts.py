@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import sonarbridge as sb
+from conftest import ROOT
 
 any_float = st.floats(allow_nan=True, allow_infinity=True, width=32)
 range_like = st.one_of(st.floats(-1, 8, width=32), any_float,
@@ -243,3 +244,16 @@ def test_a_bad_ring_count_is_named_before_any_sensor_is_made(tmp_path, count, ne
     path.write_text(f"[ring]\ncount = {count}\nradius_m = 0.2\n")
     with pytest.raises(sb.InputError, match=f"r.toml \\[ring\\]: {needle}"):
         sb.Rig.from_toml(path)
+
+
+def test_lazy_public_names_match_the_type_checkers_view():
+    """sonarbridge loads its public names on first use (_HOME); the
+    TYPE_CHECKING imports that give type checkers the same names must list
+    exactly those, from the same modules, and every name must load."""
+    import ast
+    import sonarbridge
+    tree = ast.parse((ROOT / "python" / "sonarbridge" / "__init__.py").read_text())
+    block = next(n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING")
+    typed = {a.name: imp.module for imp in block.body for a in imp.names}
+    assert typed == sonarbridge._HOME
+    assert all(getattr(sonarbridge, name) is not None for name in sonarbridge.__all__)
