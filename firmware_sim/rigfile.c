@@ -7,32 +7,64 @@
  * has its own). */
 #include <ctype.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fwsim.h"
 
+#define DEG (3.14159265358979323846 / 180.0)
+
 enum { SEC_TOP, SEC_DEFAULTS, SEC_SENSOR, SEC_RING, SEC_SKIPPED };
 
-/* Sets one field of a sensor from key = value; 0 if the key is unknown. */
-static int set_field(sm_sensor *s, const char *key, double v)
+/* The keys of a sensor table: the float they set and the factor from the
+ * written unit (degrees or not) to the field's. */
+static const struct {
+    const char *key;
+    size_t offset;
+    double scale;
+} sensor_keys[] = {
+    {"x_m", offsetof(sm_sensor, x_m), 1.0}, {"y_m", offsetof(sm_sensor, y_m), 1.0},
+    {"yaw_rad", offsetof(sm_sensor, yaw_rad), 1.0}, {"yaw_deg", offsetof(sm_sensor, yaw_rad), DEG},
+    {"cone_rad", offsetof(sm_sensor, cone_rad), 1.0}, {"cone_deg", offsetof(sm_sensor, cone_rad), DEG},
+    {"z_min_m", offsetof(sm_sensor, z_min_m), 1.0}, {"z_max_m", offsetof(sm_sensor, z_max_m), 1.0},
+    {"p_max", offsetof(sm_sensor, p_max), 1.0},
+    {"sigma_phi_rad", offsetof(sm_sensor, sigma_phi_rad), 1.0},
+    {"sigma_phi_deg", offsetof(sm_sensor, sigma_phi_rad), DEG},
+    {"falloff_per_m", offsetof(sm_sensor, falloff_per_m), 1.0},
+    {"p_miss", offsetof(sm_sensor, p_miss), 1.0}, {"p_random", offsetof(sm_sensor, p_random), 1.0},
+};
+
+/* Sets one field of a sensor from key = value and marks in mask which key
+ * set it (its index + 1). 0 if set; -1 if the key is unknown; else the
+ * mark of the key that set the field before in this table (the same key
+ * twice, or yaw_deg beside yaw_rad): neither may silently win. */
+static int set_field(sm_sensor *s, sm_sensor *mask, const char *key, double v)
 {
-    const double deg = 3.14159265358979323846 / 180.0;
-    if (!strcmp(key, "x_m")) s->x_m = (float)v;
-    else if (!strcmp(key, "y_m")) s->y_m = (float)v;
-    else if (!strcmp(key, "yaw_rad")) s->yaw_rad = (float)v;
-    else if (!strcmp(key, "yaw_deg")) s->yaw_rad = (float)(v * deg);
-    else if (!strcmp(key, "cone_rad")) s->cone_rad = (float)v;
-    else if (!strcmp(key, "cone_deg")) s->cone_rad = (float)(v * deg);
-    else if (!strcmp(key, "z_min_m")) s->z_min_m = (float)v;
-    else if (!strcmp(key, "z_max_m")) s->z_max_m = (float)v;
-    else if (!strcmp(key, "p_max")) s->p_max = (float)v;
-    else if (!strcmp(key, "sigma_phi_rad")) s->sigma_phi_rad = (float)v;
-    else if (!strcmp(key, "sigma_phi_deg")) s->sigma_phi_rad = (float)(v * deg);
-    else if (!strcmp(key, "falloff_per_m")) s->falloff_per_m = (float)v;
-    else if (!strcmp(key, "p_miss")) s->p_miss = (float)v;
-    else if (!strcmp(key, "p_random")) s->p_random = (float)v;
-    else return 0;
-    return 1;
+    size_t k;
+    for (k = 0; k < sizeof sensor_keys / sizeof sensor_keys[0]; k++) {
+        float *field, *seen;
+        if (strcmp(key, sensor_keys[k].key) != 0)
+            continue;
+        field = (float *)(void *)((char *)s + sensor_keys[k].offset);
+        seen = (float *)(void *)((char *)mask + sensor_keys[k].offset);
+        if (*seen != 0.0f)
+            return (int)*seen;
+        *field = (float)(v * sensor_keys[k].scale);
+        *seen = (float)(k + 1);
+        return 0;
+    }
+    return -1;
+}
+
+/* Whether the line s is the table header h, nothing after it but blanks. */
+static int is_header(const char *s, const char *h)
+{
+    size_t n = strlen(h);
+    if (strncmp(s, h, n) != 0)
+        return 0;
+    for (s += n; isspace((unsigned char)*s); s++)
+        ;
+    return *s == 0;
 }
 
 int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
@@ -40,7 +72,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
     FILE *fp;
     char line[512];
     int section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, have_ring = 0;
-    int ring_has_count = 0, ring_has_radius = 0;
+    int ring_has_count = 0, ring_has_radius = 0, ring_has_first = 0, have_defaults = 0, set;
     double ring_radius = 0.0, ring_first_deg = 0.0;
     sm_sensor defaults, default_mask, *cur = NULL;
     sm_sensor tables[SM_MAX_SENSORS], masks[SM_MAX_SENSORS];
@@ -67,7 +99,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             s++;
         if (*s == 0 || (section == SEC_SKIPPED && *s != '['))
             continue;
-        if (!strncmp(s, "[[sensor]]", 10)) {
+        if (is_header(s, "[[sensor]]")) {
             if (n == SM_MAX_SENSORS) {
                 snprintf(err, err_len, "rig %s:%d: more than %d sensors", name, lineno, SM_MAX_SENSORS);
                 goto fail;
@@ -79,11 +111,21 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             n++;
             continue;
         }
-        if (!strncmp(s, "[defaults]", 10)) { section = SEC_DEFAULTS; continue; }
-        if (!strncmp(s, "[ring]", 6)) { section = SEC_RING; have_ring = 1; continue; }
-        if (!strncmp(s, "[arcos]", 7) || !strncmp(s, "[mavlink]", 9) || !strncmp(s, "[model]", 7)) {
+        if ((is_header(s, "[defaults]") && have_defaults++) || (is_header(s, "[ring]") && have_ring++)) {
+            s[strcspn(s, "\r\n")] = 0;
+            snprintf(err, err_len, "rig %s:%d: %s given twice", name, lineno, s);
+            goto fail;
+        }
+        if (is_header(s, "[defaults]")) { section = SEC_DEFAULTS; continue; }
+        if (is_header(s, "[ring]")) { section = SEC_RING; continue; }
+        if (is_header(s, "[arcos]") || is_header(s, "[mavlink]") || is_header(s, "[model]")) {
             section = SEC_SKIPPED;
             continue;
+        }
+        if (is_header(s, "[sensor]")) {
+            snprintf(err, err_len, "rig %s:%d: [sensor] is a single table: write [[sensor]] "
+                     "(double brackets) above each sensor", name, lineno);
+            goto fail;
         }
         if (*s == '[') {
             s[strcspn(s, "\r\n")] = 0;
@@ -101,26 +143,66 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         s = eq + 1;
         while (isspace((unsigned char)*s))
             s++;
-        if (section == SEC_TOP && !strcmp(key, "name"))
+        if (section == SEC_TOP && !strcmp(key, "name")) {
+            /* The name is the bridge's; here it need only be a string. */
+            if (*s != '"' && *s != '\'') {
+                snprintf(err, err_len, "rig %s:%d: name must be a string (name = \"my-robot\")",
+                         name, lineno);
+                goto fail;
+            }
             continue;
+        }
         v = strtod(s, &end);
-        if (end == s || !isfinite(v)) {
+        while (isspace((unsigned char)*end))
+            end++;
+        if (end == s || *end != 0 || !isfinite(v)) {
             snprintf(err, err_len, "rig %s:%d: %s must be a number", name, lineno, key);
             goto fail;
         }
         if (section == SEC_RING) {
-            if (!strcmp(key, "count")) { ring_count = (int)v; ring_has_count = 1; }
-            else if (!strcmp(key, "radius_m")) { ring_radius = v; ring_has_radius = 1; }
-            else if (!strcmp(key, "first_yaw_deg")) ring_first_deg = v;
-            else goto unknown;
-        } else if (section == SEC_DEFAULTS) {
-            if (!set_field(&defaults, key, v)) goto unknown;
-            set_field(&default_mask, key, 1.0);
-        } else if (section == SEC_SENSOR) {
-            if (!set_field(cur, key, v)) goto unknown;
-            set_field(&masks[n - 1], key, 1.0);
-        } else {
+            int *has = !strcmp(key, "count") ? &ring_has_count
+                     : !strcmp(key, "radius_m") ? &ring_has_radius
+                     : !strcmp(key, "first_yaw_deg") ? &ring_has_first : NULL;
+            if (has == NULL)
+                goto unknown;
+            if ((*has)++) {
+                snprintf(err, err_len, "rig %s:%d: [ring] %s given twice", name, lineno, key);
+                goto fail;
+            }
+            if (has == &ring_has_count) {
+                if (v != floor(v) || v < 1.0 || v > SM_MAX_SENSORS) {
+                    snprintf(err, err_len, "rig %s:%d: [ring] count must be a whole 1..%d",
+                             name, lineno, SM_MAX_SENSORS);
+                    goto fail;
+                }
+                ring_count = (int)v;
+            } else if (has == &ring_has_radius) {
+                if (v < 0.0) {
+                    snprintf(err, err_len, "rig %s:%d: [ring] radius_m must be >= 0 (the sensors "
+                             "face outwards from the centre)", name, lineno);
+                    goto fail;
+                }
+                ring_radius = v;
+            } else {
+                ring_first_deg = v;
+            }
+            continue;
+        }
+        if (section == SEC_DEFAULTS)
+            set = set_field(&defaults, &default_mask, key, v);
+        else if (section == SEC_SENSOR)
+            set = set_field(cur, &masks[n - 1], key, v);
+        else
             goto unknown;
+        if (set < 0)
+            goto unknown;
+        if (set > 0) {
+            const char *before = sensor_keys[set - 1].key;
+            if (!strcmp(before, key))
+                snprintf(err, err_len, "rig %s:%d: %s given twice", name, lineno, key);
+            else
+                snprintf(err, err_len, "rig %s:%d: give %s or %s, not both", name, lineno, before, key);
+            goto fail;
         }
         continue;
 unknown:
@@ -164,7 +246,7 @@ unknown:
         memcpy(&rig->sensor[k], dst, sizeof dst);
     }
     for (k = 0; k < ring_count; k++) {
-        double yaw = ring_first_deg * 3.14159265358979323846 / 180.0 +
+        double yaw = ring_first_deg * DEG +
                      2.0 * 3.14159265358979323846 * k / ring_count;
         sm_sensor s = defaults;
         s.x_m = (float)(ring_radius * cos(yaw));

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ._sonarmap import ffi, lib
-from .errors import InputError, SensorCountError, SonarbridgeError, check
+from .errors import InputError, SensorCountError, check
 
 MAX_SENSORS: int = lib.SM_MAX_SENSORS
 PROTOCOL_TABLES = ("arcos", "mavlink")
@@ -108,16 +108,80 @@ def rig_source(name: str) -> str:
     return str(shipped) if "/" not in name and shipped.is_file() else name
 
 
+def _kind(value: Any) -> str:
+    """A TOML value's type in a rig file's words, for messages."""
+    if isinstance(value, bool):
+        return f"{str(value).lower()} (true/false)"
+    if isinstance(value, str):
+        return f"the string {json.dumps(value)}"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    return repr(value)   # numbers, and the dates TOML also knows
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where}: {key} must be a number, not {_kind(value)}")
+    return float(value)
+
+
+def _table(value: Any, where: str, key: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: {key} must be a table [{key}], not {_kind(value)}")
+    return value
+
+
+def _sensor_tables(value: Any, where: str) -> list[dict[str, Any]]:
+    """The [[sensor]] array: a single [sensor] table is the usual slip."""
+    if isinstance(value, dict):
+        raise InputError(f"{where}: [sensor] is a single table: write [[sensor]] (double "
+                         f"brackets) above each sensor")
+    if not isinstance(value, list):
+        raise InputError(f"{where}: sensor must be [[sensor]] tables, one per sensor, not "
+                         f"{_kind(value)}")
+    for k, t in enumerate(value):
+        if not isinstance(t, dict):
+            raise InputError(f"{where}: sensor {k} must be a table of keys, not {_kind(t)}")
+    return value
+
+
 def _sensor_fields(table: dict[str, Any], where: str) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, value in table.items():
         name = _DEGREE_KEYS.get(key, key)
         if name not in _TOML_KEYS:
             raise InputError(f"{where}: unknown key {key!r}")
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise InputError(f"{where}: {key} must be a number")
-        out[name] = math.radians(value) if key in _DEGREE_KEYS else float(value)
+        if name in out:   # yaw_deg and yaw_rad: neither may silently win
+            raise InputError(f"{where}: give {name[:-4]}_deg or {name}, not both")
+        v = _number(value, where, key)
+        out[name] = math.radians(v) if key in _DEGREE_KEYS else v
     return out
+
+
+def _ring_tables(ring: dict[str, Any], where: str) -> list[dict[str, Any]]:
+    """[ring]: count sensors every 360/count degrees from first_yaw_deg on
+    a circle of radius_m, facing outwards; as sensor tables."""
+    where = f"{where} [ring]"
+    unknown = sorted(set(ring) - _RING_KEYS)
+    if unknown:
+        raise InputError(f"{where}: unknown key {unknown[0]!r} (known: "
+                         f"{', '.join(sorted(_RING_KEYS))})")
+    for key in ("count", "radius_m"):
+        if key not in ring:
+            raise InputError(f"{where}: needs count and radius_m (no {key})")
+    count = _number(ring["count"], where, "count")
+    radius = _number(ring["radius_m"], where, "radius_m")
+    start = math.radians(_number(ring.get("first_yaw_deg", 0.0), where, "first_yaw_deg"))
+    if count != int(count) or not 1 <= count <= MAX_SENSORS:
+        raise InputError(f"{where}: count must be a whole 1..{MAX_SENSORS}, not {ring['count']!r}")
+    if not radius >= 0:
+        raise InputError(f"{where}: radius_m must be >= 0 (the sensors face outwards from "
+                         f"the centre), not {radius:g}")
+    n = int(count)
+    yaws = [start + 2 * math.pi * k / n for k in range(n)]
+    return [{"x_m": radius * math.cos(y), "y_m": radius * math.sin(y), "yaw_rad": y} for y in yaws]
 
 
 MOUNT_MAX_M = 10.0   # sonarmap.h's SM_MOUNT_MAX_M
@@ -189,56 +253,43 @@ class Rig:
         return cls.from_dict(data, where=str(path))
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], where: str = "rig") -> "Rig":
-        try:
-            unknown = sorted(set(data) - _TOP_KEYS)
-            if unknown:
-                raise InputError(f"{where}: unknown key {unknown[0]!r} (known: "
-                                 f"{', '.join(sorted(_TOP_KEYS))})")
-            defaults = _sensor_fields(data.get("defaults", {}), f"{where} [defaults]")
-            tables: list[dict[str, Any]] = list(data.get("sensor", []))
-            ring = data.get("ring")
-            if ring is not None:
-                unknown = sorted(set(ring) - _RING_KEYS)
-                if unknown:
-                    raise InputError(f"{where} [ring]: unknown key {unknown[0]!r} (known: "
-                                     f"{', '.join(sorted(_RING_KEYS))})")
-                for key in ("count", "radius_m", "first_yaw_deg"):
-                    v = ring.get(key, 0.0)
-                    if isinstance(v, bool) or not isinstance(v, (int, float)):
-                        raise InputError(f"{where} [ring]: {key} must be a number, not {v!r}")
-                count, radius = ring["count"], float(ring["radius_m"])
-                if count != int(count) or not 1 <= count <= MAX_SENSORS:
-                    raise InputError(f"{where} [ring]: count must be a whole 1..{MAX_SENSORS}, "
-                                     f"not {count!r}")
-                count = int(count)
-                start = math.radians(float(ring.get("first_yaw_deg", 0.0)))
-                for k in range(count):
-                    yaw = start + 2 * math.pi * k / count
-                    tables.append({"x_m": radius * math.cos(yaw), "y_m": radius * math.sin(yaw),
-                                   "yaw_rad": yaw})
-            sensors = []
-            for k, t in enumerate(tables):
-                fields_k = {**defaults, **_sensor_fields(t, f"{where} sensor {k}")}
-                missing = [key for key in ("x_m", "y_m", "yaw_deg") if
-                           _DEGREE_KEYS.get(key, key) not in fields_k]
-                if missing:
-                    raise InputError(f"{where} sensor {k}: needs {missing[0]}")
-                sensors.append(Sensor(**fields_k))
-                status, blamed = sensor_fault(sensors[-1], _FIELD_CHECK_RESOLUTION_M)
-                if status == lib.SM_ERR_ARG:   # the library's word for a bad mount pose
-                    raise InputError(f"{where} sensor {k}: {blamed}: the mount must be finite "
-                                     f"and within {MOUNT_MAX_M:g} m")
-                if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
-                    check(status, f"{where} sensor {k}: {blamed}")
-        except (KeyError, TypeError) as exc:
-            raise InputError(f"{where}: missing or bad field {exc}") from None
-        except ValueError as exc:   # int("x") or float("x") on a ring field
-            if isinstance(exc, SonarbridgeError):
-                raise
-            raise InputError(f"{where}: {exc}") from None
-        tables = {k: v for k, v in data.items() if k in PROTOCOL_TABLES and isinstance(v, dict)}
-        return cls(tuple(sensors), str(data.get("name", Path(where).stem)), tables,
+    def from_dict(cls, data: Any, where: str = "rig") -> "Rig":
+        """A rig from a parsed rig file (see from_toml); every malformed
+        table or key is an InputError naming ``where`` and the key."""
+        if not isinstance(data, dict):
+            raise InputError(f"{where}: a rig must be a table of keys, not {_kind(data)}")
+        unknown = sorted(set(data) - _TOP_KEYS)
+        if unknown:
+            raise InputError(f"{where}: unknown key {unknown[0]!r} (known: "
+                             f"{', '.join(sorted(_TOP_KEYS))})")
+        name = data.get("name", Path(where).stem)
+        if not isinstance(name, str):
+            raise InputError(f"{where}: name must be a string (name = \"my-robot\"), "
+                             f"not {_kind(name)}")
+        defaults = _sensor_fields(_table(data.get("defaults", {}), where, "defaults"),
+                                  f"{where} [defaults]")
+        tables = list(_sensor_tables(data.get("sensor", []), where))
+        if "ring" in data:
+            tables += _ring_tables(_table(data["ring"], where, "ring"), where)
+        if not 1 <= len(tables) <= MAX_SENSORS:
+            raise InputError(f"{where}: a rig needs 1..{MAX_SENSORS} sensors ([[sensor]] tables "
+                             f"or a [ring]), got {len(tables)}")
+        sensors = []
+        for k, t in enumerate(tables):
+            fields_k = {**defaults, **_sensor_fields(t, f"{where} sensor {k}")}
+            missing = [key for key in ("x_m", "y_m", "yaw_deg") if
+                       _DEGREE_KEYS.get(key, key) not in fields_k]
+            if missing:
+                raise InputError(f"{where} sensor {k}: needs {missing[0]}")
+            sensors.append(Sensor(**fields_k))
+            status, blamed = sensor_fault(sensors[-1], _FIELD_CHECK_RESOLUTION_M)
+            if status == lib.SM_ERR_ARG:   # the library's word for a bad mount pose
+                raise InputError(f"{where} sensor {k}: {blamed}: the mount must be finite "
+                                 f"and within {MOUNT_MAX_M:g} m")
+            if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
+                check(status, f"{where} sensor {k}: {blamed}")
+        protocols = {key: _table(data[key], where, key) for key in PROTOCOL_TABLES if key in data}
+        return cls(tuple(sensors), name, protocols,
                    _model_table(data.get("model", {}), where))
 
     @classmethod

@@ -236,6 +236,16 @@ def test_help_shows_every_default(tmp_path):
     ("[ring]\ncount = 8\nradius_m = 0.2\nfirst_yaw = 0\n", "[ring]: unknown key 'first_yaw'"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\n", "sensor 0: needs yaw_deg"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nz_max_m = 60\n", "more than SM_MAX_CONE_CELLS"),
+    # Tables of the wrong shape, in words, not Python's ('str' object has no attribute ...).
+    ("[sensor]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n", "r.toml: [sensor] is a single table: write [[sensor]]"),
+    ("sensor = 3\n", "r.toml: sensor must be [[sensor]] tables, one per sensor, not 3"),
+    ('sensor = ["front"]\n', 'r.toml: sensor 0 must be a table of keys, not the string "front"'),
+    ('defaults = "none"\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n',
+     'r.toml: defaults must be a table [defaults], not the string "none"'),
+    ("ring = 8\n", "r.toml: ring must be a table [ring], not 8"),
+    ("[ring]\ncount = 8\n", "r.toml [ring]: needs count and radius_m (no radius_m)"),
+    ('arcos = "yes"\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n', "r.toml: arcos must be a table [arcos]"),
+    ('name = "empty"\n', "r.toml: a rig needs 1..32 sensors ([[sensor]] tables or a [ring]), got 0"),
 ])
 def test_rig_errors_name_the_field(tmp_path, sim_log, text, needle):
     (tmp_path / "r.toml").write_text(text)

@@ -5,6 +5,7 @@ it read; every field of every sensor must equal, in float32, what Python
 read from the same name, and a file one refuses the other refuses too."""
 from __future__ import annotations
 
+import re
 import subprocess
 import tomllib
 from dataclasses import fields
@@ -12,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sonarbridge as sb
 from sonarbridge.rig import Rig, rig_source, shipped_rigs
@@ -40,6 +43,15 @@ REFUSED = {
     "unknown table": "[extras]\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
     "not a number": '[[sensor]]\nx_m = "front"\ny_m = 0\nyaw_deg = 0\n',
     "no sensor": 'name = "empty"\n',
+    "single [sensor] table": "[sensor]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    "yaw in degrees and radians": "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 10\nyaw_rad = 0\n",
+    "cone in degrees and radians": "[defaults]\ncone_deg = 30\ncone_rad = 0.5\n"
+                                   "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    "key given twice": "[[sensor]]\nx_m = 0.2\nx_m = 0.3\ny_m = 0\nyaw_deg = 0\n",
+    "negative ring radius": "[ring]\ncount = 4\nradius_m = -1\n",
+    "fractional ring count": "[ring]\ncount = 4.5\nradius_m = 0.2\n",
+    "name not a string": "name = 5\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    "trailing text after a number": "[[sensor]]\nx_m = 0.2 0.3\ny_m = 0\nyaw_deg = 0\n",
 }
 
 
@@ -84,7 +96,7 @@ def test_what_to_toml_writes_reads_alike(tmp_path):
 @pytest.mark.parametrize("key", REFUSED)
 def test_a_rig_one_reader_refuses_the_other_refuses(tmp_path, key):
     path = written(tmp_path, key, REFUSED[key])
-    with pytest.raises(sb.SonarbridgeError):
+    with pytest.raises(sb.SonarbridgeError, match=f"^(rig file )?{re.escape(path)}"):
         Rig.named(path)
     run = subprocess.run([FWSIM, "--rig", path, "--print-rig"], capture_output=True, text=True,
                          timeout=30)
@@ -99,3 +111,28 @@ def test_a_bare_name_means_the_shipped_rig_for_both(tmp_path, monkeypatch):
     (tmp_path / "pioneer-p3dx").write_text("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n")
     assert len(Rig.named("pioneer-p3dx")) == 16
     assert len(c_reading("pioneer-p3dx")) == 16
+
+
+# Any value where a rig file has a key: TOML's scalars, arrays and tables,
+# with the keys a rig file uses (and one it does not).
+_KEYS = sorted({"name", "defaults", "sensor", "ring", "model", "arcos", "mavlink", "count",
+                "radius_m", "first_yaw_deg", "x_m", "y_m", "yaw_deg", "yaw_rad", "cone_deg",
+                "z_max_m", "p_max", "sigma_m", "colour"})
+_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-40, 40) | st.floats(allow_nan=True) | st.text(max_size=4),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.sampled_from(_KEYS), inner, max_size=4),
+    max_leaves=12)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.dictionaries(st.sampled_from(_KEYS), _VALUES, max_size=5))
+def test_any_malformed_rig_is_a_one_line_error(data):
+    """Whatever shape a rig file's tables take, the bridge's reader returns
+    a rig or refuses it with a message naming the file, never Python's own
+    words (AttributeError, "'int' object is not iterable", ...)."""
+    try:
+        Rig.from_dict(data, where="r.toml")
+    except sb.SonarbridgeError as exc:
+        text = str(exc)
+        assert text.startswith("r.toml") and "\n" not in text, text
+        assert "object" not in text and "NoneType" not in text, text
