@@ -94,6 +94,30 @@ def figure(map_path: str | Path, log: str | Path | None = None) -> Any:
     return fig
 
 
+def figure_formats() -> list[str]:
+    """The file formats matplotlib writes, by suffix (png, pdf, svg, ...)."""
+    pyplot()
+    from matplotlib.backend_bases import FigureCanvasBase
+    return sorted(FigureCanvasBase.get_supported_filetypes())
+
+
+def check_out(out: str) -> None:
+    """Refuses an --out before anything is drawn: a folder, or a suffix
+    that names no format matplotlib writes (it would draw, then fail)."""
+    path = Path(out)
+    if path.is_dir():
+        raise UsageError(f"--out {out} is a folder: give a file such as {path / 'map.png'}")
+    formats = figure_formats()
+    if path.suffix[1:].lower() not in formats:
+        raise UsageError(f"--out {out}: the name must end in a figure format, one of "
+                         f"{', '.join('.' + f for f in formats)}")
+
+
+def check_map_path(path: str) -> None:
+    if Path(path).is_dir():
+        raise InputError(f"map {path} is a folder: give the map's .yaml (or its .pgm)")
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="sonarbridge show", description=__doc__)
     ap.add_argument("map", metavar="MAP.yaml", help="a map_server map (the .yaml, or its .pgm)")
@@ -101,6 +125,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--out", metavar="FIG.png", help="write the figure instead of opening a window")
     args = ap.parse_args(argv)
     try:
+        check_map_path(args.map)
+        if args.out:
+            check_out(args.out)
         fig = figure(args.map, args.log)
         if args.out:
             fig.savefig(args.out, dpi=120)

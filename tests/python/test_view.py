@@ -118,6 +118,31 @@ def test_view_option_runs_headless(tmp_path):
     assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.parametrize("args,needle", [
+    (["m.yaml", "--out", "fig.txt"], "--out fig.txt: the name must end in a figure format, one of "
+                                     ".avif, .eps, .gif, .jpeg, .jpg, .pdf, .pgf, .png"),
+    (["m.yaml", "--out", "fig"], "--out fig: the name must end in a figure format"),
+    (["m.yaml", "--out", "sub"], "--out sub is a folder"),
+    (["sub", "--out", "f.png"], "map sub is a folder: give the map's .yaml"),
+    (["nope.yaml", "--out", "f.png"], "map nope.yaml: No such file or directory"),
+    (["not_a_map.yaml", "--out", "f.png"], "map not_a_map.yaml: not a map_server YAML"),
+    (["m.yaml", "--log", "sub", "--out", "f.png"], "sub: Is a directory"),
+    (["m.yaml", "--log", "not_a_map.yaml", "--out", "f.png"], "no frame with a valid pose"),
+])
+def test_show_refuses_bad_input_in_one_line_writing_nothing(tmp_path, args, needle):
+    """matplotlib raised its own ValueError for --out fig.txt after drawing
+    the map, and --out fig wrote fig.png; each is one line, exit 1, no file."""
+    sb.Mapper(2.0, 2.0, 0.1).save(tmp_path / "m.pgm")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "not_a_map.yaml").write_text("rooms: 3\n")
+    before = set(tmp_path.iterdir())
+    res = subprocess.run([PY, "-m", "sonarbridge", "show", *args], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert len(res.stderr.splitlines()) == 1 and needle in res.stderr, res.stderr
+    assert set(tmp_path.iterdir()) == before and not any((tmp_path / "sub").iterdir())
+
+
 def test_show_without_a_window_asks_for_out(tmp_path):
     sb.Mapper(2.0, 2.0, 0.1).save(tmp_path / "m.pgm")
     res = subprocess.run([PY, "-m", "sonarbridge", "show", "m.yaml"], cwd=tmp_path,
