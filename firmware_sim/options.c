@@ -1,7 +1,10 @@
 /* firmware_sim's command line: the options of --help into fw_options,
  * each value checked, and the combinations that cannot work refused. */
 #define _GNU_SOURCE
+#include <ctype.h>
+#include <errno.h>
 #include <getopt.h>
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -80,6 +83,23 @@ static double parse_nonneg(const char *s, const char *name, int *bad)
     return v;
 }
 
+/* A whole number in [lo, hi], decimal digits only: strtoull alone takes
+ * "abc" as 0, "1x" as 1, "-1" as 2^64 - 1 and clamps an overflow. */
+static unsigned long long parse_whole(const char *s, const char *name, unsigned long long lo,
+                                      unsigned long long hi, int *bad)
+{
+    char *end;
+    unsigned long long v;
+    errno = 0;
+    v = strtoull(s, &end, 10);
+    if (!isdigit((unsigned char)*s) || *end || errno == ERANGE || v < lo || v > hi) {
+        fprintf(stderr, "firmware_sim: %s needs a whole number in [%llu, %llu], not '%s'\n",
+                name, lo, hi, s);
+        *bad = 1;
+    }
+    return v;
+}
+
 /* Degrees in [0, 90] to radians. */
 static double parse_angle(const char *s, const char *name, int *bad)
 {
@@ -121,7 +141,7 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         {"random-dropout", 1, 0, O_RDROP}, {"streak-fraction", 1, 0, O_STREAKF},
         {"streak-frames", 1, 0, O_STREAKN}, {"quantum-m", 1, 0, O_QUANTUM},
         {"bias-sd-m", 1, 0, O_BIAS}, {"print-rig", 0, 0, O_PRINTRIG}, {0, 0, 0, 0}};
-    int bad = 0, real_opts = 0, hard_opts = 0, c;
+    int bad = 0, unknown = 0, real_opts = 0, hard_opts = 0, c;
     memset(o, 0, sizeof *o);
     o->rig_name = "paper12";
     o->wait_reader = 1;
@@ -141,13 +161,13 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         case O_RIG: o->rig_name = optarg; break;
         case O_PTY: o->use_pty = 1; break;
         case O_PORT: o->port = optarg; break;
-        case O_BAUD: o->baud = (long)parse_pos(optarg, "--baud", &bad); break;
+        case O_BAUD: o->baud = (long)parse_whole(optarg, "--baud", 1, 1000000000, &bad); break;
         case O_OUT: o->out_path = optarg; break;
         case O_RATE: o->rate_hz = parse_pos(optarg, "--rate", &bad); break;
         case O_FAST: o->fast = 1; break;
-        case O_FRAMES: o->max_frames = (long)parse_pos(optarg, "--frames", &bad); break;
+        case O_FRAMES: o->max_frames = (long)parse_whole(optarg, "--frames", 1, LONG_MAX, &bad); break;
         case O_LOOP: o->loop = 1; break;
-        case O_SEED: o->seed = strtoull(optarg, NULL, 0); break;
+        case O_SEED: o->seed = parse_whole(optarg, "--seed", 0, UINT64_MAX, &bad); break;
         case O_SPEED: o->speed_m_s = parse_pos(optarg, "--speed", &bad); break;
         case O_DT: o->dt_s = parse_pos(optarg, "--dt", &bad); break;
         case O_SIGMA: o->model.sigma_m = (float)parse_pos(optarg, "--sigma", &bad); break;
@@ -201,13 +221,16 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
             break;
         case O_PRINTRIG: o->print_rig = 1; break;
         case O_HELP: fputs(usage, stdout); return 0;
-        default: bad = 1;
+        default: unknown = 1;
         }
     }
-    if (bad || optind != argc) {
+    /* A bad value has had its line; the usage is for a word not understood. */
+    if (unknown || optind != argc) {
         fputs(usage, stderr);
         return 2;
     }
+    if (bad)
+        return 2;
     if (o->print_rig)
         return -1;
     if (o->world_path == NULL)

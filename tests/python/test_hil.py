@@ -109,6 +109,31 @@ def test_faults_let_no_bad_frame_through(tmp_path, fault):
         assert stats.bytes_discarded > 0 and damaged == 0
 
 
+@pytest.mark.parametrize("option, value", [
+    ("--seed", "abc"), ("--seed", "1x"), ("--seed", "-1"), ("--seed", str(2**64)), ("--seed", ""),
+    ("--frames", "2.5"), ("--frames", "1e300"), ("--frames", "0"), ("--baud", "9600x")])
+def test_whole_number_options_are_parsed_strictly(tmp_path, option, value):
+    """--seed went through a bare strtoull: abc ran as seed 0, 1x as seed 1,
+    -1 and 2^64 as 2^64 - 1; --frames 2.5 ran 2 frames. Each is one line, no file."""
+    out = tmp_path / "x.log"
+    res = subprocess.run([FWSIM, "--world", DOORWAY, "--fast", "--frames", "1", "--out", str(out),
+                          option, value], capture_output=True, text=True, timeout=30)
+    assert res.returncode == 2 and not out.exists()
+    assert res.stderr.startswith(f"firmware_sim: {option} needs a whole number in [")
+    assert res.stderr.endswith(f"not '{value}'\n") and len(res.stderr.splitlines()) == 1
+
+
+def test_the_largest_seed_is_a_seed_of_its_own(tmp_path):
+    """2^64 - 1 is a valid seed, and not the same as its neighbour or seed 0."""
+    logs = []
+    for seed in (str(2**64 - 1), str(2**64 - 2), "0"):
+        out = tmp_path / f"{seed}.log"
+        subprocess.run([FWSIM, "--world", DOORWAY, "--fast", "--frames", "30", "--out", str(out),
+                        "--seed", seed], check=True, capture_output=True, timeout=30)
+        logs.append(out.read_bytes())
+    assert len(set(logs)) == 3
+
+
 def test_accepted_frames_are_the_truth(tmp_path):
     """Byte-level check with the heaviest mix: each frame the decoder
     returns is one of the clean frames, in order."""
