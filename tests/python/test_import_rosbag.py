@@ -230,3 +230,34 @@ def test_real_rosaria_bag_if_present(tmp_path):
     assert len(frames) > 50 and all(len(f.range_mm) == 8 for f in frames)
     # Sonar 0 faces left (+90 degrees): its point (0.069, 5.136) is 5 m from its mount, RosAria's no echo.
     assert frames[0].range_mm[0] == NO_ECHO_MM and frames[0].range_mm[7] == 1920
+
+
+@pytest.mark.parametrize("window", ["-1", "0", "nan", "inf"])
+def test_a_window_that_is_no_duration_is_refused(tmp_path, capsys, window):
+    """--window -1 and nan were taken: every cycle then closes at once (or never by time)."""
+    bag = write_bag(tmp_path / "drive.bag")
+    rc = importers.main(["rosbag", str(bag), "-o", str(tmp_path / "x.log"), "--window", window])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1, err
+    assert "--window needs a positive number of seconds" in err
+    assert not (tmp_path / "x.log").exists()
+
+
+@pytest.mark.parametrize("kw", [dict(pose_source="odom"), dict(pose_source="tf"),
+                                dict(pose_source="odom", cloud=True)])
+def test_a_base_frame_the_bag_lacks_is_named_with_the_frames_it_has(tmp_path, capsys, kw):
+    """--base-frame nope was taken: with a PointCloud every echo was left
+    in the cloud's own frame (no tf path from nope, silently the identity)."""
+    bag = write_bag(tmp_path / "drive.bag", **kw)
+    rc = importers.main(["rosbag", str(bag), "-o", str(tmp_path / "x.log"), "--base-frame", "nope"])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1, err
+    assert ("--base-frame nope is no frame of the bag's tf tree (its frames: base_link, odom, "
+            "sonar_0, sonar_1, sonar_2)") in err
+    assert not (tmp_path / "x.log").exists()
+
+
+def test_the_base_frame_given_with_its_slash_is_the_same_frame(tmp_path):
+    bag = write_bag(tmp_path / "drive.bag", pose_source="tf")
+    plain = import_bag(tmp_path, bag).read_bytes()
+    assert import_bag(tmp_path, bag, "--base-frame", "/base_link").read_bytes() == plain

@@ -128,6 +128,8 @@ def _why(exc: Exception) -> str:
 
 
 def open(args: argparse.Namespace) -> Recording:  # noqa: A001 - the plug-in's verb
+    if not (math.isfinite(args.window) and args.window > 0):
+        raise ImportFailed(f"--window needs a positive number of seconds, not {args.window:g}")
     bag = Bag(Path(args.bag))
     try:
         return _open(bag, args)
@@ -152,7 +154,7 @@ def _open(bag: Bag, args: argparse.Namespace) -> Recording:
                                               f"several PointCloud topics ({', '.join(found)}): choose one with --topic"))
     sonar = ranges or clouds
     static = _static_tf(bag)
-    track, base = _poses(bag, args, sonar[0].topic)
+    track, base = _poses(bag, args, sonar[0].topic, static)
     if ranges:
         return _range_recording(bag, ranges, static, track, base, args.window)
     return _cloud_recording(bag, clouds, static, track, base, load_rig(args.rig))
@@ -181,22 +183,47 @@ def _mount(static: dict[str, tuple[str, Planar]], base: str, frame: str) -> Plan
     return pose
 
 
-def _poses(bag: Bag, args: argparse.Namespace, sonar_topic: str) -> tuple[PoseTrack, str]:
+def _tf_frames(bag: Bag) -> set[str]:
+    """Every frame the bag's /tf names, as child or parent."""
+    out: set[str] = set()
+    for _, _, m in bag.messages([c for c in bag.of_type(TF) if not c.topic.endswith("tf_static")]):
+        out |= {_strip(f) for t in m.transforms for f in (t.child_frame_id, t.header.frame_id)}
+    return out
+
+
+def _check_base_frame(bag: Bag, base: str | None, frames: set[str]) -> None:
+    """A --base-frame the bag never names would map nothing, or place every
+    sensor at the robot's centre: refused, naming the frames it has."""
+    if base is None or base in frames:
+        return
+    known = ", ".join(sorted(frames, key=_natural)) or "none"
+    raise ImportFailed(f"{bag.path}: --base-frame {base} is no frame of the bag's tf tree "
+                       f"(its frames: {known})")
+
+
+def _poses(bag: Bag, args: argparse.Namespace, sonar_topic: str,
+           static: dict[str, tuple[str, Planar]]) -> tuple[PoseTrack, str]:
     """The odometry track and the robot's frame: from an Odometry topic
     (--odom-topic, or the one whose name shares most with the sonar's),
     else from /tf transforms to --base-frame."""
     odoms = bag.of_type(ODOM)
+    base_frame = _strip(args.base_frame) if args.base_frame else None
+    frames = set(static) | {parent for parent, _ in static.values()}   # the tf tree's, for --base-frame
     if args.odom_topic:
         odoms = [c for c in odoms if c.topic == args.odom_topic]
         if not odoms:
             raise ImportFailed(f"{bag.path}: no nav_msgs/Odometry topic {args.odom_topic}")
     if odoms:
         best = max(odoms, key=lambda c: _common_prefix(c.topic, sonar_topic)).topic
-        samples, child = [], args.base_frame
+        samples, child = [], base_frame
         for _, t_ns, m in bag.messages([c for c in odoms if c.topic == best]):
             p, q = m.pose.pose.position, m.pose.pose.orientation
             samples.append((_stamp(m.header, t_ns), float(p.x), float(p.y), yaw_of(q.x, q.y, q.z, q.w)))
             child = child or _strip(m.child_frame_id)
+            frames |= {_strip(m.child_frame_id), _strip(m.header.frame_id)}
+        if base_frame and base_frame not in frames:
+            frames |= _tf_frames(bag)
+        _check_base_frame(bag, base_frame, frames)
         return _track(bag, samples, best), child or "base_link"
     dyn = [c for c in bag.of_type(TF) if not c.topic.endswith("tf_static")]
     by_child: dict[str, list[tuple[float, float, float, float]]] = {}
@@ -204,7 +231,9 @@ def _poses(bag: Bag, args: argparse.Namespace, sonar_topic: str) -> tuple[PoseTr
         for t in m.transforms:
             x, y, th = _planar(t.transform)
             by_child.setdefault(_strip(t.child_frame_id), []).append((_stamp(t.header, t_ns), x, y, th))
-    base = args.base_frame or next((f for f in sorted(by_child, key=lambda f: -_common_prefix(f, sonar_topic))
+            frames |= {_strip(t.child_frame_id), _strip(t.header.frame_id)}
+    _check_base_frame(bag, base_frame, frames)
+    base = base_frame or next((f for f in sorted(by_child, key=lambda f: -_common_prefix(f, sonar_topic))
                                     if f.endswith(("base_link", "base_footprint"))), None)
     if base is None or base not in by_child:
         raise ImportFailed(f"{bag.path}: no nav_msgs/Odometry and no /tf pose of "
