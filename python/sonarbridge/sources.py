@@ -14,7 +14,8 @@ from typing import Protocol
 
 import serial
 
-from .errors import PortGone, SourceError
+from .errors import PortGone, SonarbridgeError, SourceError
+from .rig import rig_source
 
 # How long one read waits for bytes; the main loop's tick.
 READ_TIMEOUT_S = 0.05
@@ -107,15 +108,37 @@ def find_firmware_sim() -> str:
                       f"or set ${FIRMWARE_SIM_ENV} to build/firmware_sim (make)")
 
 
+def simulator_arguments(argv: list[str]) -> list[str]:
+    """firmware_sim's arguments with --world and --rig (also as --world=W)
+    resolved as the bridge resolves them (world_file, rig_source): a
+    shipped name becomes the package's file, since the C program knows
+    only paths. Raises SourceError or InputError for a world that is not one."""
+    resolve = {"--world": world_file, "--rig": rig_source}
+    out: list[str] = []
+    args = iter(argv)
+    for arg in args:
+        option, eq, value = arg.partition("=")
+        if option in resolve and eq:
+            out.append(f"{option}={resolve[option](value)}")
+        elif arg in resolve:
+            value = next(args, None)
+            out += [arg] if value is None else [arg, resolve[arg](value)]
+        else:
+            out.append(arg)
+    return out
+
+
 def firmware_sim_main() -> None:
     """The console script ``sonarbridge-sim``: the packaged firmware_sim
-    with the arguments given (pip users have no build/firmware_sim)."""
+    with the arguments given (pip users have no build/firmware_sim), the
+    shipped worlds and rigs known by name as in the bridge."""
     import sys
     try:
         exe = find_firmware_sim()
-    except SourceError as exc:
+        args = simulator_arguments(sys.argv[1:])
+    except SonarbridgeError as exc:
         sys.exit(f"sonarbridge-sim: {exc}")
-    os.execv(exe, [exe, *sys.argv[1:]])
+    os.execv(exe, [exe, *args])
 
 
 def shipped_worlds() -> list[str]:

@@ -282,6 +282,34 @@ def test_world_errors(tmp_path):
     assert res.returncode == 1 and "shipped worlds: doorway, eval_corridor" in one_line(res)
 
 
+SIM = str(Path(PY).parent / "sonarbridge-sim")
+
+
+def sim(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, SONARBRIDGE_FIRMWARE_SIM=find_firmware_sim())
+    return subprocess.run([SIM, *args], capture_output=True, text=True, timeout=60, cwd=cwd, env=env)
+
+
+@pytest.mark.parametrize("world", [["--world", "doorway"], ["--world=office"]])
+def test_the_simulator_knows_the_shipped_worlds_and_rigs_by_name(tmp_path, world):
+    """sonarbridge-sim --world doorway said 'world doorway.yaml: cannot open'
+    and --rig pioneer-p3dx was refused, where the bridge takes both names."""
+    res = sim(*world, "--rig", "pioneer-p3dx", "--fast", "--frames", "5", "--out", "x.log",
+              cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    frames = proto.NativeDecoder().feed((tmp_path / "x.log").read_bytes())
+    assert len(frames) == 5 and all(len(f.range_mm) == 16 for f in frames)
+    printed = sim("--rig=pioneer-p3dx", "--print-rig", cwd=tmp_path)
+    assert printed.returncode == 0 and printed.stdout.count("[[sensor]]") == 16
+
+
+def test_the_simulator_names_the_shipped_worlds_for_an_unknown_one(tmp_path):
+    res = sim("--world", "atlantis", "--fast", "--out", "x.log", cwd=tmp_path)
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert res.stderr.startswith("sonarbridge-sim: world atlantis not found (shipped worlds: doorway")
+    assert len(res.stderr.splitlines()) == 1 and not (tmp_path / "x.log").exists()
+
+
 def test_a_pgm_world_with_its_yaml_beside_it(tmp_path):
     for ext in (".pgm", ".yaml"):
         (tmp_path / f"doorway{ext}").write_bytes(
