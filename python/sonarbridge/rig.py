@@ -110,6 +110,8 @@ def rig_source(name: str) -> str:
 
 def _kind(value: Any) -> str:
     """A TOML value's type in a rig file's words, for messages."""
+    if value is None:   # JSON's null, in a log's rig metadata
+        return "null"
     if isinstance(value, bool):
         return f"{str(value).lower()} (true/false)"
     if isinstance(value, str):
