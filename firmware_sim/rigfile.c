@@ -1,7 +1,8 @@
 /* Rigs: "paper12", or a rig TOML in the subset sonarbridge reads
  * (Rig.from_toml, Python's one reader; tests/python/test_rig_readers.py holds the
  * two to the same rigs through --print-rig): [defaults], [[sensor]]
- * tables, or a [ring]; numbers only; angles as *_deg or *_rad. Tables for
+ * tables, or a [ring]; numbers only (TOML's forms), each key once; angles
+ * as *_deg or *_rad, not both. Tables for
  * the bridge alone are skipped: its protocols' ([arcos], [mavlink]) and
  * the mapper's [model] (written by `sonarbridge calibrate`; the simulator
  * has its own). */
@@ -15,6 +16,16 @@
 #define DEG (3.14159265358979323846 / 180.0)
 
 enum { SEC_TOP, SEC_DEFAULTS, SEC_SENSOR, SEC_RING, SEC_SKIPPED };
+
+/* The tables a file may hold once (TOML refuses a second [ring]). */
+static const struct {
+    const char *header;
+    int section;
+} tables_once[] = {
+    {"[defaults]", SEC_DEFAULTS}, {"[ring]", SEC_RING},
+    {"[arcos]", SEC_SKIPPED}, {"[mavlink]", SEC_SKIPPED}, {"[model]", SEC_SKIPPED},
+};
+enum { RING_TABLE = 1 }; /* its index in tables_once */
 
 /* The keys of a sensor table: the float they set and the factor from the
  * written unit (degrees or not) to the field's. */
@@ -56,6 +67,72 @@ static int set_field(sm_sensor *s, sm_sensor *mask, const char *key, double v)
     return -1;
 }
 
+/* Digits of base from *s into out (with single underscores between them,
+ * as TOML allows, left out); the number of digits. */
+static int digits(const char **s, int base, char *out, size_t *n, size_t cap)
+{
+    int count = 0;
+    for (;; (*s)++) {
+        int c = (unsigned char)**s;
+        if (c == '_' && count > 0)
+            c = (unsigned char)*++*s;
+        if (!(base == 16 ? isxdigit(c) : c >= '0' && c < '0' + base))
+            return count && (*s)[-1] == '_' ? -1 : count;
+        if (*n + 1 < cap)
+            out[(*n)++] = (char)c;
+        count++;
+    }
+}
+
+/* A TOML integer or float (tomllib's grammar: 1_000, 0x1f, 0o17, 0b101,
+ * +3, 1e3, inf, nan; not .5, 5. or 01) making up all of s but trailing
+ * blanks: 0 with *v, -1 if s is anything else. */
+static int toml_number(const char *s, double *v)
+{
+    char buf[1024];
+    size_t n = 0;
+    const char *p = s, *start;
+    int k;
+    if (p[0] == '0' && (p[1] == 'x' || p[1] == 'o' || p[1] == 'b')) {
+        int base = p[1] == 'x' ? 16 : p[1] == 'o' ? 8 : 2;
+        p += 2;
+        if (digits(&p, base, buf, &n, sizeof buf) <= 0)
+            return -1;
+        buf[n] = 0;
+        *v = (double)strtoull(buf, NULL, base);
+    } else {
+        if (*p == '+' || *p == '-')
+            buf[n++] = *p++;
+        if (!strncmp(p, "inf", 3) || !strncmp(p, "nan", 3)) {
+            memcpy(buf + n, p, 3);
+            n += 3;
+            p += 3;
+        } else {
+            start = p;
+            k = digits(&p, 10, buf, &n, sizeof buf);
+            if (k <= 0 || (*start == '0' && k > 1))
+                return -1;
+            if (*p == '.') {
+                buf[n++] = *p++;
+                if (digits(&p, 10, buf, &n, sizeof buf) <= 0)
+                    return -1;
+            }
+            if (*p == 'e' || *p == 'E') {
+                buf[n++] = *p++;
+                if (*p == '+' || *p == '-')
+                    buf[n++] = *p++;
+                if (digits(&p, 10, buf, &n, sizeof buf) <= 0)
+                    return -1;
+            }
+        }
+        buf[n] = 0;
+        *v = strtod(buf, NULL);
+    }
+    while (isspace((unsigned char)*p))
+        p++;
+    return *p == 0 ? 0 : -1;
+}
+
 /* Whether the line s is the table header h, nothing after it but blanks. */
 static int is_header(const char *s, const char *h)
 {
@@ -71,8 +148,9 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
 {
     FILE *fp;
     char line[512];
-    int section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, have_ring = 0;
-    int ring_has_count = 0, ring_has_radius = 0, ring_has_first = 0, have_defaults = 0, set;
+    int section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, set;
+    int ring_has_count = 0, ring_has_radius = 0, ring_has_first = 0, have_name = 0;
+    unsigned seen = 0; /* bits of tables_once */
     double ring_radius = 0.0, ring_first_deg = 0.0;
     sm_sensor defaults, default_mask, *cur = NULL;
     sm_sensor tables[SM_MAX_SENSORS], masks[SM_MAX_SENSORS];
@@ -111,15 +189,17 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             n++;
             continue;
         }
-        if ((is_header(s, "[defaults]") && have_defaults++) || (is_header(s, "[ring]") && have_ring++)) {
-            s[strcspn(s, "\r\n")] = 0;
-            snprintf(err, err_len, "rig %s:%d: %s given twice", name, lineno, s);
-            goto fail;
-        }
-        if (is_header(s, "[defaults]")) { section = SEC_DEFAULTS; continue; }
-        if (is_header(s, "[ring]")) { section = SEC_RING; continue; }
-        if (is_header(s, "[arcos]") || is_header(s, "[mavlink]") || is_header(s, "[model]")) {
-            section = SEC_SKIPPED;
+        for (k = 0; k < (int)(sizeof tables_once / sizeof tables_once[0]); k++)
+            if (is_header(s, tables_once[k].header))
+                break;
+        if (k < (int)(sizeof tables_once / sizeof tables_once[0])) {
+            if (seen & (1u << k)) {
+                snprintf(err, err_len, "rig %s:%d: %s given twice", name, lineno,
+                         tables_once[k].header);
+                goto fail;
+            }
+            seen |= 1u << k;
+            section = tables_once[k].section;
             continue;
         }
         if (is_header(s, "[sensor]")) {
@@ -144,18 +224,19 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         while (isspace((unsigned char)*s))
             s++;
         if (section == SEC_TOP && !strcmp(key, "name")) {
-            /* The name is the bridge's; here it need only be a string. */
+            /* The name is the bridge's; here it need only be a string, once. */
             if (*s != '"' && *s != '\'') {
                 snprintf(err, err_len, "rig %s:%d: name must be a string (name = \"my-robot\")",
                          name, lineno);
                 goto fail;
             }
+            if (have_name++) {
+                snprintf(err, err_len, "rig %s:%d: name given twice", name, lineno);
+                goto fail;
+            }
             continue;
         }
-        v = strtod(s, &end);
-        while (isspace((unsigned char)*end))
-            end++;
-        if (end == s || *end != 0 || !isfinite(v)) {
+        if (toml_number(s, &v) != 0 || !isfinite(v)) {
             snprintf(err, err_len, "rig %s:%d: %s must be a number", name, lineno, key);
             goto fail;
         }
@@ -210,7 +291,7 @@ unknown:
         goto fail;
     }
     fclose(fp);
-    if (have_ring && (!ring_has_count || !ring_has_radius)) {
+    if ((seen & 1u << RING_TABLE) && (!ring_has_count || !ring_has_radius)) {
         snprintf(err, err_len, "rig %s: [ring] needs count and radius_m", name);
         return -1;
     }

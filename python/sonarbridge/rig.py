@@ -124,8 +124,11 @@ def _kind(value: Any) -> str:
 
 
 def _number(value: Any, where: str, key: str) -> float:
+    """A finite number (firmware_sim's reader takes no inf or nan either)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where}: {key} must be a number, not {_kind(value)}")
+    if not math.isfinite(value):
+        raise InputError(f"{where}: {key} = {value}: must be a finite number")
     return float(value)
 
 

@@ -33,6 +33,10 @@ WRITTEN = {
     "mount_in_defaults": "[defaults]\ny_m = 0.0\n[[sensor]]\nx_m = 0.2\nyaw_deg = 0\n",
     "bridge_tables": "[arcos]\ndist_conv_factor = 1.0\n[model]\nsigma_m = 0.08\n"
                      "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 10\n",
+    # TOML's number forms (firmware_sim read 1_0 as not a number).
+    "toml_numbers": "[defaults]\nz_max_m = 2_5e-1\n[[sensor]]\nx_m = +0.2\ny_m = -0\n"
+                    "yaw_deg = 1_0\ncone_deg = 0x1E\nz_max_m = 1E1\n"
+                    "[ring]\ncount = 0b11\nradius_m = 0.2_5\nfirst_yaw_deg = 0o17\n",
 }
 
 REFUSED = {
@@ -52,6 +56,13 @@ REFUSED = {
     "fractional ring count": "[ring]\ncount = 4.5\nradius_m = 0.2\n",
     "name not a string": "name = 5\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
     "trailing text after a number": "[[sensor]]\nx_m = 0.2 0.3\ny_m = 0\nyaw_deg = 0\n",
+    "not a TOML number": "[[sensor]]\nx_m = .5\ny_m = 0\nyaw_deg = 0\n",
+    "a leading zero": "[[sensor]]\nx_m = 01\ny_m = 0\nyaw_deg = 0\n",
+    "a stray underscore": "[[sensor]]\nx_m = 1_\ny_m = 0\nyaw_deg = 0\n",
+    "[ring] twice": "[ring]\ncount = 4\nradius_m = 0.2\n[ring]\ncount = 4\n",
+    "[model] twice": "[model]\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n[model]\n",
+    "an infinite default, overridden": "[defaults]\nyaw_deg = inf\n"
+                                       "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_rad = 0\n",
 }
 
 
@@ -136,3 +147,46 @@ def test_any_malformed_rig_is_a_one_line_error(data):
         text = str(exc)
         assert text.startswith("r.toml") and "\n" not in text, text
         assert "object" not in text and "NoneType" not in text, text
+
+
+# Lines of a rig file, good and bad, for rigs made at random.
+_LINES = ["[[sensor]]", "[defaults]", "[ring]", "[sensor]", "[extra]", 'name = "n"', "name = n"] + [
+    f"{key} = {value}"
+    for key in ("x_m", "y_m", "yaw_deg", "yaw_rad", "cone_deg", "z_max_m", "p_max", "count",
+                "radius_m", "first_yaw_deg", "colour")
+    for value in ("0", "0.2", "-1", "4", "4.5", "33", '"a"', "1e3", "nan", "inf", "true", "0.1 0.2",
+                  "1_0", "1__0", "0x1F", "0o17", "-0x1", "+3", ".5", "5.", "01", "1.5e+2")]
+_BASES = [["[[sensor]]", "x_m = 0.2", "y_m = 0", "yaw_deg = 10"],
+          ["[ring]", "count = 4", "radius_m = 0.2"],
+          ['name = "n"', "[defaults]", "cone_deg = 30", "[[sensor]]", "x_m = 0.1", "y_m = 0.1",
+           "yaw_rad = 1"]]
+
+
+def _verdict(read) -> np.ndarray | None:
+    try:
+        return as_float32(read())
+    except sb.SonarbridgeError:
+        return None
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from(_BASES), st.lists(st.tuples(st.integers(0, 7), st.sampled_from(_LINES)),
+                                         min_size=1, max_size=3))
+def test_random_rigs_read_alike_or_are_refused_by_both(tmp_path_factory, base, inserts):
+    """A working rig with up to three lines put in anywhere: both readers
+    accept it with the same float32 fields, or both refuse it (firmware_sim's
+    values are held to sm_rig_check as the bridge's are, since the simulator
+    checks them before it runs). The bridge-only tables, whose contents
+    firmware_sim skips, are left out."""
+    lines = list(base)
+    for at, line in inserts:
+        lines.insert(min(at, len(lines)), line)
+    path = tmp_path_factory.mktemp("rig") / "r.toml"
+    path.write_text("\n".join(lines) + "\n")
+    python = _verdict(lambda: Rig.named(str(path)))
+    run = subprocess.run([FWSIM, "--rig", str(path), "--print-rig"], capture_output=True, text=True,
+                         timeout=30)
+    c = None if run.returncode else _verdict(lambda: Rig.from_dict(tomllib.loads(run.stdout), "c"))
+    assert (python is None) == (c is None), (lines, run.stderr)
+    if python is not None:
+        np.testing.assert_array_equal(c, python)
