@@ -254,6 +254,16 @@ def test_help_shows_every_default(tmp_path):
     ("[ring]\ncount = 8\nradius_m = 0.2\nfirst_yaw = 0\n", "[ring]: unknown key 'first_yaw'"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\n", "sensor 0: needs yaw_deg"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nz_max_m = 60\n", "more than SM_MAX_CONE_CELLS"),
+    # Tables of the wrong shape, in words, not Python's ('str' object has no attribute ...).
+    ("[sensor]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n", "r.toml: [sensor] is a single table: write [[sensor]]"),
+    ("sensor = 3\n", "r.toml: sensor must be [[sensor]] tables, one per sensor, not 3"),
+    ('sensor = ["front"]\n', 'r.toml: sensor 0 must be a table of keys, not the string "front"'),
+    ('defaults = "none"\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n',
+     'r.toml: defaults must be a table [defaults], not the string "none"'),
+    ("ring = 8\n", "r.toml: ring must be a table [ring], not 8"),
+    ("[ring]\ncount = 8\n", "r.toml [ring]: needs count and radius_m (no radius_m)"),
+    ('arcos = "yes"\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n', "r.toml: arcos must be a table [arcos]"),
+    ('name = "empty"\n', "r.toml: a rig needs 1..32 sensors ([[sensor]] tables or a [ring]), got 0"),
 ])
 def test_rig_errors_name_the_field(tmp_path, sim_log, text, needle):
     (tmp_path / "r.toml").write_text(text)
@@ -288,6 +298,34 @@ def test_world_errors(tmp_path):
     assert res.returncode == 1 and "c.pgm: corrupt PGM header" in one_line(res)
     res = cli("--simulate", "--world", "atlantis", cwd=tmp_path)
     assert res.returncode == 1 and "shipped worlds: doorway, eval_corridor" in one_line(res)
+
+
+SIM = str(Path(PY).parent / "sonarbridge-sim")
+
+
+def sim(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, SONARBRIDGE_FIRMWARE_SIM=find_firmware_sim())
+    return subprocess.run([SIM, *args], capture_output=True, text=True, timeout=60, cwd=cwd, env=env)
+
+
+@pytest.mark.parametrize("world", [["--world", "doorway"], ["--world=office"]])
+def test_the_simulator_knows_the_shipped_worlds_and_rigs_by_name(tmp_path, world):
+    """sonarbridge-sim --world doorway said 'world doorway.yaml: cannot open'
+    and --rig pioneer-p3dx was refused, where the bridge takes both names."""
+    res = sim(*world, "--rig", "pioneer-p3dx", "--fast", "--frames", "5", "--out", "x.log",
+              cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    frames = proto.NativeDecoder().feed((tmp_path / "x.log").read_bytes())
+    assert len(frames) == 5 and all(len(f.range_mm) == 16 for f in frames)
+    printed = sim("--rig=pioneer-p3dx", "--print-rig", cwd=tmp_path)
+    assert printed.returncode == 0 and printed.stdout.count("[[sensor]]") == 16
+
+
+def test_the_simulator_names_the_shipped_worlds_for_an_unknown_one(tmp_path):
+    res = sim("--world", "atlantis", "--fast", "--out", "x.log", cwd=tmp_path)
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert res.stderr.startswith("sonarbridge-sim: world atlantis not found (shipped worlds: doorway")
+    assert len(res.stderr.splitlines()) == 1 and not (tmp_path / "x.log").exists()
 
 
 def test_a_pgm_world_with_its_yaml_beside_it(tmp_path):
