@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from .errors import InputError, SonarbridgeError
 from .mapper import PARAMS, Mapper
 from .outputs import write_atomically
 from .rig import Rig
@@ -128,6 +128,14 @@ def _params(doc: Any) -> dict[str, float]:
     return {str(k): _number(k, v) for k, v in doc.items()}
 
 
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _whole(v: Any, least: int) -> bool:
+    return _finite(v) and v == int(v) and least <= v < 2**31
+
+
 def read_meta(log_path: str | Path) -> LogMeta | None:
     """The sidecar of ``log_path``, None if there is none; InputError with
     the file named if it is unreadable or inconsistent."""
@@ -144,19 +152,32 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
         grid = None
         if doc.get("grid") is not None:
             g = doc["grid"]
-            origin = tuple(float(v) for v in g["origin_m"])
+            if not isinstance(g, dict):
+                raise InputError("grid must be an object with resolution_m, cols, rows, origin_m")
+            origin = g.get("origin_m")
+            if not (isinstance(origin, list) and len(origin) == 2 and all(_finite(v) for v in origin)):
+                raise InputError(f"grid.origin_m = {origin!r}: want two finite numbers [x, y] in metres")
+            if not (_finite(g.get("resolution_m")) and g["resolution_m"] > 0):
+                raise InputError(f"grid.resolution_m = {g.get('resolution_m')!r}: want a number > 0")
+            for key in ("cols", "rows"):
+                if not _whole(g.get(key), 1):
+                    raise InputError(f"grid.{key} = {g.get(key)!r}: want a whole number >= 1")
             grid = Grid(float(g["resolution_m"]), int(g["cols"]), int(g["rows"]),
-                        (origin[0], origin[1]))
-            if not (grid.resolution_m > 0 and grid.cols > 0 and grid.rows > 0 and
-                    all(math.isfinite(v) for v in grid.origin)):
-                raise InputError("impossible grid")
+                        (float(origin[0]), float(origin[1])))
         method = doc.get("method")
         frames = doc.get("frames")
+        if frames is not None and not _whole(frames, 1):
+            raise InputError(f"frames = {frames!r}: want a whole number >= 1")
         return LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"),
                        None if method is None else str(method),
                        _params(doc.get("params") or {}),
                        grid, str(doc.get("protocol", "native")),
                        None if frames is None else int(frames), str(doc.get("source", "")))
+    except SonarbridgeError as exc:
+        # A rig error already names the file and key; others get the file here.
+        if str(path) in str(exc):
+            raise
+        raise InputError(f"log metadata {path}: {exc}") from None
     except (KeyError, TypeError, IndexError, AttributeError) as exc:
         raise InputError(f"log metadata {path}: missing or bad field {exc}") from None
     except ValueError as exc:

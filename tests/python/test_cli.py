@@ -418,6 +418,34 @@ def test_bad_metadata_is_named(tmp_path, sim_log):
     assert res.returncode == 1 and "log metadata" in one_line(res) and "a.log.meta.json" in res.stderr
 
 
+@pytest.mark.parametrize("field, value, says", [
+    ("cols", float("inf"), "grid.cols = inf"), ("cols", 2.5, "grid.cols = 2.5"), ("rows", 0, "grid.rows = 0"),
+    ("cols", "200", "grid.cols = '200'"), ("resolution_m", float("inf"), "grid.resolution_m = inf"),
+    ("resolution_m", -0.1, "grid.resolution_m = -0.1"), ("origin_m", "ab", "grid.origin_m = 'ab'"),
+    ("origin_m", [0.0], "grid.origin_m = [0.0]"), (None, "x", "grid must be an object"),
+    ("frames", float("inf"), "frames = inf"), ("frames", 0, "frames = 0"),
+])
+def test_impossible_metadata_fields_are_named(tmp_path, field, value, says):
+    """A sidecar's grid and frame count, edited by hand or by a tool, are
+    checked field by field: the file and field named, never a Python
+    OverflowError or 'invalid literal' (which both once reached the CLI)."""
+    from sonarbridge.logmeta import Grid, LogMeta, write_meta
+    log = tmp_path / "a.log"
+    write_meta(log, LogMeta(sb.Rig.paper12(), "fm", {}, Grid(0.1, 200, 140, (0.0, 0.0)), frames=40))
+    assert read_meta(log).grid == Grid(0.1, 200, 140, (0.0, 0.0))
+    doc = json.loads(meta_path(log).read_text())
+    if field == "frames":
+        doc["frames"] = value
+    elif field is None:
+        doc["grid"] = value
+    else:
+        doc["grid"][field] = value
+    meta_path(log).write_text(json.dumps(doc))
+    with pytest.raises(sb.InputError) as err:
+        read_meta(log)
+    assert str(err.value).startswith(f"log metadata {meta_path(log)}: {says}")
+
+
 # ---- the end of a session ---------------------------------------------------
 
 @pytest.mark.parametrize("whole_group", [True, False], ids=["terminal-ctrl-c", "kill-int"])
