@@ -303,12 +303,14 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
         origin = known[2] if known is not None else (-width / 2, -height / 2)
     if not (width > 0 and height > 0):
         raise UsageError(f"--map-size {args.map_size}: width and height must be positive")
-    cols, rows = round(width / resolution), round(height / resolution)
-    cells = float(cols) * float(rows)
-    if cells > MAX_MAP_CELLS:
+    # In floats first: 1e308 m / 0.1 m is inf, which round() cannot take.
+    cols_f, rows_f = width / resolution, height / resolution
+    cells = cols_f * rows_f
+    if not cells <= MAX_MAP_CELLS:
         raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m is {cells:.3g} cells "
                          f"({cells * 4 / 2**30:.3g} GiB); the limit is {MAX_MAP_CELLS:.0e}: give a "
                          f"coarser --resolution or a smaller --map-size")
+    cols, rows = round(cols_f), round(rows_f)
     if cols < 1 or rows < 1:
         raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)

@@ -191,6 +191,7 @@ def test_a_replay_decodes_with_the_recorded_protocol(tmp_path, sim_log):
 @pytest.mark.parametrize("args,needle", [
     (["--resolution", "0.001"], "18.3 GiB"),
     (["--map-size", "1e9x1e9"], "cells"),
+    (["--map-size", "1e308x1e308"], "inf cells"),   # was an OverflowError in round()
 ])
 def test_maps_over_the_memory_limit_are_refused(tmp_path, sim_log, args, needle):
     res = cli("--replay", str(sim_log), *args, cwd=tmp_path, timeout=30)
