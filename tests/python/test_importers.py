@@ -189,11 +189,15 @@ def test_carmen_interpolates_odometry_and_takes_the_rig_from_the_line(tmp_path, 
     (CARMEN.replace("ODOM 1.000 2.000 -3.100000 0 0 0", "ODOM 1.000 2.000 -3.100000 0 0"), "run.clf:6: ODOM line"),
     (CARMEN.replace("SONAR 0.5236 2 0.75 2.25 0.200", "SONAR 0.5236 2 0.75 2.25 0.300", 1), "geometry changed"),
     ("ODOM 0 0 0 0 0 0 1 h 1\n", "no SONAR line"),
+    # A cone of 0 made a log that every replay then refused: the derived rig
+    # is checked before anything is written.
+    (CARMEN.replace("SONAR 0.5236", "SONAR 0"), "rig the mapper refuses, nothing imported: rig 'carmen' sensor 0: cone_deg = 0"),
 ])
 def test_carmen_refuses_bad_lines(tmp_path, capsys, text, needle):
     rc = importers.main(["carmen", write(tmp_path, "run.clf", text), "-o", str(tmp_path / "c.log")])
     err = capsys.readouterr().err
     assert rc == 1 and needle in err and err.count("\n") == 1
+    assert not (tmp_path / "c.log").exists()
 
 
 def test_carmen_gzipped_and_truncated_gzip(tmp_path, capsys):

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable, Iterator, Protocol, Sequence
 
-from ..errors import USER_ERRORS, ImportFailed, SonarmapError, one_line
+from ..errors import USER_ERRORS, ImportFailed, RigError, SonarmapError, one_line
 from ..logmeta import LogMeta, meta_bytes, meta_path
 from ..outputs import check_outputs, file_inputs, write_atomically
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
@@ -180,6 +180,13 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     its sidecar as one atomic write (all three or none)."""
     check_outputs(outputs_of(args), inputs_of(args))
     rec = plugin(name).open(args)
+    try:
+        # Geometry and sensor model only: at sonarmap.h's coarsest cell
+        # (SM_RESOLUTION_MAX_M) no cone is too big, which depends on the
+        # replay's --resolution.
+        rec.rig.check(100.0)
+    except RigError as exc:
+        raise ImportFailed(f"the input's rig is a rig the mapper refuses, nothing imported: {exc}") from None
     out = Path(args.out)
     rp = rig_path(out)
     origin = "geometry from the source" if rec.geometry_from_source else "the --rig given"
