@@ -171,6 +171,19 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         char *s = line, *eq, *key, *end, *hash;
         double v;
         lineno++;
+        if (strchr(line, '\n') == NULL && !feof(fp)) {
+            /* Longer than the buffer: the rest was a comment if one began
+             * here (TOML allows any length; it is skipped), else refused,
+             * where it once became a line of its own. */
+            int c;
+            if (strchr(line, '#') == NULL) {
+                snprintf(err, err_len, "rig %s:%d: line longer than %d characters", name, lineno,
+                         (int)sizeof line - 2);
+                goto fail;
+            }
+            while ((c = fgetc(fp)) != EOF && c != '\n')
+                ;
+        }
         if ((hash = strchr(s, '#')) != NULL)
             *hash = 0;
         while (isspace((unsigned char)*s))

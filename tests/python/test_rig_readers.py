@@ -37,6 +37,10 @@ WRITTEN = {
     "toml_numbers": "[defaults]\nz_max_m = 2_5e-1\n[[sensor]]\nx_m = +0.2\ny_m = -0\n"
                     "yaw_deg = 1_0\ncone_deg = 0x1E\nz_max_m = 1E1\n"
                     "[ring]\ncount = 0b11\nradius_m = 0.2_5\nfirst_yaw_deg = 0o17\n",
+    # Comments longer than firmware_sim's line buffer (its tail once became a
+    # line of its own: "z_max_m = 2.5" here, read as a key).
+    "long_comments": "#" + "a" * 510 + "z_max_m = 2.5\n[defaults]\nz_max_m = 1.5\n"
+                     "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0  # " + "b" * 600 + " cone_deg = 5\n",
 }
 
 REFUSED = {
