@@ -42,11 +42,11 @@ import re
 import sys
 import time
 from pathlib import Path
-from typing import Any, BinaryIO, NoReturn
+from typing import Any, BinaryIO
 
 from . import __version__, links
 from .bridge import Bridge, LineWatch
-from .errors import USER_ERRORS, PortGone, SonarmapError, SourceError, UsageError, one_line
+from .errors import USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError, one_line
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
 from .mapper import Mapper
@@ -115,13 +115,6 @@ def _positive_float(text: str) -> float:
 
 def _non_negative_float(text: str) -> float:
     return _float_from(text, zero_ok=True)
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line (the usage is one --help away)."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from .errors import USER_ERRORS, CalibrationError, one_line
+from .errors import USER_ERRORS, CalibrationError, OneLineParser, one_line
 from .logmeta import meta_path
 from .mapper import Mapper, default_params
 from .outputs import check_outputs, file_inputs, write_atomically
@@ -646,7 +646,7 @@ def rig_toml(rig: Rig, result: Result, source: str) -> str:
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="sonarbridge calibrate", description=__doc__,
+    ap = OneLineParser(prog="sonarbridge calibrate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log", metavar="LOG", help="a native log (firmware_sim --out, --record, import)")
     ap.add_argument("--rig", required=True, help="paper12, pioneer-p3dx or RIG.toml: the log's sensors")

@@ -14,6 +14,9 @@
 C status codes become exceptions here only (``check``)."""
 from __future__ import annotations
 
+import argparse
+from typing import Any, NoReturn
+
 from ._sonarmap import ffi, lib
 
 
@@ -121,3 +124,15 @@ def check(status: int, message: str | None = None) -> int:
     if status < 0:
         raise _BY_STATUS.get(status, SonarmapError)(status, message)
     return status
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line and exit 1, as
+    every mistake of our command lines (README); the usage is one --help away."""
+
+    def __init__(self, *args: Any, name: str | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.name = name or self.prog       # how its other messages start
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(1, f"{self.name}: {message} (see {self.prog} --help)\n")

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import USER_ERRORS, InputError, MissingExtra, UsageError, one_line
+from .errors import USER_ERRORS, InputError, MissingExtra, OneLineParser, UsageError, one_line
 from .mapio import GridMap, load_map, scale_bar_length_m
 from .protocol import NativeDecoder
 
@@ -119,7 +119,7 @@ def check_map_path(path: str) -> None:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="sonarbridge show", description=__doc__)
+    ap = OneLineParser(prog="sonarbridge show", description=__doc__)
     ap.add_argument("map", metavar="MAP.yaml", help="a map_server map (the .yaml, or its .pgm)")
     ap.add_argument("--log", help="the frame log the map came from: draws the track")
     ap.add_argument("--out", metavar="FIG.png", help="write the figure instead of opening a window")

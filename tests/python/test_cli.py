@@ -83,7 +83,7 @@ def test_frames_of_a_simulation_are_exact(tmp_path):
                                   ["--resolution", "0"], ["--rate", "-5"]])
 def test_impossible_counts_and_times_are_refused(tmp_path, sim_log, args):
     res = cli("--replay", str(sim_log), *args, cwd=tmp_path)
-    assert res.returncode == 2
+    assert res.returncode == 1          # a mistake exits 1 (README); 2 is a port that vanished
     assert args[0] in one_line(res)
     assert not list(tmp_path.iterdir())
 

@@ -20,12 +20,12 @@ import tempfile
 import time
 from importlib import resources
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
 from ..__main__ import _positive_int   # the bridge's: one rule for counts
-from ..errors import USER_ERRORS, InputError, UsageError, one_line
+from ..errors import USER_ERRORS, InputError, OneLineParser, UsageError, one_line
 from ..mapper import default_params
 from ..sources import find_firmware_sim
 from .configs import EVAL_WORLDS, Config, defaults, json_load, json_text, search_samples
@@ -50,13 +50,6 @@ QUICK_OUT = "build/experiments-quick"
 NAME = "sonarbridge.experiments"
 
 
-class OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line and exit 1, as every mistake here (README)."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(1, f"{NAME}: {message} (see {self.prog} --help)\n")
-
-
 # Options some modes do not read, refused there rather than ignored:
 # option -> (dest, its default once the mode is known).
 MODE_OPTIONS = {"--quick": ("quick", False), "--worlds": ("worlds", None), "--seeds": ("seeds", 5),
@@ -79,7 +72,7 @@ def ignored_options(args: argparse.Namespace) -> list[tuple[str, str]]:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    ap = OneLineParser(prog="python -m sonarbridge.experiments", description=__doc__,
+    ap = OneLineParser(prog="python -m sonarbridge.experiments", name=NAME, description=__doc__,
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="A mistake (an option, path or file that cannot be right, or one this "
                               "mode would ignore) is one line on stderr and exit 1, found before "

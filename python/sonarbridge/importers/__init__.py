@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable, Iterator, Protocol, Sequence
 
-from ..errors import USER_ERRORS, ImportFailed, RigError, SonarmapError, one_line
+from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line
 from ..logmeta import LogMeta, meta_bytes, meta_path
 from ..outputs import check_outputs, file_inputs, write_atomically
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
@@ -201,7 +201,7 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="sonarbridge import", description=__doc__,
+    ap = OneLineParser(prog="sonarbridge import", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
     sub = ap.add_subparsers(dest="format", required=True, metavar="FORMAT")
