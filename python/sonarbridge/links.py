@@ -10,6 +10,7 @@ from .mavlink import derive_rig, rig_toml
 from .protocol import Decoder, Talker
 from .rig import Rig
 from .errors import InputError, SourceError
+from .outputs import write_atomically
 from .sources import Source
 
 DERIVE_TIMEOUT_S = 20.0
@@ -38,7 +39,7 @@ def derive_and_save_rig(source: Source, out: str) -> tuple[Rig, bytes]:
                           f"or give --rig RIG.toml") from None
     text = rig_toml(rig)
     path = rig_path_beside(out)
-    path.write_text(text)
+    write_atomically({path: text.encode()})
     sys.stdout.write(text)
     sys.stdout.flush()
     print(f"sonarbridge: rig of {len(rig)} sensors derived from the vehicle, saved to {path} "
