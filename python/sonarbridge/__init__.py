@@ -34,6 +34,13 @@ __version__ = "0.2.0"
 
 def __getattr__(name: str) -> object:
     if name not in _HOME:
+        # A submodule (sonarbridge.rig, .protocol, ...), as attributes of the
+        # package were before the names loaded lazily.
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
     globals()[name] = value

@@ -496,12 +496,21 @@ def run(args: argparse.Namespace) -> int:
         if args.record:
             # The parameters as the mapper holds them, not the options:
             # a replay under other library defaults gets the same map.
+            earlier = meta_path(args.record)
+            earlier_bytes = earlier.read_bytes() if earlier.is_file() else None
             sidecar = write_meta(args.record, LogMeta.of(mapper, plan.protocol, plan.frames,
                                                          plan.source))
             try:
                 record = open(args.record, "wb")
             except OSError:
-                sidecar.unlink(missing_ok=True)   # no sidecar without its log
+                # The log is untouched: its sidecar goes back to what it was.
+                try:
+                    if earlier_bytes is None:
+                        sidecar.unlink(missing_ok=True)
+                    else:
+                        write_atomically({sidecar: earlier_bytes})
+                except OSError:
+                    pass
                 raise
     except BaseException:
         source.close()
@@ -632,6 +641,7 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger().setLevel(logging.WARNING - 10 * min(args.verbose, 2))
         return run(args)
     except KeyboardInterrupt:   # before the run loop: nothing to save
+        say("interrupted before mapping began: nothing written")
         return 130
     except USER_ERRORS as exc:
         if developer:

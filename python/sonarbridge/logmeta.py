@@ -132,8 +132,8 @@ def _finite(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _whole(v: Any, least: int) -> bool:
-    return _finite(v) and v == int(v) and least <= v < 2**31
+def _whole(v: Any, least: int, below: float = 2**31) -> bool:
+    return _finite(v) and v == int(v) and least <= v < below
 
 
 def read_meta(log_path: str | Path) -> LogMeta | None:
@@ -166,7 +166,7 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
                         (float(origin[0]), float(origin[1])))
         method = doc.get("method")
         frames = doc.get("frames")
-        if frames is not None and not _whole(frames, 1):
+        if frames is not None and not _whole(frames, 1, math.inf):   # --frames has no cap
             raise InputError(f"frames = {frames!r}: want a whole number >= 1")
         return LogMeta(Rig.from_dict(doc["rig"], where=f"{path} rig"),
                        None if method is None else str(method),

@@ -5,9 +5,10 @@ Every subcommand goes through check_outputs and write_atomically."""
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from pathlib import Path
-from typing import BinaryIO, Callable, Mapping, Sequence, Union
+from typing import BinaryIO, Callable, Mapping, Optional, Sequence, Tuple, Union
 
 from .errors import UsageError
 
@@ -79,30 +80,54 @@ def remove_stale_temps(paths: Sequence[Path]) -> int:
     return removed
 
 
-def _keep(path: Path, tmp: str) -> str | None:
-    """A hard link to the file about to be replaced, to put it back if a
-    later rename of the same write fails; None if there is none (or the
-    file system has no hard links: the file is then removed instead)."""
+# What to do with a file if a later rename of the same write fails:
+# (True, backup) put the backup back; (False, None) there was no file before,
+# remove the new one; (True, None) there was one but no copy of it could be
+# made, so leave the new one (removing it would lose both).
+Undo = Tuple[bool, Optional[str]]
+
+
+def _keep(path: Path, tmp: str) -> Undo:
+    """A copy of the file about to be replaced, to put it back if a later
+    rename of the same write fails: a hard link, else (vfat, exFAT,
+    protected hard links) a byte copy."""
     if not path.is_file():
-        return None
+        return False, None
     backup = tmp + ".old"
     try:
         os.link(path, backup, follow_symlinks=False)
+        return True, backup
     except OSError:
-        return None
-    return backup
+        pass
+    try:
+        shutil.copy2(path, backup)
+        return True, backup
+    except OSError:
+        Path(backup).unlink(missing_ok=True)
+        return True, None
 
 
-def _undo(placed: list[tuple[Path, str | None]]) -> None:
-    for path, backup in reversed(placed):
+def _undo(placed: list[tuple[Path, Undo]]) -> None:
+    for path, (existed, backup) in reversed(placed):
         try:
             if backup is not None:
                 os.replace(backup, path)
-            else:
+            elif not existed:
                 path.unlink(missing_ok=True)
         except OSError:
             pass
     placed.clear()
+
+
+def _names_ours(exc: OSError, paths: Sequence[Path]) -> bool:
+    """Whether an OSError is about one of our outputs or their temporaries
+    (then it is re-raised naming the user's file), not about something a
+    streaming writer was reading."""
+    if exc.filename is None:
+        return True
+    name = os.path.abspath(os.fsdecode(exc.filename))
+    return any(name == str(p.absolute()) or name.startswith(str(p.absolute().parent / _temp_prefix(p)))
+               for p in paths)
 
 
 def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
@@ -114,7 +139,7 @@ def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
     renames can still leave a new PGM beside the previous YAML, which
     describes it.)"""
     temps: list[tuple[str, Path]] = []
-    placed: list[tuple[Path, str | None]] = []
+    placed: list[tuple[Path, Undo]] = []
     mode = 0o666 & ~_umask()  # mkstemp makes 0600; maps are for others to read
     current = None
     try:
@@ -132,16 +157,18 @@ def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
                 os.fsync(f.fileno())
         for tmp, path in temps:
             current = path
-            backup = _keep(path, tmp)
+            undo = _keep(path, tmp)
             try:
                 os.replace(tmp, path)
             except OSError:
-                if backup is not None:
-                    os.unlink(backup)
+                if undo[1] is not None:
+                    os.unlink(undo[1])
                 raise
-            placed.append((path, backup))
+            placed.append((path, undo))
     except OSError as exc:
         _undo(placed)
+        if not _names_ours(exc, list(files)):
+            raise
         raise OSError(exc.errno, exc.strerror or str(exc), str(current)) from None
     except BaseException:
         _undo(placed)
@@ -150,7 +177,7 @@ def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
         for tmp, _ in temps:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-        for _, backup in placed:
+        for _, (_, backup) in placed:
             if backup is not None and os.path.exists(backup):
                 os.unlink(backup)
     return list(files)

@@ -434,6 +434,9 @@ def test_impossible_metadata_fields_are_named(tmp_path, field, value, says):
     log = tmp_path / "a.log"
     write_meta(log, LogMeta(sb.Rig.paper12(), "fm", {}, Grid(0.1, 200, 140, (0.0, 0.0)), frames=40))
     assert read_meta(log).grid == Grid(0.1, 200, 140, (0.0, 0.0))
+    write_meta(log, LogMeta(sb.Rig.paper12(), frames=3_000_000_000))   # --frames has no cap
+    assert read_meta(log).frames == 3_000_000_000
+    write_meta(log, LogMeta(sb.Rig.paper12(), "fm", {}, Grid(0.1, 200, 140, (0.0, 0.0)), frames=40))
     doc = json.loads(meta_path(log).read_text())
     if field == "frames":
         doc["frames"] = value

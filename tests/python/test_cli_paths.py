@@ -186,6 +186,38 @@ def test_a_failed_multi_file_write_puts_back_what_it_renamed(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.pgm", "a.yaml"]
 
 
+@pytest.mark.parametrize("copy_works", [True, False], ids=["byte-copy", "no-copy"])
+def test_without_hard_links_the_earlier_file_is_never_lost(tmp_path, monkeypatch, copy_works):
+    """On vfat or exFAT (no hard links) the earlier file is kept by a byte
+    copy and put back; if no copy can be made either, the new file stays:
+    removing it would lose both (it did)."""
+    from sonarbridge import outputs
+
+    def no_link(*args, **kwargs):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(outputs.os, "link", no_link)
+    if not copy_works:
+        monkeypatch.setattr(outputs.shutil, "copy2", lambda *a, **k: (_ for _ in ()).throw(OSError(28, "No space")))
+    old, blocked = tmp_path / "m.pgm", tmp_path / "m.yaml"
+    old.write_bytes(b"earlier map")
+    blocked.mkdir()
+    with pytest.raises(OSError):
+        write_atomically({old: b"new map", blocked: b"new yaml"})
+    assert old.read_bytes() == (b"earlier map" if copy_works else b"new map")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pgm", "m.yaml"]
+
+
+def test_a_streams_own_read_error_keeps_its_file_name(tmp_path):
+    """An OSError about what a streaming writer reads names that file, not
+    the output being written."""
+    def stream(f):
+        open(tmp_path / "missing-input.bin", "rb")
+    with pytest.raises(FileNotFoundError) as err:
+        write_atomically({tmp_path / "out.log": stream})
+    assert err.value.filename == str(tmp_path / "missing-input.bin")
+    assert not list(tmp_path.iterdir())
+
+
 def test_a_failed_write_of_a_stream_leaves_nothing(tmp_path):
     def stream(f):
         f.write(b"half")

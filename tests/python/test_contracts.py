@@ -257,3 +257,14 @@ def test_lazy_public_names_match_the_type_checkers_view():
     typed = {a.name: imp.module for imp in block.body for a in imp.names}
     assert typed == sonarbridge._HOME
     assert all(getattr(sonarbridge, name) is not None for name in sonarbridge.__all__)
+
+
+def test_submodules_are_attributes_of_the_package():
+    """`import sonarbridge; sonarbridge.rig.Rig` worked before the names
+    loaded lazily and still does; an unknown name is an AttributeError."""
+    import subprocess
+    import sys
+    code = ("import sonarbridge; print(sonarbridge.rig.Rig.__name__, sonarbridge.protocol.Frame.__name__, "
+            "hasattr(sonarbridge, 'no_such_thing'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["Rig", "Frame", "False"], out.stderr

@@ -97,8 +97,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     real = ap.add_argument_group("a real log, no ground truth (docs/evaluation.md, Real logs)")
     real.add_argument("--real-log", metavar="DIR",
                       help="RoboND folder or native LOG: score it, nothing else (with --rig, --params, --out)")
-    real.add_argument("--rig", help="its rig [robond8 for a folder; for a LOG, as --replay LOG "
-                                    "takes it: LOG.meta.json's rig, else LOG's .rig.toml, else paper12]")
+    real.add_argument("--rig", help="its rig [robond8 for a folder; for a LOG, LOG.meta.json's rig "
+                                    "(as --replay LOG takes it), else LOG's .rig.toml, else paper12]")
     args = ap.parse_args(argv)
     for option, why in ignored_options(args)[:1]:
         ap.error(f"{option} does nothing here: {why}")

@@ -97,9 +97,10 @@ def named_rig(name: str, where: str) -> tuple[Rig, str]:
 
 
 def log_rig(log: Path, rig: str | None) -> tuple[Rig, str]:
-    """The rig of a native log and where it came from, as ``--replay LOG``
-    takes it: --rig, else the sidecar LOG.meta.json's rig (logmeta), else
-    the importer's LOG.rig.toml (rig_path), else the bridge's paper12."""
+    """The rig of a native log and where it came from: --rig, else the
+    sidecar LOG.meta.json's rig (logmeta; what ``--replay LOG`` takes),
+    else the importer's LOG.rig.toml (rig_path, which --replay does not
+    read), else the bridge's paper12."""
     if rig is not None:
         return named_rig(rig, "--rig")
     meta = read_meta(log)
