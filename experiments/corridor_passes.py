@@ -11,11 +11,10 @@ for both methods at tuned.json's parameters on the log's own rig.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from sonarbridge.errors import USER_ERRORS, one_line
+from sonarbridge.errors import USER_ERRORS, OneLineParser, one_line, positive_int
 from sonarbridge.experiments.__main__ import load_tuned
 from sonarbridge.experiments.reallog import (RealLog, SideWall, blank_map, load_real_log,
                                              side_wall_reference, side_wall_scores)
@@ -36,17 +35,15 @@ def passes(log: RealLog, ref: SideWall, method: str, params: dict[str, float],
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="corridor_passes", description=__doc__.splitlines()[0])
     ap.add_argument("folder", help="a real log folder (robond-corridor1) or native log")
-    ap.add_argument("--passes", type=int, default=4)
+    ap.add_argument("--passes", type=positive_int, default=4)
     a = ap.parse_args(argv)
     try:
-        if a.passes < 1:
-            raise ValueError(f"--passes {a.passes}: want at least 1")
         log = load_real_log(a.folder, None)
         tuned, _ = load_tuned(TUNED, required=True)
         ref = side_wall_reference(log)
-    except (*USER_ERRORS, ValueError) as exc:
+    except USER_ERRORS as exc:
         print(f"corridor_passes: {one_line(exc)}", file=sys.stderr)
         return 1
     print("| method | passes | side-wall recall | beam interiors free |\n| --- | --- | --- | --- |")

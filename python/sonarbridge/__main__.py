@@ -46,7 +46,8 @@ from typing import Any, BinaryIO
 
 from . import __version__, links
 from .bridge import Bridge, LineWatch
-from .errors import USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError, one_line
+from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError, one_line,
+                     positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
 from .mapper import Mapper
@@ -89,16 +90,6 @@ def _env(name: str) -> str | None:
     return os.environ.get(name) or None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
-
-
 def _float_from(text: str, zero_ok: bool) -> float:
     try:
         value = float(text)
@@ -132,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     one.add_argument("--replay", metavar="LOG",
                      help="a byte log from firmware_sim --out or --record; its LOG.meta.json, if "
                           "there, gives rig, method and map (options given here override it)")
-    src.add_argument("--baud", "-b", type=_positive_int, default=None,
+    src.add_argument("--baud", "-b", type=positive_int, default=None,
                      help=f"[default $SONARBRIDGE_BAUD or {DEFAULT_BAUD}]")
     src.add_argument("--protocol", choices=list(PROTOCOLS),
                      help=f"native, arcos (a Pioneer) or mavlink (ArduPilot, PX4) "
@@ -176,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--record", metavar="LOG",
                      help="store every byte read, for --replay, and LOG.meta.json beside it")
     run.add_argument("--stats-json", metavar="FILE", help="counters and timings at exit")
-    run.add_argument("--frames", type=_positive_int, metavar="N", help="stop after N frames applied")
+    run.add_argument("--frames", type=positive_int, metavar="N", help="stop after N frames applied")
     run.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds")
     run.add_argument("-v", "--verbose", action="count", default=0)
     run.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
@@ -238,7 +229,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     if args.baud is None:
         env = _env("SONARBRIDGE_BAUD")
         try:
-            args.baud = _positive_int(env) if env else DEFAULT_BAUD
+            args.baud = positive_int(env) if env else DEFAULT_BAUD
         except argparse.ArgumentTypeError:
             raise UsageError(f"$SONARBRIDGE_BAUD={env!r} is not a baud rate (a whole number "
                              f"such as 115200)") from None

@@ -41,13 +41,23 @@ def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
         if path.is_dir():
             raise UsageError(f"{name}: {path} is a folder")
         folder = path.absolute().parent
-        try:
-            fd, probe = tempfile.mkstemp(prefix=_temp_prefix(path), dir=folder)
-        except OSError as exc:
+        refused = refuses_new_files(folder, _temp_prefix(path))
+        if refused is not None:
             raise UsageError(f"{name}: folder {folder} is missing or not writable "
-                             f"({exc.strerror or exc})") from None
-        os.close(fd)
-        os.unlink(probe)
+                             f"({refused.strerror or refused})")
+
+
+def refuses_new_files(folder: Path, prefix: str = ".probe.") -> OSError | None:
+    """Why `folder` takes no new file, or None if it does: tried with a
+    temporary, not guessed from permission bits (root passes os.access on
+    /proc and on read-only mounts)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=prefix, dir=folder)
+    except OSError as exc:
+        return exc
+    os.close(fd)
+    os.unlink(probe)
+    return None
 
 
 def file_inputs(named: Sequence[tuple[str, str | Path | None]]) -> list[Named]:

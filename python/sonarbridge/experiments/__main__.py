@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import multiprocessing
-import os
 import signal
 import subprocess
 import sys
@@ -24,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from ..__main__ import _positive_int   # the bridge's: one rule for counts
-from ..errors import USER_ERRORS, InputError, OneLineParser, UsageError, one_line
+from ..errors import USER_ERRORS, InputError, OneLineParser, UsageError, one_line, positive_int
 from ..mapper import default_params
+from ..outputs import refuses_new_files
 from ..sources import find_firmware_sim
 from .configs import EVAL_WORLDS, Config, defaults, json_load, json_text, search_samples
 from .figure import write_figure
@@ -81,10 +80,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                                   f"{FULL_OUT}; with --quick {QUICK_OUT}, so that a quick look "
                                   "never overwrites the committed results]")
     ap.add_argument("--worlds", help="folder of tune_a, test_b, doorway (.yaml) [default: the shipped worlds]")
-    ap.add_argument("--seeds", type=_positive_int, help="test seeds 1..N per world and condition [default 5; not with --quick]")
-    ap.add_argument("--budget", type=_positive_int,
+    ap.add_argument("--seeds", type=positive_int, help="test seeds 1..N per world and condition [default 5; not with --quick]")
+    ap.add_argument("--budget", type=positive_int,
                     help="random-search samples per method [default 24; not with --params or --quick]")
-    ap.add_argument("--jobs", type=_positive_int, help="worker processes [default 2]")
+    ap.add_argument("--jobs", type=positive_int, help="worker processes [default 2]")
     ap.add_argument("--params", help="tuned.json to use instead of tuning")
     ap.add_argument("--eval-worlds", action="store_true",
                     help=f"also score on {', '.join(EVAL_WORLDS.values())} (never used for tuning)")
@@ -127,7 +126,7 @@ class OutFolder:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UsageError(f"--out {path}: cannot make the folder: {exc.strerror}") from None
-        if not os.access(self.path, os.W_OK | os.X_OK):
+        if refuses_new_files(self.path) is not None:
             raise UsageError(f"--out {path}: the folder is not writable")
         self.before = self._files()
 
