@@ -117,6 +117,24 @@ def test_robond_refuses_bad_input_in_one_line(tmp_path, capsys, poses, meas, nee
     assert sorted(os.listdir(tmp_path)) == ["measurement.txt", "poses.txt"]   # no partial log left
 
 
+def test_a_rig_of_another_sensor_count_is_named_not_called_garbled(tmp_path, capsys):
+    # Every line is whole and 8 ranges wide: the rig (16 sensors) is what is wrong.
+    rc = importers.main(["robond", write(tmp_path, "poses.txt", POSES), write(tmp_path, "measurement.txt", MEAS),
+                         "--rig", "pioneer-p3dx", "-o", str(tmp_path / "x.log")])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and "garbled" not in err
+    assert "8 ranges per frame" in err and "'pioneer-p3dx' has 16 sensors" in err and "--rig" in err
+    csv = write(tmp_path, "log.csv", "0.5,0,0,0,1,2\n0.6,0,0,0,1,2\n")
+    assert importers.main(["csv", csv, "--rig", "robond8", "-o", str(tmp_path / "x.log")]) == 1
+    assert "2 ranges per frame and the rig 'robond8' has 8 sensors" in capsys.readouterr().err
+    # Lines of mixed widths are a damaged file: its first bad line is named.
+    rc = importers.main(["robond", write(tmp_path, "poses.txt", POSES),
+                         write(tmp_path, "measurement.txt", MEAS.replace(" 1210", "")),
+                         "--rig", "robond8", "-o", str(tmp_path / "x.log")])
+    assert rc == 1 and "measurement.txt:3: 8 fields, expected 9" in capsys.readouterr().err
+    assert not (tmp_path / "x.log").exists()
+
+
 def test_cli_import_error_is_one_line_without_traceback(tmp_path):
     meas = write(tmp_path, "m.txt", MEAS[:40])
     run = subprocess.run([sys.executable, "-m", "sonarbridge", "import", "robond",

@@ -18,7 +18,6 @@ import numpy as np
 from ..calibrate import calibrate
 from ..errors import InputError, SonarbridgeError, one_line
 from ..importers import ImportFailed, plugin, rig_path, to_frame
-from ..importers.text import read_lines
 from ..logmeta import meta_path, read_meta
 from ..mapio import png_bytes, to_pixels
 from ..mapper import PARAMS, Mapper, default_params
@@ -55,13 +54,9 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
         raise ImportFailed(f"{path}: no such folder or log")
     if path.is_dir():
         rig_obj, rig_from = named_rig(rig or "robond8", "--rig" if rig else "the default")
-        measurements = path / "measurement.txt"
-        counts = {len(fields) - 1 for _, fields in read_lines(measurements)}
-        if len(counts) == 1 and counts != {len(rig_obj)}:
-            mismatch(measurements, counts.pop(), rig_obj, rig_from)
-        args = argparse.Namespace(poses=str(path / "poses.txt"), measurements=str(measurements),
+        args = argparse.Namespace(poses=str(path / "poses.txt"), measurements=str(path / "measurement.txt"),
                                   rig=rig or "robond8")
-        rec = plugin("robond").open(args)
+        rec = plugin("robond").open(args)   # refuses a rig of another sensor count
         data = b"".join(encode(to_frame(i, r, rec.rig)) for i, r in enumerate(rec.records))
     else:
         if path.suffix == ".toml":

@@ -10,7 +10,7 @@ import math
 from typing import Iterator
 
 from . import ImportFailed, Record, Recording, load_rig
-from .text import need_fields, read_lines
+from .text import check_rig_width, need_fields, read_lines
 
 HELP = "CSV rows t,x,y,theta,r1..rn (s, m, rad, m) with a rig"
 
@@ -27,6 +27,7 @@ def open(args: argparse.Namespace) -> Recording:  # noqa: A001 - the plug-in's v
     rows = read_lines(args.csv, sep=",")
     if rows and rows[0][1] and rows[0][1][0].strip().lower() in ("t", "t_s", "time", "timestamp"):
         rows = rows[1:]
+    check_rig_width(args.csv, rows, 4, rig)
     return Recording(rig, _records(rows, len(rig), math.radians(1) if args.degrees else 1.0,
                                    1e-3 if args.millimetres else 1.0), len(rows))
 

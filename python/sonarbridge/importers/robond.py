@@ -9,7 +9,7 @@ import math
 from typing import Iterator
 
 from . import ImportFailed, Record, Recording, load_rig
-from .text import need_fields, number, read_lines
+from .text import check_rig_width, need_fields, number, read_lines
 
 HELP = "RoboND poses.txt + measurement.txt (mm, tenths of a degree)"
 NO_ECHO_MM = 5000.0     # the log writes 5010..5110 for no echo
@@ -29,6 +29,7 @@ def open(args: argparse.Namespace) -> Recording:  # noqa: A001 - the plug-in's v
         after = short[-1][0].rsplit(":", 1)[1] if short else "0"
         raise ImportFailed(f"{name}:{after}: ends after {len(short)} frames, the other file has "
                            f"{max(len(poses), len(meas))}: truncated?")
+    check_rig_width(args.measurements, meas, 1, rig)
     return Recording(rig, _records(poses, meas, len(rig)), len(poses))
 
 

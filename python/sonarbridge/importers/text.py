@@ -5,8 +5,12 @@ import gzip
 import math
 import zlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import ImportFailed
+
+if TYPE_CHECKING:
+    from ..rig import Rig
 
 
 def read_lines(path: str | Path, comment: str = "#", sep: str | None = None) -> list[tuple[str, list[str]]]:
@@ -44,6 +48,17 @@ def number(token: str, where: str, what: str) -> float:
     if not math.isfinite(v):
         raise ImportFailed(f"{where}: {what} {token!r} is not finite")
     return v
+
+
+def check_rig_width(path: str | Path, lines: list[tuple[str, list[str]]], fixed: int, rig: "Rig") -> None:
+    """A file whose every line has `fixed` fields and one range per sensor
+    of another rig is an ImportFailed naming the rig (each line is not
+    garbled, the rig is wrong); lines of mixed widths are left to
+    need_fields, which names the first bad line."""
+    widths = {len(fields) for _, fields in lines}
+    if len(widths) == 1 and (k := widths.pop() - fixed) != len(rig) and k > 0:
+        raise ImportFailed(f"{path}: the log has {k} ranges per frame and the rig {rig.name!r} has "
+                           f"{len(rig)} sensors: give the log's rig with --rig")
 
 
 def need_fields(fields: list[str], count: int, where: str, layout: str) -> None:
