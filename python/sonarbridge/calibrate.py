@@ -1,4 +1,4 @@
-"""python -m sonarbridge calibrate LOG --rig RIG.toml -o CALIBRATED.toml
+"""python -m sonarbridge calibrate LOG [--rig RIG.toml] -o CALIBRATED.toml
 
 Fits the sensor model to a recorded native log by maximum held-out
 likelihood (docs/calibration.md): each sensor's p_hit lobe (p_max,
@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import USER_ERRORS, CalibrationError, OneLineParser, one_line
-from .logmeta import meta_path
+from .logmeta import meta_path, read_meta
 from .mapper import Mapper, default_params
 from .outputs import check_outputs, file_inputs, write_atomically
 from .protocol import Frame, NativeDecoder
@@ -106,6 +106,22 @@ def distinct(frames: Sequence[Frame]) -> list[Frame]:
                 out[-1].x_mm, out[-1].y_mm, out[-1].theta_urad, out[-1].range_mm):
             out.append(f)
     return out
+
+
+def check_viewpoints(frames: Sequence[Frame], probe: Mapper, folds: int) -> None:
+    """CalibrationError unless the mapper's motion gate takes readings from
+    at least `folds` poses: from one viewpoint a map explains every reading
+    exactly (the fit runs to sigma -> 0, p_max -> 1), so a log of a robot at
+    rest calibrates nothing. `probe`: a fresh mapper with the defaults' gate."""
+    for f in frames:
+        probe.update(f.pose, f.ranges_m)
+    poses = round(probe.stats.readings / len(probe.rig))
+    if poses < folds:
+        gate = default_params("fm")
+        raise CalibrationError(
+            f"the robot hardly moves: of {len(frames)} frames the mapper's motion gate "
+            f"({gate['min_travel_m']:g} m or {gate['min_turn_rad']:g} rad) takes readings from "
+            f"{poses} pose{'s' * (poses != 1)}, fewer than the {folds} folds; calibrate on a log of the robot driving")
 
 
 def map_extent(frames: Sequence[Frame], rig: Rig, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
@@ -562,6 +578,7 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
     model = initial_model(rig, default_params("fm")["sigma_m"] if sigma_m is None else sigma_m)
     geometry = Mapper(rig=rig, **grid)
+    check_viewpoints(frames, Mapper(rig=rig, **grid), folds)
     # Memory is ~100 bytes per cone cell scored: beyond max_cells, score a sample of the frames
     # (every frame still goes into the maps).
     per_frame = sum(geometry.cone_geometry(frames[0].pose, k)[0].size for k in range(len(rig)))
@@ -649,7 +666,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = OneLineParser(prog="sonarbridge calibrate", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log", metavar="LOG", help="a native log (firmware_sim --out, --record, import)")
-    ap.add_argument("--rig", required=True, help="paper12, pioneer-p3dx or RIG.toml: the log's sensors")
+    ap.add_argument("--rig", help="paper12, pioneer-p3dx or RIG.toml: the log's sensors "
+                    "[the rig of its sidecar LOG.meta.json, as --replay]")
     ap.add_argument("-o", "--out", required=True, metavar="CALIBRATED.toml")
     ap.add_argument("--resolution", type=float, default=0.1, help="map cell size, metres")
     ap.add_argument("--folds", type=int, default=FOLDS, help="frame i is held out of map i %% folds")
@@ -665,6 +683,17 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+def log_rig(log: Path, rig: str | None) -> Rig:
+    """--rig, else the rig of the log's sidecar (what ``--replay LOG`` maps
+    with); no guess beyond: the calibrated rig keeps this one's geometry."""
+    if rig is not None:
+        return Rig.named(rig)
+    meta = read_meta(log)
+    if meta is None:
+        raise CalibrationError(f"log {log}: no --rig and no sidecar {meta_path(log)}: give the log's rig with --rig")
+    return meta.rig
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
@@ -672,7 +701,7 @@ def main(argv: list[str] | None = None) -> int:
         check_outputs([(f"-o {out}", out)], file_inputs([
             (f"LOG {log}", log), (f"the sidecar of {log}", meta_path(log)),
             (f"--rig {args.rig}", args.rig)]))
-        rig = Rig.named(args.rig)
+        rig = log_rig(log, args.rig)
         frames = load_frames(log, rig)
         res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
                         min_readings=args.min_readings, min_echoes=args.min_echoes,

@@ -214,10 +214,38 @@ def bad_inputs(tmp_path):
         "garbled": ([str(garbled), "--rig", "paper12"], "no valid native frame"),
         "rig mismatch": ([str(log12), "--rig", "pioneer-p3dx"], "16 sensors"),
         "bad rig": ([str(log12), "--rig", str(tmp_path / "none.toml")], "rig"),
+        "no rig, no sidecar": ([str(log12)], "no --rig and no sidecar"),
         "too few frames": ([str(log12), "--rig", "paper12", "--folds", "30"], "too few"),
         "no iteration": ([str(log12), "--rig", "paper12", "--max-iter", "0"], "at least 1"),
         "bad resolution": ([str(log12), "--rig", "paper12", "--resolution", "-1"], "resolution"),
     }
+
+
+def at_rest_log(tmp_path):
+    """40 frames of a robot that never moves, each range a little off the
+    last (sonar noise, so none is an exact repeat), with a sidecar naming
+    paper12, as an import or --record writes it."""
+    from sonarbridge.logmeta import LogMeta, write_meta
+    from sonarbridge.protocol import FLAG_POSE_VALID, encode
+    rng = np.random.default_rng(3)
+    log = tmp_path / "still.log"
+    log.write_bytes(b"".join(encode(Frame(i, 100_000 * i, 1000, 2000, 0, FLAG_POSE_VALID,
+                                          tuple(int(v) for v in rng.integers(800, 820, 12))))
+                             for i in range(40)))
+    write_meta(log, LogMeta(sb.Rig.paper12(), source="test"))
+    return log
+
+
+def test_a_log_of_a_robot_at_rest_calibrates_nothing(tmp_path):
+    """From one viewpoint the map explains each reading exactly, so the fit
+    would run to sigma -> 0 and p_max -> 1 and write that rig. Refused, with
+    the rig taken from the sidecar (no --rig given, as --replay)."""
+    log = at_rest_log(tmp_path)
+    run = subprocess.run([sys.executable, "-m", "sonarbridge", "calibrate", str(log), "-o", str(tmp_path / "o.toml")],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 1 and run.stderr.count("\n") == 1, run.stderr
+    assert "hardly moves" in run.stderr and "from 1 pose," in run.stderr and "40 frames" in run.stderr
+    assert not (tmp_path / "o.toml").exists()
 
 
 def test_bad_input_gives_one_line_and_exit_1(tmp_path):
