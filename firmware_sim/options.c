@@ -224,13 +224,14 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         default: unknown = 1;
         }
     }
-    /* A bad value has had its line; the usage is for a word not understood. */
+    /* A bad value has had its line; the usage is for a word not understood.
+     * Status 1 for every mistake, as the bridge's command lines. */
     if (unknown || optind != argc) {
         fputs(usage, stderr);
-        return 2;
+        return 1;
     }
     if (bad)
-        return 2;
+        return 1;
     if (o->print_rig)
         return -1;
     if (o->world_path == NULL)

@@ -118,9 +118,16 @@ def test_whole_number_options_are_parsed_strictly(tmp_path, option, value):
     out = tmp_path / "x.log"
     res = subprocess.run([FWSIM, "--world", DOORWAY, "--fast", "--frames", "1", "--out", str(out),
                           option, value], capture_output=True, text=True, timeout=30)
-    assert res.returncode == 2 and not out.exists()
+    assert res.returncode == 1 and not out.exists()
     assert res.stderr.startswith(f"firmware_sim: {option} needs a whole number in [")
     assert res.stderr.endswith(f"not '{value}'\n") and len(res.stderr.splitlines()) == 1
+
+
+def test_a_word_firmware_sim_does_not_know_is_its_usage_and_exit_1(tmp_path):
+    """Status 1 for every mistake, as the bridge's command lines (it was 2)."""
+    res = subprocess.run([FWSIM, "--world", DOORWAY, "--out", str(tmp_path / "x.log"), "--bogus"],
+                         capture_output=True, text=True, timeout=30)
+    assert res.returncode == 1 and "usage: firmware_sim" in res.stderr and not (tmp_path / "x.log").exists()
 
 
 def test_the_largest_seed_is_a_seed_of_its_own(tmp_path):
