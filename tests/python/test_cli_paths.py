@@ -254,3 +254,31 @@ def test_ctrl_c_while_the_libraries_load_is_quiet(here, args):
     # know); 0 if a very fast one got past them first and ended gracefully.
     assert proc.returncode in (130, 0), err
     assert "Traceback" not in err and len(err.splitlines()) <= 1, err
+
+
+@pytest.mark.parametrize("had_sidecar", [True, False])
+def test_a_record_log_that_cannot_be_opened_leaves_its_sidecar_as_it_was(here, monkeypatch, capsys, had_sidecar):
+    """--record writes the sidecar first, then opens the log. If the open
+    fails (as root no permission can make it fail: the open itself is
+    made to fail here), the log is untouched and so must its sidecar be:
+    put back if there was one, removed if there was none."""
+    import builtins
+
+    import sonarbridge.__main__ as bridge_main
+    log = here / "L.log"
+    if not had_sidecar:
+        meta_path(log).unlink()
+    before = snapshot(here)
+    real_open = builtins.open
+
+    def failing_open(file, mode="r", *a, **kw):
+        if Path(file).resolve() == log.resolve() and "w" in mode:
+            raise PermissionError(13, "Permission denied", str(file))
+        return real_open(file, mode, *a, **kw)
+
+    monkeypatch.chdir(here)
+    monkeypatch.setattr(bridge_main, "open", failing_open, raising=False)
+    rc = bridge_main.main(["--simulate", "--frames", "5", "--record", "L.log", "--out", "o"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "L.log" in err and "Traceback" not in err, err
+    assert snapshot(here) == before
