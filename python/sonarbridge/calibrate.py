@@ -112,7 +112,8 @@ def check_viewpoints(frames: Sequence[Frame], probe: Mapper, folds: int) -> None
     """CalibrationError unless the mapper's motion gate takes readings from
     at least `folds` poses: from one viewpoint a map explains every reading
     exactly (the fit runs to sigma -> 0, p_max -> 1), so a log of a robot at
-    rest calibrates nothing. `probe`: a fresh mapper with the defaults' gate."""
+    rest calibrates nothing. `probe`: a fresh mapper with the defaults' gate
+    (either method: the gate is the same)."""
     for f in frames:
         probe.update(f.pose, f.ranges_m)
     poses = round(probe.stats.readings / len(probe.rig))
@@ -578,7 +579,7 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
     model = initial_model(rig, default_params("fm")["sigma_m"] if sigma_m is None else sigma_m)
     geometry = Mapper(rig=rig, **grid)
-    check_viewpoints(frames, Mapper(rig=rig, **grid), folds)
+    check_viewpoints(frames, Mapper(rig=rig, method="ism", **grid), folds)   # the same gate, 4x cheaper
     # Memory is ~100 bytes per cone cell scored: beyond max_cells, score a sample of the frames
     # (every frame still goes into the maps).
     per_frame = sum(geometry.cone_geometry(frames[0].pose, k)[0].size for k in range(len(rig)))
