@@ -110,8 +110,13 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
                 ok_all &= ok
             rows.append(f"{w}{'' if w in eval_worlds else ' (test)'} {a:.3f} vs {b:.3f}, doors open "
                         f"{fo}/{n} {'✓' if ok else '✗'}")
-        out.append(f"- **{what}** — {_met(ok_all and bool(eval_worlds))} on the evaluation worlds. "
-                   f"Forward vs inverse F1: {'; '.join(rows)}.")
+        seeds = max((len(s[fm]) for s in scores[cond].values()), default=0)
+        out.append(f"- **{what}** — {_met(ok_all and bool(eval_worlds))} on the evaluation worlds, "
+                   f"{seeds} seeds each. Forward vs inverse F1: {'; '.join(rows)}.")
+    if scores:
+        out.append("  - A door count of 3 is a small sample: over seeds 1–20 (`experiments/seed_spread.py`, "
+                   "docs/evaluation.md \"More seeds\") some doorways close in a few maps, "
+                   "under the clean sonar and the harder one: \"every doorway open\" is a rate, not a guarantee.")
     if "paper" in scores:
         p = scores["paper"]
         floors = [(w, f) for w, f in (("B", 0.84), ("doorway", 0.95)) if w in p]
