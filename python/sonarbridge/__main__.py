@@ -50,7 +50,7 @@ from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, Source
                      positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
-from .mapper import Mapper
+from .mapper import Mapper, too_large
 from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, decoder_for
 from .rig import Rig
@@ -74,9 +74,6 @@ DEFAULT_MAP_SIZE = "70x70"
 DEFAULT_BAUD = 115200
 DEFAULT_PROTOCOL = "native"
 DEFAULT_SEED = 1
-# The logits alone take 4 bytes a cell, saving as much again: refuse a map
-# that would take gigabytes because of a typo in --resolution.
-MAX_MAP_CELLS = 100_000_000
 RECONNECT_BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0)   # then 8 s per try
 STATUS_PERIOD_S = 0.5
 
@@ -287,16 +284,11 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
         origin = known[2] if known is not None else (-width / 2, -height / 2)
     if not (width > 0 and height > 0):
         raise UsageError(f"--map-size {args.map_size}: width and height must be positive")
-    # In floats first: 1e308 m / 0.1 m is inf, which round() cannot take.
-    cols_f, rows_f = width / resolution, height / resolution
-    cells = cols_f * rows_f
-    if not cells <= MAX_MAP_CELLS:
-        raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m is {cells:.3g} cells "
-                         f"({cells * 4 / 2**30:.3g} GiB); the limit is {MAX_MAP_CELLS:.0e}: give a "
-                         f"coarser --resolution or a smaller --map-size")
-    cols, rows = round(cols_f), round(rows_f)
-    if cols < 1 or rows < 1:
-        raise UsageError(f"a {width:g} m x {height:g} m map at {resolution:g} m has no cell")
+    why = too_large(width, height, resolution)
+    if why is not None:
+        raise UsageError(why + (": give a coarser --resolution or a smaller --map-size"
+                                if "limit" in why else ""))
+    cols, rows = round(width / resolution), round(height / resolution)
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
     source = source_of(args)
     return LogMeta(rig, method, params, Grid(resolution, cols, rows, origin), protocol,

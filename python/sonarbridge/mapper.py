@@ -13,6 +13,23 @@ from .errors import BadPoseError, BadReadingError, ParameterError, SensorCountEr
 from .rig import Rig
 
 METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
+# The logits alone take 4 bytes a cell, saving as much again: a map this
+# large is refused (by every command line) as a typo in a resolution or
+# odometry in another frame, not allocated.
+MAX_MAP_CELLS = 100_000_000
+
+
+def too_large(width_m: float, height_m: float, resolution_m: float, cells_max: float = MAX_MAP_CELLS) -> str | None:
+    """Why a width_m x height_m grid at resolution_m cannot be made (more
+    than cells_max cells, or none), else None; floats first, so 1e308 m
+    says so instead of overflowing."""
+    cells = (width_m / resolution_m) * (height_m / resolution_m)
+    if not cells <= cells_max:
+        return (f"a {width_m:g} m x {height_m:g} m map at {resolution_m:g} m is {cells:.3g} cells "
+                f"({cells * 4 / 2**30:.3g} GiB); the limit is {cells_max:.0e}")
+    if round(width_m / resolution_m) < 1 or round(height_m / resolution_m) < 1:
+        return f"a {width_m:g} m x {height_m:g} m map at {resolution_m:g} m has no cell"
+    return None
 
 # Python keyword -> (sub-struct, C field). Names say their units.
 PARAMS: dict[str, tuple[str | None, str]] = {
