@@ -394,7 +394,7 @@ def say(message: str) -> None:
 def save(bridge: Bridge, out: str) -> bool:
     """Writes the map, unless nothing is in it yet: a run that mapped
     nothing must not replace an earlier map of the same name."""
-    if bridge.stats.updates == 0:
+    if not bridge.mapped():
         return False
     paths = bridge.mapper.save(out)
     log.info("saved %s", ", ".join(str(p) for p in paths))
@@ -440,8 +440,15 @@ def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
 def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:
     """Why a run mapped nothing, in one line; None if it mapped something."""
     b, d = bridge.stats, bridge.decoder.stats
-    if b.updates > 0:
+    if bridge.mapped():
         return None
+    if b.updates > 0:
+        m = bridge.mapper
+        rows, cols = m.shape
+        x, y, _ = bridge.last_frame.pose if bridge.last_frame is not None else (math.nan,) * 3
+        return (f"none of the {b.updates} frames' cones falls on the map ({cols * m.resolution:g} m x "
+                f"{rows * m.resolution:g} m from ({m.origin[0]:g}, {m.origin[1]:g})), the robot was last at "
+                f"({x:.1f}, {y:.1f}): give --origin and --map-size that hold its route")
     if b.bytes_read == 0:
         return f"{source_name}: no bytes read" + (" (the log is empty)" if args.replay else "")
     if d.frames_ok == 0:

@@ -89,6 +89,13 @@ class Bridge:
             applied += 1
         return applied
 
+    def mapped(self) -> bool:
+        """Whether any reading has reached a cell: frames applied whose
+        cones all fall off the grid (odometry in another frame than the
+        map's) change nothing, and such a run mapped nothing."""
+        m = self.mapper.stats
+        return self.stats.updates > 0 and m.readings > m.empty_cones + m.underflow
+
     def _reject(self, why: str) -> None:
         self.stats.rejected_inputs += 1
         self.rejections[why] = self.rejections.get(why, 0) + 1

@@ -282,3 +282,20 @@ def test_a_record_log_that_cannot_be_opened_leaves_its_sidecar_as_it_was(here, m
     err = capsys.readouterr().err
     assert rc == 1 and "L.log" in err and "Traceback" not in err, err
     assert snapshot(here) == before
+
+
+def test_a_replay_whose_cones_all_miss_the_map_mapped_nothing(here):
+    """A route outside the map (odometry in a global frame, a wrong
+    --origin): every frame is applied but no cone holds a cell, the map is
+    the prior. That run mapped nothing: one line, exit 1, an earlier map of
+    the name kept."""
+    (here / "o.pgm").write_bytes(b"earlier")
+    before = snapshot(here)
+    line = refused(cli("--replay", "L.log", "--origin", "100,100", "--map-size", "5x5", "--out", "o", cwd=here),
+                   "none of the 100 frames' cones falls on the map", "5 m x 5 m from (100, 100)",
+                   "--origin and --map-size")
+    assert "no map written" in line
+    assert snapshot(here) == before
+    # The same log on a map that holds its route maps, as a control.
+    res = cli("--replay", "L.log", "--out", "o2", cwd=here)
+    assert res.returncode == 0 and (here / "o2.pgm").is_file(), res.stderr
