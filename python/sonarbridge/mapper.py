@@ -31,6 +31,17 @@ def too_large(width_m: float, height_m: float, resolution_m: float, cells_max: f
         return f"a {width_m:g} m x {height_m:g} m map at {resolution_m:g} m has no cell"
     return None
 
+
+def route_extent(xy_m: np.ndarray, rig: Rig, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
+    """(width_m, height_m, origin) of a grid holding every cone from the
+    robot positions xy_m (N x 2): their box grown by the farthest reach of
+    a sensor (mount + z_max) and two cells, on whole cells of resolution_m."""
+    xy = np.asarray(xy_m, np.float64).reshape(-1, 2)
+    reach = max(math.hypot(s.x_m, s.y_m) + s.z_max_m for s in rig.sensors) + 2 * resolution_m
+    lo = np.floor((xy.min(axis=0) - reach) / resolution_m) * resolution_m
+    hi = np.ceil((xy.max(axis=0) + reach) / resolution_m) * resolution_m
+    return float(hi[0] - lo[0]), float(hi[1] - lo[1]), (float(lo[0]), float(lo[1]))
+
 # Python keyword -> (sub-struct, C field). Names say their units.
 PARAMS: dict[str, tuple[str | None, str]] = {
     "prior_logit": (None, "prior_logit"),

@@ -76,7 +76,7 @@ def test_robond_replays_to_the_map_of_its_frames(tmp_path):
     assert rc == 0
     out = tmp_path / "map.pgm"
     assert cli(["--replay", str(log), "--rig", str(tmp_path / "corridor.rig.toml"), "--map-size", "20x20",
-                "--out", str(out), "--save-every", "0"]) == 0
+                "--origin=-10,-10", "--out", str(out), "--save-every", "0"]) == 0
     # The same frames fed to a mapper by hand, quantised as docs/protocol.md says.
     m = sb.Mapper(20, 20, 0.1, (-10, -10), sb.Rig.named("robond8"))
     theta = [0.0, 0.0, round(math.radians(-1.0) * 1e6) * 1e-6]
@@ -246,3 +246,84 @@ def test_text_importers_never_raise_on_garbage(tmp_path, capsys, poses, meas, ca
           importers.main(["csv", write(tmp_path, "g.csv", meas), "--rig", "robond8", "-o", str(tmp_path / "h.log")])]
     err = capsys.readouterr().err
     assert all(r in (0, 1) for r in rc) and err.count("\n") == rc.count(1)
+
+
+def far_csv(tmp: Path, x0: float, rows: int = 30, x_step: float = 0.05, reading: str = "1.5",
+            y_step: float = 0.0) -> str:
+    """A 2-sensor CSV drive from (x0, 2000) m: odometry in a global frame."""
+    lines = [f"{0.1 * i:.1f},{x0 + x_step * i:.3f},{2000.0 + y_step * i:.3f},0.0,{reading},{reading}"
+             for i in range(rows)]
+    return write(tmp, "far.csv", "\n".join(lines) + "\n")
+
+
+TWO = ('name = "two"\n[defaults]\nz_max_m = 3.0\ncone_deg = 30\n'
+       '[[sensor]]\nx_m = 0.1\ny_m = 0.0\nyaw_deg = 0\n[[sensor]]\nx_m = 0.0\ny_m = 0.1\nyaw_deg = 90\n')
+
+
+def test_the_sidecar_holds_a_map_of_the_route(tmp_path, capsys):
+    """A route 1 km and 2 km from the odometry's origin: --replay LOG with no
+    flags mapped nothing on its default 70 m map round (0, 0). The sidecar's
+    grid now holds every cone of the route (worked out here: the route's box
+    grown by the farthest mount + z_max and two cells)."""
+    rig = write(tmp_path, "two.toml", TWO)
+    log = tmp_path / "far.log"
+    assert importers.main(["csv", far_csv(tmp_path, 1000.0), "--rig", rig, "-o", str(log)]) == 0
+    grid = sb.logmeta.read_meta(log).grid
+    reach = 0.1 + 3.0 + 0.2
+    assert grid.resolution_m == 0.1
+    assert grid.origin[0] <= 1000.0 - reach and grid.origin[1] <= 2000.0 - reach
+    assert grid.origin[0] + grid.width_m >= 1000.0 + 0.05 * 29 + reach
+    assert grid.origin[1] + grid.height_m >= 2000.0 + reach
+    assert grid.width_m < 1000.0 + 2 * reach and grid.height_m < 2 * reach + 0.3
+    stats = tmp_path / "s.json"
+    assert cli(["--replay", str(log), "--out", str(tmp_path / "m"), "--stats-json", str(stats)]) == 0
+    s = json.loads(stats.read_text())["mapper"]
+    assert s["empty_cones"] == 0 and s["readings"] > 0
+    # A route too long for one map at 0.1 m: no grid, and the import says what to give the replay.
+    capsys.readouterr()
+    assert importers.main(["csv", far_csv(tmp_path, 0.0, rows=3, x_step=12000.0, y_step=-1000.0), "--rig", rig,
+                           "-o", str(tmp_path / "long.log")]) == 0
+    assert sb.logmeta.read_meta(tmp_path / "long.log").grid is None
+    assert "--map-size and --origin" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("reading,extra,needle", [
+    ("1500", [], "every one of the 60 readings is no echo"),          # millimetres read as metres
+    ("1.5", ["--millimetres"], "every one of the 60 echoes is shorter than its sensor's z_min"),
+])
+def test_a_log_in_the_wrong_unit_is_refused(tmp_path, capsys, reading, extra, needle):
+    rig = write(tmp_path, "two.toml", TWO)
+    before = sorted(os.listdir(tmp_path))
+    assert importers.main(["csv", far_csv(tmp_path, 0.0, reading=reading), "--rig", rig, *extra,
+                           "-o", str(tmp_path / "x.log")]) == 1
+    err = capsys.readouterr().err
+    assert needle in err and "nothing imported" in err and err.count("\n") == 1
+    assert sorted(os.listdir(tmp_path)) == sorted(before + ["far.csv"])
+
+
+def test_a_calibrated_rig_goes_into_the_sidecar(tmp_path, capsys):
+    """import --rig CAL.toml: its [model] (calibrate's sigma_m) is the
+    sidecar's forward-model parameters, so --replay LOG maps as --replay LOG
+    --rig LOG.rig.toml does; a bad [model] is refused before anything is written."""
+    cal = write(tmp_path, "cal.toml", sb.Rig.named("robond8").to_toml() + "\n[model]\nsigma_m = 0.05\n")
+    rc, log = robond(tmp_path, POSES, MEAS, "--rig", cal)
+    assert rc == 0
+    meta = sb.logmeta.read_meta(log)
+    assert meta.method == "fm" and meta.params == {"sigma_m": 0.05}
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli(["--replay", str(log), "--out", str(a)]) == 0
+    assert cli(["--replay", str(log), "--rig", str(importers.rig_path(log)), "--out", str(b)]) == 0
+    assert (tmp_path / "a.pgm").read_bytes() == (tmp_path / "b.pgm").read_bytes()
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    rc, log_d = robond(plain)             # robond8 has no [model]: the library's defaults
+    assert rc == 0 and sb.logmeta.read_meta(log_d).params == {}
+    assert cli(["--replay", str(log_d), "--out", str(tmp_path / "d")]) == 0
+    assert (tmp_path / "d.pgm").read_bytes() != (tmp_path / "a.pgm").read_bytes()   # sigma_m 0.05 mattered
+    bad = write(tmp_path, "bad.toml", sb.Rig.named("robond8").to_toml() + "\n[model]\nsigma_m = -0.5\n")
+    capsys.readouterr()
+    worse = tmp_path / "worse"
+    worse.mkdir()
+    rc, bad_log = robond(worse, POSES, MEAS, "--rig", bad)
+    assert rc == 1 and "[model]" in capsys.readouterr().err
+    assert sorted(os.listdir(worse)) == ["measurement.txt", "poses.txt"]

@@ -17,8 +17,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable, Iterator, Protocol, Sequence
 
+import numpy as np
+
 from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line
-from ..logmeta import LogMeta, meta_bytes, meta_path
+from ..logmeta import Grid, LogMeta, meta_bytes, meta_path
+from ..mapper import Mapper, route_extent, too_large
 from ..outputs import check_outputs, file_inputs, write_atomically
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
 from ..rig import Rig
@@ -32,6 +35,7 @@ PLUGINS: dict[str, str] = {
 }
 
 MAX_RANGE_MM = NO_ECHO_MM - 1      # longest range a frame carries
+GRID_RESOLUTION_M = 0.1            # the sidecar's map: the bridge's default cell
 _INT32 = 2 ** 31 - 1
 
 
@@ -125,8 +129,25 @@ class Summary:
     frames: int = 0
     readings: int = 0
     no_echo: int = 0
+    below_z_min: int = 0          # echoes shorter than their sensor can measure
     t_first_s: float = math.nan
     t_last_s: float = math.nan
+    xy_lo_m: tuple[float, float] = (math.inf, math.inf)     # the robot's positions' box
+    xy_hi_m: tuple[float, float] = (-math.inf, -math.inf)
+    note: str = ""                # for the last line
+
+
+def no_evidence(summary: Summary) -> str | None:
+    """Why a log whose every reading is no echo, or every echo below
+    z_min, is no sonar log in the unit it was read in; None otherwise."""
+    echoes = summary.readings - summary.no_echo
+    if echoes == 0:
+        return (f"every one of the {summary.readings} readings is no echo (at or beyond z_max): "
+                "ranges in another unit than the format's? (csv: --millimetres)")
+    if summary.below_z_min == echoes:
+        return (f"every one of the {echoes} echoes is shorter than its sensor's z_min: ranges in "
+                "another unit than the format's? (csv: metres given with --millimetres?)")
+    return None
 
 
 def encoder(rec: Recording, summary: Summary, progress: bool | None = None,
@@ -138,6 +159,7 @@ def encoder(rec: Recording, summary: Summary, progress: bool | None = None,
         from tqdm import tqdm
         with tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
                   file=sys.stderr, disable=None if progress is None else not progress) as bar:
+            z_min_mm = [s.z_min_m * 1e3 for s in rec.rig.sensors]
             for r in bar:
                 frame = to_frame(summary.frames, r, rec.rig)
                 f.write(encode(frame))
@@ -147,8 +169,14 @@ def encoder(rec: Recording, summary: Summary, progress: bool | None = None,
                 summary.frames += 1
                 summary.readings += len(frame.range_mm)
                 summary.no_echo += frame.range_mm.count(NO_ECHO_MM)
+                summary.below_z_min += sum(mm < lo for mm, lo in zip(frame.range_mm, z_min_mm))
+                summary.xy_lo_m = (min(summary.xy_lo_m[0], r.pose[0]), min(summary.xy_lo_m[1], r.pose[1]))
+                summary.xy_hi_m = (max(summary.xy_hi_m[0], r.pose[0]), max(summary.xy_hi_m[1], r.pose[1]))
         if summary.frames == 0:
             raise ImportFailed("the input holds no complete frame: nothing imported")
+        why = no_evidence(summary)
+        if why is not None:
+            raise ImportFailed(why + "; nothing imported")
     return write
 
 
@@ -193,11 +221,41 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     summary = Summary()
     toml = rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
                                    f"{origin}{'; ' + rec.note if rec.note else ''}")
+    params = rig_model(rec.rig, args)
+
+    def sidecar(f: BinaryIO) -> None:
+        # Written after the log (write_atomically's order), when the route is known.
+        f.write(meta_bytes(LogMeta(rec.rig, "fm" if params else None, params, route_grid(rec.rig, summary),
+                                   source=f"import {name}")))
     # The log's sidecar, as --record writes it: `--replay LOG` then takes this
-    # rig with no flags (the map geometry and method stay the replay's).
-    write_atomically({out: encoder(rec, summary, desc=name), rp: toml.encode(),
-                      meta_path(out): meta_bytes(LogMeta(rec.rig, source=f"import {name}"))})
+    # rig, a map that holds the route, and the rig's [model] with no flags.
+    write_atomically({out: encoder(rec, summary, desc=name), rp: toml.encode(), meta_path(out): sidecar})
     return summary, rp, rec.dropped
+
+
+def rig_model(rig: Rig, args: argparse.Namespace) -> dict[str, float]:
+    """The rig's [model] (a calibrated sigma_m, say), tried on the forward
+    model's mapper first: a bad value is refused before anything is written."""
+    if not rig.model:
+        return {}
+    try:
+        Mapper(1.0, 1.0, 1.0, rig=rig, method="fm", **rig.model)
+    except SonarmapError as exc:
+        raise ImportFailed(f"--rig {getattr(args, 'rig', rig.name)} [model]: {exc}") from None
+    return dict(rig.model)
+
+
+def route_grid(rig: Rig, summary: Summary) -> Grid | None:
+    """A grid of the replay's default cell that holds every cone of the
+    route; None (the replay's default map) if that is too large."""
+    w, h, origin = route_extent(np.array([summary.xy_lo_m, summary.xy_hi_m]), rig, GRID_RESOLUTION_M)
+    why = too_large(w, h, GRID_RESOLUTION_M)
+    if why is not None:
+        summary.note = (f"the route spans {summary.xy_hi_m[0] - summary.xy_lo_m[0]:.0f} m x "
+                        f"{summary.xy_hi_m[1] - summary.xy_lo_m[1]:.0f} m ({why}): give --replay "
+                        "--map-size and --origin")
+        return None
+    return Grid(GRID_RESOLUTION_M, round(w / GRID_RESOLUTION_M), round(h / GRID_RESOLUTION_M), origin)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -228,6 +286,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{summary.readings} readings, {summary.no_echo} no echo ({share:.0f} %) -> {args.out}, rig {rp}")
     for why, count in dropped.items():
         print(f"sonarbridge import: left out {count}: {why}")
+    if summary.note:
+        print(f"sonarbridge import: {summary.note}")
     return 0
 
 
