@@ -51,8 +51,8 @@ from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, Source
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
 from .mapper import Mapper, too_large
-from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
-from .protocol import PROTOCOLS, decoder_for
+from .outputs import check_outputs, file_inputs, refuse_other_kind, remove_stale_temps, write_atomically
+from .protocol import PROTOCOLS, decoder_for, holds_frames
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
 
@@ -435,6 +435,8 @@ def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
         (f"--replay {args.replay}", args.replay),
         (f"the sidecar of --replay {args.replay}", args.replay and meta_path(args.replay)),
         (f"--rig {args.rig}", args.rig), (f"--route {args.route}", args.route), *world]))
+    if args.record:
+        refuse_other_kind(f"--record {args.record}", Path(args.record), holds_frames, "a frame log")
 
 
 def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:

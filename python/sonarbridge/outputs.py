@@ -47,6 +47,22 @@ def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
                              f"({refused.strerror or refused})")
 
 
+def refuse_other_kind(name: str, path: Path, is_kind: Callable[[bytes], bool], kind: str) -> None:
+    """UsageError if `path` exists, holds bytes, and its first 64 KiB are
+    not a `kind` (is_kind): an output may replace an earlier one of its
+    kind, never another file the user gave by mistake (a map, a route)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+    except (FileNotFoundError, IsADirectoryError):
+        return
+    except OSError as exc:
+        raise UsageError(f"{name}: {path}: {exc.strerror or exc}") from None
+    if head and not is_kind(head):
+        raise UsageError(f"{name}: {path} exists and is not {kind}; not overwritten (remove it, "
+                         f"or choose another name)")
+
+
 def refuses_new_files(folder: Path, prefix: str = ".probe.") -> OSError | None:
     """Why `folder` takes no new file, or None if it does: tried with a
     temporary, not guessed from permission bits (root passes os.access on

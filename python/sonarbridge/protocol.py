@@ -221,6 +221,18 @@ def decoder_for(name: str, rig: "Rig | None" = None) -> Decoder:
     return make(rig)
 
 
+def holds_frames(data: bytes) -> bool:
+    """Whether `data` (a file's head) holds a valid frame of any protocol:
+    a log, whatever its wire (checked before a recording replaces it)."""
+    for make in DECODERS.values():
+        try:
+            if make(None).feed(data):
+                return True
+        except Exception:   # noqa: BLE001 - a decoder that needs a rig says no
+            continue
+    return False
+
+
 class Talker:
     """Carries a talking decoder's bytes to the line: the handshake and
     keep-alives from ``poll``, the goodbye from ``close``. ``write`` is the

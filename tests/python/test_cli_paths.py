@@ -299,3 +299,25 @@ def test_a_replay_whose_cones_all_miss_the_map_mapped_nothing(here):
     # The same log on a map that holds its route maps, as a control.
     res = cli("--replay", "L.log", "--out", "o2", cwd=here)
     assert res.returncode == 0 and (here / "o2.pgm").is_file(), res.stderr
+
+
+@pytest.mark.parametrize("args", [
+    ["import", "robond", "pz.txt", "mz.txt", "-o", "map.yaml"],
+    ["--replay", "L.log", "--record", "route.csv", "--out", "o"],
+    ["import", "robond", "pz.txt", "mz.txt", "-o", "R.toml"],
+])
+def test_a_log_output_never_replaces_a_file_of_another_kind(here, args):
+    """import -o and --record replaced a map's YAML, a route, a rig with frames
+    (rc 0). A log may replace a log; anything else is refused, untouched."""
+    (here / "map.yaml").write_text("image: map.pgm\nresolution: 0.1\n")
+    (here / "route.csv").write_text("x,y\n0,0\n1,1\n")
+    before = snapshot(here)
+    refused(cli(*args, cwd=here, timeout=30), "exists and is not a frame log; not overwritten")
+    assert snapshot(here) == before
+
+
+def test_a_log_output_replaces_an_earlier_log(here):
+    (here / "old.log").write_bytes((here / "L.log").read_bytes()[:3000])
+    res = cli("import", "robond", "pz.txt", "mz.txt", "-o", "old.log", cwd=here)
+    assert res.returncode == 0, res.stderr
+    assert (here / "old.log").read_bytes() != (here / "L.log").read_bytes()[:3000]

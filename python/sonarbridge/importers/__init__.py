@@ -22,8 +22,8 @@ import numpy as np
 from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line
 from ..logmeta import Grid, LogMeta, meta_bytes, meta_path
 from ..mapper import Mapper, route_extent, too_large
-from ..outputs import check_outputs, file_inputs, write_atomically
-from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
+from ..outputs import check_outputs, file_inputs, refuse_other_kind, write_atomically
+from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode, holds_frames
 from ..rig import Rig
 
 # Format name -> plug-in module (imported on use: rosbags loads only for bags).
@@ -207,6 +207,7 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     """Runs plug-in `name` on parsed arguments; writes args.out, its rig and
     its sidecar as one atomic write (all three or none)."""
     check_outputs(outputs_of(args), inputs_of(args))
+    refuse_other_kind(f"-o {args.out}", Path(args.out), holds_frames, "a frame log")
     rec = plugin(name).open(args)
     try:
         # Geometry and sensor model only: at sonarmap.h's coarsest cell
