@@ -135,6 +135,23 @@ def test_a_rig_of_another_sensor_count_is_named_not_called_garbled(tmp_path, cap
     assert not (tmp_path / "x.log").exists()
 
 
+def test_swapped_files_are_said_to_be_swapped(tmp_path, capsys):
+    # Not "the log has 3 ranges per frame ... give the log's rig", which sends the user to a 3-sensor rig.
+    rc = importers.main(["robond", write(tmp_path, "m.txt", MEAS), write(tmp_path, "p.txt", POSES),
+                         "-o", str(tmp_path / "x.log")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "swapped?" in err and err.count("\n") == 1
+
+
+def test_a_utf8_bom_is_not_part_of_the_first_field(tmp_path):
+    """Excel writes a CSV with a byte-order mark: 't' read as '\\ufefft'."""
+    rig = tmp_path / "two.toml"
+    rig.write_text(TWO)
+    csv = write(tmp_path, "bom.csv", "\ufefft,x,y,theta,r1,r2\n0.5,1,2,0,1.5,2.0\n".encode("utf-8"))
+    assert importers.main(["csv", csv, "--rig", str(rig), "-o", str(tmp_path / "b.log")]) == 0
+    assert [f.range_mm for f in decode(tmp_path / "b.log")] == [(1500, 2000)]
+
+
 def test_cli_import_error_is_one_line_without_traceback(tmp_path):
     meas = write(tmp_path, "m.txt", MEAS[:40])
     run = subprocess.run([sys.executable, "-m", "sonarbridge", "import", "robond",

@@ -29,6 +29,10 @@ def open(args: argparse.Namespace) -> Recording:  # noqa: A001 - the plug-in's v
         after = short[-1][0].rsplit(":", 1)[1] if short else "0"
         raise ImportFailed(f"{name}:{after}: ends after {len(short)} frames, the other file has "
                            f"{max(len(poses), len(meas))}: truncated?")
+    widths = ({len(f) for _, f in poses}, {len(f) for _, f in meas})
+    if widths == ({len(rig) + 1}, {4}):
+        raise ImportFailed(f"{args.poses} has {len(rig) + 1} fields a line and {args.measurements} 4: "
+                           "the two files swapped? (POSES first, then MEASUREMENTS)")
     check_rig_width(args.measurements, meas, 1, rig)
     return Recording(rig, _records(poses, meas, len(rig)), len(poses))
 

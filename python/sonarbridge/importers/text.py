@@ -28,7 +28,7 @@ def read_lines(path: str | Path, comment: str = "#", sep: str | None = None) -> 
     out = []
     for n, raw in enumerate(data.splitlines(), 1):
         try:
-            line = raw.decode("utf-8")
+            line = raw.decode("utf-8-sig" if n == 1 else "utf-8")   # a BOM (Excel's CSV) is not data
         except UnicodeDecodeError as exc:
             raise ImportFailed(f"{path}:{n}: not text (byte {exc.start + 1} of the line)") from None
         if "\x00" in line:
