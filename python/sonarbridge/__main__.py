@@ -234,6 +234,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         ap.error("give a source: --port DEV, --simulate or --replay LOG")
     if args.simulate and args.world is None:
         args.world = DEFAULT_WORLD
+    for name in ("out", "record", "stats_json", "replay", "rig", "route"):
+        if getattr(args, name, None) == "":
+            raise UsageError(f"--{name.replace('_', '-')} is empty: give a file name")
     return args
 
 
@@ -595,6 +598,9 @@ def run(args: argparse.Namespace) -> int:
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))
+    if args.replay and plan.frames is not None and bridge.stats.updates < plan.frames and not interrupted:
+        log.warning("the log ended after %d frames applied, fewer than --frames %d",
+                    bridge.stats.updates, plan.frames)
     if exit_code == 0:
         log.info("%d frames mapped into %s", bridge.stats.updates, map_paths(args.out)[0])
     return exit_code

@@ -321,3 +321,13 @@ def test_a_log_output_replaces_an_earlier_log(here):
     res = cli("import", "robond", "pz.txt", "mz.txt", "-o", "old.log", cwd=here)
     assert res.returncode == 0, res.stderr
     assert (here / "old.log").read_bytes() != (here / "L.log").read_bytes()[:3000]
+
+
+def test_frames_beyond_the_log_and_an_empty_name_are_said(here):
+    from sonarbridge.protocol import NativeDecoder
+    n = len(NativeDecoder().feed((here / "L.log").read_bytes()))   # a recording holds bytes past its cap
+    res = cli("--replay", "L.log", "--frames", "1000", "--out", "o", cwd=here)
+    assert res.returncode == 0 and f"the log ended after {n} frames applied, fewer than --frames 1000" in res.stderr
+    for option in ("--out", "--record", "--stats-json"):
+        refused(cli("--replay", "L.log", option, "", cwd=here, timeout=30), f"{option} is empty")
+    assert not (here / "map.pgm").exists()
