@@ -159,7 +159,7 @@ def encoder(rec: Recording, summary: Summary, progress: bool | None = None,
         from tqdm import tqdm
         with tqdm(rec.records, total=rec.total, unit="frame", desc=desc, leave=False,
                   file=sys.stderr, disable=None if progress is None else not progress) as bar:
-            z_min_mm = [s.z_min_m * 1e3 for s in rec.rig.sensors]
+            z_min_mm = [round(s.z_min_m * 1e3) for s in rec.rig.sensors]   # as to_frame rounds
             for r in bar:
                 frame = to_frame(summary.frames, r, rec.rig)
                 f.write(encode(frame))
