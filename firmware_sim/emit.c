@@ -2,6 +2,7 @@
  * handshakes around them: a reader on the pty, stdin's go and lifeline,
  * and the linger after the last frame. */
 #define _GNU_SOURCE
+#include <errno.h>
 #include <math.h>
 #include <signal.h>
 #include <string.h>
@@ -44,11 +45,12 @@ int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
     l->fd = l->pty_slave_fd = l->lifeline_fd = -1;
     l->faults = o->faults;
     if (o->out_path && (l->out = fopen(o->out_path, "wb")) == NULL) {
-        snprintf(err, err_len, "cannot open the --out file");
+        snprintf(err, err_len, "cannot open the --out file %s: %s", o->out_path, strerror(errno));
         return -1;
     }
     if (o->truth_path && (l->truth = fopen(o->truth_path, "wb")) == NULL) {
-        snprintf(err, err_len, "cannot open the --truth file");
+        snprintf(err, err_len, "cannot open the --truth file %s: %s", o->truth_path,
+                 strerror(errno));
         return -1;
     }
     sim_rng_seed(&l->rng, o->seed * 0x9E3779B97F4A7C15ull + 1u);
@@ -95,7 +97,7 @@ int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
     return 0;
 }
 
-void fw_emit_close(fw_link *l, const fw_options *o, const char *slave)
+int fw_emit_close(fw_link *l, const fw_options *o, const char *slave, int sig)
 {
     if (o->use_pty) {
         /* Tell the parent how many bytes are on the line, then keep the
@@ -113,7 +115,16 @@ void fw_emit_close(fw_link *l, const fw_options *o, const char *slave)
         fclose(l->out);
     if (l->truth)
         fclose(l->truth);
+    /* On a line, a stop is how the reader ends the run (README); a log cut
+     * short by Ctrl-C must not pass for the whole route. */
+    if (sig && !o->use_pty && o->port == NULL) {
+        fprintf(stderr, "firmware_sim: interrupted after %llu frames (%s): %s holds %llu bytes\n", (unsigned long long)l->frames_sent,
+                sig == SIGINT ? "SIGINT" : "SIGTERM", o->out_path,
+                (unsigned long long)l->bytes_sent);
+        return 128 + sig;
+    }
     fprintf(stderr, "firmware_sim: %llu frames, %llu damaged by faults, %llu bytes\n",
             (unsigned long long)l->frames_sent, (unsigned long long)l->frames_damaged,
             (unsigned long long)l->bytes_sent);
+    return 0;
 }

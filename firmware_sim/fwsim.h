@@ -85,6 +85,13 @@ typedef struct {
  * exit status (0 after --help; the message is printed). */
 int fw_options_parse(fw_options *o, int argc, char **argv);
 
+/* ---- outputs.c: --out and --truth checked before anything is opened ---- */
+/* Refuses an output that is an input (the world's YAML or image, the
+ * route, the rig file; by st_dev/st_ino, or by resolved path if not there
+ * yet), the other output, a directory, or a recorded log (LOG.meta.json
+ * beside it). 0, or -1 with err naming both files. */
+int fw_outputs_check(const fw_options *o, char *err, size_t err_len);
+
 /* ---- emit.c: frames onto the wire ---- */
 /* Opens --out, --truth and the pty or port; with --pty prints the slave
  * and waits for the reader (or stdin's go). 0, or -1 with err. */
@@ -95,8 +102,10 @@ int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
 int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
                   const float *ranges_m, int32_t n_sensors);
 /* After the last frame: the "sent" line, the linger for the reader, the
- * close and the tally on stderr. */
-void fw_emit_close(fw_link *l, const fw_options *o, const char *slave);
+ * close and the tally on stderr. The exit status: 0, or 128 + sig when
+ * signal sig (0: none) cut a log short (--out alone), said instead of the
+ * tally as "interrupted after N frames"; on a line a stop is a hang-up. */
+int fw_emit_close(fw_link *l, const fw_options *o, const char *slave, int sig);
 
 /* ---- run.c: the drive ---- */
 /* Drives the route, sampling a frame every dt and emitting it (paced by

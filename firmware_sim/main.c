@@ -8,7 +8,12 @@
 #include "fwsim.h"
 
 volatile sig_atomic_t fw_stop_requested;
-static void on_signal(int sig) { (void)sig; fw_stop_requested = 1; }
+static volatile sig_atomic_t caught_signal;   /* SIGINT or SIGTERM, 0: none */
+static void on_signal(int sig)
+{
+    caught_signal = sig;
+    fw_stop_requested = 1;
+}
 
 static int die(const char *msg)
 {
@@ -64,7 +69,8 @@ int main(int argc, char **argv)
         fw_rig_print(&rig, opt.rig_name, stdout);
         return 0;
     }
-    if (sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
+    if (fw_outputs_check(&opt, err, sizeof err) != 0 ||
+        sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
         return die(err);
     if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0 ||
         load_rig(&rig, opt.rig_name, &opt.model, world.resolution_m, err, sizeof err) != 0 ||
@@ -80,8 +86,8 @@ int main(int argc, char **argv)
     signal(SIGPIPE, SIG_IGN);
 
     fw_run(&opt, &world, &route, &rig, &sonar, &link);
-    fw_emit_close(&link, &opt, slave);
+    rc = fw_emit_close(&link, &opt, slave, caught_signal);
     sim_world_free(&world);
     fw_route_free(&route);
-    return 0;
+    return rc;
 }

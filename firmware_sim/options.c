@@ -12,7 +12,7 @@
 
 static const char usage[] =
     "usage: firmware_sim --world W.yaml|W.pgm [--route R.csv] [--rig paper12|RIG.toml]\n"
-    "                    (--pty | --port DEV [--baud 115200] | --out FILE) [--out FILE]\n"
+    "                    (--pty | --port DEV [--baud 115200] | --out FILE)\n"
     "                    [--rate HZ | --fast] [--frames N] [--loop] [--seed N]\n"
     "                    [--speed M_S] [--dt S] [--sigma M] [--p-max P] [--sigma-phi RAD]\n"
     "                    [--specular-deg DEG] [--crosstalk P] [--dropout P]\n"
@@ -117,6 +117,32 @@ static int refuse(const char *msg)
     return 1;
 }
 
+#define SEE_HELP "(firmware_sim --help lists every option)"
+
+/* getopt's own complaint is silenced (opterr = 0): one line of ours, the
+ * word as typed (without any "=value"), instead of its line and the usage. */
+static int refuse_word(const char *word, int c, const struct option *opts)
+{
+    int len = (int)strcspn(word, "="), k, matches = 0;
+    if (c == ':') {
+        fprintf(stderr, "firmware_sim: %.*s needs a value " SEE_HELP "\n", len, word);
+        return 1;
+    }
+    if (optopt >= 256 && strchr(word, '=')) {
+        fprintf(stderr, "firmware_sim: %.*s takes no value " SEE_HELP "\n", len, word);
+        return 1;
+    }
+    /* getopt_long takes a unique prefix (--wor for --world), refuses one
+     * that fits several. */
+    for (k = 0; opts[k].name && !strncmp(word, "--", 2) && len > 2; k++)
+        matches += !strncmp(opts[k].name, word + 2, (size_t)len - 2);
+    if (matches > 1)
+        fprintf(stderr, "firmware_sim: ambiguous option '%.*s' " SEE_HELP "\n", len, word);
+    else
+        fprintf(stderr, "firmware_sim: unknown option '%.*s' " SEE_HELP "\n", len, word);
+    return 1;
+}
+
 int fw_options_parse(fw_options *o, int argc, char **argv)
 {
     enum { O_WORLD = 256, O_ROUTE, O_RIG, O_PTY, O_PORT, O_BAUD, O_OUT, O_RATE, O_FAST,
@@ -141,7 +167,7 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         {"random-dropout", 1, 0, O_RDROP}, {"streak-fraction", 1, 0, O_STREAKF},
         {"streak-frames", 1, 0, O_STREAKN}, {"quantum-m", 1, 0, O_QUANTUM},
         {"bias-sd-m", 1, 0, O_BIAS}, {"print-rig", 0, 0, O_PRINTRIG}, {0, 0, 0, 0}};
-    int bad = 0, unknown = 0, real_opts = 0, hard_opts = 0, c;
+    int bad = 0, real_opts = 0, hard_opts = 0, c;
     memset(o, 0, sizeof *o);
     o->rig_name = "paper12";
     o->wait_reader = 1;
@@ -154,7 +180,8 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
     o->seed = 1;
     sim_sonar_paper(&o->model);
     sim_real_preset(&o->real);
-    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, ":", opts, NULL)) != -1) {
         switch (c) {
         case O_WORLD: o->world_path = optarg; break;
         case O_ROUTE: o->route_path = optarg; break;
@@ -221,17 +248,17 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
             break;
         case O_PRINTRIG: o->print_rig = 1; break;
         case O_HELP: fputs(usage, stdout); return 0;
-        default: unknown = 1;
+        default: return refuse_word(argv[optind - 1], c, opts);
         }
     }
-    /* A bad value has had its line; the usage is for a word not understood.
-     * Status 1 for every mistake, as the bridge's command lines. */
-    if (unknown || optind != argc) {
-        fputs(usage, stderr);
-        return 1;
-    }
+    /* A bad value has had its line. Status 1 for every mistake, as the
+     * bridge's command lines. */
     if (bad)
         return 1;
+    if (optind != argc) {
+        fprintf(stderr, "firmware_sim: unexpected argument '%s' " SEE_HELP "\n", argv[optind]);
+        return 1;
+    }
     if (o->print_rig)
         return -1;
     if (o->world_path == NULL)
@@ -241,8 +268,9 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
     if (hard_opts && o->realistic)
         return refuse("--specular-deg, --crosstalk and --dropout belong to --sonar paper; "
                       "realistic has its own (see --help)");
-    if (o->use_pty + (o->port != NULL) > 1)
-        return refuse("choose one of --pty and --port");
+    if (o->use_pty + (o->port != NULL) + (o->out_path != NULL) > 1)
+        return refuse("--pty, --port and --out are alternatives: choose one (the bridge's "
+                      "--record logs a line)");
     if (!o->use_pty && o->port == NULL && o->out_path == NULL)
         return refuse("nowhere to send frames: give --pty, --port DEV or --out FILE");
     if (o->route_path == NULL) {

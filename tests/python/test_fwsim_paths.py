@@ -1,0 +1,173 @@
+"""firmware_sim never destroys what it reads: --out and --truth are checked
+against the world (YAML and image), the route, the rig file, each other and
+a recorded log's sidecar before anything is opened; every refusal and every
+unknown word is one line, exit 1; Ctrl-C cuts a log short with exit 130."""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from sonarbridge import protocol as proto
+from conftest import ROOT
+
+FWSIM = str(ROOT / "build" / "firmware_sim")
+SEE_HELP = "(firmware_sim --help lists every option)"
+
+
+def fwsim(*args: str, cwd: Path, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([FWSIM, *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """Every file of the folder (links as links) and a digest of its bytes."""
+    return {p.name: (f"link:{os.readlink(p)}" if p.is_symlink() else
+                     hashlib.sha256(p.read_bytes()).hexdigest())
+            for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture
+def world(tmp_path: Path) -> Path:
+    """A copy of the doorway world, its route as r.csv, paper12 as rig.toml."""
+    for name in ("doorway.yaml", "doorway.pgm", "doorway_route.csv"):
+        shutil.copy(ROOT / "worlds" / name, tmp_path / name)
+    shutil.copy(tmp_path / "doorway_route.csv", tmp_path / "r.csv")
+    rig = fwsim("--print-rig", cwd=tmp_path)
+    (tmp_path / "rig.toml").write_text(rig.stdout)
+    os.symlink("r.csv", tmp_path / "link.csv")
+    return tmp_path
+
+
+def one_line(res: subprocess.CompletedProcess) -> str:
+    lines = res.stderr.splitlines()
+    assert res.returncode == 1 and len(lines) == 1, (res.returncode, res.stderr)
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, named", [
+    (["--route", "r.csv", "--out", "r.csv"], ("--out r.csv", "--route file r.csv")),
+    (["--route", "r.csv", "--out", "link.csv"], ("--out link.csv", "--route file r.csv")),
+    (["--out", "doorway_route.csv"], ("--out doorway_route.csv", "route file doorway_route.csv")),
+    (["--out", "doorway.yaml"], ("--out doorway.yaml", "world doorway.yaml")),
+    (["--out", "doorway.pgm"], ("--out doorway.pgm", "image doorway.pgm")),
+    (["--world", "doorway.pgm", "--out", "./doorway.pgm"], ("--out ./doorway.pgm", "image doorway.pgm")),
+    (["--rig", "rig.toml", "--out", "rig.toml"], ("--out rig.toml", "--rig file rig.toml")),
+    (["--out", "z.log", "--truth", "z.log"], ("--truth z.log", "--out file z.log")),
+    (["--out", "z.log", "--truth", "./z.log"], ("--truth ./z.log", "--out file z.log")),
+    (["--out", "z.log", "--truth", "r.csv", "--route", "r.csv"], ("--truth r.csv", "--route file r.csv")),
+])
+def test_an_output_that_is_an_input_or_the_other_output_is_refused(world, args, named):
+    """The reviewer's runs: each overwrote the route, world or rig with
+    frames (rc 0), or interleaved two logs in one file. Now one line naming
+    both, exit 1, and not a byte of the folder changed or created."""
+    args = ["--world", "doorway.yaml", *args] if "--world" not in args else args
+    before = snapshot(world)
+    line = one_line(fwsim(*args, "--fast", "--frames", "20", cwd=world))
+    assert line.startswith("firmware_sim: ") and all(n in line for n in named), line
+    assert snapshot(world) == before
+    # The same run with outputs of their own works: the refusal is the clash.
+    own = [f"own{k}.log" if k and args[k - 1] in ("--out", "--truth") else a
+           for k, a in enumerate(args)]
+    res = fwsim(*own, "--fast", "--frames", "20", cwd=world)
+    assert res.returncode == 0, res.stderr
+    log = world / own[own.index("--out") + 1]
+    assert len(proto.NativeDecoder().feed(log.read_bytes())) == 20
+
+
+@pytest.mark.parametrize("line_args", [["--pty"], ["--port", "/dev/null"]])
+def test_out_with_a_line_is_refused_before_the_log_is_touched(world, line_args):
+    """--pty, --port and --out are alternatives: b.log was cut to 0 bytes,
+    then the run failed waiting for a reader."""
+    log = world / "b.log"
+    log.write_bytes(b"an earlier log")
+    line = one_line(fwsim("--world", "doorway.yaml", "--out", "b.log", *line_args,
+                          "--wait-timeout", "0.5", cwd=world))
+    assert "--out" in line and line_args[0] in line and "choose one" in line, line
+    assert log.read_bytes() == b"an earlier log"
+
+
+def test_a_directory_as_output_is_one_line(world):
+    (world / "d").mkdir()
+    for opt in ("--out", "--truth"):
+        extra = ["--out", "x.log"] if opt == "--truth" else []
+        line = one_line(fwsim("--world", "doorway.yaml", *extra, opt, "d", "--fast", cwd=world))
+        assert line == f"firmware_sim: {opt} d is a directory, not a file"
+    assert not (world / "x.log").exists()
+
+
+def test_a_recorded_log_with_its_sidecar_is_not_overwritten(world):
+    """The bridge's --record writes LOG and LOG.meta.json; firmware_sim --out
+    over LOG replaced it and left the sidecar describing another log (the
+    rig, the grid), which a later --replay would have used."""
+    env = dict(os.environ, SONARBRIDGE_FIRMWARE_SIM=FWSIM)
+    rec = subprocess.run([sys.executable, "-m", "sonarbridge", "--simulate", "--world", "doorway.yaml",
+                          "--frames", "20", "--record", "corridor.log", "--out", "m.pgm"],
+                         cwd=world, env=env, capture_output=True, text=True, timeout=120)
+    assert rec.returncode == 0 and (world / "corridor.log.meta.json").is_file(), rec.stderr
+    before = snapshot(world)
+    line = one_line(fwsim("--world", "doorway.yaml", "--fast", "--out", "corridor.log", cwd=world))
+    assert line == ("firmware_sim: corridor.log has a sidecar corridor.log.meta.json: a recorded "
+                    "log; choose another --out or remove both")
+    assert snapshot(world) == before
+    # A sidecar whose log is gone would describe the new one: refused too.
+    (world / "corridor.log").unlink()
+    one_line(fwsim("--world", "doorway.yaml", "--fast", "--truth", "corridor.log", "--out", "n.log",
+                   cwd=world))
+    assert not (world / "corridor.log").exists() and not (world / "n.log").exists()
+
+
+@pytest.mark.parametrize("words, message", [
+    (["--x"], f"firmware_sim: unknown option '--x' {SEE_HELP}"),
+    (["--bogus=3"], f"firmware_sim: unknown option '--bogus' {SEE_HELP}"),
+    (["-q"], f"firmware_sim: unknown option '-q' {SEE_HELP}"),
+    (["--fast=yes"], f"firmware_sim: --fast takes no value {SEE_HELP}"),
+    (["--s", "1"], f"firmware_sim: ambiguous option '--s' {SEE_HELP}"),
+    (["stray"], f"firmware_sim: unexpected argument 'stray' {SEE_HELP}"),
+    (["--frames"], f"firmware_sim: --frames needs a value {SEE_HELP}"),
+])
+def test_a_word_it_does_not_know_is_one_line(world, words, message):
+    """It printed getopt's line and the 39-line usage."""
+    res = fwsim("--world", "doorway.yaml", "--out", "x.log", *words, cwd=world)
+    assert one_line(res) == message and not (world / "x.log").exists()
+
+
+def test_an_unknown_sim_arg_is_one_line_through_the_bridge(world):
+    env = dict(os.environ, SONARBRIDGE_FIRMWARE_SIM=FWSIM)
+    res = subprocess.run([sys.executable, "-m", "sonarbridge", "--simulate", "--sim-arg=--x",
+                          "--out", "m.pgm"], cwd=world, env=env, capture_output=True, text=True,
+                         timeout=120)
+    lines = res.stderr.splitlines()
+    assert res.returncode == 1 and len(lines) == 1 and "unknown option '--x'" in lines[0], res.stderr
+
+
+def test_an_out_file_that_cannot_be_opened_is_named_with_the_reason(world):
+    line = one_line(fwsim("--world", "doorway.yaml", "--fast", "--out", "no/such/x.log", cwd=world))
+    assert line == ("firmware_sim: cannot open the --out file no/such/x.log: "
+                    "No such file or directory")
+
+
+def test_ctrl_c_during_out_says_interrupted_and_exits_130(world):
+    """It printed its normal tally and exited 0: a log cut short passed for
+    the whole route. The count it gives is the log's own (decoded)."""
+    full = fwsim("--world", "doorway.yaml", "--fast", "--out", "full.log", cwd=world)
+    n_route = len(proto.NativeDecoder().feed((world / "full.log").read_bytes()))
+    assert full.returncode == 0 and n_route > 40
+    proc = subprocess.Popen([FWSIM, "--world", "doorway.yaml", "--rate", "20", "--out", "cut.log"],
+                            cwd=world, stderr=subprocess.PIPE, text=True)
+    time.sleep(1.0)
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    lines = err.splitlines()
+    assert proc.returncode == 130 and len(lines) == 1, (proc.returncode, err)
+    n_log = len(proto.NativeDecoder().feed((world / "cut.log").read_bytes()))
+    assert lines[0].startswith(f"firmware_sim: interrupted after {n_log} frames"), (lines, n_log)
+    assert 0 < n_log < n_route
