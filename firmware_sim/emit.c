@@ -3,10 +3,12 @@
  * and the linger after the last frame. */
 #define _GNU_SOURCE
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <signal.h>
 #include <string.h>
 #include <sys/inotify.h>
+#include <sys/stat.h>
 #ifdef __linux__
 #include <sys/prctl.h>
 #endif
@@ -38,21 +40,55 @@ static int wait_for_go(fw_link *l, char *err, size_t err_len)
     return 0;
 }
 
+/* Opened without O_TRUNC, emptied only once both are open: an earlier
+ * --out is not lost to a --truth that cannot be opened, and an --out made
+ * for a run that then does not start is removed. */
+static FILE *open_log(const char *path, const char *role, int *created, char *err,
+                      size_t err_len)
+{
+    struct stat st;
+    FILE *fp = NULL;
+    int fd;
+    *created = stat(path, &st) != 0;
+    if ((fd = open(path, O_WRONLY | O_CREAT | O_CLOEXEC, 0666)) < 0 ||
+        (fp = fdopen(fd, "wb")) == NULL) {
+        snprintf(err, err_len, "cannot open the %s file %s: %s", role, path, strerror(errno));
+        if (fd >= 0)
+            close(fd);
+    }
+    return fp;
+}
+
+/* Regular files only: a pipe or a terminal (/dev/stdout) has no length. */
+static void empty_log(FILE *fp)
+{
+    struct stat st;
+    if (fp && fstat(fileno(fp), &st) == 0 && S_ISREG(st.st_mode))
+        (void)ftruncate(fileno(fp), 0);
+}
+
+static int open_logs(fw_link *l, const fw_options *o, char *err, size_t err_len)
+{
+    int out_created = 0, truth_created = 0;
+    if (o->out_path && (l->out = open_log(o->out_path, "--out", &out_created, err, err_len)) == NULL)
+        return -1;
+    if (o->truth_path &&
+        (l->truth = open_log(o->truth_path, "--truth", &truth_created, err, err_len)) == NULL) {
+        if (out_created)
+            unlink(o->out_path);
+        return -1;
+    }
+    empty_log(l->out);
+    empty_log(l->truth);
+    return 0;
+}
+
 int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
                  char *err, size_t err_len)
 {
     memset(l, 0, sizeof *l);
     l->fd = l->pty_slave_fd = l->lifeline_fd = -1;
     l->faults = o->faults;
-    if (o->out_path && (l->out = fopen(o->out_path, "wb")) == NULL) {
-        snprintf(err, err_len, "cannot open the --out file %s: %s", o->out_path, strerror(errno));
-        return -1;
-    }
-    if (o->truth_path && (l->truth = fopen(o->truth_path, "wb")) == NULL) {
-        snprintf(err, err_len, "cannot open the --truth file %s: %s", o->truth_path,
-                 strerror(errno));
-        return -1;
-    }
     sim_rng_seed(&l->rng, o->seed * 0x9E3779B97F4A7C15ull + 1u);
     if (o->use_pty) {
         int watch = -1;
@@ -68,12 +104,14 @@ int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
             snprintf(err, err_len, "no reader opened the pseudo-terminal in time");
             return -1;
         }
-        if (o->go_on_stdin)
-            return wait_for_go(l, err, err_len);
-    } else if (o->port) {
-        return fw_link_open_port(l, o->port, o->baud, err, err_len);
+        if (o->go_on_stdin && wait_for_go(l, err, err_len) != 0)
+            return -1;
+    } else if (o->port && fw_link_open_port(l, o->port, o->baud, err, err_len) != 0) {
+        return -1;
     }
-    return 0;
+    /* The logs last: a line that never comes up leaves an earlier log as
+     * it was. */
+    return open_logs(l, o, err, err_len);
 }
 
 int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,

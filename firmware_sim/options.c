@@ -12,7 +12,7 @@
 
 static const char usage[] =
     "usage: firmware_sim --world W.yaml|W.pgm [--route R.csv] [--rig paper12|RIG.toml]\n"
-    "                    (--pty | --port DEV [--baud 115200] | --out FILE)\n"
+    "                    (--pty | --port DEV [--baud 115200] | --out FILE) [--out FILE]\n"
     "                    [--rate HZ | --fast] [--frames N] [--loop] [--seed N]\n"
     "                    [--speed M_S] [--dt S] [--sigma M] [--p-max P] [--sigma-phi RAD]\n"
     "                    [--specular-deg DEG] [--crosstalk P] [--dropout P]\n"
@@ -268,9 +268,8 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
     if (hard_opts && o->realistic)
         return refuse("--specular-deg, --crosstalk and --dropout belong to --sonar paper; "
                       "realistic has its own (see --help)");
-    if (o->use_pty + (o->port != NULL) + (o->out_path != NULL) > 1)
-        return refuse("--pty, --port and --out are alternatives: choose one (the bridge's "
-                      "--record logs a line)");
+    if (o->use_pty + (o->port != NULL) > 1)
+        return refuse("choose one of --pty and --port");
     if (!o->use_pty && o->port == NULL && o->out_path == NULL)
         return refuse("nowhere to send frames: give --pty, --port DEV or --out FILE");
     if (o->route_path == NULL) {

@@ -82,16 +82,31 @@ def test_an_output_that_is_an_input_or_the_other_output_is_refused(world, args, 
     assert len(proto.NativeDecoder().feed(log.read_bytes())) == 20
 
 
-@pytest.mark.parametrize("line_args", [["--pty"], ["--port", "/dev/null"]])
-def test_out_with_a_line_is_refused_before_the_log_is_touched(world, line_args):
-    """--pty, --port and --out are alternatives: b.log was cut to 0 bytes,
-    then the run failed waiting for a reader."""
-    log = world / "b.log"
-    log.write_bytes(b"an earlier log")
-    line = one_line(fwsim("--world", "doorway.yaml", "--out", "b.log", *line_args,
-                          "--wait-timeout", "0.5", cwd=world))
-    assert "--out" in line and line_args[0] in line and "choose one" in line, line
-    assert log.read_bytes() == b"an earlier log"
+@pytest.mark.parametrize("line_args", [["--pty", "--wait-timeout", "0.3"],
+                                       ["--port", "no-such-device"]])
+def test_a_line_that_never_comes_up_leaves_the_logs_as_they_were(world, line_args):
+    """--out b.log --pty cut b.log to 0 bytes, then failed for want of a
+    reader. --out beside a line (the bytes as sent, what test_hil compares
+    with the bridge's --record) is opened once the line is up."""
+    (world / "b.log").write_bytes(b"an earlier log")
+    (world / "t.log").write_bytes(b"an earlier truth")
+    before = snapshot(world)
+    line = one_line(fwsim("--world", "doorway.yaml", "--out", "b.log", "--truth", "t.log",
+                          *line_args, cwd=world))
+    assert "pseudo-terminal" in line or "no-such-device" in line, line
+    assert snapshot(world) == before
+
+
+def test_a_truth_that_cannot_be_opened_costs_the_out_nothing(world):
+    """Both are opened before either is emptied; an --out made for the
+    failed run is removed again."""
+    (world / "b.log").write_bytes(b"an earlier log")
+    before = snapshot(world)
+    for out in ("b.log", "new.log"):
+        line = one_line(fwsim("--world", "doorway.yaml", "--fast", "--out", out, "--truth", "no/t.log",
+                              cwd=world))
+        assert line == "firmware_sim: cannot open the --truth file no/t.log: No such file or directory"
+    assert snapshot(world) == before
 
 
 def test_a_directory_as_output_is_one_line(world):
