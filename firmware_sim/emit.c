@@ -129,7 +129,8 @@ int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
     frame.flags = SM_FRAME_FLAG_POSE_VALID | SM_FRAME_FLAG_SIMULATED;
     n = sm_frame_encode(&frame, bytes, sizeof bytes);
     if (n < 0 || fw_link_send(l, bytes, (size_t)n) != 0) {
-        fprintf(stderr, "firmware_sim: the line went away after %ld frames\n", k);
+        if (l->failed_log == NULL)    /* a log's failure is said at the close */
+            fprintf(stderr, "firmware_sim: the line went away after %ld frames\n", k);
         return -1;
     }
     return 0;
@@ -149,10 +150,17 @@ int fw_emit_close(fw_link *l, const fw_options *o, const char *slave, int sig)
             fw_link_wait_event(watch, l->lifeline_fd, o->linger_s);
     }
     fw_link_close(l, 10.0);
-    if (l->out)
-        fclose(l->out);
-    if (l->truth)
-        fclose(l->truth);
+    errno = 0;
+    if (l->out && fclose(l->out) != 0)
+        fw_link_log_failed(l, "--out");
+    if (l->truth && fclose(l->truth) != 0)
+        fw_link_log_failed(l, "--truth");
+    if (l->failed_log) {
+        fprintf(stderr, "firmware_sim: cannot write the %s file %s: %s\n", l->failed_log,
+                strcmp(l->failed_log, "--out") ? o->truth_path : o->out_path,
+                strerror(l->log_errno));
+        return 1;
+    }
     /* On a line, a stop is how the reader ends the run (README); a log cut
      * short by Ctrl-C must not pass for the whole route. */
     if (sig && !o->use_pty && o->port == NULL) {

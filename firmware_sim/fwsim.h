@@ -46,6 +46,8 @@ typedef struct {
     fw_faults faults;
     sim_rng rng;            /* faults have their own stream: same readings with or without */
     uint64_t bytes_sent, frames_sent, frames_damaged;
+    const char *failed_log; /* "--out" or "--truth": the first that failed a write */
+    int log_errno;          /* its errno, 0: every byte written */
 } fw_link;
 int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t err_len);
 int fw_link_open_port(fw_link *l, const char *dev, long baud, char *err, size_t err_len);
@@ -57,9 +59,12 @@ int fw_link_watch_reader(const char *slave_path, uint32_t events);
  * a stop request or a cut lifeline (fd -1: none). */
 int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s);
 /* Sends one encoded frame through the faults; writes the truth copy.
- * -1 if the line is gone, the reader is gone (fw_stop_requested is then
+ * -1 if a log cannot be written (failed_log, log_errno), the line is gone, the reader is gone (fw_stop_requested is then
  * set too) or a stop was requested while waiting for room on the line. */
 int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
+/* Records the first log (role "--out" or "--truth") a write failed, with
+ * errno (EIO if none). Returns -1. */
+int fw_link_log_failed(fw_link *l, const char *role);
 /* Seconds on CLOCK_MONOTONIC: the one clock of the run and the link. */
 double fw_now_s(void);
 /* Waits until the reader has drained the pty (or timeout), then closes. */
@@ -102,9 +107,10 @@ int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
 int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
                   const float *ranges_m, int32_t n_sensors);
 /* After the last frame: the "sent" line, the linger for the reader, the
- * close and the tally on stderr. The exit status: 0, or 128 + sig when
- * signal sig (0: none) cut a log short (--out alone), said instead of the
- * tally as "interrupted after N frames"; on a line a stop is a hang-up. */
+ * close and the tally on stderr. The exit status: 0; 1 when a log could
+ * not be written (said instead of the tally); or 128 + sig when signal sig
+ * (0: none) cut a log short (--out alone), said instead of the tally as
+ * "interrupted after N frames"; on a line a stop is a hang-up. */
 int fw_emit_close(fw_link *l, const fw_options *o, const char *slave, int sig);
 
 /* ---- run.c: the drive ---- */

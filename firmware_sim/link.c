@@ -168,11 +168,26 @@ static int write_all(fw_link *l, const uint8_t *p, size_t n)
     return 0;
 }
 
+int fw_link_log_failed(fw_link *l, const char *role)
+{
+    if (l->failed_log == NULL) {
+        l->failed_log = role;
+        l->log_errno = errno ? errno : EIO;
+    }
+    return -1;
+}
+
+static int write_log(fw_link *l, FILE *fp, const char *role, const void *p, size_t n)
+{
+    errno = 0;
+    return fp && fwrite(p, 1, n, fp) != n ? fw_link_log_failed(l, role) : 0;
+}
+
 static int emit(fw_link *l, const uint8_t *p, size_t n)
 {
     if (n == 0)
         return 0;
-    if (l->out && fwrite(p, 1, n, l->out) != n)
+    if (write_log(l, l->out, "--out", p, n) != 0)
         return -1;
     if (l->fd >= 0 && write_all(l, p, n) != 0)
         return -1;
@@ -186,7 +201,7 @@ int fw_link_send(fw_link *l, const uint8_t *frame, size_t n)
     size_t len = 0, i, keep = n;
     const fw_faults *f = &l->faults;
     int damaged = 0;
-    if (l->truth && fwrite(frame, 1, n, l->truth) != n)
+    if (write_log(l, l->truth, "--truth", frame, n) != 0)
         return -1;
     if (f->garbage > 0 && sim_rng_uniform(&l->rng) < f->garbage) {
         size_t g = 1 + sim_rng_u64(&l->rng) % 40;
@@ -216,10 +231,11 @@ int fw_link_send(fw_link *l, const uint8_t *frame, size_t n)
 
 void fw_link_close(fw_link *l, double drain_timeout_s)
 {
-    if (l->out)
-        fflush(l->out);
-    if (l->truth)
-        fflush(l->truth);
+    errno = 0;
+    if (l->out && fflush(l->out) != 0)
+        fw_link_log_failed(l, "--out");
+    if (l->truth && fflush(l->truth) != 0)
+        fw_link_log_failed(l, "--truth");
     if (l->pty_slave_fd >= 0) {
         /* The reader shares the slave's input queue with our descriptor:
          * wait until it has taken everything before hanging up, or the

@@ -33,6 +33,8 @@ static const char usage[] =
     "frame it prints \"sent F frames B bytes\"\n"
     "and keeps the line up until the reader closes it (at most --linger, 30 s). Faults (per byte: --flip, --drop; per frame: --garbage,\n"
     "--truncate) come from their own random stream; --truth gets the clean frames.\n"
+    "Beside --pty or --port, --out logs the bytes sent. --out and --truth may not be an\n"
+    "input, each other, a directory or a recorded log (LOG.meta.json beside it).\n"
     "\n"
     "--sonar paper (default): the forward-model ping above, the paper's simulator.\n"
     "--sonar realistic: how a real ring fails, on top of that ping (docs/sonar.md says\n"

@@ -186,3 +186,14 @@ def test_ctrl_c_during_out_says_interrupted_and_exits_130(world):
     n_log = len(proto.NativeDecoder().feed((world / "cut.log").read_bytes()))
     assert lines[0].startswith(f"firmware_sim: interrupted after {n_log} frames"), (lines, n_log)
     assert 0 < n_log < n_route
+
+
+@pytest.mark.parametrize("args", [["--out", "/dev/full"], ["--out", "/dev/full", "--frames", "3"],
+                                  ["--out", "x.log", "--truth", "/dev/full"]])
+def test_a_log_that_cannot_be_written_is_a_failure(world, args):
+    """A full disk (/dev/full): it said "the line went away" at the first
+    buffer flush, or nothing when the frames fitted the buffer, and exited 0
+    with a log that lacks frames. Found with the fixes above."""
+    role = "--truth" if "--truth" in args else "--out"
+    line = one_line(fwsim("--world", "doorway.yaml", "--fast", *args, cwd=world))
+    assert line == f"firmware_sim: cannot write the {role} file /dev/full: No space left on device"
