@@ -126,6 +126,10 @@ static int refuse(const char *msg)
 static int refuse_word(const char *word, int c, const struct option *opts)
 {
     int len = (int)strcspn(word, "="), k, matches = 0;
+    if (optopt > 0 && optopt < 256) {   /* a short option: "-qz" may be mid-word */
+        fprintf(stderr, "firmware_sim: unknown option '-%c' " SEE_HELP "\n", optopt);
+        return 1;
+    }
     if (c == ':') {
         fprintf(stderr, "firmware_sim: %.*s needs a value " SEE_HELP "\n", len, word);
         return 1;

@@ -143,6 +143,7 @@ def test_a_recorded_log_with_its_sidecar_is_not_overwritten(world):
     (["--x"], f"firmware_sim: unknown option '--x' {SEE_HELP}"),
     (["--bogus=3"], f"firmware_sim: unknown option '--bogus' {SEE_HELP}"),
     (["-q"], f"firmware_sim: unknown option '-q' {SEE_HELP}"),
+    (["-qz"], f"firmware_sim: unknown option '-q' {SEE_HELP}"),
     (["--fast=yes"], f"firmware_sim: --fast takes no value {SEE_HELP}"),
     (["--s", "1"], f"firmware_sim: ambiguous option '--s' {SEE_HELP}"),
     (["stray"], f"firmware_sim: unexpected argument 'stray' {SEE_HELP}"),
