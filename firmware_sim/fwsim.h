@@ -59,8 +59,9 @@ int fw_link_watch_reader(const char *slave_path, uint32_t events);
  * a stop request or a cut lifeline (fd -1: none). */
 int fw_link_wait_event(int watch_fd, int lifeline_fd, double timeout_s);
 /* Sends one encoded frame through the faults; writes the truth copy.
- * -1 if a log cannot be written (failed_log, log_errno), the line is gone, the reader is gone (fw_stop_requested is then
- * set too) or a stop was requested while waiting for room on the line. */
+ * -1 if a log cannot be written (failed_log, log_errno), the line is
+ * gone, the reader is gone (fw_stop_requested is then set too) or a stop
+ * was requested while waiting for room on the line. */
 int fw_link_send(fw_link *l, const uint8_t *frame, size_t n);
 /* Records the first log (role "--out" or "--truth") a write failed, with
  * errno (EIO if none). Returns -1. */
@@ -98,8 +99,9 @@ int fw_options_parse(fw_options *o, int argc, char **argv);
 int fw_outputs_check(const fw_options *o, char *err, size_t err_len);
 
 /* ---- emit.c: frames onto the wire ---- */
-/* Opens --out, --truth and the pty or port; with --pty prints the slave
- * and waits for the reader (or stdin's go). 0, or -1 with err. */
+/* Opens the pty or port (with --pty prints the slave and waits for the
+ * reader, or stdin's go), then --out and --truth: a line that never comes
+ * up leaves earlier logs as they were. 0, or -1 with err. */
 int fw_emit_open(fw_link *l, const fw_options *o, char *slave, size_t slave_len,
                  char *err, size_t err_len);
 /* Frame k (time k * dt) of the robot at pose with its readings, encoded
