@@ -123,11 +123,13 @@ def test_whole_number_options_are_parsed_strictly(tmp_path, option, value):
     assert res.stderr.endswith(f"not '{value}'\n") and len(res.stderr.splitlines()) == 1
 
 
-def test_a_word_firmware_sim_does_not_know_is_its_usage_and_exit_1(tmp_path):
-    """Status 1 for every mistake, as the bridge's command lines (it was 2)."""
+def test_a_word_firmware_sim_does_not_know_is_one_line_and_exit_1(tmp_path):
+    """Status 1 for every mistake, as the bridge's command lines (it was 2),
+    in one line (it was getopt's line and the 39-line usage)."""
     res = subprocess.run([FWSIM, "--world", DOORWAY, "--out", str(tmp_path / "x.log"), "--bogus"],
                          capture_output=True, text=True, timeout=30)
-    assert res.returncode == 1 and "usage: firmware_sim" in res.stderr and not (tmp_path / "x.log").exists()
+    assert res.returncode == 1 and not (tmp_path / "x.log").exists()
+    assert res.stderr == "firmware_sim: unknown option '--bogus' (firmware_sim --help lists every option)\n"
 
 
 def test_the_largest_seed_is_a_seed_of_its_own(tmp_path):
