@@ -29,6 +29,10 @@ void fw_route_free(fw_route *r);
 
 /* ---- rigfile.c: "paper12" or a rig TOML (the subset sonarbridge writes) ---- */
 int fw_rig_load(sm_rig *rig, const char *name_or_path, char *err, size_t err_len);
+/* The same reader on an open stream (left open; name is for messages):
+ * what fw_rig_load does with the file, and what the fuzzer feeds. 0, or -1
+ * with err; the rig is written only on success. */
+int fw_rig_read(sm_rig *rig, FILE *fp, const char *name, char *err, size_t err_len);
 /* The rig as a TOML of [[sensor]] tables with every field (--print-rig). */
 void fw_rig_print(const sm_rig *rig, const char *name, FILE *out);
 

@@ -147,6 +147,22 @@ static int is_header(const char *s, const char *h)
 int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
 {
     FILE *fp;
+    int rc;
+    if (!strcmp(name, "paper12")) {
+        sm_rig_paper12(rig);
+        return 0;
+    }
+    if ((fp = fopen(name, "r")) == NULL) {
+        snprintf(err, err_len, "rig %s: not paper12 and not a readable file", name);
+        return -1;
+    }
+    rc = fw_rig_read(rig, fp, name, err, err_len);
+    fclose(fp);
+    return rc;
+}
+
+int fw_rig_read(sm_rig *rig, FILE *fp, const char *name, char *err, size_t err_len)
+{
     char line[512];
     int section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, set;
     int ring_has_count = 0, ring_has_radius = 0, ring_has_first = 0, have_name = 0;
@@ -156,14 +172,6 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
     sm_sensor tables[SM_MAX_SENSORS], masks[SM_MAX_SENSORS];
     sm_rig p12;
     sm_rig_paper12(&p12);
-    if (!strcmp(name, "paper12")) {
-        *rig = p12;
-        return 0;
-    }
-    if ((fp = fopen(name, "r")) == NULL) {
-        snprintf(err, err_len, "rig %s: not paper12 and not a readable file", name);
-        return -1;
-    }
     defaults = p12.sensor[0]; /* paper12's cone, range and p_hit */
     defaults.x_m = defaults.y_m = defaults.yaw_rad = 0.0f;
     memset(&default_mask, 0, sizeof default_mask);
@@ -179,7 +187,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             if (strchr(line, '#') == NULL) {
                 snprintf(err, err_len, "rig %s:%d: line longer than %d characters", name, lineno,
                          (int)sizeof line - 2);
-                goto fail;
+                return -1;
             }
             while ((c = fgetc(fp)) != EOF && c != '\n')
                 ;
@@ -193,7 +201,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         if (is_header(s, "[[sensor]]")) {
             if (n == SM_MAX_SENSORS) {
                 snprintf(err, err_len, "rig %s:%d: more than %d sensors", name, lineno, SM_MAX_SENSORS);
-                goto fail;
+                return -1;
             }
             section = SEC_SENSOR;
             cur = &tables[n];
@@ -209,7 +217,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             if (seen & (1u << k)) {
                 snprintf(err, err_len, "rig %s:%d: %s given twice", name, lineno,
                          tables_once[k].header);
-                goto fail;
+                return -1;
             }
             seen |= 1u << k;
             section = tables_once[k].section;
@@ -218,16 +226,16 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
         if (is_header(s, "[sensor]")) {
             snprintf(err, err_len, "rig %s:%d: [sensor] is a single table: write [[sensor]] "
                      "(double brackets) above each sensor", name, lineno);
-            goto fail;
+            return -1;
         }
         if (*s == '[') {
             s[strcspn(s, "\r\n")] = 0;
             snprintf(err, err_len, "rig %s:%d: unknown table %s", name, lineno, s);
-            goto fail;
+            return -1;
         }
         if ((eq = strchr(s, '=')) == NULL) {
             snprintf(err, err_len, "rig %s:%d: expected key = value", name, lineno);
-            goto fail;
+            return -1;
         }
         *eq = 0;
         key = s;
@@ -241,17 +249,17 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
             if (*s != '"' && *s != '\'') {
                 snprintf(err, err_len, "rig %s:%d: name must be a string (name = \"my-robot\")",
                          name, lineno);
-                goto fail;
+                return -1;
             }
             if (have_name++) {
                 snprintf(err, err_len, "rig %s:%d: name given twice", name, lineno);
-                goto fail;
+                return -1;
             }
             continue;
         }
         if (toml_number(s, &v) != 0 || !isfinite(v)) {
             snprintf(err, err_len, "rig %s:%d: %s must be a number", name, lineno, key);
-            goto fail;
+            return -1;
         }
         if (section == SEC_RING) {
             int *has = !strcmp(key, "count") ? &ring_has_count
@@ -261,20 +269,20 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
                 goto unknown;
             if ((*has)++) {
                 snprintf(err, err_len, "rig %s:%d: [ring] %s given twice", name, lineno, key);
-                goto fail;
+                return -1;
             }
             if (has == &ring_has_count) {
                 if (v != floor(v) || v < 1.0 || v > SM_MAX_SENSORS) {
                     snprintf(err, err_len, "rig %s:%d: [ring] count must be a whole 1..%d",
                              name, lineno, SM_MAX_SENSORS);
-                    goto fail;
+                    return -1;
                 }
                 ring_count = (int)v;
             } else if (has == &ring_has_radius) {
                 if (v < 0.0) {
                     snprintf(err, err_len, "rig %s:%d: [ring] radius_m must be >= 0 (the sensors "
                              "face outwards from the centre)", name, lineno);
-                    goto fail;
+                    return -1;
                 }
                 ring_radius = v;
             } else {
@@ -296,14 +304,13 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
                 snprintf(err, err_len, "rig %s:%d: %s given twice", name, lineno, key);
             else
                 snprintf(err, err_len, "rig %s:%d: give %s or %s, not both", name, lineno, before, key);
-            goto fail;
+            return -1;
         }
         continue;
 unknown:
         snprintf(err, err_len, "rig %s:%d: unknown key '%s'", name, lineno, key);
-        goto fail;
+        return -1;
     }
-    fclose(fp);
     if ((seen & 1u << RING_TABLE) && (!ring_has_count || !ring_has_radius)) {
         snprintf(err, err_len, "rig %s: [ring] needs count and radius_m", name);
         return -1;
@@ -351,9 +358,6 @@ unknown:
     for (k = rig->n_sensors; k < SM_MAX_SENSORS; k++)
         memset(&rig->sensor[k], 0, sizeof rig->sensor[k]);
     return 0;
-fail:
-    fclose(fp);
-    return -1;
 }
 
 void fw_rig_print(const sm_rig *rig, const char *name, FILE *out)

@@ -16,9 +16,14 @@ FUZZ_HARNESSES ?= $(FUZZ_ALL)
 FUZZ_ARGS    ?=
 FUZZ_BUILD    = $(BUILD)/fuzz
 FUZZ_SAN      = -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all
-FUZZ_CFLAGS   = -g -O2 -std=c99 $(FUZZ_SAN) $(SIM_CPPFLAGS) -Itests/fuzz
+FUZZ_CFLAGS   = -g -O2 -std=c99 -D_POSIX_C_SOURCE=200809L $(FUZZ_SAN) $(SIM_CPPFLAGS) -Itests/fuzz
 FUZZ_HDR      = tests/fuzz/fuzz.h tests/fuzz/ref_frame.h
-FUZZ_ALL      = decoder frame rig window update
+FUZZ_ALL      = decoder frame rig window update rigfile rosmap
+# Sources a harness needs beyond the library and sim/ (firmware_sim's
+# reader), built into both its fuzzer and its replay.
+FUZZ_SRC_rigfile = firmware_sim/rigfile.c
+FUZZ_DEP_rigfile = firmware_sim/rigfile.c firmware_sim/fwsim.h
+FUZZ_INC_rigfile = -Ifirmware_sim
 # Per-harness libFuzzer options. Streams past 512 bytes add no decoder
 # state (a frame is at most 96 bytes) and cost executions.
 FUZZ_OPTS_decoder = -max_len=512
@@ -31,9 +36,12 @@ PY_FUZZ_HARNESSES ?= $(PY_FUZZ_ALL)
 .PHONY: fuzz fuzz-build fuzz-replay
 
 # sim/ for its generator (the decoder harness chunks its stream with it).
-$(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR) $(SIM_SRC) sim/sim.h
+.SECONDEXPANSION:
+$(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR) $(SIM_SRC) sim/sim.h \
+                      $$(FUZZ_DEP_$$*)
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer $< $(LIB_SRC) $(SIM_SRC) -lm -o $@
+	$(FUZZ_CC) $(FUZZ_CFLAGS) $(FUZZ_INC_$*) -fsanitize=fuzzer $< $(FUZZ_SRC_$*) $(LIB_SRC) \
+	    $(SIM_SRC) -lm -o $@
 
 fuzz-build: $(FUZZ_HARNESSES:%=$(FUZZ_BUILD)/fuzz_%)
 
@@ -54,9 +62,10 @@ fuzz: fuzz-build ## run each libFuzzer harness FUZZ_SECONDS seconds (clang)
 
 # The same harnesses on a plain main(): every committed seed and
 # regression input, with $(CC) and $(CFLAGS) (so under make sanitize too).
-$(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) sim/sim.h $(SIM_LIB)
-	$(CC) $(SIM_CPPFLAGS) -Itests/fuzz $(WARN_TEST) -D_POSIX_C_SOURCE=200809L $(CFLAGS) \
-	    $< tests/fuzz/replay.c $(SIM_LIB) -lm -o $@
+$(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) sim/sim.h $(SIM_LIB) \
+                   $$(FUZZ_DEP_$$*)
+	$(CC) $(SIM_CPPFLAGS) -Itests/fuzz $(FUZZ_INC_$*) $(WARN_TEST) -D_POSIX_C_SOURCE=200809L \
+	    $(CFLAGS) $< tests/fuzz/replay.c $(FUZZ_SRC_$*) $(SIM_LIB) -lm -o $@
 
 fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) $(if $(PY_FUZZ_ALL),$(STAMP)) ## replay the fuzzers' committed inputs
 	@for h in $(FUZZ_ALL); do \

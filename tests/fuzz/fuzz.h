@@ -119,6 +119,19 @@ static inline int fz_all_finite(const float *v, size_t n)
     return 1;
 }
 
+/* Whether a sensor is inside the ranges sonarmap.h documents for
+ * sm_rig_check (the cone's size in cells aside), written out here. */
+static inline int fz_sensor_in_ranges(const sm_sensor *s)
+{
+    return fabsf(s->x_m) <= SM_MOUNT_MAX_M && fabsf(s->y_m) <= SM_MOUNT_MAX_M &&
+           isfinite(s->yaw_rad) && s->cone_rad > 0.0f && s->cone_rad <= 3.14159265f &&
+           s->z_min_m >= 0.0f && s->z_max_m > s->z_min_m && s->z_max_m <= SM_RANGE_MAX_M &&
+           s->p_max > 0.0f && s->p_max <= 1.0f && s->sigma_phi_rad >= 1.0e-6f &&
+           isfinite(s->sigma_phi_rad) && s->falloff_per_m >= 0.0f && isfinite(s->falloff_per_m) &&
+           s->p_miss >= 0.0f && s->p_miss < 1.0f && s->p_random >= 0.0f &&
+           s->p_miss + s->p_random < 1.0f;
+}
+
 /* Fills a rig's sensor k from the input, starting from its current
  * (paper12) values so that fields added to sm_sensor later keep their
  * defaults. Each field is overwritten only if a flag bit says so. */

@@ -13,15 +13,6 @@ static float cells[SIDE_MAX * SIDE_MAX];
 static sm_workspace ws;
 static sm_cone last; /* the last cone in ws (sm_workspace_cone) */
 
-static int sensor_in_ranges(const sm_sensor *s)
-{
-    return fabsf(s->x_m) <= SM_MOUNT_MAX_M && fabsf(s->y_m) <= SM_MOUNT_MAX_M &&
-           isfinite(s->yaw_rad) && s->cone_rad > 0.0f && s->cone_rad <= 3.14159265f &&
-           s->z_min_m >= 0.0f && s->z_max_m > s->z_min_m && s->z_max_m <= SM_RANGE_MAX_M &&
-           s->p_max > 0.0f && s->p_max <= 1.0f && s->sigma_phi_rad >= 1.0e-6f &&
-           isfinite(s->sigma_phi_rad) && s->falloff_per_m >= 0.0f && isfinite(s->falloff_per_m);
-}
-
 static int res_in_range(float r)
 {
     return r >= SM_RESOLUTION_MIN_M && r <= SM_RESOLUTION_MAX_M;
@@ -154,7 +145,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(b < 0 || b == INT32_MAX ||
                    b >= 0.5 * s->cone_rad * s->z_max_m * s->z_max_m / ((double)res * res) * 0.999,
                    "bound %d below the sector's area", b);
-        if (k < n && (!sensor_in_ranges(s) || b > SM_MAX_CONE_CELLS))
+        if (k < n && (!fz_sensor_in_ranges(s) || b > SM_MAX_CONE_CELLS))
             all_in = 0;
     }
 

@@ -189,7 +189,48 @@ def update() -> dict[str, bytes]:
     }
 
 
-HARNESSES = {"decoder": decoder, "frame": frame, "rig": rig, "window": window, "update": update}
+def rigfile() -> dict[str, bytes]:
+    """Rig files as they are: the shipped rigs and the forms they do not show."""
+    out = {p.stem: p.read_bytes() for p in sorted((ROOT / "python" / "sonarbridge" / "rigs").glob("*.toml"))}
+    out.update({
+        "ring": b"[defaults]\ncone_deg = 25\nz_max_m = 4.5\n[ring]\ncount = 8\nradius_m = 0.2\n"
+                b"first_yaw_deg = 22.5\n",
+        "tables_and_ring": b'name = "mixed"\n[defaults]\nz_min_m = 0.2\np_max = 0.7\n[[sensor]]\n'
+                           b"x_m = 0.1\ny_m = -0.05\nyaw_rad = -0.5\nsigma_phi_deg = 9\n[[sensor]]\n"
+                           b"x_m = -0.1\ny_m = 0.05\nyaw_deg = 180\nz_max_m = 2.5\n[ring]\ncount = 3\n"
+                           b"radius_m = 0.3\n",
+        "toml_numbers": b"[defaults]\nz_max_m = 2_5e-1\n[[sensor]]\nx_m = +0.2\ny_m = -0\nyaw_deg = 1_0\n"
+                        b"cone_deg = 0x1E\nz_max_m = 1E1\n[ring]\ncount = 0b11\nradius_m = 0.2_5\n"
+                        b"first_yaw_deg = 0o17\n",
+        "bridge_tables": b"[arcos]\ndist_conv_factor = 1.0\n[model]\nsigma_m = 0.08\n[[sensor]]\n"
+                         b"x_m = 0.2\ny_m = 0\nyaw_deg = 10\np_miss = 0.3\np_random = 0.01\n",
+        "long_comment": b"#" + b"a" * 510 + b"z_max_m = 2.5\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n",
+        "out_of_float": b"[[sensor]]\nx_m = 1e300\ny_m = 0\nyaw_deg = 0\n",
+        "both_units": b"[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 10\nyaw_rad = 0\n",
+    })
+    return out
+
+
+def rosmap() -> dict[str, bytes]:
+    """fuzz_rosmap's input: a YAML naming w.pgm, a NUL byte, the PGM."""
+    occ = ROOT / "tests" / "data" / "occupancy"
+    def pair(yaml: Path, pgm: bytes) -> bytes:
+        lines = [b"image: w.pgm" if line.startswith(b"image:") else line
+                 for line in yaml.read_bytes().splitlines()]
+        return b"\n".join(lines) + b"\n\0" + pgm
+    out = {y.stem: pair(y, (occ / "steps.pgm").read_bytes()) for y in sorted(occ.glob("steps*.yaml"))}
+    out["bytes"] = pair(occ / "bytes.yaml", (occ / "bytes.pgm").read_bytes())
+    out["huge"] = pair(occ / "huge.yaml", (occ / "huge.pgm").read_bytes())
+    out["bad_negate"] = pair(occ / "bad_negate.yaml", (occ / "bytes.pgm").read_bytes())
+    small = b"image: w.pgm\nresolution: 0.05\norigin: [-1.5, 2.0, 0.0]\nnegate: 1\n\0"
+    out["p5_3x2"] = small + b"P5\n3 2\n255\n\x00\x80\xff\xff\x10\x00"
+    out["p2_comments"] = small + b"P2 # c\n3 # w\n2\n9\n0 1 2\n# mid\n7 8 9\n"
+    out["p5_short"] = small + b"P5 4 4 255\n\x00\x01"
+    return out
+
+
+HARNESSES = {"decoder": decoder, "frame": frame, "rig": rig, "window": window, "update": update,
+             "rigfile": rigfile, "rosmap": rosmap}
 
 
 def main() -> None:
