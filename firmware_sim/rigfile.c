@@ -161,7 +161,7 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
     return rc;
 }
 
-int fw_rig_read(sm_rig *rig, FILE *fp, const char *name, char *err, size_t err_len)
+static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t err_len)
 {
     char line[512];
     int section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, set;
@@ -358,6 +358,20 @@ unknown:
     for (k = rig->n_sensors; k < SM_MAX_SENSORS; k++)
         memset(&rig->sensor[k], 0, sizeof rig->sensor[k]);
     return 0;
+}
+
+int fw_rig_read(sm_rig *rig, FILE *fp, const char *name, char *err, size_t err_len)
+{
+    int rc = read_rig(rig, fp, name, err, err_len);
+    /* The message quotes the file (keys, tables): its control characters,
+     * a carriage return or a terminal escape, would garble the one line. */
+    if (rc != 0 && err_len > 0) {
+        char *c;
+        for (c = err; *c; c++)
+            if ((unsigned char)*c < 0x20 || *c == 0x7f)
+                *c = '?';
+    }
+    return rc;
 }
 
 void fw_rig_print(const sm_rig *rig, const char *name, FILE *out)

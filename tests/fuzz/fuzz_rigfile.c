@@ -36,7 +36,9 @@ static void check_message(const char *err, size_t err_len)
     FUZZ_CHECK(len < err_len, "message not terminated");
     FUZZ_CHECK(len > 0 && strncmp(err, "rig " NAME, strlen("rig " NAME)) == 0,
                "message does not name the file: '%s'", err);
-    FUZZ_CHECK(strchr(err, '\n') == NULL && strchr(err, '\r') == NULL, "not one line: '%s'", err);
+    for (; *err; err++)     /* one line, no terminal escapes from the file */
+        FUZZ_CHECK((unsigned char)*err >= 0x20 && *err != 0x7f, "control character 0x%02x",
+                   (unsigned char)*err);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)

@@ -65,6 +65,10 @@ REFUSED = {
     "a stray underscore": "[[sensor]]\nx_m = 1_\ny_m = 0\nyaw_deg = 0\n",
     "[ring] twice": "[ring]\ncount = 4\nradius_m = 0.2\n[ring]\ncount = 4\n",
     "[model] twice": "[model]\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n[model]\n",
+    # firmware_sim once quoted the key as it was: a carriage return or a
+    # terminal escape in the middle of its one-line message.
+    "a control character in a key": "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n"
+                                     "cone_\r\x1b[2Kdeg = 30\n",
     "an infinite default, overridden": "[defaults]\nyaw_deg = inf\n"
                                        "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_rad = 0\n",
 }
