@@ -123,13 +123,24 @@ def _kind(value: Any) -> str:
     return repr(value)   # numbers, and the dates TOML also knows
 
 
+def as_float(value: int | float) -> float:
+    """A number as a float; inf for an integer past float's range (TOML's
+    and JSON's integers have no bound, and float() refuses those)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+
+
 def _number(value: Any, where: str, key: str) -> float:
     """A finite number (firmware_sim's reader takes no inf or nan either)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where}: {key} must be a number, not {_kind(value)}")
-    if not math.isfinite(value):
-        raise InputError(f"{where}: {key} = {value}: must be a finite number")
-    return float(value)
+    v = as_float(value)
+    if not math.isfinite(v):
+        shown = f"= {value}" if isinstance(value, float) else "is an integer past float's range"
+        raise InputError(f"{where}: {key} {shown}: must be a finite number")
+    return v
 
 
 def _table(value: Any, where: str, key: str) -> dict[str, Any]:
@@ -189,6 +200,16 @@ def _ring_tables(ring: dict[str, Any], where: str) -> list[dict[str, Any]]:
     return [{"x_m": radius * math.cos(y), "y_m": radius * math.sin(y), "yaw_rad": y} for y in yaws]
 
 
+def _toml_string(text: str) -> str:
+    """A TOML basic string of text: json.dumps would write a character
+    past U+FFFF as a surrogate pair, which TOML refuses."""
+    def escaped(c: str) -> str:
+        if c in '"\\':
+            return "\\" + c
+        return f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c
+    return '"' + "".join(escaped(c) for c in text) + '"'
+
+
 MOUNT_MAX_M = 10.0   # sonarmap.h's SM_MOUNT_MAX_M
 
 
@@ -202,7 +223,7 @@ def _model_table(table: Any, where: str) -> dict[str, float]:
             raise InputError(f"{where} [model]: unknown key {key!r} (known: {', '.join(PARAMS)})")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"{where} [model] {key}: {value!r} is not a number")
-    return {k: float(v) for k, v in table.items()}
+    return {k: as_float(v) for k, v in table.items()}
 
 
 @dataclass(frozen=True)
@@ -255,6 +276,12 @@ class Rig:
             raise InputError(f"rig file {path}: not a TOML file (binary data)") from None
         except tomllib.TOMLDecodeError as exc:
             raise InputError(f"rig file {path}: {exc}") from None
+        except ValueError:
+            # int()'s refusal, which tomllib lets out, of an integer of more
+            # than sys.get_int_max_str_digits() digits.
+            raise InputError(f"rig file {path}: an integer of too many digits") from None
+        except RecursionError:
+            raise InputError(f"rig file {path}: arrays or tables nested too deeply") from None
         return cls.from_dict(data, where=str(path))
 
     @classmethod
@@ -271,6 +298,10 @@ class Rig:
         if not isinstance(name, str):
             raise InputError(f"{where}: name must be a string (name = \"my-robot\"), "
                              f"not {_kind(name)}")
+        try:    # a JSON sidecar's "\ud800": no TOML or UTF-8 file can hold it
+            name.encode()
+        except UnicodeEncodeError:
+            raise InputError(f"{where}: name holds a lone surrogate (\\ud800-\\udfff)") from None
         defaults = _sensor_fields(_table(data.get("defaults", {}), where, "defaults"),
                                   f"{where} [defaults]")
         tables = list(_sensor_tables(data.get("sensor", []), where))
@@ -323,8 +354,8 @@ class Rig:
     def to_toml(self, comment: str = "") -> str:
         """The rig as a TOML file that ``from_toml`` reads back exactly:
         every field of every sensor, floats written in full."""
-        head = [f"# {comment}"] if comment else []
-        lines = [*head, f"name = {json.dumps(self.name)}"]
+        head = [f"# {line}" for line in comment.splitlines()]
+        lines = [*head, f"name = {_toml_string(self.name)}"]
         for s in self.sensors:
             lines += ["", "[[sensor]]"] + [f"{f.name} = {getattr(s, f.name)!r}" for f in fields(Sensor)]
         if self.model:

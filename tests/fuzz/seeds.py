@@ -230,7 +230,9 @@ def rosmap() -> dict[str, bytes]:
 
 
 HARNESSES = {"decoder": decoder, "frame": frame, "rig": rig, "window": window, "update": update,
-             "rigfile": rigfile, "rosmap": rosmap}
+             "rigfile": rigfile, "rosmap": rosmap,
+             # The atheris harness of the bridge's rig reader (tests/fuzz/py/) reads the same files.
+             "rigtoml": rigfile}
 
 
 def main() -> None:

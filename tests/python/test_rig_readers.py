@@ -69,6 +69,13 @@ REFUSED = {
     # terminal escape in the middle of its one-line message.
     "a control character in a key": "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n"
                                      "cone_\r\x1b[2Kdeg = 30\n",
+    # TOML's integers have no bound: the bridge once let float()'s
+    # OverflowError, int()'s digit limit and tomllib's RecursionError out.
+    "an integer past float's range": "[[sensor]]\nx_m = 1" + "0" * 400 + "\ny_m = 0\nyaw_deg = 0\n",
+    "an integer of 5000 digits": "[[sensor]]\nx_m = 1" + "0" * 5000 + "\ny_m = 0\nyaw_deg = 0\n",
+    "a ring count past float's range": "[ring]\ncount = 1" + "0" * 400 + "\nradius_m = 0.2\n",
+    "arrays nested 3000 deep": "a = " + "[" * 3000 + "]" * 3000 + "\n[[sensor]]\nx_m = 0.2\n"
+                               "y_m = 0\nyaw_deg = 0\n",
     "an infinite default, overridden": "[defaults]\nyaw_deg = inf\n"
                                        "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_rad = 0\n",
 }
@@ -121,6 +128,16 @@ def test_a_rig_one_reader_refuses_the_other_refuses(tmp_path, key):
                          timeout=30)
     assert run.returncode == 1 and run.stderr.startswith("firmware_sim: rig "), run.stderr
     assert len(run.stderr.splitlines()) == 1
+
+
+def test_any_name_reads_back_from_to_toml(tmp_path):
+    """to_toml once wrote a character past U+FFFF as JSON's surrogate pair,
+    a TOML neither reader takes."""
+    rig = Rig.paper12()
+    rig = Rig(rig.sensors, 'robot \U0001F916 "q" \\ \x7f\t\u00e9')
+    path = written(tmp_path, "name", rig.to_toml("a comment\nof two lines"))
+    assert Rig.named(path).name == rig.name
+    np.testing.assert_array_equal(as_float32(c_reading(path)), as_float32(rig))
 
 
 def test_a_bare_name_means_the_shipped_rig_for_both(tmp_path, monkeypatch):

@@ -70,3 +70,34 @@ def check_decoder(make: Callable[[], Any], data: bytes, n_sensors: int | None = 
 def run(test_one_input: Callable[[bytes], None]) -> None:
     atheris.Setup(sys.argv, test_one_input)
     atheris.Fuzz()
+
+
+def check_rig(rig: Any) -> None:
+    """A rig a reader returned: 1..SM_MAX_SENSORS sensors of finite float32
+    fields that sm_rig_check takes at the coarsest resolution (its cones'
+    size in cells aside, which depends on the map); a small mapper of each
+    method starts from it and its [model], or refuses with our error; its
+    TOML (to_toml) reads back to the same rig."""
+    import tomllib
+
+    import numpy as np
+
+    from sonarbridge import Mapper
+    from sonarbridge._sonarmap import ffi, lib
+    from sonarbridge.errors import SonarbridgeError
+    from sonarbridge.rig import Rig
+
+    assert 1 <= len(rig.sensors) <= lib.SM_MAX_SENSORS, len(rig.sensors)
+    c = rig.to_c()
+    for s in rig.sensors:
+        assert all(np.isfinite(np.float32(v)) for v in vars(s).values()), s
+    bad = ffi.new("int32_t *")
+    status = lib.sm_rig_check(c, 100.0, bad)   # SM_RESOLUTION_MAX_M
+    assert status == lib.SM_OK, (status, bad[0], rig.sensors[bad[0]] if bad[0] >= 0 else None)
+    for method in ("fm", "ism"):
+        try:
+            Mapper(2.0, 2.0, 0.5, (0.0, 0.0), rig, method=method, **rig.model)
+        except SonarbridgeError as exc:
+            assert "\n" not in str(exc), str(exc)
+    again = Rig.from_dict(tomllib.loads(rig.to_toml("fuzz")), where="to_toml")
+    assert again == rig and repr(again.model) == repr(rig.model), (rig, again)   # nan == nan
