@@ -30,7 +30,7 @@ FUZZ_OPTS_decoder = -max_len=512
 
 # Python harnesses (atheris; docs/hardening.md): tests/fuzz/py/fuzz_<name>.py
 # for each <name> here, seeds in tests/fuzz/corpus/<name>/ (tests/fuzz/py/README).
-PY_FUZZ_ALL  ?= native arcos mavlink importers
+PY_FUZZ_ALL  ?= native arcos mavlink importers rigtoml logmeta
 PY_FUZZ_HARNESSES ?= $(PY_FUZZ_ALL)
 
 .PHONY: fuzz fuzz-build fuzz-replay

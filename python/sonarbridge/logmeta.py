@@ -18,7 +18,7 @@ from typing import Any
 from .errors import InputError, SonarbridgeError
 from .mapper import PARAMS, Mapper
 from .outputs import write_atomically
-from .rig import Rig
+from .rig import Rig, as_float
 
 FORMAT = "sonarbridge-log-meta"
 VERSION = 1
@@ -84,6 +84,8 @@ class LogMeta:
 def _number(key: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError(f"params: {key} = {v!r} is not a number")
+    if isinstance(v, int) and math.isinf(as_float(v)):
+        raise InputError(f"params: {key} is an integer past float's range")
     return v
 
 
@@ -129,7 +131,7 @@ def _params(doc: Any) -> dict[str, float]:
 
 
 def _finite(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(as_float(v))
 
 
 def _whole(v: Any, least: int, below: float = 2**31) -> bool:
@@ -146,6 +148,12 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
         return None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"log metadata {path}: {exc}") from None
+    except ValueError:
+        # int()'s refusal, which json lets out, of an integer of more than
+        # sys.get_int_max_str_digits() digits.
+        raise InputError(f"log metadata {path}: an integer of too many digits") from None
+    except RecursionError:
+        raise InputError(f"log metadata {path}: arrays or objects nested too deeply") from None
     try:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
             raise InputError(f"not {FORMAT} version {VERSION}")

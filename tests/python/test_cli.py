@@ -419,12 +419,33 @@ def test_bad_metadata_is_named(tmp_path, sim_log):
     assert res.returncode == 1 and "log metadata" in one_line(res) and "a.log.meta.json" in res.stderr
 
 
+@pytest.mark.parametrize("text, says", [
+    pytest.param('{"frames": 1' + "0" * 5000 + "}", "an integer of too many digits", id="digits"),
+    ('{"source": ' + "[" * 100_000 + "]" * 100_000 + "}", "arrays or objects nested too deeply"),
+    ('{"format": "sonarbridge-log-meta", "version": 1, "rig": {"sensor": [{"x_m": 0, "y_m": 0, '
+     '"yaw_rad": 0}]}, "params": {"sigma_m": 1' + "0" * 400 + "}}",
+     "params: sigma_m is an integer past float's range"),
+])
+def test_metadata_json_python_cannot_hold_is_named(tmp_path, text, says):
+    """What json.loads itself lets out (int()'s digit limit, RecursionError)
+    is the file's error too."""
+    log = tmp_path / "a.log"
+    meta_path(log).write_text(text)
+    with pytest.raises(sb.InputError) as err:
+        read_meta(log)
+    assert str(err.value) == f"log metadata {meta_path(log)}: {says}"
+
+
 @pytest.mark.parametrize("field, value, says", [
     ("cols", float("inf"), "grid.cols = inf"), ("cols", 2.5, "grid.cols = 2.5"), ("rows", 0, "grid.rows = 0"),
     ("cols", "200", "grid.cols = '200'"), ("resolution_m", float("inf"), "grid.resolution_m = inf"),
     ("resolution_m", -0.1, "grid.resolution_m = -0.1"), ("origin_m", "ab", "grid.origin_m = 'ab'"),
     ("origin_m", [0.0], "grid.origin_m = [0.0]"), (None, "x", "grid must be an object"),
     ("frames", float("inf"), "frames = inf"), ("frames", 0, "frames = 0"),
+    # JSON's integers have no bound: float() of these raised OverflowError.
+    pytest.param("cols", 10**400, "grid.cols = 1000", id="cols-1e400"),
+    pytest.param("resolution_m", 10**400, "grid.resolution_m = 1000", id="resolution-1e400"),
+    pytest.param("frames", 10**400, "frames = 1000", id="frames-1e400"),
 ])
 def test_impossible_metadata_fields_are_named(tmp_path, field, value, says):
     """A sidecar's grid and frame count, edited by hand or by a tool, are

@@ -108,6 +108,25 @@ def main() -> None:
         for body in [text, *damaged(text, rng)]:
             seeds.append(bytes((mode,)) + body)
     save("importers", seeds)
+    sidecars()
+
+
+def sidecars() -> None:
+    """Sidecars as --record and the importers write them, and edited."""
+    from sonarbridge import Mapper
+    from sonarbridge.logmeta import Grid, LogMeta, meta_bytes
+    p3dx = Rig.named("pioneer-p3dx")
+    docs = [meta_bytes(LogMeta.of(Mapper(8.0, 6.0, 0.1, (-4.0, -3.0), Rig.paper12(), method="fm"),
+                                  frames=500, source="simulate")),
+            meta_bytes(LogMeta.of(Mapper(5.0, 5.0, 0.05, (0.0, 0.0), p3dx, method="ism",
+                                         clear_on_no_echo=0, l_occ=0.9), protocol="arcos")),
+            meta_bytes(LogMeta(Rig.named("robond8"), source="import robond")),
+            meta_bytes(LogMeta(p3dx, "fm", {"sigma_m": 0.08}, Grid(0.5, 3, 2, (1.0, 2.0))))]
+    edits = [(b'"cols": 80', b'"cols": 1e400'), (b'"frames": 500', b'"frames": 5e300'),
+             (b'"resolution_m": 0.1', b'"resolution_m": NaN'), (b'"method": "fm"', b'"method": 7'),
+             (b'"version": 1', b'"version": 1.0'), (b'"sigma_m": 0.08', b'"sigma_m": -Infinity')]
+    edited = [d.replace(a, b) for d in docs for a, b in edits if a in d]
+    save("logmeta", docs + edited)
 
 
 if __name__ == "__main__":
