@@ -114,6 +114,19 @@ static uint8_t *read_pgm(const char *path, long *cols, long *rows, long *maxval,
         fclose(fp);
         return NULL;
     }
+    /* A header may claim 2^28 pixels in a file of 20 bytes: a P5 raster
+     * takes a byte a pixel, a P2 one at least two (digit and blank), so
+     * the file must hold them before any memory is sized from it. */
+    {
+        long here = ftell(fp), end;
+        if (here >= 0 && fseek(fp, 0, SEEK_END) == 0 && (end = ftell(fp)) >= 0 &&
+            fseek(fp, here, SEEK_SET) == 0 &&
+            (end - here) / (magic[1] == '5' ? 1 : 2) < *cols * *rows) {
+            fclose(fp);
+            snprintf(err, err_len, "world image %s: truncated", path);
+            return NULL;
+        }
+    }
     px = malloc((size_t)(*cols * *rows));
     if (px == NULL) {
         snprintf(err, err_len, "world image %s: out of memory", path);
@@ -124,11 +137,16 @@ static uint8_t *read_pgm(const char *path, long *cols, long *rows, long *maxval,
         fgetc(fp); /* the single whitespace after maxval */
         if (fread(px, 1, (size_t)(*cols * *rows), fp) != (size_t)(*cols * *rows))
             goto truncated;
+        for (i = 0; i < *cols * *rows; i++)
+            if (px[i] > *maxval)
+                goto above;
     } else {
         for (i = 0; i < *cols * *rows; i++) {
             long v;
             if (!pgm_token(fp, &v))
                 goto truncated;
+            if (v < 0 || v > *maxval)
+                goto above;
             px[i] = (uint8_t)v;
         }
     }
@@ -136,6 +154,11 @@ static uint8_t *read_pgm(const char *path, long *cols, long *rows, long *maxval,
     return px;
 truncated:
     snprintf(err, err_len, "world image %s: truncated", path);
+    goto fail;
+above:
+    /* Netpbm's rule; map_server's grey v / maxval would leave [0, 1]. */
+    snprintf(err, err_len, "world image %s: pixel %ld outside 0..maxval %ld", path, i, *maxval);
+fail:
     free(px);
     fclose(fp);
     return NULL;
