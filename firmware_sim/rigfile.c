@@ -2,7 +2,10 @@
  * (Rig.from_toml, Python's one reader; tests/python/test_rig_readers.py holds the
  * two to the same rigs through --print-rig): [defaults], [[sensor]]
  * tables, or a [ring]; numbers only (TOML's forms), each key once; angles
- * as *_deg or *_rad, not both. Tables for
+ * as *_deg or *_rad, not both. Keys bare or quoted; a file of dotted keys,
+ * inline tables, arrays or multi-line strings is refused by name (the
+ * bridge reads those; fuzz_rigagree holds the two readers alike on the
+ * rest, control characters and UTF-8 included). Tables for
  * the bridge alone are skipped: its protocols' ([arcos], [mavlink]) and
  * the mapper's [model] (written by `sonarbridge calibrate`; the simulator
  * has its own). */
@@ -133,15 +136,142 @@ static int toml_number(const char *s, double *v)
     return *p == 0 ? 0 : -1;
 }
 
-/* Whether the line s is the table header h, nothing after it but blanks. */
+/* A key as written: bare, or quoted ("x_m", 'x_m') without escapes, as
+ * TOML allows; the quotes stripped in place. 0, or -1 if quoted badly. */
+static int unquote(char *key)
+{
+    size_t n = strlen(key);
+    if (n == 0 || (key[0] != '"' && key[0] != '\''))
+        return 0;
+    if (n < 2 || key[n - 1] != key[0] || memchr(key + 1, key[0], n - 2) ||
+        (key[0] == '"' && memchr(key + 1, '\\', n - 2)))
+        return -1;
+    memmove(key, key + 1, n - 2);
+    key[n - 2] = 0;
+    return 0;
+}
+
+/* Whether the line s is the table header h ("[ring]", "[[sensor]]"): its
+ * name may have blanks around it or quotes, nothing after it but blanks. */
 static int is_header(const char *s, const char *h)
 {
-    size_t n = strlen(h);
-    if (strncmp(s, h, n) != 0)
+    char name[64];
+    size_t depth = h[1] == '[' ? 2 : 1, k = 0, i;
+    for (i = 0; i < depth; i++)
+        if (*s++ != '[')
+            return 0;
+    while (*s == ' ' || *s == '\t')
+        s++;
+    while (*s && *s != ']' && k + 1 < sizeof name)
+        name[k++] = *s++;
+    while (k > 0 && (name[k - 1] == ' ' || name[k - 1] == '\t'))
+        k--;
+    name[k] = 0;
+    for (i = 0; i < depth; i++)
+        if (*s++ != ']')
+            return 0;
+    while (isspace((unsigned char)*s))
+        s++;
+    return *s == 0 && unquote(name) == 0 && strlen(name) == strlen(h) - 2 * depth &&
+           strncmp(name, h + depth, strlen(name)) == 0;
+}
+
+/* Where the line's comment starts: the first # outside a string (a name
+ * may hold one); NULL if none. */
+static char *comment_start(char *s)
+{
+    char quote = 0;
+    for (; *s; s++) {
+        if (quote == '"' && *s == '\\' && s[1])
+            s++;
+        else if (quote && *s == quote)
+            quote = 0;
+        else if (!quote && (*s == '"' || *s == '\''))
+            quote = *s;
+        else if (!quote && *s == '#')
+            return s;
+    }
+    return NULL;
+}
+
+/* Whether s is one TOML string, basic ("...", its escapes checked) or
+ * literal ('...'), then blanks: what tomllib takes for a one-line name. */
+static int is_string(const char *s)
+{
+    char q = *s++;
+    if (q != '"' && q != '\'')
         return 0;
-    for (s += n; isspace((unsigned char)*s); s++)
-        ;
+    for (; *s && *s != q; s++) {
+        int k, n;
+        if (q == '\'' || *s != '\\')
+            continue;
+        s++;
+        if (strchr("btnfr\"\\", *s) != NULL && *s)
+            continue;
+        if (*s != 'u' && *s != 'U')
+            return 0;
+        {
+            unsigned long cp = 0;
+            n = *s == 'u' ? 4 : 8;
+            for (k = 1; k <= n; k++) {
+                if (!isxdigit((unsigned char)s[k]))
+                    return 0;
+                cp = cp * 16 + (unsigned long)(isdigit((unsigned char)s[k]) ? s[k] - '0'
+                                               : (tolower((unsigned char)s[k]) - 'a' + 10));
+            }
+            if (cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF))   /* not a scalar value */
+                return 0;
+            s += n;
+        }
+    }
+    if (*s++ != q)
+        return 0;
+    while (isspace((unsigned char)*s))
+        s++;
     return *s == 0;
+}
+
+/* One line of fp into buf (cap bytes, the rest of a longer line read and
+ * dropped): its length as stored, or -1 at the end. *flags gets LINE_LONG
+ * for a line cut short, LINE_BAD for a byte TOML refuses anywhere: a
+ * control character other than tab (or CR before LF), or not UTF-8. */
+enum { LINE_LONG = 1, LINE_BAD = 2 };
+static long read_line(FILE *fp, char *buf, size_t cap, int *flags)
+{
+    size_t n = 0;
+    int c, more = 0, cr = 0;
+    unsigned lo = 0x80, hi = 0xBF; /* the next continuation byte's range */
+    *flags = 0;
+    while ((c = fgetc(fp)) != EOF) {
+        if (cr && c != '\n')
+            *flags |= LINE_BAD;
+        cr = c == '\r';
+        if (c == '\n')
+            break;
+        if (more) {
+            if ((unsigned)c < lo || (unsigned)c > hi)
+                *flags |= LINE_BAD;
+            more--;
+            lo = 0x80;
+            hi = 0xBF;
+        } else if (c >= 0x80) {
+            more = c >= 0xC2 && c <= 0xDF ? 1 : c >= 0xE0 && c <= 0xEF ? 2 : c >= 0xF0 && c <= 0xF4 ? 3 : 0;
+            if (more == 0)
+                *flags |= LINE_BAD;
+            lo = c == 0xE0 ? 0xA0 : c == 0xF0 ? 0x90 : 0x80;
+            hi = c == 0xED ? 0x9F : c == 0xF4 ? 0x8F : 0xBF;
+        } else if ((c < 0x20 && c != '\t' && c != '\r') || c == 0x7F) {
+            *flags |= LINE_BAD;
+        }
+        if (n + 1 < cap)
+            buf[n++] = (char)c;
+        else
+            *flags |= LINE_LONG;
+    }
+    if (more || cr)   /* a sequence cut by the line's end; a CR last in the file */
+        *flags |= LINE_BAD;
+    buf[n] = 0;
+    return c == EOF && n == 0 && !(*flags & LINE_LONG) ? -1 : (long)n;
 }
 
 int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
@@ -163,8 +293,9 @@ int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
 
 static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t err_len)
 {
-    char line[512];
-    int section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, set;
+    char line[511];
+    long len;
+    int flags, section = SEC_TOP, lineno = 0, n = 0, ring_count = 0, k, set;
     int ring_has_count = 0, ring_has_radius = 0, ring_has_first = 0, have_name = 0;
     unsigned seen = 0; /* bits of tables_once */
     double ring_radius = 0.0, ring_first_deg = 0.0;
@@ -175,24 +306,25 @@ static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t e
     defaults = p12.sensor[0]; /* paper12's cone, range and p_hit */
     defaults.x_m = defaults.y_m = defaults.yaw_rad = 0.0f;
     memset(&default_mask, 0, sizeof default_mask);
-    while (fgets(line, sizeof line, fp)) {
+    while ((len = read_line(fp, line, sizeof line, &flags)) >= 0) {
         char *s = line, *eq, *key, *end, *hash;
         double v;
         lineno++;
-        if (strchr(line, '\n') == NULL && !feof(fp)) {
-            /* Longer than the buffer: the rest was a comment if one began
-             * here (TOML allows any length; it is skipped), else refused,
-             * where it once became a line of its own. */
-            int c;
-            if (strchr(line, '#') == NULL) {
-                snprintf(err, err_len, "rig %s:%d: line longer than %d characters", name, lineno,
-                         (int)sizeof line - 2);
-                return -1;
-            }
-            while ((c = fgetc(fp)) != EOF && c != '\n')
-                ;
+        if (flags & LINE_BAD) {
+            snprintf(err, err_len, "rig %s:%d: a control character or bytes not UTF-8 (TOML "
+                     "takes neither)", name, lineno);
+            return -1;
         }
-        if ((hash = strchr(s, '#')) != NULL)
+        hash = comment_start(s);
+        /* Longer than the buffer: the rest was a comment if one began
+         * here (TOML allows any length; it is skipped), else refused,
+         * where it once became a line of its own. */
+        if ((flags & LINE_LONG) && hash == NULL) {
+            snprintf(err, err_len, "rig %s:%d: line longer than %d characters", name, lineno,
+                     (int)sizeof line - 1);
+            return -1;
+        }
+        if (hash != NULL)
             *hash = 0;
         while (isspace((unsigned char)*s))
             s++;
@@ -244,9 +376,20 @@ static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t e
         s = eq + 1;
         while (isspace((unsigned char)*s))
             s++;
+        /* TOML this reader leaves to the bridge, refused by name. */
+        if ((key[0] != '"' && key[0] != '\'' && strchr(key, '.')) || *s == '{' || *s == '[' ||
+            !strncmp(s, "\"\"\"", 3) || !strncmp(s, "'''", 3)) {
+            snprintf(err, err_len, "rig %s:%d: %s: dotted keys, inline tables, arrays and "
+                     "multi-line strings are TOML firmware_sim does not read", name, lineno, key);
+            return -1;
+        }
+        if (unquote(key) != 0) {
+            snprintf(err, err_len, "rig %s:%d: a key in quotes must be one string", name, lineno);
+            return -1;
+        }
         if (section == SEC_TOP && !strcmp(key, "name")) {
             /* The name is the bridge's; here it need only be a string, once. */
-            if (*s != '"' && *s != '\'') {
+            if (!is_string(s)) {
                 snprintf(err, err_len, "rig %s:%d: name must be a string (name = \"my-robot\")",
                          name, lineno);
                 return -1;

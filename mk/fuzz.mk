@@ -30,7 +30,7 @@ FUZZ_OPTS_decoder = -max_len=512
 
 # Python harnesses (atheris; docs/hardening.md): tests/fuzz/py/fuzz_<name>.py
 # for each <name> here, seeds in tests/fuzz/corpus/<name>/ (tests/fuzz/py/README).
-PY_FUZZ_ALL  ?= native arcos mavlink importers rigtoml logmeta
+PY_FUZZ_ALL  ?= native arcos mavlink importers rigtoml logmeta rigagree
 PY_FUZZ_HARNESSES ?= $(PY_FUZZ_ALL)
 
 .PHONY: fuzz fuzz-build fuzz-replay
@@ -46,7 +46,8 @@ $(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_HDR) $(LIB_SRC) $(LIB_HDR) $(SI
 fuzz-build: $(FUZZ_HARNESSES:%=$(FUZZ_BUILD)/fuzz_%)
 
 # One harness at a time: the machine's cores are shared.
-fuzz: fuzz-build ## run each libFuzzer harness FUZZ_SECONDS seconds (clang)
+# rigagree runs build/firmware_sim on each input (the C rig reader beside the bridge's).
+fuzz: fuzz-build $(BUILD)/firmware_sim ## run each libFuzzer harness FUZZ_SECONDS seconds (clang)
 	@set -e; $(foreach h,$(FUZZ_HARNESSES), \
 	    mkdir -p $(FUZZ_BUILD)/corpus/$(h); \
 	    echo "== fuzz_$(h), $(FUZZ_SECONDS) s"; \
@@ -67,7 +68,7 @@ $(BUILD)/replay_%: tests/fuzz/fuzz_%.c tests/fuzz/replay.c $(FUZZ_HDR) sim/sim.h
 	$(CC) $(SIM_CPPFLAGS) -Itests/fuzz $(FUZZ_INC_$*) $(WARN_TEST) -D_POSIX_C_SOURCE=200809L \
 	    $(CFLAGS) $< tests/fuzz/replay.c $(FUZZ_SRC_$*) $(SIM_LIB) -lm -o $@
 
-fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) $(if $(PY_FUZZ_ALL),$(STAMP)) ## replay the fuzzers' committed inputs
+fuzz-replay: $(FUZZ_ALL:%=$(BUILD)/replay_%) $(if $(PY_FUZZ_ALL),$(STAMP) $(BUILD)/firmware_sim) ## replay the fuzzers' committed inputs
 	@for h in $(FUZZ_ALL); do \
 	    $(BUILD)/replay_$$h tests/fuzz/corpus/$$h $$(ls -d tests/fuzz/regress/$$h 2>/dev/null) \
 	        || exit 1; \

@@ -231,8 +231,9 @@ def rosmap() -> dict[str, bytes]:
 
 HARNESSES = {"decoder": decoder, "frame": frame, "rig": rig, "window": window, "update": update,
              "rigfile": rigfile, "rosmap": rosmap,
-             # The atheris harness of the bridge's rig reader (tests/fuzz/py/) reads the same files.
-             "rigtoml": rigfile}
+             # The atheris harnesses of the bridge's rig reader, and of both
+             # readers side by side (tests/fuzz/py/), read the same files.
+             "rigtoml": rigfile, "rigagree": rigfile}
 
 
 def main() -> None:

@@ -41,6 +41,10 @@ WRITTEN = {
     # line of its own: "z_max_m = 2.5" here, read as a key).
     "long_comments": "#" + "a" * 510 + "z_max_m = 2.5\n[defaults]\nz_max_m = 1.5\n"
                      "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0  # " + "b" * 600 + " cone_deg = 5\n",
+    # TOML's other spellings of the same keys and tables (fuzz_rigagree:
+    # firmware_sim refused them), and a '#' inside the name, not a comment.
+    "toml_spellings": 'name = "no # comment \\u00e9"  # one\n[ defaults ]\n"cone_deg" = 30\n'
+                      "[[ sensor ]]\n'x_m' = 0.2\ny_m = 0\nyaw_deg = 0\n",
 }
 
 REFUSED = {
@@ -76,6 +80,10 @@ REFUSED = {
     "a ring count past float's range": "[ring]\ncount = 1" + "0" * 400 + "\nradius_m = 0.2\n",
     "arrays nested 3000 deep": "a = " + "[" * 3000 + "]" * 3000 + "\n[[sensor]]\nx_m = 0.2\n"
                                "y_m = 0\nyaw_deg = 0\n",
+    # TOML refuses these anywhere, comments too; firmware_sim took them.
+    "a control character in a comment": "# \x01\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    "an unterminated name": 'name = "abc\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n',
+    "a name of a bad escape": 'name = "a\\q"\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n',
     "an infinite default, overridden": "[defaults]\nyaw_deg = inf\n"
                                        "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_rad = 0\n",
 }
@@ -194,24 +202,34 @@ def _verdict(read) -> np.ndarray | None:
         return None
 
 
+def assert_readers_agree(path: Path, context: object = None) -> None:
+    """Both readers accept the rig file with the same float32 fields, or
+    both refuse it (firmware_sim's values are held to sm_rig_check as the
+    bridge's are, since the simulator checks them before it runs). TOML's
+    forms outside firmware_sim's subset (dotted keys, inline tables, arrays,
+    multi-line strings) it may refuse, saying so. Also
+    tests/fuzz/py/fuzz_rigagree.py's contract."""
+    python = _verdict(lambda: Rig.named(str(path)))
+    run = subprocess.run([FWSIM, "--rig", str(path), "--print-rig"], capture_output=True, text=True,
+                         timeout=30)
+    c = None if run.returncode else _verdict(lambda: Rig.from_dict(tomllib.loads(run.stdout), "c"))
+    if c is None and "TOML firmware_sim does not read" in run.stderr:
+        return
+    assert (python is None) == (c is None), (context, run.stderr)
+    if python is not None:
+        np.testing.assert_array_equal(c, python)
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.sampled_from(_BASES), st.lists(st.tuples(st.integers(0, 7), st.sampled_from(_LINES)),
                                          min_size=1, max_size=3))
 def test_random_rigs_read_alike_or_are_refused_by_both(tmp_path_factory, base, inserts):
     """A working rig with up to three lines put in anywhere: both readers
-    accept it with the same float32 fields, or both refuse it (firmware_sim's
-    values are held to sm_rig_check as the bridge's are, since the simulator
-    checks them before it runs). The bridge-only tables, whose contents
+    agree (assert_readers_agree). The bridge-only tables, whose contents
     firmware_sim skips, are left out."""
     lines = list(base)
     for at, line in inserts:
         lines.insert(min(at, len(lines)), line)
     path = tmp_path_factory.mktemp("rig") / "r.toml"
     path.write_text("\n".join(lines) + "\n")
-    python = _verdict(lambda: Rig.named(str(path)))
-    run = subprocess.run([FWSIM, "--rig", str(path), "--print-rig"], capture_output=True, text=True,
-                         timeout=30)
-    c = None if run.returncode else _verdict(lambda: Rig.from_dict(tomllib.loads(run.stdout), "c"))
-    assert (python is None) == (c is None), (lines, run.stderr)
-    if python is not None:
-        np.testing.assert_array_equal(c, python)
+    assert_readers_agree(path, lines)
