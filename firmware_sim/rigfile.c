@@ -87,6 +87,33 @@ static int digits(const char **s, int base, char *out, size_t *n, size_t cap)
     }
 }
 
+/* The digits of a hex, octal or binary integer, rounded to the nearest
+ * double as Python's float(int) does, at any length (strtoull stops at
+ * 2^64): written out as hex, which strtod rounds correctly. */
+static double based_integer(const char *digits_in, int base)
+{
+    char hex[1200] = "0x";
+    size_t nd = strlen(digits_in), bits = base == 16 ? 4 : base == 8 ? 3 : 1, total = nd * bits;
+    size_t h = 2, i;
+    if (base == 16)
+        return strtod(strncat(hex, digits_in, sizeof hex - 3), NULL);
+    /* Bit i of the number (from the top, total bits in all), in hex digits
+     * of four from the right. */
+    for (i = total % 4 ? total % 4 : 4; ; i += 4) {
+        size_t b, d = 0;
+        for (b = i < 4 ? 0 : i - 4; b < i; b++) {
+            size_t digit = b / bits, shift = bits - 1 - b % bits;
+            d = d * 2 + (((size_t)(digits_in[digit] - '0') >> shift) & 1u);
+        }
+        if (h + 1 < sizeof hex)
+            hex[h++] = "0123456789abcdef"[d];
+        if (i >= total)
+            break;
+    }
+    hex[h] = 0;
+    return strtod(hex, NULL);
+}
+
 /* A TOML integer or float (tomllib's grammar: 1_000, 0x1f, 0o17, 0b101,
  * +3, 1e3, inf, nan; not .5, 5. or 01) making up all of s but trailing
  * blanks: 0 with *v, -1 if s is anything else. */
@@ -102,7 +129,7 @@ static int toml_number(const char *s, double *v)
         if (digits(&p, base, buf, &n, sizeof buf) <= 0)
             return -1;
         buf[n] = 0;
-        *v = (double)strtoull(buf, NULL, base);
+        *v = based_integer(buf, base);
     } else {
         if (*p == '+' || *p == '-')
             buf[n++] = *p++;

@@ -41,6 +41,10 @@ WRITTEN = {
     # line of its own: "z_max_m = 2.5" here, read as a key).
     "long_comments": "#" + "a" * 510 + "z_max_m = 2.5\n[defaults]\nz_max_m = 1.5\n"
                      "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0  # " + "b" * 600 + " cone_deg = 5\n",
+    # Hex, octal and binary past 2^64 (firmware_sim's strtoull stopped there).
+    "integers_past_2_64": "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0xFFFFFFFFFFFFFFFFFFFF\n"
+                          "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0o7777777777777777777777777\n"
+                          "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0b" + "1" * 70 + "\n",
     # TOML's other spellings of the same keys and tables (fuzz_rigagree:
     # firmware_sim refused them), and a '#' inside the name, not a comment.
     "toml_spellings": 'name = "no # comment \\u00e9"  # one\n[ defaults ]\n"cone_deg" = 30\n'
