@@ -41,6 +41,19 @@ static int read_yaml(const char *path, yaml_meta *m, char *err, size_t err_len)
     }
     while (fgets(line, sizeof line, fp)) {
         char *colon, *key, *val, *hash = strchr(line, '#');
+        if (strchr(line, '\n') == NULL && !feof(fp)) {
+            /* Longer than the buffer: the rest of a comment is skipped (its
+             * tail once became a line of its own), anything else refused. */
+            int c;
+            if (hash == NULL) {
+                snprintf(err, err_len, "world %s: a line longer than %d characters", path,
+                         (int)sizeof line - 2);
+                fclose(fp);
+                return -1;
+            }
+            while ((c = fgetc(fp)) != EOF && c != '\n')
+                ;
+        }
         if (hash)
             *hash = 0;
         if ((colon = strchr(line, ':')) == NULL)

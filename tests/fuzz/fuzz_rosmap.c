@@ -24,6 +24,13 @@ static int count(const uint8_t *p, size_t n, const char *s)
     return found;
 }
 
+static void remove_folder(void)
+{
+    remove(yaml_path);
+    remove(pgm_path);
+    remove(dir);
+}
+
 static void write_file(const char *path, const uint8_t *p, size_t n)
 {
     FILE *fp = fopen(path, "wb");
@@ -188,6 +195,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             abort();
         snprintf(yaml_path, sizeof yaml_path, "%s/w.yaml", dir);
         snprintf(pgm_path, sizeof pgm_path, "%s/w.pgm", dir);
+        atexit(remove_folder);
     }
     if (ny > sizeof yaml)
         ny = sizeof yaml;
