@@ -143,6 +143,13 @@ def _number(value: Any, where: str, key: str) -> float:
     return v
 
 
+def _load_toml(path: Path) -> dict[str, Any]:
+    """A TOML file as TOML defines it: UTF-8 whatever the locale, lines
+    ended by LF or CRLF (read_text would also end one at a bare CR, which
+    firmware_sim's reader and TOML refuse)."""
+    return tomllib.loads(path.read_bytes().decode("utf-8"))
+
+
 def _table(value: Any, where: str, key: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise InputError(f"{where}: {key} must be a table [{key}], not {_kind(value)}")
@@ -269,7 +276,7 @@ class Rig:
         Angles in degrees (``*_deg``) or radians (``*_rad``)."""
         path = Path(path)
         try:
-            data = tomllib.loads(path.read_text())
+            data = _load_toml(path)
         except OSError as exc:
             raise InputError(f"rig file {path}: {exc.strerror}") from None
         except UnicodeDecodeError:
@@ -335,7 +342,7 @@ class Rig:
         if source == "paper12":
             return cls.paper12()
         if source != name:      # a shipped rig, named by its name in messages
-            return cls.from_dict(tomllib.loads(Path(source).read_text()), where=name)
+            return cls.from_dict(_load_toml(Path(source)), where=name)
         if not Path(name).exists() and Path(name).suffix != ".toml":
             raise InputError(f"unknown rig {name!r}: give one of "
                              f"{', '.join(shipped_rigs())} or the path of a RIG.toml")
