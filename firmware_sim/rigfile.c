@@ -398,7 +398,7 @@ static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t e
         }
         *eq = 0;
         key = s;
-        for (end = eq; end > key && isspace((unsigned char)end[-1]); end--)
+        for (end = eq; end > key && isspace((unsigned char)end[-1]);)
             *--end = 0;
         s = eq + 1;
         while (isspace((unsigned char)*s))

@@ -90,6 +90,8 @@ REFUSED = {
     "a name of a bad escape": 'name = "a\\q"\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n',
     # The bridge read the file as text, in which a bare CR ends a line.
     "carriage returns before a newline": "[[sensor]]\r\r\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    # firmware_sim's key trim stepped over every other character: "y_m g" was y_m.
+    "a blank inside a key": "[[sensor]]\nx_m = 0.2\ny_m g = 0\nyaw_deg = 0\n",
     "an infinite default, overridden": "[defaults]\nyaw_deg = inf\n"
                                        "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_rad = 0\n",
 }
