@@ -97,8 +97,8 @@ static double based_integer(const char *digits_in, int base)
     size_t h = 2, i;
     if (base == 16)
         return strtod(strncat(hex, digits_in, sizeof hex - 3), NULL);
-    /* Bit i of the number (from the top, total bits in all), in hex digits
-     * of four from the right. */
+    /* Four bits a hex digit, grouped from the right: the first digit takes
+     * the top total % 4 bits (four if none are left over). */
     for (i = total % 4 ? total % 4 : 4; ; i += 4) {
         size_t b, d = 0;
         for (b = i < 4 ? 0 : i - 4; b < i; b++) {
