@@ -41,6 +41,14 @@ WRITTEN = {
     # line of its own: "z_max_m = 2.5" here, read as a key).
     "long_comments": "#" + "a" * 510 + "z_max_m = 2.5\n[defaults]\nz_max_m = 1.5\n"
                      "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0  # " + "b" * 600 + " cone_deg = 5\n",
+    # Hex, octal and binary past 2^64 (firmware_sim's strtoull stopped there).
+    "integers_past_2_64": "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0xFFFFFFFFFFFFFFFFFFFF\n"
+                          "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0o7777777777777777777777777\n"
+                          "[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0b" + "1" * 70 + "\n",
+    # TOML's other spellings of the same keys and tables (fuzz_rigagree:
+    # firmware_sim refused them), and a '#' inside the name, not a comment.
+    "toml_spellings": 'name = "no # comment \\u00e9"  # one\n[ defaults ]\n"cone_deg" = 30\n'
+                      "[[ sensor ]]\n'x_m' = 0.2\ny_m = 0\nyaw_deg = 0\n",
 }
 
 REFUSED = {
@@ -65,6 +73,25 @@ REFUSED = {
     "a stray underscore": "[[sensor]]\nx_m = 1_\ny_m = 0\nyaw_deg = 0\n",
     "[ring] twice": "[ring]\ncount = 4\nradius_m = 0.2\n[ring]\ncount = 4\n",
     "[model] twice": "[model]\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n[model]\n",
+    # firmware_sim once quoted the key as it was: a carriage return or a
+    # terminal escape in the middle of its one-line message.
+    "a control character in a key": "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n"
+                                     "cone_\r\x1b[2Kdeg = 30\n",
+    # TOML's integers have no bound: the bridge once let float()'s
+    # OverflowError, int()'s digit limit and tomllib's RecursionError out.
+    "an integer past float's range": "[[sensor]]\nx_m = 1" + "0" * 400 + "\ny_m = 0\nyaw_deg = 0\n",
+    "an integer of 5000 digits": "[[sensor]]\nx_m = 1" + "0" * 5000 + "\ny_m = 0\nyaw_deg = 0\n",
+    "a ring count past float's range": "[ring]\ncount = 1" + "0" * 400 + "\nradius_m = 0.2\n",
+    "arrays nested 3000 deep": "a = " + "[" * 3000 + "]" * 3000 + "\n[[sensor]]\nx_m = 0.2\n"
+                               "y_m = 0\nyaw_deg = 0\n",
+    # TOML refuses these anywhere, comments too; firmware_sim took them.
+    "a control character in a comment": "# \x01\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    "an unterminated name": 'name = "abc\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n',
+    "a name of a bad escape": 'name = "a\\q"\n[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n',
+    # The bridge read the file as text, in which a bare CR ends a line.
+    "carriage returns before a newline": "[[sensor]]\r\r\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n",
+    # firmware_sim's key trim stepped over every other character: "y_m g" was y_m.
+    "a blank inside a key": "[[sensor]]\nx_m = 0.2\ny_m g = 0\nyaw_deg = 0\n",
     "an infinite default, overridden": "[defaults]\nyaw_deg = inf\n"
                                        "[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_rad = 0\n",
 }
@@ -117,6 +144,16 @@ def test_a_rig_one_reader_refuses_the_other_refuses(tmp_path, key):
                          timeout=30)
     assert run.returncode == 1 and run.stderr.startswith("firmware_sim: rig "), run.stderr
     assert len(run.stderr.splitlines()) == 1
+
+
+def test_any_name_reads_back_from_to_toml(tmp_path):
+    """to_toml once wrote a character past U+FFFF as JSON's surrogate pair,
+    a TOML neither reader takes."""
+    rig = Rig.paper12()
+    rig = Rig(rig.sensors, 'robot \U0001F916 "q" \\ \x7f\t\u00e9')
+    path = written(tmp_path, "name", rig.to_toml("a comment\nof two lines"))
+    assert Rig.named(path).name == rig.name
+    np.testing.assert_array_equal(as_float32(c_reading(path)), as_float32(rig))
 
 
 def test_a_bare_name_means_the_shipped_rig_for_both(tmp_path, monkeypatch):
@@ -173,24 +210,34 @@ def _verdict(read) -> np.ndarray | None:
         return None
 
 
+def assert_readers_agree(path: Path, context: object = None) -> None:
+    """Both readers accept the rig file with the same float32 fields, or
+    both refuse it (firmware_sim's values are held to sm_rig_check as the
+    bridge's are, since the simulator checks them before it runs). TOML's
+    forms outside firmware_sim's subset (dotted keys, inline tables, arrays,
+    multi-line strings) it may refuse, saying so. Also
+    tests/fuzz/py/fuzz_rigagree.py's contract."""
+    python = _verdict(lambda: Rig.named(str(path)))
+    run = subprocess.run([FWSIM, "--rig", str(path), "--print-rig"], capture_output=True, text=True,
+                         timeout=30)
+    c = None if run.returncode else _verdict(lambda: Rig.from_dict(tomllib.loads(run.stdout), "c"))
+    if c is None and "TOML firmware_sim does not read" in run.stderr:
+        return
+    assert (python is None) == (c is None), (context, run.stderr)
+    if python is not None:
+        np.testing.assert_array_equal(c, python)
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.sampled_from(_BASES), st.lists(st.tuples(st.integers(0, 7), st.sampled_from(_LINES)),
                                          min_size=1, max_size=3))
 def test_random_rigs_read_alike_or_are_refused_by_both(tmp_path_factory, base, inserts):
     """A working rig with up to three lines put in anywhere: both readers
-    accept it with the same float32 fields, or both refuse it (firmware_sim's
-    values are held to sm_rig_check as the bridge's are, since the simulator
-    checks them before it runs). The bridge-only tables, whose contents
+    agree (assert_readers_agree). The bridge-only tables, whose contents
     firmware_sim skips, are left out."""
     lines = list(base)
     for at, line in inserts:
         lines.insert(min(at, len(lines)), line)
     path = tmp_path_factory.mktemp("rig") / "r.toml"
     path.write_text("\n".join(lines) + "\n")
-    python = _verdict(lambda: Rig.named(str(path)))
-    run = subprocess.run([FWSIM, "--rig", str(path), "--print-rig"], capture_output=True, text=True,
-                         timeout=30)
-    c = None if run.returncode else _verdict(lambda: Rig.from_dict(tomllib.loads(run.stdout), "c"))
-    assert (python is None) == (c is None), (lines, run.stderr)
-    if python is not None:
-        np.testing.assert_array_equal(c, python)
+    assert_readers_agree(path, lines)
