@@ -222,6 +222,8 @@ def _read_pgm(path: Path) -> np.ndarray:
             raise InputError(f"{path}: corrupt PGM (a pixel is not a number)") from None
         if pixels.size != rows * cols:
             raise InputError(f"{path}: truncated PGM")
+    if pixels.size and (int(pixels.max()) > maxval or int(pixels.min()) < 0):
+        raise InputError(f"{path}: a pixel is outside 0..{maxval} (the header's maxval): corrupt PGM")
     return pixels.reshape(rows, cols).astype(np.float64) / maxval
 
 

@@ -106,7 +106,7 @@ def test_occupancy_rule_at_the_threshold_edges(name, want):
     that tests/c/test_sim.c holds firmware_sim's reader (sim/rosmap.c) to:
     C and Python classify every cell alike."""
     if want == "error":
-        with pytest.raises(ValueError, match="negate must be 0 or 1|truncated PGM"):
+        with pytest.raises(ValueError, match="negate must be 0 or 1|truncated PGM|outside 0..255"):
             load_map(OCCUPANCY / name)
         return
     world = load_map(OCCUPANCY / name)
