@@ -4,7 +4,6 @@
  * LOG.meta.json beside it). Nothing is opened for writing until this passes,
  * so a refusal creates and truncates nothing. */
 #define _GNU_SOURCE
-#include <ctype.h>
 #include <errno.h>
 #include <limits.h>
 #include <stdlib.h>
@@ -53,53 +52,6 @@ static int same_file(const named_file *a, const named_file *b)
     return !a->exists && !b->exists && !strcmp(a->where, b->where);
 }
 
-/* The world's files as sim_world_load finds them (sim/rosmap.c): the YAML
- * is the path given, or the PGM's stem + ".yaml"; its `image:` is relative
- * to the YAML's folder. An unreadable YAML names no image: the load then
- * refuses the world with its own message. */
-static void world_files(const char *world, char *yaml, size_t yaml_len, char *image,
-                        size_t image_len)
-{
-    const char *dot = strrchr(world, '.');
-    char line[1024];
-    FILE *fp;
-    image[0] = 0;
-    if (dot && (!strcmp(dot, ".yaml") || !strcmp(dot, ".yml")))
-        snprintf(yaml, yaml_len, "%s", world);
-    else
-        snprintf(yaml, yaml_len, "%.*s.yaml", (int)(dot ? dot - world : (long)strlen(world)), world);
-    if ((fp = fopen(yaml, "r")) == NULL)
-        return;
-    while (fgets(line, sizeof line, fp)) {
-        char *v = line, *e, *hash = strchr(line, '#');
-        const char *slash;
-        if (hash)
-            *hash = 0;
-        while (isspace((unsigned char)*v))
-            v++;
-        if (strncmp(v, "image", 5) != 0)
-            continue;
-        for (v += 5; isspace((unsigned char)*v); v++)
-            ;
-        if (*v++ != ':')
-            continue;
-        while (isspace((unsigned char)*v))
-            v++;
-        for (e = v + strlen(v); e > v && isspace((unsigned char)e[-1]); e--)
-            *(e - 1) = 0;
-        if ((*v == '"' || *v == '\'') && e > v + 1 && e[-1] == *v) {
-            e[-1] = 0;
-            v++;
-        }
-        slash = strrchr(yaml, '/');
-        if (*v == '/' || slash == NULL)
-            snprintf(image, image_len, "%s", v);
-        else
-            snprintf(image, image_len, "%.*s%s", (int)(slash - yaml + 1), yaml, v);
-    }
-    fclose(fp);
-}
-
 /* One output against the inputs and the outputs before it. */
 static int check_output(const named_file *out, const named_file *others, int n_others,
                         char *err, size_t err_len)
@@ -132,12 +84,13 @@ static int check_output(const named_file *out, const named_file *others, int n_o
 
 int fw_outputs_check(const fw_options *o, char *err, size_t err_len)
 {
-    char yaml[PATH_MAX], image[PATH_MAX];
+    char yaml[PATH_MAX], image[PATH_MAX], msg[256];
     named_file files[6];
     int n = 0;
     if (o->out_path == NULL && o->truth_path == NULL)
         return 0;
-    world_files(o->world_path, yaml, sizeof yaml, image, sizeof image);
+    /* An unreadable YAML names no image: the load then refuses the world. */
+    (void)sim_world_files(o->world_path, yaml, sizeof yaml, image, sizeof image, msg, sizeof msg);
     name_file(&files[n++], "the world", yaml);
     if (image[0])
         name_file(&files[n++], "the world's image", image);

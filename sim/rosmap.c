@@ -184,27 +184,43 @@ int sim_map_occupied(long pixel, long maxval, int negate, double occupied_thresh
     return p > occupied_thresh;
 }
 
+/* The YAML of a world path and its read metadata, the image's path
+ * resolved against the YAML's folder. */
+static int world_meta(const char *path, char *yaml, size_t yaml_len, char *image, size_t image_len,
+                      yaml_meta *m, char *err, size_t err_len)
+{
+    const char *dot = strrchr(path, '.'), *slash;
+    if (dot && (!strcmp(dot, ".yaml") || !strcmp(dot, ".yml")))
+        snprintf(yaml, yaml_len, "%s", path);
+    else
+        snprintf(yaml, yaml_len, "%.*s.yaml", (int)(dot ? dot - path : (long)strlen(path)), path);
+    if (read_yaml(yaml, m, err, err_len) != 0)
+        return -1;
+    slash = strrchr(yaml, '/');
+    if (m->image[0] == '/' || slash == NULL)
+        snprintf(image, image_len, "%s", m->image);
+    else
+        snprintf(image, image_len, "%.*s%s", (int)(slash - yaml + 1), yaml, m->image);
+    return 0;
+}
+
+int sim_world_files(const char *path, char *yaml, size_t yaml_len, char *image, size_t image_len,
+                    char *err, size_t err_len)
+{
+    yaml_meta m;
+    image[0] = 0;
+    return world_meta(path, yaml, yaml_len, image, image_len, &m, err, err_len);
+}
+
 int sim_world_load(sim_world *w, const char *path, char *err, size_t err_len)
 {
     char yaml_path[1024], image_path[1200], msg[256];
-    const char *dot = strrchr(path, '.');
     yaml_meta m;
     long cols, rows, maxval, r, c;
     uint8_t *px;
     memset(w, 0, sizeof *w);
-    if (dot && (!strcmp(dot, ".yaml") || !strcmp(dot, ".yml")))
-        snprintf(yaml_path, sizeof yaml_path, "%s", path);
-    else
-        snprintf(yaml_path, sizeof yaml_path, "%.*s.yaml", (int)(dot ? dot - path : (long)strlen(path)), path);
-    if (read_yaml(yaml_path, &m, err, err_len) != 0)
+    if (world_meta(path, yaml_path, sizeof yaml_path, image_path, sizeof image_path, &m, err, err_len) != 0)
         return -1;
-    if (m.image[0] == '/') {
-        snprintf(image_path, sizeof image_path, "%s", m.image);
-    } else {
-        const char *slash = strrchr(yaml_path, '/');
-        snprintf(image_path, sizeof image_path, "%.*s%s",
-                 slash ? (int)(slash - yaml_path + 1) : 0, yaml_path, m.image);
-    }
     if ((px = read_pgm(image_path, &cols, &rows, &maxval, err, err_len)) == NULL)
         return -1;
     if (sim_world_alloc(w, (int32_t)cols, (int32_t)rows, (float)m.resolution, (float)m.origin_x,

@@ -58,6 +58,12 @@ int sim_map_occupied(long pixel, long maxval, int negate, double occupied_thresh
  * occupied_thresh (0.65 if absent) and negate (0). 0, or -1 with a
  * message in err. */
 int sim_world_load(sim_world *w, const char *path, char *err, size_t err_len);
+/* The files sim_world_load reads for `path`: its YAML (the path, or the
+ * PGM's stem + ".yaml") and the image the YAML names, relative to its
+ * folder. 0; -1 with a message in err (image "") if the YAML is unreadable
+ * or incomplete. */
+int sim_world_files(const char *path, char *yaml, size_t yaml_len, char *image, size_t image_len,
+                    char *err, size_t err_len);
 
 /* ---- sonar.c: readings sampled from the forward model on the world ----- */
 /* --sonar paper: the cone's cells nearest first; each occupied one
