@@ -23,6 +23,8 @@ LIMITS = ("SM_MAX_SENSORS", "SM_MAX_CONE_CELLS", "SM_MAX_DIST_BINS",
           "SM_FRAME_VERSION", "SM_FRAME_SYNC0", "SM_FRAME_SYNC1",
           "SM_FRAME_FLAG_POSE_VALID", "SM_FRAME_FLAG_SIMULATED",
           "SM_FRAME_FLAG_ODOM_RESET")
+# Float limits: cffi takes a macro's value as a constant of the declared type.
+FLOAT_LIMITS = ("SM_RESOLUTION_MIN_M", "SM_RESOLUTION_MAX_M")
 
 
 def cdef_from_header(text: str) -> str:
@@ -36,6 +38,8 @@ def cdef_from_header(text: str) -> str:
     body = re.sub(r"\[\s*SM_[A-Z_]+(\s*[+*]\s*[0-9A-Z_]+)?\s*\]", "[...]", body)
     consts = "\n".join(f"#define {name} ..." for name in LIMITS
                        if re.search(rf"#define\s+{name}\b", text))
+    consts += "".join(f"\nstatic const float {name};" for name in FLOAT_LIMITS
+                      if re.search(rf"#define\s+{name}\b", text))
     return consts + "\n" + body
 
 

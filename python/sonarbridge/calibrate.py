@@ -26,9 +26,10 @@ from tqdm import tqdm
 
 from .errors import USER_ERRORS, CalibrationError, OneLineParser, one_line
 from .logmeta import meta_path, read_meta
-from .mapper import Mapper, default_params
+from .mapper import (MAX_MAP_CELLS, Mapper, check_params, default_params, resolution_problem, rig_model,
+                     too_large, too_still)
 from .outputs import check_outputs, file_inputs, write_atomically
-from .protocol import Frame, NativeDecoder
+from .protocol import Frame, decode_log
 from .rig import Rig, Sensor
 
 FOLDS = 5                 # frame i is held out of map i % FOLDS
@@ -40,7 +41,9 @@ LOG_SCALE = {"sigma_phi_rad", "sigma_m"}   # searched in log space
 SIGMA_M_TOL = 0.005       # golden-section bracket on log sigma_m: 0.5 %
 MAX_ITER = 8
 MAX_CELLS = 8_000_000     # cone cells held for scoring (about 100 bytes each)
+GATE_KEYS = ("min_travel_m", "min_turn_rad")   # the motion gate's mapper keywords
 MIN_GAIN = 1e-3           # nats per reading: less, and the iteration stops
+NOT_FITTED = "Nothing fitted: no fit held out better than the rig's own model, written here unchanged"
 _HAS_FAILURES = {"p_miss", "p_random"} <= {f.name for f in fields(Sensor)}
 
 
@@ -77,15 +80,19 @@ class Model:
 
 # ---- the log ---------------------------------------------------------------
 
-def load_frames(path: Path, rig: Rig) -> list[Frame]:
+def load_frames(path: Path, rig: Rig, warn: Callable[[str], None] = print) -> list[Frame]:
     """Every valid frame of a native log with a pose; CalibrationError if the
-    file is unreadable, holds no frame, or its sensor count is not the rig's."""
+    file is unreadable, holds no frame, or its sensor count is not the rig's.
+    A damaged log is calibrated on its intact frames, saying so to `warn`."""
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise CalibrationError(f"log {path}: {exc.strerror or exc}") from None
-    dec = NativeDecoder()
-    frames = [f for f in dec.feed(data) if f.pose_valid]
+    decoded, damage = decode_log(data)
+    frames = [f for f in decoded if f.pose_valid]
+    if damage is not None and frames:
+        warn(f"calibrate: warning: log {path} is damaged ({damage}); calibrating on its "
+             f"{len(frames)} intact frames with a pose")
     if not frames:
         raise CalibrationError(f"log {path}: no valid native frame with a pose in {len(data)} bytes")
     counts = {len(f.range_mm) for f in frames}
@@ -110,19 +117,13 @@ def distinct(frames: Sequence[Frame]) -> list[Frame]:
 
 def check_viewpoints(frames: Sequence[Frame], probe: Mapper, folds: int) -> None:
     """CalibrationError unless the mapper's motion gate takes readings from
-    at least `folds` poses: from one viewpoint a map explains every reading
-    exactly (the fit runs to sigma -> 0, p_max -> 1), so a log of a robot at
-    rest calibrates nothing. `probe`: a fresh mapper with the defaults' gate
-    (either method: the gate is the same)."""
-    for f in frames:
-        probe.update(f.pose, f.ranges_m)
-    poses = round(probe.stats.readings / len(probe.rig))
-    if poses < folds:
-        gate = default_params("fm")
-        raise CalibrationError(
-            f"the robot hardly moves: of {len(frames)} frames the mapper's motion gate "
-            f"({gate['min_travel_m']:g} m or {gate['min_turn_rad']:g} rad) takes readings from "
-            f"{poses} pose{'s' * (poses != 1)}, fewer than the {folds} folds; calibrate on a log of the robot driving")
+    at least `folds` poses (mapper.too_still): from one viewpoint a map
+    explains every reading exactly (the fit runs to sigma -> 0, p_max -> 1),
+    so a log of a robot at rest calibrates nothing. `probe`: a fresh mapper
+    with the gate the maps will have."""
+    why = too_still(probe, [(f.pose, f.ranges_m) for f in frames], folds)
+    if why is not None:
+        raise CalibrationError(f"{why} (the folds); calibrate on a log of the robot driving")
 
 
 def map_extent(frames: Sequence[Frame], rig: Rig, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
@@ -345,23 +346,27 @@ def golden_max(f: Callable[[float], float], lo: float, hi: float, tol: float,
 # ---- the two steps -----------------------------------------------------------
 
 def map_step(frames: Sequence[Frame], rig: Rig, model: Model, grid: dict, rd: Readings,
-             folds: int, epochs: int = 1, method: str = "fm") -> np.ndarray:
+             folds: int, epochs: int = 1, method: str = "fm",
+             params: dict[str, float] | None = None) -> np.ndarray:
     """Occupancy r of every element of rd, each on the map built from the
     frames outside its reading's fold with the current model (`epochs`
-    passes over them)."""
+    passes over them; `params`: further mapper keywords, e.g. the rig's
+    [model]). One fold's map at a time: the grid costs what the bridge's does."""
     cur = model.rig(rig)
-    logits = []
+    fold_of = rd.fold[rd.seg]
+    a = np.empty(rd.cell.size, np.float64)
     bar = tqdm(total=len(frames) * folds * epochs, desc="maps", unit="frame", leave=False, disable=None)
     for f in range(folds):
-        m = Mapper(rig=cur, method=method, sigma_m=model.sigma_m, **grid)
+        m = Mapper(rig=cur, method=method, **{**(params or {}), "sigma_m": model.sigma_m}, **grid)
         for _ in range(epochs):
             for i, frame in enumerate(frames):
                 if i % folds != f:
                     m.update(frame.pose, frame.ranges_m)
             bar.update(len(frames))
-        logits.append(np.asarray(m.logits(), np.float64).ravel())
+        mine = fold_of == f
+        a[mine] = m.logits().ravel()[rd.cell[mine]]
+        del m
     bar.close()
-    a = np.stack(logits)[rd.fold[rd.seg], rd.cell]
     return 1.0 / (1.0 + np.exp(-a))
 
 
@@ -554,22 +559,36 @@ class Result:
     log_likelihood: float              # mean held-out log P' per reading of the model
     history: tuple[float, ...]         # the same for each iteration's model
     readings: int
+    fitted: bool = True                # False: no fit beat the rig's own model, which is returned
 
 
 def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
               folds: int = FOLDS, max_iter: int = MAX_ITER, min_gain: float = MIN_GAIN,
               min_readings: int = MIN_READINGS, min_echoes: int = MIN_ECHOES,
               sigma_m: float | None = None, grid: dict | None = None, epochs: int = 1,
-              max_cells: int = MAX_CELLS,
+              max_cells: int = MAX_CELLS, params: dict[str, float] | None = None,
               report: Callable[[str], None] = print) -> Result:
     """Alternates map and parameter steps from the rig's own model until the
     held-out likelihood gains less than min_gain nats per reading; returns
     the best model seen. grid: Mapper keywords (width, height, resolution,
-    origin); by default a grid around the log's poses."""
+    origin); by default a grid around the log's poses. sigma_m: the start
+    (default: the rig's [model], else the mapper's); params: the mapper
+    keywords besides sigma_m (default: the rest of the rig's [model])."""
     if folds < 2:
         raise CalibrationError("--folds must be at least 2")
-    if max_iter < 1 or epochs < 1 or min_readings < 1 or min_echoes < 0:
-        raise CalibrationError("--max-iter, --epochs and --min-readings must be at least 1")
+    if max_iter < 2:
+        # Iteration 1 only scores the start; the first fit is scored in iteration 2.
+        raise CalibrationError(f"--max-iter {max_iter}: at least 2 (iteration 1 scores the "
+                               "rig's own model, the first fit is made after it)")
+    if epochs < 1 or min_readings < 1 or min_echoes < 0:
+        raise CalibrationError("--epochs and --min-readings must be at least 1")
+    why = resolution_problem(resolution_m)
+    if why is not None:
+        raise CalibrationError(f"--resolution {why}")
+    given_model = rig_model(rig, "fm", f"rig {rig.name!r}")
+    sigma_m = given_model.get("sigma_m", default_params("fm")["sigma_m"]) if sigma_m is None else sigma_m
+    check_params("fm", {"sigma_m": sigma_m}, "the starting sigma_m")
+    params = {k: v for k, v in given_model.items() if k != "sigma_m"} if params is None else params
     given = len(frames)
     frames = distinct(frames)
     if len(frames) < folds:
@@ -577,14 +596,27 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     if grid is None:
         w, h, origin = map_extent(frames, rig, resolution_m)
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
-    model = initial_model(rig, default_params("fm")["sigma_m"] if sigma_m is None else sigma_m)
+    # At most two grids live at once (the rasteriser's and one fold's map; map_step): the
+    # bridge's 8 bytes a cell, so the bridge's cap.
+    why = too_large(grid["width"], grid["height"], grid["resolution"], MAX_MAP_CELLS)
+    if why is not None:
+        raise CalibrationError(why + (": give a coarser --resolution" if "limit" in why else ""))
+    model = initial_model(rig, sigma_m)
     geometry = Mapper(rig=rig, **grid)
-    check_viewpoints(frames, Mapper(rig=rig, method="ism", **grid), folds)   # the same gate, 4x cheaper
+    # The gate of the maps, 4x cheaper with the inverse model (the gate is the same).
+    check_viewpoints(frames, Mapper(rig=rig, method="ism", **grid,
+                                    **{k: v for k, v in params.items() if k in GATE_KEYS}), folds)
     # Memory is ~100 bytes per cone cell scored: beyond max_cells, score a sample of the frames
     # (every frame still goes into the maps).
     per_frame = sum(geometry.cone_geometry(frames[0].pose, k)[0].size for k in range(len(rig)))
     stride = max(1, math.ceil(len(frames) * per_frame / max(max_cells, 1)))
-    rd, dropped = gather_readings(frames, rig, geometry, folds, scored_frames(len(frames), folds, stride))
+    which = scored_frames(len(frames), folds, stride)
+    if stride > 1 and len(which) < min_readings:
+        # Fewer scored frames than a sensor needs for its own fit: too few to fit even the pool well.
+        raise CalibrationError(
+            f"--max-cells {max_cells}: scores {len(which)} of {len(frames)} frames, fewer than "
+            f"--min-readings {min_readings} per sensor; give at least {min_readings * per_frame}")
+    rd, dropped = gather_readings(frames, rig, geometry, folds, which)
     if stride > 1:
         report(f"calibrate: scoring one block of {folds} frames in {stride} (--max-cells {max_cells})")
     if len(rd) == 0:
@@ -600,7 +632,7 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     for it in range(1, max_iter + 1):
         # Backtracking: a proposal whose maps predict worse is pulled halfway back, twice at most.
         for halving in range(3):
-            occ = map_step(frames, rig, proposal, grid, rd, folds, epochs)
+            occ = map_step(frames, rig, proposal, grid, rd, folds, epochs, params=params)
             ll = held_out_log_likelihood(rd, occ, proposal)
             if best is None or ll >= best[0] + min_gain or halving == 2:
                 break
@@ -618,7 +650,8 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     counted = tuple(replace(f, readings=int((rd.sensor == k).sum()),
                             echoes=int(((rd.sensor == k) & rd.echo).sum()))
                     for k, f in enumerate(best[1].sensors))
-    return Result(replace(best[1], sensors=counted), best[0], tuple(history), len(rd))
+    return Result(replace(best[1], sensors=counted), best[0], tuple(history), len(rd),
+                  fitted=best[1] is not model)
 
 
 def blend(a: Model, b: Model, t: float) -> Model:
@@ -648,9 +681,11 @@ def rig_toml(rig: Rig, result: Result, source: str) -> str:
     lines = [f"# Calibrated by `python -m sonarbridge calibrate` from {source}:",
              f"# {result.readings} readings, mean held-out log-likelihood {result.log_likelihood:.4f}"
              " per reading (docs/calibration.md).",
+             *([] if result.fitted else [f"# {NOT_FITTED}."]),
              f"name = \"{rig.name}-calibrated\"", "",
              "# Forward-model mapper parameters fitted with the sensors (Mapper keywords).",
-             "[model]", f"sigma_m = {num(model.sigma_m)}", ""]
+             "[model]", f"sigma_m = {num(model.sigma_m)}",
+             *(f"{k} = {num(v)}" for k, v in rig.model.items() if k != "sigma_m"), ""]
     for k, (s, f) in enumerate(zip(rig.sensors, model.sensors)):
         pool = "own fit" if f.pool == (k,) else "pooled with " + ",".join(map(str, f.pool))
         lines += [f"[[sensor]]  # {k}: {f.readings} readings, {f.echoes} echoes, {pool}",
@@ -695,20 +730,43 @@ def log_rig(log: Path, rig: str | None) -> Rig:
     return meta.rig
 
 
+def check_out(out: Path) -> None:
+    """-o must name a rig file: a .toml that is new or a rig already (a
+    calibration run again), never a log or a map it would overwrite."""
+    if out.suffix != ".toml":
+        raise CalibrationError(f"-o {out}: not a .toml name; calibrate writes a rig file")
+    if out.exists() and not out.is_dir():
+        try:
+            Rig.from_toml(out)
+        except (*USER_ERRORS, UnicodeDecodeError) as exc:
+            raise CalibrationError(f"-o {out}: exists and is no rig file ({one_line(exc)}); "
+                                   "not overwritten") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(list(sys.argv[1:] if argv is None else argv))
+    say = (lambda line: tqdm.write(line, file=sys.stderr))
     try:
         log, out = Path(args.log), Path(args.out)
         check_outputs([(f"-o {out}", out)], file_inputs([
             (f"LOG {log}", log), (f"the sidecar of {log}", meta_path(log)),
             (f"--rig {args.rig}", args.rig)]))
+        check_out(out)
+        why = resolution_problem(args.resolution)
+        if why is not None:
+            raise CalibrationError(f"--resolution {why}")
         rig = log_rig(log, args.rig)
-        frames = load_frames(log, rig)
+        model = rig_model(rig, "fm", f"--rig {args.rig}") if args.rig else {}
+        if args.sigma_m is not None:
+            check_params("fm", {"sigma_m": args.sigma_m}, "--sigma-m")
+        frames = load_frames(log, rig, say)
         res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
                         min_readings=args.min_readings, min_echoes=args.min_echoes,
-                        sigma_m=args.sigma_m, epochs=args.epochs, max_cells=args.max_cells,
-                        report=lambda line: tqdm.write(line, file=sys.stderr))
+                        sigma_m=model.get("sigma_m") if args.sigma_m is None else args.sigma_m,
+                        epochs=args.epochs, max_cells=args.max_cells, report=say)
         write_atomically({out: rig_toml(rig, res, log.name).encode()})
+        if not res.fitted:
+            say(f"calibrate: warning: {NOT_FITTED}")
         print(f"calibrate: held-out log-likelihood {res.log_likelihood:.4f} per reading "
               f"{describe(res.model)}; wrote {out}", file=sys.stderr)
         return 0

@@ -4,12 +4,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from ._sonarmap import ffi, lib
-from .errors import BadPoseError, BadReadingError, ParameterError, SensorCountError, check
+from .errors import BadPoseError, BadReadingError, InputError, ParameterError, SensorCountError, check
 from .rig import Rig
 
 METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
@@ -367,3 +367,59 @@ def cone_mixture(logits: Any, p_hit: Any, dist_m: Any, z: float, z_min: float = 
              out: Any, scalar: Any) -> int:
         return lib.sm_fm_cone_mixture(a, p, d, n, z_, sensor, sigma_, out, scalar)
     return _cone_call(call, logits, p_hit, dist_m, z, z_max, sigma)
+
+
+# ---- checks the command lines share --------------------------------------------
+
+def check_params(method: str, params: dict[str, Any], where: str) -> None:
+    """An InputError starting with `where` (a file, an option) and naming
+    the parameter the library refuses (_params_culprit), unless `params`
+    are mapper keywords a `method` mapper takes; before any map is made."""
+    try:
+        _c_params(method, params)
+    except (ParameterError, TypeError) as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+def rig_model(rig: Rig, method: str, where: str) -> dict[str, float]:
+    """A rig file's [model] (e.g. a calibrated sigma_m), checked whole as
+    mapper keywords of `method`: the keys a `method` mapper reads (its own
+    and the shared ones; an ism mapper has no use for sigma_m), which a
+    command given the rig maps with over its other parameters, key by key.
+    `where`: how the user named the rig (--rig FILE)."""
+    check_params(method, rig.model, f"{where} [model]")
+    return {k: v for k, v in rig.model.items() if PARAMS[k][0] in (None, method)}
+
+
+def gated_poses(probe: Mapper, frames: Iterable[tuple[Sequence[float], Sequence[float]]]) -> int:
+    """How many (pose, ranges) of `frames` the motion gate of `probe` (a
+    fresh mapper, either method: the gate is the same) takes readings from:
+    the viewpoints a map of them rests on."""
+    for pose, ranges in frames:
+        probe.update(pose, ranges)
+    return round(probe.stats.readings / len(probe.rig))
+
+
+def too_still(probe: Mapper, frames: Sequence[tuple[Sequence[float], Sequence[float]]],
+              need: int) -> str | None:
+    """Why a log is no log of a robot driving (fewer than `need` gated_poses),
+    or None: from one viewpoint a map holds what it was told and nothing
+    it can be judged on (calibrate, --real-log)."""
+    poses = gated_poses(probe, frames)
+    if poses >= need:
+        return None
+    p = probe.params
+    return (f"the robot hardly moves: of {len(frames)} frames the mapper's motion gate "
+            f"({p['min_travel_m']:g} m or {p['min_turn_rad']:g} rad) takes readings from "
+            f"{poses} pose{'s' * (poses != 1)}, fewer than {need}")
+
+
+def resolution_problem(resolution_m: float) -> str | None:
+    """Why the library takes no grid at this cell side (outside
+    SM_RESOLUTION_MIN_M..SM_RESOLUTION_MAX_M, compared as the float32 it
+    gets; NaN), else None."""
+    r32 = float(np.float32(resolution_m)) if math.isfinite(resolution_m) else resolution_m
+    if lib.SM_RESOLUTION_MIN_M <= r32 <= lib.SM_RESOLUTION_MAX_M:
+        return None
+    return (f"{resolution_m:g} m is outside the library's {lib.SM_RESOLUTION_MIN_M:.3g}.."
+            f"{lib.SM_RESOLUTION_MAX_M:g} m")

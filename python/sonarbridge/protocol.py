@@ -87,6 +87,21 @@ class DecoderStats:
     seq_gaps: int = 0
     seq_lost: int = 0
 
+    def damage(self, cut_bytes: int = 0) -> str | None:
+        """What the decoder threw away, in one phrase ("3 CRC errors, 1 bad
+        header, 57 bytes discarded, ..."), or None if nothing: every command
+        that reads a log says it in these words. `cut_bytes`: bytes left
+        undecoded at the end of the input (a log cut mid-frame)."""
+        plural = (lambda n, word: f"{n} {word}{'s' * (n != 1)}")
+        parts = [plural(self.crc_errors, "CRC error") * bool(self.crc_errors),
+                 plural(self.bad_headers, "bad header") * bool(self.bad_headers),
+                 f"{plural(self.bytes_discarded, 'byte')} discarded" * bool(self.bytes_discarded),
+                 f"{plural(self.seq_lost, 'frame')} lost in {plural(self.seq_gaps, 'sequence gap')}"
+                 * bool(self.seq_lost),
+                 f"{plural(cut_bytes, 'byte')} of a cut frame at the end" * bool(cut_bytes)]
+        said = [p for p in parts if p]
+        return ", ".join(said) if said else None
+
 
 # What a protocol's check says of a whole candidate packet (scan_packets).
 TAKEN, BAD_HEADER, BAD_CHECK, WAIT = range(4)
@@ -189,6 +204,14 @@ class NativeDecoder:
         self._last_seq = seq
         stats.frames_ok += 1
         return TAKEN
+
+
+def decode_log(data: bytes) -> tuple[list[Frame], str | None]:
+    """Every frame of a whole native log, and DecoderStats.damage of it
+    (None for an intact log)."""
+    dec = NativeDecoder()
+    frames = dec.feed(data)
+    return frames, dec.stats.damage(len(dec._buf))
 
 
 def _native(rig: "Rig | None") -> Decoder:

@@ -216,9 +216,44 @@ def bad_inputs(tmp_path):
         "bad rig": ([str(log12), "--rig", str(tmp_path / "none.toml")], "rig"),
         "no rig, no sidecar": ([str(log12)], "no --rig and no sidecar"),
         "too few frames": ([str(log12), "--rig", "paper12", "--folds", "30"], "too few"),
-        "no iteration": ([str(log12), "--rig", "paper12", "--max-iter", "0"], "at least 1"),
+        "no iteration": ([str(log12), "--rig", "paper12", "--max-iter", "0"], "at least 2"),
+        # Iteration 1 only scores the start: one would write the rig's own model as fitted.
+        "no fit": ([str(log12), "--rig", "paper12", "--max-iter", "1"], "--max-iter 1: at least 2"),
         "bad resolution": ([str(log12), "--rig", "paper12", "--resolution", "-1"], "resolution"),
+        # The library's range (sonarmap.h), named before numpy warns or a rig is blamed.
+        "zero resolution": ([str(log12), "--rig", "paper12", "--resolution", "0"],
+                            "--resolution 0 m is outside the library's 0.001..100 m"),
+        "huge resolution": ([str(log12), "--rig", "paper12", "--resolution", "200"],
+                            "--resolution 200 m is outside"),
+        "tiny resolution": ([str(log12), "--rig", "paper12", "--resolution", "1e-5"],
+                            "--resolution 1e-05 m is outside"),
+        # 1000 km of odometry in one frame: 1e9 cells at 0.1 m, refused before numpy allocates.
+        "far pose": ([str(far_log(tmp_path, log12)), "--rig", "paper12"], "the limit is 1e+08"),
+        # 5 frames of 20 scored: fewer than a sensor's own fit needs.
+        "no cells": ([str(log12), "--rig", "paper12", "--max-cells", "0"], "--max-cells 0: scores 5 of"),
+        "bad start": ([str(log12), "--rig", "paper12", "--sigma-m", "-1"], "--sigma-m: mapper parameter sigma_m"),
+        "bad [model]": ([str(log12), "--rig", str(model_rig(tmp_path, -0.5))],
+                        "[model]: mapper parameter sigma_m = -0.5"),
     }
+
+
+def far_log(tmp_path, log):
+    """`log` with one pose 1000 km away (odometry in a global frame)."""
+    from dataclasses import replace
+    from sonarbridge.protocol import encode
+    frames = decode(log)
+    frames[5] = replace(frames[5], x_mm=frames[5].x_mm + 1_000_000_000)
+    out = tmp_path / "far.log"
+    out.write_bytes(b"".join(encode(f) for f in frames))
+    return out
+
+
+def model_rig(tmp_path, sigma_m):
+    """paper12 with [model] sigma_m, as calibrate writes it."""
+    rig = sb.Rig.paper12()
+    path = tmp_path / f"model{sigma_m}.toml"
+    path.write_text(sb.Rig(rig.sensors, "paper12", rig.protocols, {"sigma_m": sigma_m}).to_toml())
+    return path
 
 
 def at_rest_log(tmp_path):
@@ -274,3 +309,64 @@ def test_a_long_log_is_scored_on_a_sample_with_every_fold_in_it():
     assert which[:7] == [0, 1, 2, 3, 4, 20, 21]
     assert sorted({i % 5 for i in which}) == [0, 1, 2, 3, 4]
     assert cb.scored_frames(7, 5, 1) == list(range(7))
+
+
+def test_a_rigs_model_is_the_start(tmp_path):
+    """A calibrated rig given again starts from its [model] sigma_m, not the
+    mapper's default 0.12 (iteration 1 scores the start); --sigma-m still wins."""
+    log = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
+    for argv, start in (([], "0.0834"), (["--sigma-m", "0.2"], "0.2")):
+        run = subprocess.run([sys.executable, "-m", "sonarbridge", "calibrate", str(log), "--rig",
+                              str(model_rig(tmp_path, 0.0834)), "-o", str(tmp_path / "o.toml"),
+                              "--max-iter", "2", *argv], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
+        first = next(l for l in run.stderr.splitlines() if l.startswith("iter 1:"))
+        assert f"(sigma_m {start}," in first, first
+
+
+def test_nothing_fitted_is_said_in_the_output_and_the_file(tmp_path):
+    """A run whose fits never beat the rig's own model writes that model,
+    saying so on stderr and in the file's header (not as "calibrated")."""
+    rig = sb.Rig.paper12()
+    res = fitted_result(rig)
+    assert "Nothing fitted" not in cb.rig_toml(rig, res, "t.log")
+    text = cb.rig_toml(rig, cb.Result(res.model, res.log_likelihood, res.history, res.readings, fitted=False), "t.log")
+    assert text.splitlines()[2] == f"# {cb.NOT_FITTED}." and sb.Rig.from_dict(tomllib.loads(text)).name
+
+
+def test_out_must_be_a_rig_file(tmp_path):
+    """-o never overwrites a log or a map with TOML: a name not ending in
+    .toml, or an existing file that is no rig, is refused, the file intact."""
+    log = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
+    other = tmp_path / "other.log"
+    other.write_bytes(log.read_bytes())
+    pgm = tmp_path / "map.pgm"
+    pgm.write_bytes(b"P5\n1 1\n255\n\x00")
+    fake = tmp_path / "log.toml"
+    fake.write_bytes(log.read_bytes())
+    for out, needle in ((other, "not a .toml name"), (pgm, "not a .toml name"),
+                        (tmp_path / "new.log", "not a .toml name"), (fake, "exists and is no rig file")):
+        before = out.read_bytes() if out.exists() else None
+        run = subprocess.run([sys.executable, "-m", "sonarbridge", "calibrate", str(log), "--rig", "paper12",
+                              "-o", str(out)], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 1 and run.stderr.count("\n") == 1 and needle in run.stderr, run.stderr
+        assert (out.read_bytes() if out.exists() else None) == before
+
+
+def test_a_damaged_log_is_said_in_one_line(tmp_path):
+    """Flipped bytes and a frame cut at the end: calibrate still runs on the
+    intact frames, with one warning line of the decoder's counts."""
+    log = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
+    data = bytearray(log.read_bytes())
+    for i in (100, 300, 500):
+        data[i] ^= 0x55
+    bad = tmp_path / "bad.log"
+    bad.write_bytes(bytes(data[:-7]))
+    lines = []
+    frames = cb.load_frames(bad, sb.Rig.paper12(), lines.append)
+    assert len(lines) == 1 and "bad.log is damaged" in lines[0], lines
+    assert "3 CRC errors" in lines[0] and "bytes discarded" in lines[0] and "of a cut frame at the end" in lines[0]
+    assert len(frames) == 20 - 3 - 1
+    lines.clear()
+    cb.load_frames(log, sb.Rig.paper12(), lines.append)
+    assert lines == []

@@ -216,6 +216,105 @@ def test_a_plain_params_file_with_a_stray_key_is_refused(tmp_path, capsys):
             "unknown entry 'fn'")
 
 
+def test_params_the_library_refuses_name_the_file_and_the_key(tmp_path, capsys, monkeypatch):
+    """Not the library's bare "argument out of range"."""
+    no_map(monkeypatch)
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps({"fm": {"sigma_m": -1}}))
+    refused(["--real-log", native_log(tmp_path), "--params", path, "--out", tmp_path / "out"], capsys,
+            f"--params {path}: fm: mapper parameter sigma_m = -1")
+
+
+# ---- a rig's [model], damaged and unusable logs ------------------------------------
+
+def model_rig(tmp: Path, name: str, model: dict) -> Path:
+    rig = sb.Rig.named("robond8")
+    path = tmp / name
+    path.write_text(sb.Rig(rig.sensors, "robond8", rig.protocols, model).to_toml())
+    return path
+
+
+def scores(tmp_path, capsys, argv, name):
+    out = tmp_path / name
+    rc, err = run(["--real-log", *argv, "--out", out], capsys)
+    assert rc == 0, err
+    r = json.loads((out / "reallog.json").read_text())
+    r.pop("elapsed_s")
+    return r, err
+
+
+def test_a_rigs_model_goes_over_params_as_in_replay(tmp_path, capsys, monkeypatch):
+    """--rig CAL.toml maps with its [model] sigma_m (what calibrate writes),
+    over --params, key by key: the scores equal those of --params with that
+    sigma_m, and differ from the default's; an invalid [model] is refused
+    naming the file before any map."""
+    log = native_log(tmp_path)
+    cal = model_rig(tmp_path, "cal.toml", {"sigma_m": 0.05})
+    bare = model_rig(tmp_path, "bare.toml", {})
+    sm = tmp_path / "sm.json"
+    sm.write_text(json.dumps({"fm": {"sigma_m": 0.05}}))
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"fm": {"sigma_m": 0.3, "learning_rate": 0.5}}))
+    with_rig, _ = scores(tmp_path, capsys, [log, "--rig", cal], "a")
+    with_params, _ = scores(tmp_path, capsys, [log, "--rig", bare, "--params", sm], "b")
+    default, _ = scores(tmp_path, capsys, [log, "--rig", bare], "c")
+    assert with_rig == with_params and with_rig["judge"]["sigma_m"] == 0.05
+    assert default["methods"]["fm"] != with_rig["methods"]["fm"]
+    # [model] over --params key by key: its sigma_m wins, --params' learning_rate stays.
+    over, _ = scores(tmp_path, capsys, [log, "--rig", cal, "--params", other], "d")
+    assert over["methods"]["fm"]["params"]["sigma_m"] == 0.05
+    assert over["methods"]["fm"]["params"]["learning_rate"] == 0.5
+    no_map(monkeypatch)
+    bad = model_rig(tmp_path, "bad.toml", {"sigma_m": -0.5})
+    refused(["--real-log", log, "--rig", bad, "--out", tmp_path / "e"], capsys,
+            f"--rig {bad} [model]: mapper parameter sigma_m = -0.5")
+
+
+def test_a_damaged_log_is_scored_with_one_warning(tmp_path, capsys):
+    """Flipped bytes and a cut last frame: scored on the intact frames, with
+    the decoder's counts in one warning line (as --replay warns)."""
+    log = native_log(tmp_path)
+    data = bytearray(log.read_bytes())
+    for i in (131, 755, 1379):          # a range byte of frames 2, 15 and 28 (48-byte frames)
+        data[i] ^= 0x55
+    log.write_bytes(bytes(data[:-5]))
+    r, err = scores(tmp_path, capsys, [log], "out")
+    warn = [l for l in err if "warning" in l]
+    assert len(warn) == 1 and f"{log} is damaged (3 CRC errors" in warn[0], err
+    assert "bytes of a cut frame at the end" in warn[0] and r["frames"] == 40 - 3 - 1
+
+
+def test_a_robot_at_rest_is_refused(tmp_path, capsys, monkeypatch):
+    """One viewpoint (the corridor's first pose, 40 times, noisy ranges): the
+    map of the others holds nothing to judge a sonar on; refused as calibrate
+    refuses it, before any map, not scored as 0 % recall, 100 % free."""
+    import numpy as np
+    from sonarbridge.protocol import FLAG_POSE_VALID, Frame, encode
+    log = tmp_path / "still.log"
+    rng = np.random.default_rng(3)
+    log.write_bytes(b"".join(encode(Frame(i, 100_000 * i, 0, 0, 0, FLAG_POSE_VALID,
+                                          tuple(int(v) for v in rng.integers(1100, 1200, 8))))
+                             for i in range(40)))
+    write_meta(log, LogMeta(sb.Rig.named("robond8"), source="test"))
+    monkeypatch.setattr(reallog, "evaluate", lambda *_a, **_k: pytest.fail("scored"))
+    refused(["--real-log", log, "--out", tmp_path / "out"], capsys,
+            "the robot hardly moves: of 40 frames the mapper's motion gate")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_route_too_wide_to_map_is_refused(tmp_path, capsys, monkeypatch):
+    """One pose 15 km off (odometry in a global frame): refused before the
+    grid or the picture is allocated, not an ArrayMemoryError."""
+    from dataclasses import replace
+    from sonarbridge.protocol import decode_log, encode
+    log = native_log(tmp_path)
+    frames, _ = decode_log(log.read_bytes())
+    frames[10] = replace(frames[10], x_mm=frames[10].x_mm + 15_000_000)
+    log.write_bytes(b"".join(encode(f) for f in frames))
+    no_map(monkeypatch)
+    refused(["--real-log", log, "--out", tmp_path / "out"], capsys, f"limit is {reallog.MAX_CELLS:.0e}")
+
+
 # ---- Ctrl-C ---------------------------------------------------------------------
 
 def test_ctrl_c_before_anything_is_written_leaves_no_folder(tmp_path, capsys, monkeypatch):

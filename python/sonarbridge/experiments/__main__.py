@@ -352,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
     out_folder: OutFolder | None = None
     try:
         if args.real_log:
-            log, params = load_real_log_inputs(args)
+            log, params = load_real_log_inputs(
+                args, lambda line: print(f"{NAME}: warning: {line}", file=sys.stderr))
             out_folder = OutFolder(args.out)
             score_real_log(log, params, out_folder.path)
             return 0

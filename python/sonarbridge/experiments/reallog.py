@@ -11,17 +11,18 @@ import math
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, NoReturn, Sequence
+from typing import Any, Callable, NoReturn, Sequence
 
 import numpy as np
 
-from ..calibrate import calibrate
+from ..calibrate import FOLDS, calibrate
 from ..errors import InputError, SonarbridgeError, one_line
 from ..importers import ImportFailed, plugin, rig_path, to_frame
 from ..logmeta import meta_path, read_meta
 from ..mapio import png_bytes, to_pixels
-from ..mapper import PARAMS, Mapper, default_params
-from ..protocol import Frame, NativeDecoder, encode
+from ..mapper import MAX_MAP_CELLS, PARAMS, Mapper, default_params, rig_model, too_large, too_still
+from ..mapper import check_params as check_mapper_params
+from ..protocol import Frame, decode_log, encode
 from ..rig import Rig
 from .configs import json_load, json_text
 from .heldout import judge_sensor, pooled
@@ -33,6 +34,13 @@ INTERIOR_MARGIN_M = 0.3     # beam interior ends this far before the echo
 ARC_HALF_WIDTH_M = RESOLUTION_M   # an echo arc: cone cells within one cell of the range
 SIDE_TOLERANCE_RAD = math.radians(1.0)
 SCALE = 4                   # picture pixels per cell side
+# The picture (two RGB panels, SCALE^2 pixels a cell) is the largest array: 96 bytes a
+# cell. The grid is capped so that it takes what the bridge's largest map does (8 bytes
+# a cell of MAX_MAP_CELLS): 8.3e6 cells, 290 m x 290 m at RESOLUTION_M.
+MAX_CELLS = MAX_MAP_CELLS * 8 // (2 * 3 * SCALE * SCALE)
+# A log calibrate refuses as too still (fewer gated poses than its folds) is refused here
+# too: from one viewpoint the others' map holds nothing a left-out sonar can be judged on.
+MIN_POSES = FOLDS
 
 
 @dataclass(frozen=True)
@@ -42,13 +50,15 @@ class RealLog:
     rig: Rig
 
 
-def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
+def load_real_log(folder: str | Path, rig: str | None,
+                  warn: Callable[[str], None] | None = None) -> RealLog:
     """A RoboND folder (poses.txt + measurement.txt; rig robond8 unless
     given) or a native LOG file with the rig ``--replay LOG`` maps it with
     (log_rig). Frames go through the importer's encoder and the native
     decoder, so they carry exactly what ``--replay`` would map; a log whose
     frames do not match the rig's sensor count is an ImportFailed here,
-    before any map."""
+    before any map. A damaged log is scored on its intact frames, said to
+    `warn` if given."""
     path = Path(folder)
     if not path.exists():
         raise ImportFailed(f"{path}: no such folder or log")
@@ -67,10 +77,12 @@ def load_real_log(folder: str | Path, rig: str | None) -> RealLog:
             data = path.read_bytes()
         except OSError as exc:
             raise ImportFailed(f"{path}: {exc.strerror}") from None
-    dec = NativeDecoder()
-    frames = tuple(f for f in dec.feed(data) if f.pose_valid)
+    decoded, damage = decode_log(data)
+    frames = tuple(f for f in decoded if f.pose_valid)
     if not frames:
         raise ImportFailed(f"{path}: no frame with a pose")
+    if damage is not None and warn is not None:
+        warn(f"{path} is damaged ({damage}); scoring its {len(frames)} intact frames with a pose")
     for i, f in enumerate(frames):
         if len(f.ranges_m) != len(rig_obj):
             mismatch(path, len(f.ranges_m), rig_obj, rig_from, i)
@@ -451,12 +463,14 @@ def load_params(path: str | None) -> dict[str, dict[str, float]]:
 
 def check_params(path: str | Path, params: dict[str, dict[str, Any]]) -> None:
     """Every method's parameters of a --params file are the mapper's, with
-    numbers; else an InputError naming the first that is not."""
+    numbers the library takes; else an InputError naming the file and the
+    first that is not."""
     for m, by_name in params.items():
         for key, value in by_name.items():
             if key not in PARAMS or isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InputError(f"--params {path}: {m}.{key} = {value!r}: not a mapper "
                                  f"parameter with a number (known: {', '.join(PARAMS)})")
+        check_mapper_params(m, by_name, f"--params {path}: {m}")
 
 
 def evaluate(log: RealLog, params: dict[str, dict[str, float]], out: Path | None = None,
@@ -527,10 +541,33 @@ def summary_lines(r: dict[str, Any]) -> list[str]:
     return lines
 
 
-def load_inputs(args: argparse.Namespace) -> tuple[RealLog, dict[str, dict[str, float]]]:
+def load_inputs(args: argparse.Namespace,
+                warn: Callable[[str], None] | None = None) -> tuple[RealLog, dict[str, dict[str, float]]]:
     """--real-log DIR [--rig RIG] [--params P.json]: the log and the
-    parameters, each checked (one-line errors) before anything is written."""
-    return load_real_log(args.real_log, args.rig), load_params(args.params)
+    parameters, each checked (one-line errors) before anything is written.
+    An explicit --rig's [model] (a calibrated sigma_m) goes over --params,
+    key by key, as ``--replay LOG --rig RIG`` maps with it."""
+    log, params = load_real_log(args.real_log, args.rig, warn), load_params(args.params)
+    if args.rig:
+        params = {m: {**p, **rig_model(log.rig, m, f"--rig {args.rig}")} for m, p in params.items()}
+    check_mappable(log, params, f"--real-log {args.real_log}")
+    return log, params
+
+
+def check_mappable(log: RealLog, params: dict[str, dict[str, float]], where: str) -> None:
+    """An InputError starting with `where` if the log's grid is beyond
+    MAX_CELLS (odometry in a global frame, say) or its robot too still
+    (MIN_POSES) for either method's motion gate; before any map."""
+    width, height, origin = grid_geometry(log, RESOLUTION_M)
+    why = too_large(width, height, RESOLUTION_M, MAX_CELLS)
+    if why is not None:
+        raise InputError(f"{where}: the route's {why} (odometry in a global frame?)")
+    for method, p in params.items():
+        gate = {k: v for k, v in p.items() if PARAMS[k][0] is None}   # the gate's and the prior's
+        probe = Mapper(width, height, RESOLUTION_M, origin, log.rig, method="ism", **gate)
+        still = too_still(probe, [(f.pose, f.ranges_m) for f in log.frames], MIN_POSES)
+        if still is not None:
+            raise InputError(f"{where}: {still}: nothing to score; give a log of the robot driving")
 
 
 def score(log: RealLog, params: dict[str, dict[str, float]], out: Path) -> None:
