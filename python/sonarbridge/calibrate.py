@@ -90,15 +90,15 @@ def load_frames(path: Path, rig: Rig, warn: Callable[[str], None] = print) -> li
         raise CalibrationError(f"log {path}: {exc.strerror or exc}") from None
     decoded, damage = decode_log(data)
     frames = [f for f in decoded if f.pose_valid]
-    if damage is not None and frames:
-        warn(f"calibrate: warning: log {path} is damaged ({damage}); calibrating on its "
-             f"{len(frames)} intact frames with a pose")
     if not frames:
         raise CalibrationError(f"log {path}: no valid native frame with a pose in {len(data)} bytes")
     counts = {len(f.range_mm) for f in frames}
     if counts != {len(rig)}:
         raise CalibrationError(f"log {path}: frames carry {sorted(counts)} ranges, "
                                f"rig {rig.name!r} has {len(rig)} sensors")
+    if damage is not None:
+        warn(f"calibrate: warning: log {path} is damaged ({damage}); calibrating on its "
+             f"{len(frames)} intact frames with a pose")
     return frames
 
 

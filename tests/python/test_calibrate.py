@@ -213,6 +213,8 @@ def bad_inputs(tmp_path):
         "missing": ([str(tmp_path / "nope.log"), "--rig", "paper12"], "nope.log"),
         "garbled": ([str(garbled), "--rig", "paper12"], "no valid native frame"),
         "rig mismatch": ([str(log12), "--rig", "pioneer-p3dx"], "16 sensors"),
+        # The refusal alone, no damage warning before it.
+        "damaged, rig mismatch": ([str(damaged(tmp_path, log12)), "--rig", "pioneer-p3dx"], "16 sensors"),
         "bad rig": ([str(log12), "--rig", str(tmp_path / "none.toml")], "rig"),
         "no rig, no sidecar": ([str(log12)], "no --rig and no sidecar"),
         "too few frames": ([str(log12), "--rig", "paper12", "--folds", "30"], "too few"),
@@ -235,6 +237,16 @@ def bad_inputs(tmp_path):
         "bad [model]": ([str(log12), "--rig", str(model_rig(tmp_path, -0.5))],
                         "[model]: mapper parameter sigma_m = -0.5"),
     }
+
+
+def damaged(tmp_path, log):
+    """`log` with three range bytes flipped (frames 1, 5, 8 of 56 bytes) and its last frame cut."""
+    data = bytearray(log.read_bytes())
+    for i in (100, 300, 500):
+        data[i] ^= 0x55
+    out = tmp_path / "bad.log"
+    out.write_bytes(bytes(data[:-7]))
+    return out
 
 
 def far_log(tmp_path, log):
@@ -357,11 +369,7 @@ def test_a_damaged_log_is_said_in_one_line(tmp_path):
     """Flipped bytes and a frame cut at the end: calibrate still runs on the
     intact frames, with one warning line of the decoder's counts."""
     log = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
-    data = bytearray(log.read_bytes())
-    for i in (100, 300, 500):
-        data[i] ^= 0x55
-    bad = tmp_path / "bad.log"
-    bad.write_bytes(bytes(data[:-7]))
+    bad = damaged(tmp_path, log)
     lines = []
     frames = cb.load_frames(bad, sb.Rig.paper12(), lines.append)
     assert len(lines) == 1 and "bad.log is damaged" in lines[0], lines

@@ -282,6 +282,8 @@ def test_a_damaged_log_is_scored_with_one_warning(tmp_path, capsys):
     warn = [l for l in err if "warning" in l]
     assert len(warn) == 1 and f"{log} is damaged (3 CRC errors" in warn[0], err
     assert "bytes of a cut frame at the end" in warn[0] and r["frames"] == 40 - 3 - 1
+    # A refusal of the log is its one line, no warning before it.
+    refused(["--real-log", log, "--rig", "pioneer-p3dx", "--out", tmp_path / "x"], capsys, "16 sensors")
 
 
 def test_a_robot_at_rest_is_refused(tmp_path, capsys, monkeypatch):

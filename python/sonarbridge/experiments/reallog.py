@@ -81,11 +81,11 @@ def load_real_log(folder: str | Path, rig: str | None,
     frames = tuple(f for f in decoded if f.pose_valid)
     if not frames:
         raise ImportFailed(f"{path}: no frame with a pose")
-    if damage is not None and warn is not None:
-        warn(f"{path} is damaged ({damage}); scoring its {len(frames)} intact frames with a pose")
     for i, f in enumerate(frames):
         if len(f.ranges_m) != len(rig_obj):
             mismatch(path, len(f.ranges_m), rig_obj, rig_from, i)
+    if damage is not None and warn is not None:
+        warn(f"{path} is damaged ({damage}); scoring its {len(frames)} intact frames with a pose")
     return RealLog(path.name, frames, rig_obj)
 
 
