@@ -304,6 +304,17 @@ def test_a_robot_at_rest_is_refused(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_still_tuning_log_is_refused_before_anything_is_recorded(tmp_path, capsys, monkeypatch):
+    """--tune-real-log picks among the best on A by the real log's scores:
+    a log of a robot at rest would pick on scores of nothing."""
+    folder = corridor(tmp_path / "c")
+    poses = (folder / "poses.txt").read_text().splitlines()
+    (folder / "poses.txt").write_text("".join(p.split()[0] + " 0 0 0\n" for p in poses))
+    no_map(monkeypatch)
+    refused(["--params", TUNED, "--tune-real-log", folder, "--out", tmp_path / "out"], capsys,
+            f"--tune-real-log: {folder}: the robot hardly moves")
+
+
 def test_a_route_too_wide_to_map_is_refused(tmp_path, capsys, monkeypatch):
     """One pose 15 km off (odometry in a global frame): refused before the
     grid or the picture is allocated, not an ArrayMemoryError."""

@@ -33,7 +33,7 @@ from .jobs import HELD_OUT_EVERY, eval_job, real_job, real_rig_log, tune_job
 from .logs import SONAR_CONDITIONS, record
 from .metrics import FILTERS
 from .objective import CLEAN_F1_KEEP, FALLOFFS_PER_M, TOP_K, pick
-from .reallog import (FRONTIER_SAMPLES, NOT_TUNED, calibrated, check_params, evaluate, frontier,
+from .reallog import (FRONTIER_SAMPLES, NOT_TUNED, calibrated, check_mappable, check_params, evaluate, frontier,
                       load_real_log, loo_front, random_settings, read_params_file, side_wall_reference,
                       side_wall_sensors, split_setting, tuned_config)
 from .reallog import load_inputs as load_real_log_inputs, score as score_real_log
@@ -362,7 +362,9 @@ def main(argv: list[str] | None = None) -> int:
         yamls = check_worlds(Path(args.worlds), {**WORLDS, **(EVAL_WORLDS if args.eval_worlds else {})})
         if args.tune_real_log:
             try:
-                side_wall_sensors(load_real_log(args.tune_real_log, None).rig)
+                tune_log = load_real_log(args.tune_real_log, None)
+                side_wall_sensors(tune_log.rig)
+                check_mappable(tune_log, {"fm": {}, "ism": {}}, args.tune_real_log)   # the defaults' gate
             except InputError as exc:
                 raise UsageError(f"--tune-real-log: {exc}") from None
         out_folder = OutFolder(args.out)
