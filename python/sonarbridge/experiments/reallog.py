@@ -561,7 +561,7 @@ def check_mappable(log: RealLog, params: dict[str, dict[str, float]], where: str
     width, height, origin = grid_geometry(log, RESOLUTION_M)
     why = too_large(width, height, RESOLUTION_M, MAX_CELLS)
     if why is not None:
-        raise InputError(f"{where}: the route's {why} (odometry in a global frame?)")
+        raise InputError(f"{where}: around the route {why}, for its picture (odometry in a global frame?)")
     for method, p in params.items():
         gate = {k: v for k, v in p.items() if PARAMS[k][0] is None}   # the gate's and the prior's
         probe = Mapper(width, height, RESOLUTION_M, origin, log.rig, method="ism", **gate)
