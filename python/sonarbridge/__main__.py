@@ -50,7 +50,7 @@ from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, Source
                      positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
-from .mapper import Mapper, too_large
+from .mapper import Mapper, rig_model, too_large
 from .outputs import check_outputs, file_inputs, refuse_other_kind, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, decoder_for, holds_frames
 from .rig import Rig
@@ -266,7 +266,7 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     # a calibrated sigma_m): options given at replay override the recording,
     # and the recorded rig carries no [model] (docs/protocol.md).
     params = {**(recorded.params if recorded and recorded.method == method else {}),
-              **(model_of(args.rig, rig, method) if args.rig and rig is not None else {})}
+              **(rig_model(rig, method, f"--rig {args.rig}") if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:
@@ -298,14 +298,6 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
                    frames, source), recorded
 
 
-def model_of(name: str, rig: Rig, method: str) -> dict[str, float]:
-    """The rig file's [model], tried on a small mapper so that a bad value
-    is refused with the file and the key named, before any work."""
-    try:
-        Mapper(1.0, 1.0, 1.0, method=method, **rig.model)
-    except SonarmapError as exc:
-        raise UsageError(f"--rig {name} [model]: {exc}") from None
-    return rig.model
 
 
 def open_source(args: argparse.Namespace) -> Source:

@@ -27,7 +27,7 @@ from tqdm import tqdm
 from .errors import USER_ERRORS, CalibrationError, OneLineParser, one_line
 from .logmeta import meta_path, read_meta
 from .mapper import (MAX_MAP_CELLS, Mapper, check_params, default_params, resolution_problem, rig_model,
-                     too_large, too_still)
+                     route_extent, too_large, too_still)
 from .outputs import check_outputs, file_inputs, write_atomically
 from .protocol import Frame, decode_log
 from .rig import Rig, Sensor
@@ -124,15 +124,6 @@ def check_viewpoints(frames: Sequence[Frame], probe: Mapper, folds: int) -> None
     why = too_still(probe, [(f.pose, f.ranges_m) for f in frames], folds)
     if why is not None:
         raise CalibrationError(f"{why} (the folds); calibrate on a log of the robot driving")
-
-
-def map_extent(frames: Sequence[Frame], rig: Rig, resolution_m: float) -> tuple[float, float, tuple[float, float]]:
-    """(width_m, height_m, origin) of a grid holding every cone of the log."""
-    xy = np.array([f.pose[:2] for f in frames])
-    reach = max(math.hypot(s.x_m, s.y_m) + s.z_max_m for s in rig.sensors) + 2 * resolution_m
-    lo = np.floor((xy.min(axis=0) - reach) / resolution_m) * resolution_m
-    hi = np.ceil((xy.max(axis=0) + reach) / resolution_m) * resolution_m
-    return float(hi[0] - lo[0]), float(hi[1] - lo[1]), (float(lo[0]), float(lo[1]))
 
 
 # ---- the readings and their cones --------------------------------------------
@@ -594,7 +585,7 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     if len(frames) < folds:
         raise CalibrationError(f"{len(frames)} frames: too few for {folds} folds")
     if grid is None:
-        w, h, origin = map_extent(frames, rig, resolution_m)
+        w, h, origin = route_extent(np.array([f.pose[:2] for f in frames]), rig, resolution_m)
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
     # At most two grids live at once (the rasteriser's and one fold's map; map_step): the
     # bridge's 8 bytes a cell, so the bridge's cap.

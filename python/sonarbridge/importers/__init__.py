@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line
 from ..logmeta import Grid, LogMeta, meta_bytes, meta_path
-from ..mapper import Mapper, route_extent, too_large
+from ..mapper import rig_model, route_extent, too_large
 from ..outputs import check_outputs, file_inputs, refuse_other_kind, write_atomically
 from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode, holds_frames
 from ..rig import Rig
@@ -222,7 +222,8 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     summary = Summary()
     toml = rec.rig.to_toml(comment=f"written by `sonarbridge import {name}` for {out.name}; "
                                    f"{origin}{'; ' + rec.note if rec.note else ''}")
-    params = rig_model(rec.rig, args)
+    # The rig's [model] (a calibrated sigma_m): checked before anything is written.
+    params = rig_model(rec.rig, "fm", f"--rig {getattr(args, 'rig', rec.rig.name)}") if rec.rig.model else {}
 
     def sidecar(f: BinaryIO) -> None:
         # Written after the log (write_atomically's order), when the route is known.
@@ -232,18 +233,6 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     # rig, a map that holds the route, and the rig's [model] with no flags.
     write_atomically({out: encoder(rec, summary, desc=name), rp: toml.encode(), meta_path(out): sidecar})
     return summary, rp, rec.dropped
-
-
-def rig_model(rig: Rig, args: argparse.Namespace) -> dict[str, float]:
-    """The rig's [model] (a calibrated sigma_m, say), tried on the forward
-    model's mapper first: a bad value is refused before anything is written."""
-    if not rig.model:
-        return {}
-    try:
-        Mapper(1.0, 1.0, 1.0, rig=rig, method="fm", **rig.model)
-    except SonarmapError as exc:
-        raise ImportFailed(f"--rig {getattr(args, 'rig', rig.name)} [model]: {exc}") from None
-    return dict(rig.model)
 
 
 def route_grid(rig: Rig, summary: Summary) -> Grid | None:
