@@ -431,7 +431,8 @@ def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
         (f"the sidecar of --replay {args.replay}", args.replay and meta_path(args.replay)),
         (f"--rig {args.rig}", args.rig), (f"--route {args.route}", args.route), *world]))
     if args.record:
-        refuse_other_kind(f"--record {args.record}", Path(args.record), holds_frames, "a frame log")
+        refuse_other_kind(f"--record {args.record}", Path(args.record),
+                          lambda head: holds_frames(head) or meta_path(args.record).is_file(), "a frame log")
 
 
 def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:

@@ -245,14 +245,21 @@ def decoder_for(name: str, rig: "Rig | None" = None) -> Decoder:
 
 
 def holds_frames(data: bytes) -> bool:
-    """Whether `data` (a file's head) holds a valid frame of any protocol:
-    a log, whatever its wire (checked before a recording replaces it)."""
+    """Whether `data` (a file's head) holds a checked packet of any
+    protocol: a log, whatever its wire (checked before a recording
+    replaces it). Packets count, not only frames: without its rig a MAVLink
+    decoder makes no frame of good messages, an ARCOS log may hold only
+    its SYNC packets."""
     for make in DECODERS.values():
         try:
-            if make(None).feed(data):
+            dec = make(None)
+            if dec.feed(data):
                 return True
-        except Exception:   # noqa: BLE001 - a decoder that needs a rig says no
+        except Exception:   # noqa: BLE001 - a decoder that cannot run without its rig says no
             continue
+        st = dec.stats
+        if any(getattr(st, name, 0) > 0 for name in ("frames_ok", "messages_ok", "sync_replies", "other_packets")):
+            return True
     return False
 
 

@@ -331,3 +331,16 @@ def test_frames_beyond_the_log_and_an_empty_name_are_said(here):
     for option in ("--out", "--record", "--stats-json"):
         refused(cli("--replay", "L.log", option, "", cwd=here, timeout=30), f"{option} is empty")
     assert not (here / "map.pgm").exists()
+
+
+@pytest.mark.parametrize("protocol", ["mavlink", "arcos"])
+def test_a_log_of_another_protocol_may_be_replaced(tmp_path, protocol):
+    """Without its rig a MAVLink decoder makes no frame of good messages, and
+    an ARCOS log may hold only SYNC packets: a log is a head with checked
+    packets of any protocol (the sidecar is removed, so only the bytes say it)."""
+    args = ["--simulate", "--protocol", protocol, "--frames", "20", "--record", "p.log", "--out", "o"]
+    first = cli(*args, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    meta_path(tmp_path / "p.log").unlink()
+    again = cli(*args, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr

@@ -207,7 +207,8 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     """Runs plug-in `name` on parsed arguments; writes args.out, its rig and
     its sidecar as one atomic write (all three or none)."""
     check_outputs(outputs_of(args), inputs_of(args))
-    refuse_other_kind(f"-o {args.out}", Path(args.out), holds_frames, "a frame log")
+    refuse_other_kind(f"-o {args.out}", Path(args.out),
+                      lambda head: holds_frames(head) or meta_path(args.out).is_file(), "a frame log")
     rec = plugin(name).open(args)
     try:
         # Geometry and sensor model only: at sonarmap.h's coarsest cell
