@@ -718,7 +718,10 @@ def log_rig(log: Path, rig: str | None) -> Rig:
     meta = read_meta(log)
     if meta is None:
         raise CalibrationError(f"log {log}: no --rig and no sidecar {meta_path(log)}: give the log's rig with --rig")
-    return meta.rig
+    # The sidecar's forward-model params are what --replay maps with (an
+    # import's --rig [model]): the rig's [model] here, the start and kept.
+    params = meta.params if meta.method in (None, "fm") else {}
+    return Rig(meta.rig.sensors, meta.rig.name, meta.rig.protocols, dict(params))
 
 
 def check_out(out: Path) -> None:
@@ -747,7 +750,7 @@ def main(argv: list[str] | None = None) -> int:
         if why is not None:
             raise CalibrationError(f"--resolution {why}")
         rig = log_rig(log, args.rig)
-        model = rig_model(rig, "fm", f"--rig {args.rig}") if args.rig else {}
+        model = rig_model(rig, "fm", f"--rig {args.rig}" if args.rig else f"the sidecar {meta_path(log)}")
         if args.sigma_m is not None:
             check_params("fm", {"sigma_m": args.sigma_m}, "--sigma-m")
         frames = load_frames(log, rig, say)

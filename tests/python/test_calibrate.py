@@ -336,6 +336,22 @@ def test_a_rigs_model_is_the_start(tmp_path):
         assert f"(sigma_m {start}," in first, first
 
 
+def test_the_sidecars_params_are_the_start_without_rig(tmp_path):
+    """Without --rig the rig is the sidecar's, and so are its forward-model
+    params (an import's --rig [model]): --replay maps with them, so
+    calibrate starts from them and writes them back."""
+    from sonarbridge.logmeta import LogMeta, write_meta
+    log = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
+    write_meta(log, LogMeta(sb.Rig.paper12(), "fm", {"sigma_m": 0.0834, "grad_max": 0.2}, source="test"))
+    out = tmp_path / "o.toml"
+    run = subprocess.run([sys.executable, "-m", "sonarbridge", "calibrate", str(log), "-o", str(out),
+                          "--max-iter", "2"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    first = next(l for l in run.stderr.splitlines() if l.startswith("iter 1:"))
+    assert "(sigma_m 0.0834," in first, first
+    assert tomllib.loads(out.read_text())["model"]["grad_max"] == 0.2
+
+
 def test_nothing_fitted_is_said_in_the_output_and_the_file(tmp_path):
     """A run whose fits never beat the rig's own model writes that model,
     saying so on stderr and in the file's header (not as "calibrated")."""
