@@ -287,10 +287,9 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
         origin = known[2] if known is not None else (-width / 2, -height / 2)
     if not (width > 0 and height > 0):
         raise UsageError(f"--map-size {args.map_size}: width and height must be positive")
-    why = too_large(width, height, resolution)
+    why = too_large(width, height, resolution, hint="give a coarser --resolution or a smaller --map-size")
     if why is not None:
-        raise UsageError(why + (": give a coarser --resolution or a smaller --map-size"
-                                if "limit" in why else ""))
+        raise UsageError(why)
     cols, rows = round(width / resolution), round(height / resolution)
     frames = args.frames if args.frames is not None else (recorded.frames if recorded else None)
     source = source_of(args)
@@ -441,12 +440,19 @@ def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) ->
     if bridge.mapped():
         return None
     if b.updates > 0:
-        m = bridge.mapper
-        rows, cols = m.shape
-        x, y, _ = bridge.last_frame.pose if bridge.last_frame is not None else (math.nan,) * 3
-        return (f"none of the {b.updates} frames' cones falls on the map ({cols * m.resolution:g} m x "
-                f"{rows * m.resolution:g} m from ({m.origin[0]:g}, {m.origin[1]:g})), the robot was last at "
-                f"({x:.1f}, {y:.1f}): give --origin and --map-size that hold its route")
+        m, ms = bridge.mapper, bridge.mapper.stats
+        if ms.readings == 0:
+            return (f"the {b.updates} frames applied carried no reading the mapper took (the motion gate "
+                    f"skipped {ms.stationary}): nothing mapped")
+        if ms.empty_cones == ms.readings:
+            rows, cols = m.shape
+            x, y, _ = bridge.last_frame.pose if bridge.last_frame is not None else (math.nan,) * 3
+            return (f"none of the {b.updates} frames' cones falls on the map ({cols * m.resolution:g} m x "
+                    f"{rows * m.resolution:g} m from ({m.origin[0]:g}, {m.origin[1]:g})), the robot was last "
+                    f"at ({x:.1f}, {y:.1f}): give --origin and --map-size that hold its route")
+        return (f"the {ms.readings} readings of {b.updates} frames moved no cell of the map "
+                f"({ms.no_echo} no echo, {ms.underflow} beyond the model, {ms.empty_cones} off the map): "
+                f"nothing mapped")
     if b.bytes_read == 0:
         return f"{source_name}: no bytes read" + (" (the log is empty)" if args.replay else "")
     if d.frames_ok == 0:
@@ -592,8 +598,8 @@ def run(args: argparse.Namespace) -> int:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))
     if args.replay and plan.frames is not None and bridge.stats.updates < plan.frames and not interrupted:
-        log.warning("the log ended after %d frames applied, fewer than --frames %d",
-                    bridge.stats.updates, plan.frames)
+        log.warning("the log ended after %d frames applied, fewer than %s %d", bridge.stats.updates,
+                    "--frames" if args.frames is not None else "the recording's", plan.frames)
     if exit_code == 0:
         log.info("%d frames mapped into %s", bridge.stats.updates, map_paths(args.out)[0])
     return exit_code

@@ -90,11 +90,15 @@ class Bridge:
         return applied
 
     def mapped(self) -> bool:
-        """Whether any reading has reached a cell: frames applied whose
-        cones all fall off the grid (odometry in another frame than the
-        map's) change nothing, and such a run mapped nothing."""
-        m = self.mapper.stats
-        return self.stats.updates > 0 and m.readings > m.empty_cones + m.underflow
+        """Whether any cell has left the prior: frames applied whose cones all
+        fall off the grid (odometry in another frame than the map's), whose
+        readings were all gated, or that moved no cell (no-echoes an inverse
+        model does not clear on) change nothing, and such a run mapped
+        nothing. The test is the map itself, not the counters."""
+        if self.stats.updates == 0:
+            return False
+        prior = np.float32(self.mapper.params["prior_logit"])
+        return bool(np.any(self.mapper.logits() != prior))
 
     def _reject(self, why: str) -> None:
         self.stats.rejected_inputs += 1

@@ -589,9 +589,10 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         grid = {"width": w, "height": h, "resolution": resolution_m, "origin": origin}
     # At most two grids live at once (the rasteriser's and one fold's map; map_step): the
     # bridge's 8 bytes a cell, so the bridge's cap.
-    why = too_large(grid["width"], grid["height"], grid["resolution"], MAX_MAP_CELLS)
+    why = too_large(grid["width"], grid["height"], grid["resolution"], MAX_MAP_CELLS,
+                    hint="give a coarser --resolution")
     if why is not None:
-        raise CalibrationError(why + (": give a coarser --resolution" if "limit" in why else ""))
+        raise CalibrationError(why)
     model = initial_model(rig, sigma_m)
     geometry = Mapper(rig=rig, **grid)
     # The gate of the maps, 4x cheaper with the inverse model (the gate is the same).

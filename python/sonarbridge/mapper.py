@@ -19,14 +19,15 @@ METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
 MAX_MAP_CELLS = 100_000_000
 
 
-def too_large(width_m: float, height_m: float, resolution_m: float, cells_max: float = MAX_MAP_CELLS) -> str | None:
+def too_large(width_m: float, height_m: float, resolution_m: float, cells_max: float = MAX_MAP_CELLS,
+              hint: str = "") -> str | None:
     """Why a width_m x height_m grid at resolution_m cannot be made (more
-    than cells_max cells, or none), else None; floats first, so 1e308 m
-    says so instead of overflowing."""
+    than cells_max cells, then `hint` says what to give instead; or no
+    cell), else None; floats first, so 1e308 m says so instead of overflowing."""
     cells = (width_m / resolution_m) * (height_m / resolution_m)
     if not cells <= cells_max:
         return (f"a {width_m:g} m x {height_m:g} m map at {resolution_m:g} m is {cells:.3g} cells "
-                f"({cells * 4 / 2**30:.3g} GiB); the limit is {cells_max:.0e}")
+                f"({cells * 4 / 2**30:.3g} GiB); the limit is {cells_max:.0e}" + (f": {hint}" if hint else ""))
     if round(width_m / resolution_m) < 1 or round(height_m / resolution_m) < 1:
         return f"a {width_m:g} m x {height_m:g} m map at {resolution_m:g} m has no cell"
     return None

@@ -344,3 +344,21 @@ def test_a_log_of_another_protocol_may_be_replaced(tmp_path, protocol):
     meta_path(tmp_path / "p.log").unlink()
     again = cli(*args, cwd=tmp_path)
     assert again.returncode == 0, again.stderr
+
+
+def test_mapped_is_the_map_leaving_its_prior():
+    """Readings an inverse model does not clear on (no echo, clear_on_no_echo
+    0) are taken and counted, yet move no cell: that run mapped nothing.
+    One echo moves cells."""
+    from sonarbridge.bridge import Bridge
+    from sonarbridge.protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, NativeDecoder, encode
+
+    def bridge_of(ranges_mm: tuple[int, ...]) -> Bridge:
+        b = Bridge(sb.Mapper(10.0, 10.0, 0.1, (-5.0, -5.0), sb.Rig.paper12(), method="ism",
+                             clear_on_no_echo=0), NativeDecoder())
+        b.feed(b"".join(encode(Frame(i, i * 100_000, 100 * i, 0, 0, FLAG_POSE_VALID, ranges_mm))
+                        for i in range(20)))
+        return b
+    silent = bridge_of((NO_ECHO_MM,) * 12)
+    assert silent.stats.updates == 20 and silent.mapper.stats.readings > 0 and not silent.mapped()
+    assert bridge_of((1500,) + (NO_ECHO_MM,) * 11).mapped()

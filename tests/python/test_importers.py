@@ -291,7 +291,7 @@ def test_the_sidecar_holds_a_map_of_the_route(tmp_path, capsys):
     assert grid.origin[0] <= 1000.0 - reach and grid.origin[1] <= 2000.0 - reach
     assert grid.origin[0] + grid.width_m >= 1000.0 + 0.05 * 29 + reach
     assert grid.origin[1] + grid.height_m >= 2000.0 + reach
-    assert grid.width_m < 1000.0 + 2 * reach and grid.height_m < 2 * reach + 0.3
+    assert grid.width_m < 0.05 * 29 + 2 * reach + 0.3 and grid.height_m < 2 * reach + 0.3   # not from (0, 0)
     stats = tmp_path / "s.json"
     assert cli(["--replay", str(log), "--out", str(tmp_path / "m"), "--stats-json", str(stats)]) == 0
     s = json.loads(stats.read_text())["mapper"]
@@ -301,21 +301,25 @@ def test_the_sidecar_holds_a_map_of_the_route(tmp_path, capsys):
     assert importers.main(["csv", far_csv(tmp_path, 0.0, rows=3, x_step=12000.0, y_step=-1000.0), "--rig", rig,
                            "-o", str(tmp_path / "long.log")]) == 0
     assert sb.logmeta.read_meta(tmp_path / "long.log").grid is None
-    assert "--map-size and --origin" in capsys.readouterr().out
+    assert "--map-size and --origin" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("reading,extra,needle", [
-    ("1500", [], "every one of the 60 readings is no echo"),          # millimetres read as metres
-    ("1.5", ["--millimetres"], "every one of the 60 echoes is shorter than its sensor's z_min"),
-])
-def test_a_log_in_the_wrong_unit_is_refused(tmp_path, capsys, reading, extra, needle):
+def test_a_log_in_the_wrong_unit_is_refused_or_warned(tmp_path, capsys):
+    """Metres read as millimetres put every echo below z_min, where no sensor
+    measures: refused. Millimetres read as metres make every reading a
+    no-echo, which open space does too: imported, with a warning."""
     rig = write(tmp_path, "two.toml", TWO)
     before = sorted(os.listdir(tmp_path))
-    assert importers.main(["csv", far_csv(tmp_path, 0.0, reading=reading), "--rig", rig, *extra,
+    assert importers.main(["csv", far_csv(tmp_path, 0.0, reading="1.5"), "--rig", rig, "--millimetres",
                            "-o", str(tmp_path / "x.log")]) == 1
     err = capsys.readouterr().err
-    assert needle in err and "nothing imported" in err and err.count("\n") == 1
+    assert "every one of the 60 echoes is shorter than its sensor's z_min" in err
+    assert "nothing imported" in err and err.count("\n") == 1
     assert sorted(os.listdir(tmp_path)) == sorted(before + ["far.csv"])
+    assert importers.main(["csv", far_csv(tmp_path, 0.0, reading="1500"), "--rig", rig,
+                           "-o", str(tmp_path / "x.log")]) == 0
+    assert "warning: every one of the 60 readings is no echo" in capsys.readouterr().err
+    assert (tmp_path / "x.log").is_file()
 
 
 def test_a_calibrated_rig_goes_into_the_sidecar(tmp_path, capsys):

@@ -94,7 +94,7 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
     """Issue 9's "Done when", each target against our figures: on the
     worlds kept for evaluation (all must pass), the test worlds B and
     doorway shown alongside; the real corridor."""
-    out = []
+    out, seeds = [], 0
     for cond, floor, what in (("hard", 0.70, "Harder sonar: forward F1 ≥ 0.70 and ≥ inverse + 0.05, "
                                              "every doorway open in the forward map"),
                               ("paper", None, "Clean sonar: forward F1 ≥ inverse + 0.05, every doorway "
@@ -113,8 +113,8 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
         seeds = max((len(s[fm]) for s in scores[cond].values()), default=0)
         out.append(f"- **{what}** — {_met(ok_all and bool(eval_worlds))} on the evaluation worlds, "
                    f"{seeds} seeds each. Forward vs inverse F1: {'; '.join(rows)}.")
-    if scores:
-        out.append("  - A door count of 3 is a small sample: over seeds 1–20 (`experiments/seed_spread.py`, "
+    if seeds:
+        out.append(f"  - A door count of {seeds} is a small sample: over seeds 1–20 (`experiments/seed_spread.py`, "
                    "docs/evaluation.md \"More seeds\") some doorways close in a few maps, "
                    "under the clean sonar and the harder one: \"every doorway open\" is a rate, not a guarantee.")
     if "paper" in scores:

@@ -138,15 +138,22 @@ class Summary:
 
 
 def no_evidence(summary: Summary) -> str | None:
-    """Why a log whose every reading is no echo, or every echo below
-    z_min, is no sonar log in the unit it was read in; None otherwise."""
+    """Why a log whose every echo is below z_min is no sonar log in the unit
+    it was read in (no sensor measures there); None otherwise."""
     echoes = summary.readings - summary.no_echo
-    if echoes == 0:
-        return (f"every one of the {summary.readings} readings is no echo (at or beyond z_max): "
-                "ranges in another unit than the format's? (csv: --millimetres)")
-    if summary.below_z_min == echoes:
+    if echoes and summary.below_z_min == echoes:
         return (f"every one of the {echoes} echoes is shorter than its sensor's z_min: ranges in "
                 "another unit than the format's? (csv: metres given with --millimetres?)")
+    return None
+
+
+def only_no_echo(summary: Summary) -> str | None:
+    """A warning for a log of no echoes at all: a drive through open space
+    is that too (free space, evidence still), but so are ranges read in too
+    small a unit."""
+    if summary.readings and summary.no_echo == summary.readings:
+        return (f"warning: every one of the {summary.readings} readings is no echo (at or beyond z_max): "
+                "open space, or ranges in another unit than the format's? (csv: --millimetres)")
     return None
 
 
@@ -277,8 +284,9 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{summary.readings} readings, {summary.no_echo} no echo ({share:.0f} %) -> {args.out}, rig {rp}")
     for why, count in dropped.items():
         print(f"sonarbridge import: left out {count}: {why}")
-    if summary.note:
-        print(f"sonarbridge import: {summary.note}")
+    for line in (summary.note, only_no_echo(summary)):
+        if line:
+            print(f"sonarbridge import: {line}", file=sys.stderr)
     return 0
 
 
