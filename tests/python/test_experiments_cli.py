@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -399,3 +400,28 @@ def test_ctrl_c_in_a_run_with_workers(tmp_path, after_s):
     with pytest.raises(ProcessLookupError):
         os.killpg(proc.pid, 0)
     assert out.exists() == ("wrote" in lines[0])
+
+
+def test_a_ctrl_c_while_the_workers_fork_is_not_lost():
+    """quiet_pool ignored SIGINT in the main process while it forked the
+    workers, so a Ctrl-C landing then was lost and the run went on to the
+    end, exit 0 (seen in CI). The signal is made to land exactly there."""
+    script = textwrap.dedent("""
+        import multiprocessing, os, signal, time
+        from sonarbridge.experiments.__main__ import quiet_pool
+        ctx = multiprocessing.get_context("fork")
+        make = ctx.Pool
+        def pool(*a, **k):
+            os.kill(os.getpid(), signal.SIGINT)     # Ctrl-C while the workers fork
+            return make(*a, **k)
+        ctx.Pool = pool
+        try:
+            with quiet_pool(2) as p:
+                assert p.apply(os.getpid) != os.getpid()
+                time.sleep(1.0)
+            print("lost")
+        except KeyboardInterrupt:
+            print("interrupted")
+    """)
+    res = subprocess.run([PY, "-c", script], capture_output=True, text=True, timeout=60)
+    assert res.stdout.strip() == "interrupted", (res.stdout, res.stderr)

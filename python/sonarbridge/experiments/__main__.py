@@ -163,14 +163,23 @@ def check_worlds(worlds_dir: Path, stems: Any) -> dict[str, str]:
     return yamls
 
 
+def _ignore_sigint() -> None:
+    """A worker's start: SIGINT ignored, then unblocked (quiet_pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def quiet_pool(jobs: int) -> Any:
     """A fork pool whose workers ignore SIGINT: Ctrl-C reaches the main
-    process only, which ends the pool (no worker tracebacks, no orphans)."""
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    process only, which ends the pool (no worker tracebacks, no orphans).
+    SIGINT is blocked, not ignored, while the workers fork: a Ctrl-C then
+    waits and reaches the main process once the pool is up (ignoring it
+    there lost it, and the run went on to the end)."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        return multiprocessing.get_context("fork").Pool(jobs)
+        return multiprocessing.get_context("fork").Pool(jobs, initializer=_ignore_sigint)
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def tune(pool: Any, logs: dict[str, list[str]], yaml_path: str, budget: int,
@@ -372,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return stopped(out_folder, "interrupted", 130)
     except subprocess.CalledProcessError as exc:
-        if exc.returncode == -signal.SIGINT:      # Ctrl-C reached firmware_sim first
+        if exc.returncode in (-signal.SIGINT, 128 + signal.SIGINT):   # Ctrl-C reached firmware_sim first
             return stopped(out_folder, "interrupted", 130)
         tail = (exc.stderr or b"").decode(errors="replace").strip().splitlines()
         return stopped(out_folder, f"firmware_sim failed (exit {exc.returncode}): "
