@@ -359,6 +359,21 @@ def test_ctrl_c_says_what_was_written(tmp_path, capsys, monkeypatch):
     assert (out / "old.txt").read_text() == "kept"
 
 
+def running_in_group(pgid: int) -> list[int]:
+    """The processes of process group pgid that are not zombies (from /proc)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, ValueError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            out.append(int(d.name))
+    return out
+
+
 def children(pid: int) -> list[int]:
     """Every live descendant of pid (from /proc)."""
     parent = {}
@@ -396,16 +411,21 @@ def test_ctrl_c_in_a_run_with_workers(tmp_path, after_s):
     assert proc.returncode == 130, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("sonarbridge.experiments: interrupted"), err
-    time.sleep(0.2)
-    with pytest.raises(ProcessLookupError):
-        os.killpg(proc.pid, 0)
+    # No process of the group still runs: an exited firmware_sim whose worker
+    # the pool's SIGTERM ended goes to PID 1, which in a container may reap it
+    # late; a zombie (state Z) runs nothing.
+    t_end = time.monotonic() + 2.0
+    while running_in_group(proc.pid) and time.monotonic() < t_end:
+        time.sleep(0.05)
+    assert not running_in_group(proc.pid)
     assert out.exists() == ("wrote" in lines[0])
 
 
 def test_a_ctrl_c_while_the_workers_fork_is_not_lost():
     """quiet_pool ignored SIGINT in the main process while it forked the
     workers, so a Ctrl-C landing then was lost and the run went on to the
-    end, exit 0 (seen in CI). The signal is made to land exactly there."""
+    end, exit 0 (seen in CI). The signal is made to land exactly there: an
+    interrupt, and no worker left running."""
     script = textwrap.dedent("""
         import multiprocessing, os, signal, time
         from sonarbridge.experiments.__main__ import quiet_pool
@@ -421,7 +441,7 @@ def test_a_ctrl_c_while_the_workers_fork_is_not_lost():
                 time.sleep(1.0)
             print("lost")
         except KeyboardInterrupt:
-            print("interrupted")
+            print("interrupted, workers left:", len(multiprocessing.active_children()))
     """)
     res = subprocess.run([PY, "-c", script], capture_output=True, text=True, timeout=60)
-    assert res.stdout.strip() == "interrupted", (res.stdout, res.stderr)
+    assert res.stdout.strip() == "interrupted, workers left: 0", (res.stdout, res.stderr)

@@ -163,8 +163,10 @@ def check_worlds(worlds_dir: Path, stems: Any) -> dict[str, str]:
     return yamls
 
 
-def _ignore_sigint() -> None:
-    """A worker's start: SIGINT ignored, then unblocked (quiet_pool)."""
+def _quiet_worker() -> None:
+    """A worker's start (quiet_pool): SIGINT ignored, then unblocked. The
+    pool's SIGTERM keeps its default: a worker unwinding on it could block
+    on the pool's queues."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
@@ -177,7 +179,15 @@ def quiet_pool(jobs: int) -> Any:
     there lost it, and the run went on to the end)."""
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        return multiprocessing.get_context("fork").Pool(jobs, initializer=_ignore_sigint)
+        pool = multiprocessing.get_context("fork").Pool(jobs, initializer=_quiet_worker)
+        if signal.SIGINT in signal.sigpending():
+            # Said here, not left to arrive as the mask lifts: a KeyboardInterrupt
+            # between this return and the caller's `with` would leave the pool up.
+            pool.terminate()
+            pool.join()
+            signal.sigwait({signal.SIGINT})
+            raise KeyboardInterrupt
+        return pool
     finally:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
