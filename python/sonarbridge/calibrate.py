@@ -41,7 +41,6 @@ LOG_SCALE = {"sigma_phi_rad", "sigma_m"}   # searched in log space
 SIGMA_M_TOL = 0.005       # golden-section bracket on log sigma_m: 0.5 %
 MAX_ITER = 8
 MAX_CELLS = 8_000_000     # cone cells held for scoring (about 100 bytes each)
-GATE_KEYS = ("min_travel_m", "min_turn_rad")   # the motion gate's mapper keywords
 MIN_GAIN = 1e-3           # nats per reading: less, and the iteration stops
 NOT_FITTED = "Nothing fitted: no fit held out better than the rig's own model, written here unchanged"
 _HAS_FAILURES = {"p_miss", "p_random"} <= {f.name for f in fields(Sensor)}
@@ -115,13 +114,14 @@ def distinct(frames: Sequence[Frame]) -> list[Frame]:
     return out
 
 
-def check_viewpoints(frames: Sequence[Frame], probe: Mapper, folds: int) -> None:
+def check_viewpoints(frames: Sequence[Frame], rig: Rig, grid: dict,
+                     params: dict[str, float], folds: int) -> None:
     """CalibrationError unless the mapper's motion gate takes readings from
     at least `folds` poses (mapper.too_still): from one viewpoint a map
     explains every reading exactly (the fit runs to sigma -> 0, p_max -> 1),
-    so a log of a robot at rest calibrates nothing. `probe`: a fresh mapper
-    with the gate the maps will have."""
-    why = too_still(probe, [(f.pose, f.ranges_m) for f in frames], folds)
+    so a log of a robot at rest calibrates nothing. `grid`, `params`: the
+    maps' own."""
+    why = too_still(rig, grid, params, [(f.pose, f.ranges_m) for f in frames], folds)
     if why is not None:
         raise CalibrationError(f"{why} (the folds); calibrate on a log of the robot driving")
 
@@ -558,13 +558,15 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
               min_readings: int = MIN_READINGS, min_echoes: int = MIN_ECHOES,
               sigma_m: float | None = None, grid: dict | None = None, epochs: int = 1,
               max_cells: int = MAX_CELLS, params: dict[str, float] | None = None,
-              report: Callable[[str], None] = print) -> Result:
+              report: Callable[[str], None] = print, rig_where: str | None = None) -> Result:
     """Alternates map and parameter steps from the rig's own model until the
     held-out likelihood gains less than min_gain nats per reading; returns
     the best model seen. grid: Mapper keywords (width, height, resolution,
     origin); by default a grid around the log's poses. sigma_m: the start
     (default: the rig's [model], else the mapper's); params: the mapper
-    keywords besides sigma_m (default: the rest of the rig's [model])."""
+    keywords besides sigma_m (default: the rest of the rig's [model]).
+    Every value is checked here; rig_where: how messages name the rig
+    (default: by its name)."""
     if folds < 2:
         raise CalibrationError("--folds must be at least 2")
     if max_iter < 2:
@@ -576,9 +578,11 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
     why = resolution_problem(resolution_m)
     if why is not None:
         raise CalibrationError(f"--resolution {why}")
-    given_model = rig_model(rig, "fm", f"rig {rig.name!r}")
-    sigma_m = given_model.get("sigma_m", default_params("fm")["sigma_m"]) if sigma_m is None else sigma_m
-    check_params("fm", {"sigma_m": sigma_m}, "the starting sigma_m")
+    given_model = rig_model(rig, "fm", rig_where or f"rig {rig.name!r}")
+    if sigma_m is None:
+        sigma_m = given_model.get("sigma_m", default_params("fm")["sigma_m"])
+    else:
+        check_params("fm", {"sigma_m": sigma_m}, "--sigma-m")
     params = {k: v for k, v in given_model.items() if k != "sigma_m"} if params is None else params
     given = len(frames)
     frames = distinct(frames)
@@ -595,9 +599,7 @@ def calibrate(frames: Sequence[Frame], rig: Rig, resolution_m: float = 0.1,
         raise CalibrationError(why)
     model = initial_model(rig, sigma_m)
     geometry = Mapper(rig=rig, **grid)
-    # The gate of the maps, 4x cheaper with the inverse model (the gate is the same).
-    check_viewpoints(frames, Mapper(rig=rig, method="ism", **grid,
-                                    **{k: v for k, v in params.items() if k in GATE_KEYS}), folds)
+    check_viewpoints(frames, rig, grid, params, folds)
     # Memory is ~100 bytes per cone cell scored: beyond max_cells, score a sample of the frames
     # (every frame still goes into the maps).
     per_frame = sum(geometry.cone_geometry(frames[0].pose, k)[0].size for k in range(len(rig)))
@@ -747,18 +749,13 @@ def main(argv: list[str] | None = None) -> int:
             (f"LOG {log}", log), (f"the sidecar of {log}", meta_path(log)),
             (f"--rig {args.rig}", args.rig)]))
         check_out(out)
-        why = resolution_problem(args.resolution)
-        if why is not None:
-            raise CalibrationError(f"--resolution {why}")
         rig = log_rig(log, args.rig)
-        model = rig_model(rig, "fm", f"--rig {args.rig}" if args.rig else f"the sidecar {meta_path(log)}")
-        if args.sigma_m is not None:
-            check_params("fm", {"sigma_m": args.sigma_m}, "--sigma-m")
         frames = load_frames(log, rig, say)
         res = calibrate(frames, rig, args.resolution, args.folds, args.max_iter,
                         min_readings=args.min_readings, min_echoes=args.min_echoes,
-                        sigma_m=model.get("sigma_m") if args.sigma_m is None else args.sigma_m,
-                        epochs=args.epochs, max_cells=args.max_cells, report=say)
+                        sigma_m=args.sigma_m, epochs=args.epochs, max_cells=args.max_cells,
+                        report=say, rig_where=f"--rig {args.rig}" if args.rig
+                        else f"the sidecar {meta_path(log)}")
         write_atomically({out: rig_toml(rig, res, log.name).encode()})
         if not res.fitted:
             say(f"calibrate: warning: {NOT_FITTED}")

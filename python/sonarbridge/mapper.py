@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -412,11 +412,17 @@ def gated_poses(probe: Mapper, frames: Iterable[tuple[Sequence[float], Sequence[
     return round(probe.stats.readings / len(probe.rig))
 
 
-def too_still(probe: Mapper, frames: Sequence[tuple[Sequence[float], Sequence[float]]],
-              need: int) -> str | None:
+def too_still(rig: Rig, grid: Mapping[str, Any], params: Mapping[str, float],
+              frames: Sequence[tuple[Sequence[float], Sequence[float]]], need: int) -> str | None:
     """Why a log is no log of a robot driving (fewer than `need` gated_poses),
     or None: from one viewpoint a map holds what it was told and nothing
-    it can be judged on (calibrate, --real-log)."""
+    it can be judged on (calibrate, --real-log). `grid`: Mapper's width,
+    height, resolution and origin; `params`: either method's mapper
+    keywords, of which the gate takes the shared ones (the motion gate's
+    and the prior's). Probed with the inverse model: the gate is the same,
+    the update 4x cheaper."""
+    probe = Mapper(**grid, rig=rig, method="ism",
+                   **{k: v for k, v in params.items() if PARAMS[k][0] is None})
     poses = gated_poses(probe, frames)
     if poses >= need:
         return None

@@ -562,10 +562,9 @@ def check_mappable(log: RealLog, params: dict[str, dict[str, float]], where: str
     why = too_large(width, height, RESOLUTION_M, MAX_CELLS)
     if why is not None:
         raise InputError(f"{where}: around the route {why}, for its picture (odometry in a global frame?)")
-    for method, p in params.items():
-        gate = {k: v for k, v in p.items() if PARAMS[k][0] is None}   # the gate's and the prior's
-        probe = Mapper(width, height, RESOLUTION_M, origin, log.rig, method="ism", **gate)
-        still = too_still(probe, [(f.pose, f.ranges_m) for f in log.frames], MIN_POSES)
+    grid = {"width": width, "height": height, "resolution": RESOLUTION_M, "origin": origin}
+    for p in params.values():
+        still = too_still(log.rig, grid, p, [(f.pose, f.ranges_m) for f in log.frames], MIN_POSES)
         if still is not None:
             raise InputError(f"{where}: {still}: nothing to score; give a log of the robot driving")
 
