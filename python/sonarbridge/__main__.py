@@ -50,7 +50,7 @@ from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, Source
                      positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
-from .mapper import Mapper, rig_model, too_large
+from .mapper import Mapper, resolution_problem, rig_model, too_large
 from .outputs import check_outputs, file_inputs, refuse_other_kind, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, decoder_for, holds_frames
 from .rig import Rig
@@ -268,6 +268,9 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     params = {**(recorded.params if recorded and recorded.method == method else {}),
               **(rig_model(rig, method, f"--rig {args.rig}") if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
+    why = resolution_problem(resolution)
+    if why is not None:
+        raise UsageError(f"{'--resolution' if args.resolution else 'the recorded resolution'} {why}")
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:
         known = rec_grid.width_m, rec_grid.height_m, rec_grid.origin
@@ -458,7 +461,7 @@ def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) ->
     if d.frames_ok == 0:
         settings = "--baud or --protocol" if args.port else "--protocol"
         return (f"{source_name}: no {bridge.decoder.name} frame in {b.bytes_read} bytes "
-                f"({d.crc_errors} CRC errors, {d.bad_headers} bad headers): not a "
+                f"({d.damage() or 'no frame start'}): not a "
                 f"{bridge.decoder.name} frame stream? (wrong {settings}?)")
     if b.rejected_inputs == 0 and b.skipped_no_pose > 0:
         return f"{b.skipped_no_pose} of {d.frames_ok} frames carry no valid pose: nothing mapped"
@@ -594,6 +597,11 @@ def run(args: argparse.Namespace) -> int:
         return exit_code or 1
     if watch.lost() is not None:
         log.warning(watch.lost())
+    damage = bridge.decoder.stats.damage()
+    if damage is not None:
+        # As calibrate and --real-log say it of a log; on a live line, noise counted.
+        log.warning(f"log {args.replay} is damaged ({damage}); mapped its intact frames" if args.replay
+                    else f"{source_name}: {damage} on the line")
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))

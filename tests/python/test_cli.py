@@ -200,6 +200,34 @@ def test_maps_over_the_memory_limit_are_refused(tmp_path, sim_log, args, needle)
     assert needle in line and "limit" in line
 
 
+@pytest.mark.parametrize("resolution", ["150", "0.0009"])
+def test_a_resolution_outside_the_library_range_is_named(tmp_path, sim_log, resolution):
+    # A map small enough in cells for the memory check, at a cell side the
+    # library refuses: the message said "rig 'paper12': argument out of range".
+    res = cli("--replay", str(sim_log), "--resolution", resolution, "--map-size", "1000x1000",
+              cwd=tmp_path, timeout=30)
+    assert res.returncode == 1 and not (tmp_path / "map.pgm").exists()
+    assert one_line(res) == (f"sonarbridge: --resolution {float(resolution):g} m is outside "
+                             "the library's 0.001..100 m")
+
+
+def test_a_damaged_replay_is_mapped_and_said_to_be_damaged(tmp_path, sim_log):
+    # Three frames each with one payload byte flipped (firmware_sim frames are
+    # 56 bytes of 12 ranges): each fails its CRC and is lost, as calibrate and
+    # --real-log say of such a log.
+    data = bytearray(sim_log.read_bytes())
+    for k in (10, 100, 300):
+        data[56 * k + 30] ^= 0x55
+    (tmp_path / "bad.log").write_bytes(data)
+    res = cli("--replay", "bad.log", "--out", "m.pgm", cwd=tmp_path)
+    assert res.returncode == 0 and (tmp_path / "m.pgm").is_file(), res.stderr
+    assert "Traceback" not in res.stderr
+    said = [l for l in res.stderr.splitlines() if "is damaged" in l]
+    assert len(said) == 1 and said[0].startswith("sonarbridge: log bad.log is damaged (3 CRC errors"), res.stderr
+    clean = cli("--replay", str(sim_log), "--out", "c.pgm", cwd=tmp_path)
+    assert clean.returncode == 0 and "damaged" not in clean.stderr, clean.stderr
+
+
 @pytest.mark.parametrize("value", ["abc", "", "-9"])
 def test_baud_from_the_environment(tmp_path, value):
     env = dict(os.environ, SONARBRIDGE_BAUD=value)
