@@ -220,3 +220,52 @@ def test_shadow_free_leaves_an_unseen_wall_to_be_learnt():
     _, got = _one_reading(fresh, 0.6, shadow_free_logit=1.0, failure_vs_evidence=1)
     _, exact = _one_reading(fresh, 0.6, shadow_free_logit=math.inf, failure_vs_evidence=1)
     assert np.array_equal(got, exact)
+
+
+# failure_vs_evidence (docs/model.md section 2): the mixture weight of a reading
+# is taken from the cone's P with each cell's blocking cut to its evidence above
+# the prior, max(0, r - r0) / (1 - r0), while echoes are explained by the full r.
+# Checked on one reading against that definition written out in float64 (no
+# window, no flush, no logs), times the bare model's ratio (sm_fm_cone_mixture
+# with no failure terms, checked against Algorithm 1 in test_gradient.py).
+def _evidence_step(m: sb.Mapper, a: np.ndarray, z: float) -> tuple[np.ndarray, float]:
+    cells, dist, p_hit = m.cone_cells(POSE, 0)
+    s, p = m.rig.sensors[0], m.params
+    echo = z < s.z_max_m
+    _, base = sb.cone_mixture(a[cells], p_hit, dist, z if echo else math.inf, z_min=s.z_min_m,
+                              z_max=s.z_max_m, sigma=p["sigma_m"])
+    r = 1.0 / (1.0 + np.exp(-a[cells].astype(np.float64)))
+    r0 = 1.0 / (1.0 + math.exp(-p["prior_logit"]))
+    ph, d = p_hit.astype(np.float64), dist.astype(np.float64)
+    sigma = float(np.float32(p["sigma_m"]))
+    u = np.concatenate(([1.0], np.cumprod(1.0 - ph * np.maximum(0.0, r - r0) / (1.0 - r0))))
+    if echo:
+        g = np.exp(-(z - d) ** 2 / (2 * sigma ** 2)) / math.sqrt(2 * math.pi * sigma ** 2)
+        evidence, c = float(np.sum(u[:-1] * ph * r * g)), s.p_random / (s.z_max_m - s.z_min_m)
+    else:
+        evidence, c = float(u[-1]), s.p_miss
+    w = 1.0 - s.p_miss - s.p_random
+    lam = w * evidence / (c + w * evidence)
+    step = np.clip(lam * base, -p["grad_max"], p["grad_max"])
+    out = a.astype(np.float64)
+    out[cells] = np.clip(a[cells] + p["learning_rate"] * step, -p["logit_max"], p["logit_max"])
+    return out, lam
+
+
+@pytest.mark.parametrize("prior", [0.0, -0.4])
+@pytest.mark.parametrize("seed", range(4))
+def test_evidence_weight_is_its_definition(seed, prior):
+    rng = np.random.default_rng(seed)
+    m0 = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), ONE, method="fm")
+    lams = []
+    for z in (0.45, 1.2, 1.9, 2.6, math.inf):
+        # Mostly free or unknown cells, a few fairly sure ones anywhere: the
+        # weight then lands between 0 and 1, where a wrong one shows.
+        a = rng.uniform(-3.0, 0.5, m0.shape[0] * m0.shape[1]).astype(np.float32)
+        a[rng.random(a.size) < 0.03] = rng.uniform(1.0, 6.0)
+        m, got = _one_reading(a, z, failure_vs_evidence=1, shadow_logit=math.inf,
+                              prior_logit=prior)
+        want, lam = _evidence_step(m, a, z)
+        lams.append(lam)
+        assert np.allclose(got, want, rtol=0, atol=1e-5), (z, lam, np.abs(got - want).max())
+    assert any(0.05 < lam < 0.95 for lam in lams), lams   # else the weight is not tested
