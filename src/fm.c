@@ -163,7 +163,8 @@ static float cone_passes(const sm_fm_cone *c, float tiny, float *dP_da,
 /* The log-domain pass of sm_fm_cone_ratio (see the header). ratio[]
  * first holds the log of each cell's term of P, then the result.
  * Returns log P. */
-SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
+SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio, float *r_buf,
+                                      float *s_buf)
 {
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
     const float z_m = c->z_m, k = c->k, log_eta = c->log_eta;
@@ -174,6 +175,10 @@ SM_NOINLINE static float ratio_in_logs(const sm_fm_cone *c, float *ratio)
     for (i = 0; i < n; i++) {
         float p = p_hit[i], r, s, dz = z_m - dist_m[i];
         sigmoid2(logit[i], &r, &s);
+        if (r_buf != NULL) {
+            r_buf[i] = r;
+            s_buf[i] = s;
+        }
         /* log p + log r, not log q: p r underflows to 0 for a subnormal p. */
         ratio[i] = (echo && p > 0.0f && r > 0.0f)
                        ? log_u + sm_log(p) + sm_log(r) + log_eta - dz * dz * k
@@ -218,8 +223,9 @@ float sm_fm_cone_log_ratio(const sm_fm_cone *c, float *ratio, float *r_buf, floa
     }
     if (n_live != NULL)
         *n_live = c->n;
-    /* The buffers hold only the live cells: sigmoids afresh. */
-    return ratio_in_logs(c, ratio);
+    /* The buffers hold only the passes' live cells: sigmoids afresh, into
+     * them too, for every cell (*n_live). */
+    return ratio_in_logs(c, ratio, r_buf, s_buf);
 }
 
 float sm_fm_cone_likelihood(const sm_fm_cone *c, float *dP_da)
@@ -266,48 +272,47 @@ float sm_fm_mixture(const sm_sensor *sensor, float z_m, float log_p, float *rati
     return responsibility(log_p, log_c, log_w, ratio, live);
 }
 
-/* A running log-sum-exp: exp(*top) * *sum += exp(t). */
-static void lse_add(float *top, float *sum, float t)
-{
-    if (t > *top) {
-        *sum = *sum * sm_exp_neg(*top - t) + 1.0f;
-        *top = t;
-    } else {
-        *sum += sm_exp_neg(t - *top);
-    }
-}
-
 /* log P of the cone with each cell's blocking occupancy cut to its
  * evidence beyond the prior r0 = sigmoid(a0), max(0, r - r0) / (1 - r0),
  * while echoes are explained by the full r (fm_params.failure_vs_evidence):
  * cells the map knows nothing about neither block the beam nor contradict
- * it. Hit terms more than 10 sigma from z (under e^-50 of a peak) are
- * left out; cells at or below the prior block nothing, so cost no log. */
-static float evidence_log_p(const sm_fm_cone *c, float a0)
+ * it. Only the mixture weight lambda = w P / (c + w P) is taken from it, so
+ * it is summed linearly, not in logs: every term is at most eta, and once P
+ * falls below 1e-30 eta lambda is below 1e-27 / c, nothing a step can show
+ * (with no failure terms, c = 0, lambda is 1 for any P, 0 included).
+ * Hit terms more than 10 sigma from z (under e^-50 of a peak) are left
+ * out, and an echo's cone ends past them; cells at or below the prior
+ * block nothing; U below 1e-30 ends it. r: the passes' (r_buf, cells
+ * before `live`), else afresh. */
+static float evidence_log_p(const sm_fm_cone *c, float a0, const float *r_buf, int32_t live)
 {
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
-    const float z_m = c->z_m, k = c->k, log_eta = c->log_eta;
+    const float z_m = c->z_m, k = c->k;
     const int32_t n = c->n;
-    const int free_end = c->free_end, echo = sm_finite(z_m);
-    float log_u = 0.0f, top = -INFINITY, sum = 0.0f, r0, s0;
+    const int echo = sm_finite(z_m);
+    float u = 1.0f, hits = 0.0f, r0, s0, inv_s0;
     int32_t i;
     sigmoid2(a0, &r0, &s0);
-    for (i = 0; i < n && log_u > -INFINITY; i++) {
+    inv_s0 = 1.0f / s0;
+    for (i = 0; i < n && u > 0.0f; i++) {
         float p = p_hit[i], r, s, dz = z_m - dist_m[i], e = dz * dz * k;
         int hit = echo && e < 50.0f, blocks = logit[i] > a0;
-        if (!(p > 0.0f) || !(hit || blocks))
+        if (!hit && !c->free_end && dz < 0.0f)
+            break;   /* past the echo's window: no later cell counts */
+        if (!(hit || blocks))
             continue;
-        sigmoid2(logit[i], &r, &s);
-        if (hit && p * r > 0.0f)
-            lse_add(&top, &sum, log_u + sm_log(p * r) + log_eta - e);
-        if (blocks)
-            log_u += sm_log(1.0f - p * ((r - r0) / s0));
+        if (i < live)
+            r = r_buf[i];   /* the passes' own sigmoid */
+        else
+            sigmoid2(logit[i], &r, &s);
+        if (hit)
+            hits += u * p * r * sm_exp_neg(-e);
+        if (blocks) {
+            u *= 1.0f - p * ((r - r0) * inv_s0);
+            u = sm_keep_if(u >= SM_RATIO_TINY, u);
+        }
     }
-    if (free_end && log_u > -INFINITY)
-        lse_add(&top, &sum, log_u);
-    /* A term of -inf (log eta of a huge sigma) adds 0 to sum, so top is
-     * -inf only with sum = 0, where -inf + log 0 is -inf. */
-    return top + logf(sum);
+    return logf(c->eta * hits + (c->free_end ? u : 0.0f));
 }
 
 /* One gradient step on a cell: Algorithm 1's clipped ratio, then the clamp. */
@@ -338,7 +343,7 @@ SM_NOINLINE static void weigh(const sm_fm_params *fm, float prior_logit,
                               float log_p, int32_t live)
 {
     if (fm->failure_vs_evidence)
-        log_p = evidence_log_p(c, prior_logit);
+        log_p = evidence_log_p(c, prior_logit, ws->u.rs.r, live);
     (void)sm_fm_mixture(sensor, c->z_m, log_p, ws->grad, live);
 }
 
