@@ -228,8 +228,9 @@ def test_shadow_free_leaves_an_unseen_wall_to_be_learnt():
 # Checked on one reading against that definition written out in float64 (no
 # window, no flush, no logs), times the bare model's ratio (sm_fm_cone_mixture
 # with no failure terms, checked against Algorithm 1 in test_gradient.py).
-def _evidence_step(m: sb.Mapper, a: np.ndarray, z: float) -> tuple[np.ndarray, float]:
-    cells, dist, p_hit = m.cone_cells(POSE, 0)
+def _evidence_step(m: sb.Mapper, a: np.ndarray, z: float,
+                   pose: tuple[float, float, float] = POSE) -> tuple[np.ndarray, float]:
+    cells, dist, p_hit = m.cone_cells(pose, 0)
     s, p = m.rig.sensors[0], m.params
     echo = z < s.z_max_m
     _, base = sb.cone_mixture(a[cells], p_hit, dist, z if echo else math.inf, z_min=s.z_min_m,
@@ -269,3 +270,30 @@ def test_evidence_weight_is_its_definition(seed, prior):
         lams.append(lam)
         assert np.allclose(got, want, rtol=0, atol=1e-5), (z, lam, np.abs(got - want).max())
     assert any(0.05 < lam < 0.95 for lam in lams), lams   # else the weight is not tested
+
+
+@pytest.mark.parametrize("z", [2.6, math.inf])
+def test_evidence_weight_on_a_fresh_cone(z):
+    # The whole 3 m cone, cells at the prior in front: the cone model's U
+    # falls below 1e-30 within 2 m, so its passes stop there and its ratio
+    # takes the log-domain path, whose sigmoids the evidence pass reads for
+    # the cells beyond. The evidence is set to land the weight between 0
+    # and 1: for the echo, cells about z held free; for the no-echo, a few
+    # cells above the prior in the way, 2.5 m out.
+    pose = (1.0, 4.0, 0.0)
+    m = sb.Mapper(8.0, 8.0, 0.1, (0.0, 0.0), ONE, method="fm", failure_vs_evidence=1,
+                  shadow_logit=math.inf, shadow_free_logit=math.inf)
+    cells, dist, p_hit = m.cone_cells(pose, 0)
+    u = np.cumprod(1.0 - 0.5 * p_hit.astype(np.float64))
+    assert dist[np.argmax(u < 1e-30)] < 2.0 and u[-1] < 1e-30
+    a = np.zeros(m.shape[0] * m.shape[1], dtype=np.float32)
+    if z < math.inf:
+        a[cells[np.abs(dist - z) < 0.6]] = -8.0
+    else:
+        a[cells[(dist > 2.5) & (dist < 2.6)][::6]] = 1.0
+    m._cells[:] = a.reshape(m.shape)
+    m.update(pose, [z])
+    got = np.array(m.logits()).ravel()
+    want, lam = _evidence_step(m, a, z, pose)
+    assert 0.05 < lam < 0.95, lam
+    assert np.allclose(got, want, rtol=0, atol=1e-5), np.abs(got - want).max()
