@@ -15,9 +15,8 @@ import sys
 from pathlib import Path
 
 from sonarbridge.errors import USER_ERRORS, OneLineParser, one_line, positive_int
-from sonarbridge.experiments.__main__ import load_tuned
-from sonarbridge.experiments.reallog import (RealLog, SideWall, blank_map, load_real_log,
-                                             side_wall_reference, side_wall_scores)
+from sonarbridge.experiments.reallog import (RealLog, SideWall, blank_map, side_wall_inputs,
+                                             side_wall_scores)
 
 TUNED = Path(__file__).with_name("tuned.json")
 
@@ -40,15 +39,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--passes", type=positive_int, default=4)
     a = ap.parse_args(argv)
     try:
-        log = load_real_log(a.folder, None)
-        tuned, _ = load_tuned(TUNED, required=True)
-        ref = side_wall_reference(log)
+        log, tuned, ref = side_wall_inputs(a.folder, TUNED)
     except USER_ERRORS as exc:
         print(f"corridor_passes: {one_line(exc)}", file=sys.stderr)
         return 1
     print("| method | passes | side-wall recall | beam interiors free |\n| --- | --- | --- | --- |")
     for method in ("fm", "ism"):
-        params = tuned[method].params
+        params = tuned[method]
         rows = passes(log, ref, method, params, [i % 2 == 1 for i in range(a.passes)])
         for i, sw in enumerate(rows):
             order = " then ".join("backward" if k % 2 else "forward" for k in range(i + 1))

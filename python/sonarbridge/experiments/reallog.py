@@ -569,6 +569,15 @@ def check_mappable(log: RealLog, params: dict[str, dict[str, float]], where: str
             raise InputError(f"{where}: {still}: nothing to score; give a log of the robot driving")
 
 
+def side_wall_inputs(folder: str, params: str | Path) -> tuple[RealLog, dict[str, dict[str, float]], SideWall]:
+    """A real log on its own rig, the mapper parameters per method of a
+    `params` file (load_params) and its side-wall reference: what the
+    corridor scripts of experiments/ start from. InputError and the like
+    (USER_ERRORS) for the user."""
+    log = load_real_log(folder, None)
+    return log, load_params(str(params)), side_wall_reference(log)
+
+
 def score(log: RealLog, params: dict[str, dict[str, float]], out: Path) -> None:
     """Writes reallog.json and reallog_{fm,ism}.png to `out` (a folder)."""
     result = evaluate(log, params, out)

@@ -468,10 +468,15 @@ DISCUSSION = """\
   echo on few arc cells that the 0.7 cast misses: within 0.15 m of a held-out
   echo the forward map has p > 0.7 for 66 % of echoes (median 7 such cells),
   the inverse map for 60 % (3 cells); the cast finds nothing for 24 % vs 29 %.
-  The forward model's error is early casts: for the six front sonars 984 of
+  The forward model's error is early casts: for the six front sonars 995 of
   1620 readings meet an occupied cell more than 0.3 m before the measured
   range (inverse: 421), 93 % of them on a side-wall cell (within a cell of a
-  side sonar's echo), a median 1.3 m early. The forward model keeps the side
+  side sonar's echo), a median 1.3 m early. Those casts make 1.03 m of its
+  1.20 m mean over the front readings; the rest, 0.16 m, is below the
+  inverse model's rest, 0.22 m (its own casts on the wall: 0.38 m;
+  `python experiments/cast_walls.py ../shared/data/robond-corridor1`, whose
+  test drives a corridor where only the side sonars echo: every early cast
+  of the forward map ends on their wall). The forward model keeps the side
   walls that the oblique cones graze; the cone ray cast counts every cone
   cell alike, whatever the incidence, so it predicts the wall's echo that
   the real sonar, reflecting away, never returns. The inverse model erases
