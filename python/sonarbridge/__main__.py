@@ -517,7 +517,7 @@ def run(args: argparse.Namespace) -> int:
     talker = links.talker(decoder, source)
     bridge.feed(heard, limit=plan.frames)
     watch = LineWatch(bridge, None if args.replay else
-                      "--baud or --protocol" if args.port else "--protocol")
+                      "--baud or --protocol" if args.port else "--protocol", live=not args.replay)
     status = StatusLine(bridge, watch)
     save_errors: set[str] = set()
     SAY.status = status
@@ -595,13 +595,11 @@ def run(args: argparse.Namespace) -> int:
         if exit_code == 0:   # a lost port has said so already
             say(failure + "; no map written")
         return exit_code or 1
-    if watch.lost() is not None:
-        log.warning(watch.lost())
     damage = bridge.decoder.stats.damage()
     if damage is not None:
-        # As calibrate and --real-log say it of a log; on a live line, noise counted.
+        # A log's damage as calibrate and --real-log say it; a line's with its likely causes.
         log.warning(f"log {args.replay} is damaged ({damage}); mapped its intact frames" if args.replay
-                    else f"{source_name}: {damage} on the line")
+                    else f"{source_name}: {damage} ({LineWatch.CAUSES})")
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))

@@ -132,12 +132,16 @@ class LineWatch:
     than the line overrunning its buffers). ``check`` returns the new
     messages, at most one about losses per LOSS_REPORT_PERIOD_S."""
 
-    def __init__(self, bridge: Bridge, settings: str | None) -> None:
+    CAUSES = "damaged on the line, or the reader is slower than the line: an overrun"
+
+    def __init__(self, bridge: Bridge, settings: str | None, live: bool = True) -> None:
         """``settings``: the options to suspect when no frame comes (e.g.
         "--baud or --protocol" on a port); None: no such hint (a replay's
-        final message says it)."""
+        final message says it). ``live``: a line, whose losses are said as
+        they happen (a replay's are said once, at its end)."""
         self.bridge = bridge
         self.settings = settings
+        self.live = live
         self.said_no_frame = False
         self.lost_said = 0
         self.t_said = -LOSS_REPORT_PERIOD_S
@@ -153,8 +157,7 @@ class LineWatch:
         d = self.bridge.decoder.stats
         if d.seq_lost == 0:
             return None
-        return (f"{d.seq_lost} frames lost in {d.seq_gaps} sequence gaps (damaged on the "
-                f"line, or the reader is slower than the line: an overrun)")
+        return f"{d.seq_lost} frames lost in {d.seq_gaps} sequence gaps ({self.CAUSES})"
 
     def check(self, now_s: float) -> list[str]:
         out = []
@@ -163,7 +166,7 @@ class LineWatch:
             self.said_no_frame = True
             out.append(hint)
         lost = self.bridge.decoder.stats.seq_lost
-        if lost > self.lost_said and now_s - self.t_said >= LOSS_REPORT_PERIOD_S:
+        if self.live and lost > self.lost_said and now_s - self.t_said >= LOSS_REPORT_PERIOD_S:
             self.lost_said, self.t_said = lost, now_s
             out.append(self.lost() or "")
         return out

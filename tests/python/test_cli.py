@@ -221,9 +221,8 @@ def test_a_damaged_replay_is_mapped_and_said_to_be_damaged(tmp_path, sim_log):
     (tmp_path / "bad.log").write_bytes(data)
     res = cli("--replay", "bad.log", "--out", "m.pgm", cwd=tmp_path)
     assert res.returncode == 0 and (tmp_path / "m.pgm").is_file(), res.stderr
-    assert "Traceback" not in res.stderr
-    said = [l for l in res.stderr.splitlines() if "is damaged" in l]
-    assert len(said) == 1 and said[0].startswith("sonarbridge: log bad.log is damaged (3 CRC errors"), res.stderr
+    # One line, at the end (it said the losses twice more, as a serial line's).
+    assert one_line(res).startswith("sonarbridge: log bad.log is damaged (3 CRC errors")
     clean = cli("--replay", str(sim_log), "--out", "c.pgm", cwd=tmp_path)
     assert clean.returncode == 0 and "damaged" not in clean.stderr, clean.stderr
 
