@@ -113,6 +113,13 @@ def rig() -> dict[str, bytes]:
         "four_cones": f(0.05) + i_in(4, -1, 34) + u32(0xF) + sensor(cone=0.3) + sensor(z_max=1.0)
                       + sensor(yaw=2.0) + sensor(cone=2.5, z_max=1.5) + raster(50, 20, 0.05, -1.0, -0.5)
                       + (f(3.0) + f(-7.0) + f(0.25) + f(-0.25) + f(0.7)) * 3,
+        # found by CI's fuzz_rig run, as it found it (docs/hardening.md): a 1.3e-42 rad
+        # cone took the cell just behind its apex.
+        "denormal-cone-behind-apex": bytes.fromhex(
+            "c07e1a973e02010000000800c0bd03000000000000003886350f0fc0cdcccc3d"
+            "c0cdcc4cbfc04ccccdbfc00000320000c000000000c000000000c000000000c0"
+            "00000000c000000000000000000000cdcccc3dc0cdcc4cbec0f8d24acdc0c000"
+            "00000000007e1a970100000008"),
     }
 
 
