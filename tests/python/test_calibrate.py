@@ -362,6 +362,21 @@ def test_nothing_fitted_is_said_in_the_output_and_the_file(tmp_path):
     assert text.splitlines()[2] == f"# {cb.NOT_FITTED}." and sb.Rig.from_dict(tomllib.loads(text)).name
 
 
+def test_nothing_fitted_is_said_on_stderr(tmp_path, monkeypatch, capsys):
+    """The command line's side: a result with nothing fitted is written with
+    one warning line before the summary; a fitted one without it."""
+    log = record(FWSIM, WORLD, 1, "paper", tmp_path / "ok.log", frames=20)
+    for fitted in (False, True):
+        res = fitted_result(sb.Rig.paper12())
+        monkeypatch.setattr(cb, "calibrate", lambda *a, _r=res, _f=fitted, **k: cb.Result(
+            _r.model, _r.log_likelihood, _r.history, _r.readings, fitted=_f))
+        assert cb.main([str(log), "--rig", "paper12", "-o", str(tmp_path / "o.toml")]) == 0
+        err = capsys.readouterr().err.splitlines()
+        warned = [l for l in err if l == f"calibrate: warning: {cb.NOT_FITTED}"]
+        assert len(warned) == (0 if fitted else 1), err
+        assert err[-1].startswith("calibrate: held-out log-likelihood")
+
+
 def test_out_must_be_a_rig_file(tmp_path):
     """-o never overwrites a log or a map with TOML: a name not ending in
     .toml, or an existing file that is no rig, is refused, the file intact."""
