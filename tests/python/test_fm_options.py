@@ -297,3 +297,20 @@ def test_evidence_weight_on_a_fresh_cone(z):
     want, lam = _evidence_step(m, a, z, pose)
     assert 0.05 < lam < 0.95, lam
     assert np.allclose(got, want, rtol=0, atol=1e-5), np.abs(got - want).max()
+
+
+def test_evidence_weight_with_a_tiny_failure_probability():
+    # p_miss 1e-30 is legal: a no-echo whose evidence P is ~1e-31 then still
+    # has a weight of a few per cent, which a flush of the beam's U at 1e-30
+    # set to 0 (found in review: no step where the definition gives 0.65).
+    rig = ONE.with_sensors(p_miss=1e-30, p_max=1.0)
+    m = sb.Mapper(4.0, 4.0, 0.1, (0.0, 0.0), rig, method="fm", failure_vs_evidence=1,
+                  shadow_logit=math.inf, shadow_free_logit=math.inf, prior_logit=-8.0)
+    cells, dist, _ = m.cone_cells(POSE, 0)
+    a = np.full(m.shape[0] * m.shape[1], -8.0, np.float32)
+    a[cells[(dist > 0.8) & (dist < 1.12)]] = 3.0   # the evidence P then ~1e-31
+    m._cells[:] = a.reshape(m.shape)
+    m.update(POSE, [math.inf])
+    want, lam = _evidence_step(m, a, math.inf)
+    assert 0.01 < lam < 0.99, lam
+    assert np.allclose(np.array(m.logits()).ravel(), want, rtol=0, atol=1e-4)
