@@ -31,6 +31,7 @@ import numpy as np
 
 from sonarbridge.errors import USER_ERRORS, OneLineParser, one_line
 from sonarbridge.experiments.heldout import first_occupied
+from sonarbridge.experiments.metrics import THRESHOLD
 from sonarbridge.experiments.reallog import INTERIOR_MARGIN_M as TOLERANCE_M
 from sonarbridge.experiments.reallog import RealLog, SideWall, build_map, side_wall_inputs
 
@@ -56,7 +57,7 @@ def sort_cast(probability: np.ndarray, wall: np.ndarray, cells: np.ndarray, dist
     pred = min(first_occupied(probability, cells, dist), z_max_m)
     err = abs(pred - z)
     if pred < z - TOLERANCE_M:
-        first = cells[np.argmax(probability[cells] > 0.7)]
+        first = cells[np.argmax(probability[cells] > THRESHOLD)]
         return (0 if wall[first] else 1), err
     return (2 if pred > z + TOLERANCE_M else 3), err
 

@@ -52,7 +52,7 @@ from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
 from .mapio import load_map, map_paths
 from .mapper import Mapper, resolution_problem, rig_model, too_large
 from .outputs import check_outputs, file_inputs, refuse_other_kind, remove_stale_temps, write_atomically
-from .protocol import PROTOCOLS, decoder_for, holds_frames
+from .protocol import PROTOCOLS, cut_bytes, decoder_for, holds_frames
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
 
@@ -270,7 +270,8 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     why = resolution_problem(resolution)
     if why is not None:
-        raise UsageError(f"{'--resolution' if args.resolution else 'the recorded resolution'} {why}")
+        raise UsageError(f"--resolution {why}" if args.resolution
+                         else f"{meta_path(args.replay)}: its resolution {why}")
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:
         known = rec_grid.width_m, rec_grid.height_m, rec_grid.origin
@@ -437,8 +438,9 @@ def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
                           lambda head: holds_frames(head) or meta_path(args.record).is_file(), "a frame log")
 
 
-def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) -> str | None:
-    """Why a run mapped nothing, in one line; None if it mapped something."""
+def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str, cut: int) -> str | None:
+    """Why a run mapped nothing, in one line; None if it mapped something.
+    `cut`: bytes of a frame cut short at the end of a log."""
     b, d = bridge.stats, bridge.decoder.stats
     if bridge.mapped():
         return None
@@ -460,8 +462,8 @@ def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str) ->
         return f"{source_name}: no bytes read" + (" (the log is empty)" if args.replay else "")
     if d.frames_ok == 0:
         settings = "--baud or --protocol" if args.port else "--protocol"
-        return (f"{source_name}: no {bridge.decoder.name} frame in {b.bytes_read} bytes "
-                f"({d.damage() or 'no frame start'}): not a "
+        return (f"{source_name}: no {bridge.decoder.name} frame in {b.bytes_read} "
+                f"byte{'s' * (b.bytes_read != 1)} ({d.damage(cut) or 'no frame start'}): not a "
                 f"{bridge.decoder.name} frame stream? (wrong {settings}?)")
     if b.rejected_inputs == 0 and b.skipped_no_pose > 0:
         return f"{b.skipped_no_pose} of {d.frames_ok} frames carry no valid pose: nothing mapped"
@@ -590,16 +592,21 @@ def run(args: argparse.Namespace) -> int:
     if view is not None:
         view.update(bridge, force=True)
         view.close(hold=not interrupted)
-    failure = what_happened(args, bridge, source_name)
+    # Bytes left undecoded count as a cut frame only where the log ran out,
+    # not where --frames or --duration stopped the reading.
+    cut = cut_bytes(bridge.decoder) if args.replay and source.finished() else 0
+    failure = what_happened(args, bridge, source_name, cut)
     if failure is not None:
         if exit_code == 0:   # a lost port has said so already
             say(failure + "; no map written")
         return exit_code or 1
-    damage = bridge.decoder.stats.damage()
-    if damage is not None:
-        # A log's damage as calibrate and --real-log say it; a line's with its likely causes.
-        log.warning(f"log {args.replay} is damaged ({damage}); mapped its intact frames" if args.replay
-                    else f"{source_name}: {damage} ({LineWatch.CAUSES})")
+    # A log's damage as calibrate and --real-log say it; a line's losses (not
+    # its discarded bytes: attaching mid-frame is normal) with their causes.
+    damage = bridge.decoder.stats.damage(cut)
+    if args.replay and damage is not None:
+        log.warning(f"log {args.replay} is damaged ({damage}); mapped its intact frames")
+    elif not args.replay and watch.lost() is not None:
+        log.warning(watch.lost())
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))

@@ -132,8 +132,6 @@ class LineWatch:
     than the line overrunning its buffers). ``check`` returns the new
     messages, at most one about losses per LOSS_REPORT_PERIOD_S."""
 
-    CAUSES = "damaged on the line, or the reader is slower than the line: an overrun"
-
     def __init__(self, bridge: Bridge, settings: str | None, live: bool = True) -> None:
         """``settings``: the options to suspect when no frame comes (e.g.
         "--baud or --protocol" on a port); None: no such hint (a replay's
@@ -157,7 +155,8 @@ class LineWatch:
         d = self.bridge.decoder.stats
         if d.seq_lost == 0:
             return None
-        return f"{d.seq_lost} frames lost in {d.seq_gaps} sequence gaps ({self.CAUSES})"
+        return (f"{d.seq_lost} frames lost in {d.seq_gaps} sequence gaps (damaged on the "
+                f"line, or the reader is slower than the line: an overrun)")
 
     def check(self, now_s: float) -> list[str]:
         out = []

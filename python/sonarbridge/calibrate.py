@@ -303,6 +303,11 @@ def fit_failures(echo: np.ndarray, span_m: np.ndarray, log_p: np.ndarray, p_miss
         resp = np.exp(log_c - np.logaddexp(log_c, log_w + log_p))
         new_miss = max(float(resp[~echo].sum()) / n, FAILURE_FLOOR)
         new_random = max(float(resp[echo].sum()) / n, FAILURE_FLOOR)
+        # Every reading a failure (no cone explains any: 5 m cells, say) sums
+        # to 1 and leaves the map no weight; the library takes only < 1.
+        excess = (new_miss + new_random) / (1.0 - FAILURE_FLOOR)
+        if excess > 1.0:
+            new_miss, new_random = new_miss / excess, new_random / excess
         done = abs(new_miss - p_miss) < 1e-7 and abs(new_random - p_random) < 1e-7
         p_miss, p_random = new_miss, new_random
         if done:

@@ -403,6 +403,9 @@ def rig_model(rig: Rig, method: str, where: str) -> dict[str, float]:
     return {k: v for k, v in rig.model.items() if PARAMS[k][0] in (None, method)}
 
 
+GATE_KEYS = ("min_travel_m", "min_turn_rad")   # the motion gate's mapper keywords
+
+
 def gated_poses(probe: Mapper, frames: Iterable[tuple[Sequence[float], Sequence[float]]]) -> int:
     """How many (pose, ranges) of `frames` the motion gate of `probe` (a
     fresh mapper, either method: the gate is the same) takes readings from:
@@ -418,11 +421,10 @@ def too_still(rig: Rig, grid: Mapping[str, Any], params: Mapping[str, float],
     or None: from one viewpoint a map holds what it was told and nothing
     it can be judged on (calibrate, --real-log). `grid`: Mapper's width,
     height, resolution and origin; `params`: either method's mapper
-    keywords, of which the gate takes the shared ones (the motion gate's
-    and the prior's). Probed with the inverse model: the gate is the same,
-    the update 4x cheaper."""
-    probe = Mapper(**grid, rig=rig, method="ism",
-                   **{k: v for k, v in params.items() if PARAMS[k][0] is None})
+    keywords, of which the probe takes the motion gate's (GATE_KEYS).
+    Probed with the inverse model: the gate is the same, the update 4x
+    cheaper (and a forward model's prior may lie outside its range)."""
+    probe = Mapper(**grid, rig=rig, method="ism", **{k: v for k, v in params.items() if k in GATE_KEYS})
     poses = gated_poses(probe, frames)
     if poses >= need:
         return None

@@ -206,12 +206,18 @@ class NativeDecoder:
         return TAKEN
 
 
+def cut_bytes(decoder: Decoder) -> int:
+    """Bytes `decoder` (any protocol's) holds undecoded: at the end of a
+    log, a frame cut short (DecoderStats.damage's cut_bytes)."""
+    return len(getattr(decoder, "_buf", b""))
+
+
 def decode_log(data: bytes) -> tuple[list[Frame], str | None]:
     """Every frame of a whole native log, and DecoderStats.damage of it
     (None for an intact log)."""
     dec = NativeDecoder()
     frames = dec.feed(data)
-    return frames, dec.stats.damage(len(dec._buf))
+    return frames, dec.stats.damage(cut_bytes(dec))
 
 
 def _native(rig: "Rig | None") -> Decoder:

@@ -409,3 +409,13 @@ def test_a_damaged_log_is_said_in_one_line(tmp_path):
     lines.clear()
     cb.load_frames(log, sb.Rig.paper12(), lines.append)
     assert lines == []
+
+
+def test_failure_fit_when_no_cone_explains_any_reading():
+    # Every reading's cone likelihood 0 (5 m cells: calibrate --resolution 5
+    # raised a math domain error): every reading is a failure, and the fit
+    # still leaves the map a weight, as the library requires p_miss + p_random < 1.
+    echo = np.array([True, True, False, True, False])
+    p_miss, p_random = cb.fit_failures(echo, np.full(5, 2.9), np.full(5, -np.inf), 0.5, 0.012)
+    assert 0 < p_miss and 0 < p_random and p_miss + p_random < 1
+    assert p_random / p_miss == pytest.approx(3 / 2)   # shared as the readings are: 3 echoes, 2 not

@@ -225,6 +225,14 @@ def test_a_damaged_replay_is_mapped_and_said_to_be_damaged(tmp_path, sim_log):
     assert one_line(res).startswith("sonarbridge: log bad.log is damaged (3 CRC errors")
     clean = cli("--replay", str(sim_log), "--out", "c.pgm", cwd=tmp_path)
     assert clean.returncode == 0 and "damaged" not in clean.stderr, clean.stderr
+    # --frames stops the reading mid-log: the bytes left are no cut frame.
+    part = cli("--replay", str(sim_log), "--frames", "50", "--out", "p.pgm", cwd=tmp_path)
+    assert part.returncode == 0 and part.stderr == "", part.stderr
+    # A log cut 20 bytes into its 100th frame.
+    (tmp_path / "cut.log").write_bytes(sim_log.read_bytes()[:56 * 99 + 20])
+    cut = cli("--replay", "cut.log", "--out", "k.pgm", cwd=tmp_path)
+    assert cut.returncode == 0 and one_line(cut) == ("sonarbridge: log cut.log is damaged (20 bytes "
+                                                     "of a cut frame at the end); mapped its intact frames")
 
 
 @pytest.mark.parametrize("value", ["abc", "", "-9"])
