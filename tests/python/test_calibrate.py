@@ -419,3 +419,14 @@ def test_failure_fit_when_no_cone_explains_any_reading():
     p_miss, p_random = cb.fit_failures(echo, np.full(5, 2.9), np.full(5, -np.inf), 0.5, 0.012)
     assert 0 < p_miss and 0 < p_random and p_miss + p_random < 1
     assert p_random / p_miss == pytest.approx(3 / 2)   # shared as the readings are: 3 echoes, 2 not
+
+
+def test_the_motion_gate_probe_takes_any_forward_model_params():
+    # The probe is an inverse-model mapper; a forward model's prior_logit of
+    # 3 (legal there, outside the inverse model's range) was refused by it.
+    frames = [((0.1 * i, 0.0, 0.0), [1.0] * 12) for i in range(8)]
+    grid = {"width": 4.0, "height": 4.0, "resolution": 0.1, "origin": (-2.0, -2.0)}
+    params = {"prior_logit": 3.0, "sigma_m": 0.1, "min_travel_m": 0.25}
+    why = sb.mapper.too_still(sb.Rig.paper12(), grid, params, frames, 5)
+    assert why is not None and "takes readings from 3 poses, fewer than 5" in why   # 0.7 m / 0.25 m
+    assert sb.mapper.too_still(sb.Rig.paper12(), grid, {**params, "min_travel_m": 0.05}, frames, 5) is None
