@@ -137,6 +137,9 @@ def done_when(scores: dict[str, dict[str, Scores]], real: dict[str, Any] | None,
                    f"ray cast) — {_met(fl <= il)}: "
                    f"mean {fl:.2f} m vs {il:.2f} m (median {f['leave_one_out']['median_m']:.2f} m vs "
                    f"{i['leave_one_out']['median_m']:.2f} m).")
+        if fl > il:
+            out.append("  - Where the forward map's error comes from: `python experiments/cast_walls.py "
+                       "DIR` sorts its casts (below, \"The corridor's leave-one-out error\").")
         fo, io = f["leave_one_out"], i["leave_one_out"]
         if "loglik" in fo:
             out.append(f"  - Beside it, not replacing it: the beam-model judges (defined after the cast was "
