@@ -280,10 +280,11 @@ float sm_fm_mixture(const sm_sensor *sensor, float z_m, float log_p, float *rati
  * it is summed linearly, not in logs: every term is at most eta, and P
  * underflows only below float32's 1e-38, where lambda < 1e-38 / c (with
  * no failure terms, c = 0, lambda is 1 for any P, 0 included). No flush
- * of U: a legal p_miss of 1e-30 still weighs a P of 1e-32. Hit terms more than 10 sigma from z (under e^-50 of a peak) are
- * left out, and an echo's cone ends past them; cells at or below the
- * prior block nothing; U at 0 (or a rounding below it) ends it. r: the
- * passes' (r_buf, cells before `live`), else afresh. */
+ * of U: a legal p_miss of 1e-30 still weighs a P of 1e-32. Hit terms more
+ * than 10 sigma from z (under e^-50 of a peak) are left out, and an
+ * echo's cone ends past them; cells at or below the prior block nothing;
+ * U at 0 (or a rounding below it) ends it. r: the passes' (r_buf, cells
+ * before `live`), else afresh. */
 static float evidence_log_p(const sm_fm_cone *c, float a0, const float *r_buf, int32_t live)
 {
     const float *logit = c->logit, *p_hit = c->p_hit, *dist_m = c->dist_m;
