@@ -33,20 +33,18 @@ from sonarbridge.errors import USER_ERRORS, OneLineParser, one_line
 from sonarbridge.experiments.heldout import first_occupied
 from sonarbridge.experiments.metrics import THRESHOLD
 from sonarbridge.experiments.reallog import INTERIOR_MARGIN_M as TOLERANCE_M
-from sonarbridge.experiments.reallog import RealLog, SideWall, build_map, side_wall_inputs
+from sonarbridge.experiments.reallog import RealLog, SideWall, build_map, near, side_wall_inputs
 
 TUNED = Path(__file__).with_name("tuned.json")
 CLASSES = ("early, on the side sonars' wall", "early, elsewhere", "late or none", "right")
 
 
 def wall_mask(ref: SideWall) -> np.ndarray:
-    """Flat bool: cells within one cell (8-neighbourhood) of a side echo."""
-    rows, cols = ref.shape
-    mask = np.zeros((rows + 2, cols + 2), bool)
-    for dr in (0, 1, 2):
-        for dc in (0, 1, 2):
-            mask[ref.points_rc[:, 0] + dr, ref.points_rc[:, 1] + dc] = True
-    return mask[1:-1, 1:-1].ravel()
+    """Flat bool: cells within one cell (8-neighbourhood, reallog.near, as
+    the side-wall test's recall) of a side echo."""
+    echoes = np.zeros(ref.shape, bool)
+    echoes[ref.points_rc[:, 0], ref.points_rc[:, 1]] = True
+    return near(echoes, np.argwhere(np.ones(ref.shape, bool)))
 
 
 def sort_cast(probability: np.ndarray, wall: np.ndarray, cells: np.ndarray, dist: np.ndarray,
