@@ -48,11 +48,11 @@ from . import __version__, links
 from .bridge import Bridge, LineWatch
 from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError, one_line,
                      positive_int)
-from .logmeta import Grid, LogMeta, meta_path, read_meta, write_meta
+from .logmeta import Grid, LogMeta, meta_path, read_meta, refuse_non_log, write_meta
 from .mapio import load_map, map_paths
 from .mapper import Mapper, resolution_problem, rig_model, too_large
-from .outputs import check_outputs, file_inputs, refuse_other_kind, remove_stale_temps, write_atomically
-from .protocol import PROTOCOLS, cut_bytes, decoder_for, holds_frames
+from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
+from .protocol import PROTOCOLS, cut_bytes, decoder_for
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
 
@@ -434,8 +434,7 @@ def check_paths(args: argparse.Namespace, derives_rig: bool) -> None:
         (f"the sidecar of --replay {args.replay}", args.replay and meta_path(args.replay)),
         (f"--rig {args.rig}", args.rig), (f"--route {args.route}", args.route), *world]))
     if args.record:
-        refuse_other_kind(f"--record {args.record}", Path(args.record),
-                          lambda head: holds_frames(head) or meta_path(args.record).is_file(), "a frame log")
+        refuse_non_log(f"--record {args.record}", args.record)
 
 
 def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str, cut: int) -> str | None:
@@ -519,7 +518,7 @@ def run(args: argparse.Namespace) -> int:
     talker = links.talker(decoder, source)
     bridge.feed(heard, limit=plan.frames)
     watch = LineWatch(bridge, None if args.replay else
-                      "--baud or --protocol" if args.port else "--protocol", live=not args.replay)
+                      "--baud or --protocol" if args.port else "--protocol")
     status = StatusLine(bridge, watch)
     save_errors: set[str] = set()
     SAY.status = status

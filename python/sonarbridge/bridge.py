@@ -132,14 +132,13 @@ class LineWatch:
     than the line overrunning its buffers). ``check`` returns the new
     messages, at most one about losses per LOSS_REPORT_PERIOD_S."""
 
-    def __init__(self, bridge: Bridge, settings: str | None, live: bool = True) -> None:
+    def __init__(self, bridge: Bridge, settings: str | None) -> None:
         """``settings``: the options to suspect when no frame comes (e.g.
-        "--baud or --protocol" on a port); None: no such hint (a replay's
-        final message says it). ``live``: a line, whose losses are said as
-        they happen (a replay's are said once, at its end)."""
+        "--baud or --protocol" on a port); None: a replay, with no such
+        hint and no losses said as they happen (its final message says
+        both)."""
         self.bridge = bridge
         self.settings = settings
-        self.live = live
         self.said_no_frame = False
         self.lost_said = 0
         self.t_said = -LOSS_REPORT_PERIOD_S
@@ -165,7 +164,7 @@ class LineWatch:
             self.said_no_frame = True
             out.append(hint)
         lost = self.bridge.decoder.stats.seq_lost
-        if self.live and lost > self.lost_said and now_s - self.t_said >= LOSS_REPORT_PERIOD_S:
+        if self.settings is not None and lost > self.lost_said and now_s - self.t_said >= LOSS_REPORT_PERIOD_S:
             self.lost_said, self.t_said = lost, now_s
             out.append(self.lost() or "")
         return out

@@ -17,7 +17,8 @@ from typing import Any
 
 from .errors import InputError, SonarbridgeError
 from .mapper import PARAMS, Mapper
-from .outputs import write_atomically
+from .outputs import refuse_other_kind, write_atomically
+from .protocol import holds_frames
 from .rig import Rig, as_float
 
 FORMAT = "sonarbridge-log-meta"
@@ -190,3 +191,11 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
         raise InputError(f"log metadata {path}: missing or bad field {exc}") from None
     except ValueError as exc:
         raise InputError(f"log metadata {path}: {exc}") from None
+
+
+def refuse_non_log(name: str, path: str | Path) -> None:
+    """UsageError (refuse_other_kind) unless `path` is new, empty or a frame
+    log: checked packets of any protocol in its head, or its sidecar beside
+    it (--record and import -o replace only a log)."""
+    refuse_other_kind(name, Path(path), lambda head: holds_frames(head) or meta_path(path).is_file(),
+                      "a frame log")

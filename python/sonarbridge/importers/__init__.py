@@ -20,10 +20,10 @@ from typing import Any, BinaryIO, Callable, Iterable, Iterator, Protocol, Sequen
 import numpy as np
 
 from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line
-from ..logmeta import Grid, LogMeta, meta_bytes, meta_path
+from ..logmeta import Grid, LogMeta, meta_bytes, meta_path, refuse_non_log
 from ..mapper import rig_model, route_extent, too_large
-from ..outputs import check_outputs, file_inputs, refuse_other_kind, write_atomically
-from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode, holds_frames
+from ..outputs import check_outputs, file_inputs, write_atomically
+from ..protocol import FLAG_POSE_VALID, NO_ECHO_MM, Frame, encode
 from ..rig import Rig
 
 # Format name -> plug-in module (imported on use: rosbags loads only for bags).
@@ -214,8 +214,7 @@ def import_to(name: str, args: argparse.Namespace) -> tuple[Summary, Path, dict[
     """Runs plug-in `name` on parsed arguments; writes args.out, its rig and
     its sidecar as one atomic write (all three or none)."""
     check_outputs(outputs_of(args), inputs_of(args))
-    refuse_other_kind(f"-o {args.out}", Path(args.out),
-                      lambda head: holds_frames(head) or meta_path(args.out).is_file(), "a frame log")
+    refuse_non_log(f"-o {args.out}", args.out)
     rec = plugin(name).open(args)
     try:
         # Geometry and sensor model only: at sonarmap.h's coarsest cell
