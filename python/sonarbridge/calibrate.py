@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from .errors import USER_ERRORS, CalibrationError, OneLineParser, one_line
 from .logmeta import meta_path, read_meta
-from .mapper import (MAX_MAP_CELLS, Mapper, check_params, default_params, resolution_problem, rig_model,
+from .mapper import (MAX_MAP_CELLS, Mapper, check_params, default_params, resolution_arg, resolution_problem, rig_model,
                      route_extent, too_large, too_still)
 from .outputs import check_outputs, file_inputs, write_atomically
 from .protocol import Frame, decode_log
@@ -704,7 +704,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap.add_argument("--rig", help="paper12, pioneer-p3dx or RIG.toml: the log's sensors "
                     "[the rig of its sidecar LOG.meta.json, as --replay]")
     ap.add_argument("-o", "--out", required=True, metavar="CALIBRATED.toml")
-    ap.add_argument("--resolution", type=float, default=0.1, help="map cell size, metres")
+    ap.add_argument("--resolution", type=resolution_arg, default=0.1, help="map cell size, metres")
     ap.add_argument("--folds", type=int, default=FOLDS, help="frame i is held out of map i %% folds")
     ap.add_argument("--max-iter", type=int, default=MAX_ITER)
     ap.add_argument("--min-readings", type=int, default=MIN_READINGS,

@@ -1,6 +1,7 @@
 """The mapper: a thin layer over ``sm_mapper`` with numpy buffers."""
 from __future__ import annotations
 
+import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -443,3 +444,16 @@ def resolution_problem(resolution_m: float) -> str | None:
         return None
     return (f"{resolution_m:g} m is outside the library's {lib.SM_RESOLUTION_MIN_M:.3g}.."
             f"{lib.SM_RESOLUTION_MAX_M:g} m")
+
+
+def resolution_arg(text: str) -> float:
+    """An argparse type: a cell side the library takes, refused before
+    any input is read."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    why = resolution_problem(value)
+    if why is not None:
+        raise argparse.ArgumentTypeError(why)
+    return value
