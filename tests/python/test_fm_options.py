@@ -299,6 +299,31 @@ def test_evidence_weight_on_a_fresh_cone(z):
     assert np.allclose(got, want, rtol=0, atol=1e-5), np.abs(got - want).max()
 
 
+@pytest.mark.parametrize("z", [1.0, 1.5, 2.0])
+def test_evidence_weight_past_where_the_passes_stop(z):
+    # A linear-path echo whose cone passes stop within 0.2 m past z: the
+    # cells beyond, at a prior of logit 3, block the cone model's beam
+    # (U < 1e-30) but not the evidence's, so 13-45 % of the evidence
+    # comes from cells the passes never reached, whose sigmoids the
+    # evidence pass takes afresh (fm.c: evidence_log_p's `i < live`).
+    # p_random 0.98 keeps the weight below 1, where that share shows.
+    pose = (1.0, 4.0, 0.0)
+    rig = ONE.with_sensors(p_random=0.98, p_miss=0.01)
+    m = sb.Mapper(8.0, 8.0, 0.05, (0.0, 0.0), rig, method="fm", failure_vs_evidence=1,
+                  shadow_logit=math.inf, shadow_free_logit=math.inf, prior_logit=3.0)
+    cells, dist, p_hit = m.cone_cells(pose, 0)
+    a = np.full(m.shape[0] * m.shape[1], 3.0, np.float32)
+    a[cells[dist < z - 0.03]] = -8.0
+    r = 1.0 / (1.0 + np.exp(-a[cells].astype(np.float64)))
+    stop = dist[np.argmax(np.cumprod(1.0 - p_hit * r) < 1e-30)]
+    assert z < stop < z + 0.2
+    m._cells[:] = a.reshape(m.shape)
+    m.update(pose, [z])
+    want, lam = _evidence_step(m, a, z, pose)
+    assert 0.05 < lam < 0.95, lam
+    assert np.allclose(np.array(m.logits()).ravel(), want, rtol=0, atol=1e-5)
+
+
 def test_evidence_weight_with_a_tiny_failure_probability():
     # p_miss 1e-30 is legal: a no-echo whose evidence P is ~1e-31 then still
     # has a weight of a few per cent, which a flush of the beam's U at 1e-30
