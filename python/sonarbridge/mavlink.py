@@ -156,6 +156,8 @@ def ned_to_enu(x_ned: float, y_ned: float, yaw_ned: float) -> tuple[float, float
 
 
 def _wrap(a: float) -> float:
+    if not math.isfinite(a):
+        return math.nan     # fmod raises on inf; _pose_ints refuses NaN
     a = math.fmod(a, 2 * math.pi)
     if a > math.pi:
         a -= 2 * math.pi
@@ -356,8 +358,10 @@ class MavlinkDecoder:
             self.stats.bad_poses += self._odom is None
         elif mid == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
             self._lpos = (msg.x, msg.y, msg.time_boot_ms)
+            self.stats.bad_poses += not (math.isfinite(msg.x) and math.isfinite(msg.y))
         else:
             self._att = (msg.yaw, msg.time_boot_ms)
+            self.stats.bad_poses += not math.isfinite(msg.yaw)
 
     def _current_pose(self, t_ms: int) -> tuple[int, int, int, int] | None:
         """The latest pose, if it is younger than pose_max_age_ms at t_ms: a

@@ -82,6 +82,19 @@ def test_local_position_and_attitude_become_an_enu_pose(v1):
     assert dec.stats.v1_messages == (5 if v1 else 0)
 
 
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan])
+def test_a_non_finite_attitude_or_position_is_a_bad_pose(bad):
+    # Found in review: an ATTITUDE yaw of inf raised out of the decoder
+    # (math.fmod), a traceback on a live line.
+    veh = Vehicle()
+    dec = decoder_for("mavlink", rig_n(1))
+    assert feed_all(dec, veh.local(100, 2.0, 5.0, bad) + veh.distance(100, 0, 123)) == []
+    assert feed_all(dec, veh.local(200, bad, 5.0, 0.0) + veh.distance(200, 0, 123)) == []
+    assert dec.stats.bad_poses == 2
+    [f] = feed_all(dec, veh.local(300, 2.0, 5.0, math.pi / 2) + veh.distance(300, 0, 123))
+    assert (f.x_mm, f.y_mm, f.theta_urad) == (5000, 2000, 0)
+
+
 def test_odometry_quaternion_frames_and_reset_counter():
     veh = Vehicle()
     dec = decoder_for("mavlink", rig_n(1))
