@@ -29,7 +29,8 @@ def same_file(a: str | Path, b: str | Path) -> bool:
 
 def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
     """UsageError, one line naming the user's path, if an output is one of
-    the inputs or another output, is a folder, or its folder is missing or
+    the inputs or another output, is a folder or another non-file (a
+    device, a pipe), or its folder is missing or
     refuses a new file (tried, not guessed from permission bits: root
     passes os.access on /proc)."""
     for i, (name, path) in enumerate(outputs):
@@ -40,6 +41,11 @@ def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
                                  f"overwritten")
         if path.is_dir():
             raise UsageError(f"{name}: {path} is a folder")
+        if path.exists() and not path.is_file():
+            # The rename of an atomic write would put a file in its place
+            # (as root, a /dev/null or /dev/full for everyone).
+            raise UsageError(f"{name}: {path} is not a regular file (a device, a pipe or a "
+                             f"socket); it is not replaced")
         folder = path.absolute().parent
         refused = refuses_new_files(folder, _temp_prefix(path))
         if refused is not None:

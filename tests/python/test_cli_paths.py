@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -157,6 +158,22 @@ def test_an_output_that_is_a_folder_is_refused_and_nothing_is_left(here, folder,
     line = refused(cli(*args, cwd=here, timeout=30), *needles)
     assert ".tmp" not in line
     assert snapshot(here) == before
+
+
+@pytest.mark.parametrize("pipe, args", [
+    ("p", ["--replay", "L.log", "--stats-json", "p"]),
+    ("p.png", ["--replay", "L.log", "--out", "p"]),
+    ("p", ["--replay", "L.log", "--record", "p"]),
+    ("p", ["calibrate", "L.log", "--rig", "R.toml", "-o", "p"]),
+    ("p", ["import", "robond", "pz.txt", "mz.txt", "-o", "p"]),
+])
+def test_an_output_that_is_a_pipe_is_refused_and_stays_a_pipe(here, pipe, args):
+    # Found in review: the atomic write's rename put a file where the pipe
+    # was (as root, on /dev/full too). A pipe stands in for any device here.
+    os.mkfifo(here / pipe)
+    res = cli(*args, cwd=here, timeout=30)
+    assert stat.S_ISFIFO(os.lstat(here / pipe).st_mode)
+    refused(res, f"{pipe} is not a regular file")
 
 
 @pytest.mark.parametrize("args, needle", [
