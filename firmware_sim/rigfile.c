@@ -258,49 +258,6 @@ static int is_string(const char *s)
     return *s == 0;
 }
 
-/* One line of fp into buf (cap bytes, the rest of a longer line read and
- * dropped): its length as stored, or -1 at the end. *flags gets LINE_LONG
- * for a line cut short, LINE_BAD for a byte TOML refuses anywhere: a
- * control character other than tab (or CR before LF), or not UTF-8. */
-enum { LINE_LONG = 1, LINE_BAD = 2 };
-static long read_line(FILE *fp, char *buf, size_t cap, int *flags)
-{
-    size_t n = 0;
-    int c, more = 0, cr = 0;
-    unsigned lo = 0x80, hi = 0xBF; /* the next continuation byte's range */
-    *flags = 0;
-    while ((c = fgetc(fp)) != EOF) {
-        if (cr && c != '\n')
-            *flags |= LINE_BAD;
-        cr = c == '\r';
-        if (c == '\n')
-            break;
-        if (more) {
-            if ((unsigned)c < lo || (unsigned)c > hi)
-                *flags |= LINE_BAD;
-            more--;
-            lo = 0x80;
-            hi = 0xBF;
-        } else if (c >= 0x80) {
-            more = c >= 0xC2 && c <= 0xDF ? 1 : c >= 0xE0 && c <= 0xEF ? 2 : c >= 0xF0 && c <= 0xF4 ? 3 : 0;
-            if (more == 0)
-                *flags |= LINE_BAD;
-            lo = c == 0xE0 ? 0xA0 : c == 0xF0 ? 0x90 : 0x80;
-            hi = c == 0xED ? 0x9F : c == 0xF4 ? 0x8F : 0xBF;
-        } else if ((c < 0x20 && c != '\t' && c != '\r') || c == 0x7F) {
-            *flags |= LINE_BAD;
-        }
-        if (n + 1 < cap)
-            buf[n++] = (char)c;
-        else
-            *flags |= LINE_LONG;
-    }
-    if (more || cr)   /* a sequence cut by the line's end; a CR last in the file */
-        *flags |= LINE_BAD;
-    buf[n] = 0;
-    return c == EOF && n == 0 && !(*flags & LINE_LONG) ? -1 : (long)n;
-}
-
 int fw_rig_load(sm_rig *rig, const char *name, char *err, size_t err_len)
 {
     FILE *fp;
@@ -333,11 +290,11 @@ static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t e
     defaults = p12.sensor[0]; /* paper12's cone, range and p_hit */
     defaults.x_m = defaults.y_m = defaults.yaw_rad = 0.0f;
     memset(&default_mask, 0, sizeof default_mask);
-    while ((len = read_line(fp, line, sizeof line, &flags)) >= 0) {
+    while ((len = sim_read_line(fp, line, sizeof line, &flags)) >= 0) {
         char *s = line, *eq, *key, *end, *hash;
         double v;
         lineno++;
-        if (flags & LINE_BAD) {
+        if (flags & SIM_LINE_BAD) {
             snprintf(err, err_len, "rig %s:%d: a control character or bytes not UTF-8 (TOML "
                      "takes neither)", name, lineno);
             return -1;
@@ -346,7 +303,7 @@ static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t e
         /* Longer than the buffer: the rest was a comment if one began
          * here (TOML allows any length; it is skipped), else refused,
          * where it once became a line of its own. */
-        if ((flags & LINE_LONG) && hash == NULL) {
+        if ((flags & SIM_LINE_LONG) && hash == NULL) {
             snprintf(err, err_len, "rig %s:%d: line longer than %d characters", name, lineno,
                      (int)sizeof line - 1);
             return -1;

@@ -9,7 +9,7 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
 {
     FILE *fp = fopen(path, "r");
     char line[256];
-    int cap = 64, lineno = 0;
+    int cap = 64, lineno = 0, flags;
     memset(r, 0, sizeof *r);
     if (fp == NULL) {
         snprintf(err, err_len, "route %s: cannot open", path);
@@ -17,11 +17,18 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
     }
     r->x = malloc(sizeof(double) * (size_t)cap);
     r->y = malloc(sizeof(double) * (size_t)cap);
-    while (r->x && r->y && fgets(line, sizeof line, fp)) {
+    while (r->x && r->y && sim_read_line(fp, line, sizeof line, &flags) >= 0) {
         double x, y;
         lineno++;
-        if (line[0] == '#' || strspn(line, " \t\r\n") == strlen(line))
-            continue;
+        if (line[0] == '#' || strspn(line, " \t\r") == strlen(line))
+            continue;   /* a comment of any length: the reader skipped its rest */
+        if (flags & SIM_LINE_LONG) {
+            snprintf(err, err_len, "route %s:%d: a line longer than %d characters", path, lineno,
+                     (int)sizeof line - 1);
+            fclose(fp);
+            fw_route_free(r);
+            return -1;
+        }
         if (sscanf(line, " %lf , %lf", &x, &y) != 2 || !isfinite(x) || !isfinite(y)) {
             if (r->n == 0)
                 continue; /* a header such as "x,y" */

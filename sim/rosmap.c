@@ -32,27 +32,22 @@ static int read_yaml(const char *path, yaml_meta *m, char *err, size_t err_len)
 {
     FILE *fp = fopen(path, "r");
     char line[1024];
-    int have_image = 0, have_res = 0, have_origin = 0, bad_occ = 0;
+    int have_image = 0, have_res = 0, have_origin = 0, bad_occ = 0, flags;
     m->occupied_thresh = 0.65;
     m->negate = 0;
     if (fp == NULL) {
         snprintf(err, err_len, "world %s: cannot open", path);
         return -1;
     }
-    while (fgets(line, sizeof line, fp)) {
+    while (sim_read_line(fp, line, sizeof line, &flags) >= 0) {
         char *colon, *key, *val, *hash = strchr(line, '#');
-        if (strchr(line, '\n') == NULL && !feof(fp)) {
-            /* Longer than the buffer: the rest of a comment is skipped (its
-             * tail once became a line of its own), anything else refused. */
-            int c;
-            if (hash == NULL) {
-                snprintf(err, err_len, "world %s: a line longer than %d characters", path,
-                         (int)sizeof line - 2);
-                fclose(fp);
-                return -1;
-            }
-            while ((c = fgetc(fp)) != EOF && c != '\n')
-                ;
+        /* Longer than the buffer: the rest of a comment is skipped (its
+         * tail once became a line of its own), anything else refused. */
+        if ((flags & SIM_LINE_LONG) && hash == NULL) {
+            snprintf(err, err_len, "world %s: a line longer than %d characters", path,
+                     (int)sizeof line - 1);
+            fclose(fp);
+            return -1;
         }
         if (hash)
             *hash = 0;
@@ -62,6 +57,12 @@ static int read_yaml(const char *path, yaml_meta *m, char *err, size_t err_len)
         key = trim(line);
         val = trim(colon + 1);
         if (!strcmp(key, "image")) {
+            if (strlen(val) >= sizeof m->image) {
+                snprintf(err, err_len, "world %s: image name longer than %d characters", path,
+                         (int)sizeof m->image - 1);
+                fclose(fp);
+                return -1;
+            }
             snprintf(m->image, sizeof m->image, "%s", val);
             have_image = 1;
         } else if (!strcmp(key, "resolution")) {

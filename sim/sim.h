@@ -6,6 +6,7 @@
 #define SIM_H
 
 #include <stddef.h>
+#include <stdio.h>
 #include <stdint.h>
 
 #include "sonarmap.h"
@@ -64,6 +65,15 @@ int sim_world_load(sim_world *w, const char *path, char *err, size_t err_len);
  * or incomplete. */
 int sim_world_files(const char *path, char *yaml, size_t yaml_len, char *image, size_t image_len,
                     char *err, size_t err_len);
+
+/* ---- textline.c: one line of a text file --------------------------------- */
+/* One line of fp into buf (cap >= 1 bytes, NUL-terminated, without its
+ * '\n'; the rest of a longer line is read and dropped): its length as
+ * stored, or -1 at the end of the file. *flags gets SIM_LINE_LONG for a
+ * line cut short, SIM_LINE_BAD for a byte TOML refuses anywhere: a control
+ * character other than tab (or CR before LF), or not UTF-8. */
+enum { SIM_LINE_LONG = 1, SIM_LINE_BAD = 2 };
+long sim_read_line(FILE *fp, char *buf, size_t cap, int *flags);
 
 /* ---- sonar.c: readings sampled from the forward model on the world ----- */
 /* --sonar paper: the cone's cells nearest first; each occupied one

@@ -198,3 +198,31 @@ def test_a_log_that_cannot_be_written_is_a_failure(world, args):
     role = "--truth" if "--truth" in args else "--out"
     line = one_line(fwsim("--world", "doorway.yaml", "--fast", *args, cwd=world))
     assert line == f"firmware_sim: cannot write the {role} file /dev/full: No space left on device"
+
+
+def test_a_route_comment_of_any_length_is_a_comment(world):
+    """Found in review: the tail of a comment longer than the line buffer
+    (256 bytes) was read as a waypoint, and the robot drove elsewhere."""
+    route = (world / "r.csv").read_text().splitlines()
+    (world / "long.csv").write_text("\n".join([route[0], "#" + "c" * 600, *route[1:]]) + "\n")
+    assert fwsim("--world", "doorway.yaml", "--fast", "--out", "a.log", cwd=world).returncode == 0
+    res = fwsim("--world", "doorway.yaml", "--route", "long.csv", "--fast", "--out", "b.log", cwd=world)
+    assert res.returncode == 0, res.stderr
+    assert (world / "b.log").read_bytes() == (world / "a.log").read_bytes()
+
+
+def test_a_route_line_longer_than_the_reader_takes_is_refused(world):
+    (world / "wide.csv").write_text("x,y\n1,2\n2," + "0" * 300 + "2\n")
+    line = one_line(fwsim("--world", "doorway.yaml", "--route", "wide.csv", "--fast", "--out", "w.log",
+                          cwd=world))
+    assert line == "firmware_sim: route wide.csv:3: a line longer than 255 characters", line
+    assert not (world / "w.log").exists()
+
+
+def test_a_world_image_name_too_long_to_hold_is_refused(world):
+    """It was cut to 511 characters without a word: another file opened."""
+    yaml = (world / "doorway.yaml").read_text().replace("image: doorway.pgm", "image: " + "d" * 600 + ".pgm")
+    assert "d" * 600 in yaml
+    (world / "long.yaml").write_text(yaml)
+    line = one_line(fwsim("--world", "long.yaml", "--fast", "--out", "l.log", cwd=world))
+    assert "image name longer than 511 characters" in line, line
