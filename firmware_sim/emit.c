@@ -119,9 +119,12 @@ int fw_emit_frame(fw_link *l, const fw_options *o, long k, const sm_pose *pose,
 {
     sm_frame frame;
     uint8_t bytes[SM_FRAME_MAX_BYTES];
-    int n;
-    if (sm_frame_pack(&frame, pose, ranges_m, n_sensors) != SM_OK) {
-        fprintf(stderr, "firmware_sim: a reading does not fit the frame format\n");
+    int n, rc = sm_frame_pack(&frame, pose, ranges_m, n_sensors);
+    if (rc != SM_OK) {
+        /* The route's waypoints are checked at load; this is the guard. */
+        fprintf(stderr, "firmware_sim: frame %ld at (%.3f, %.3f) m: %s; stopped\n", k,
+                (double)pose->x_m, (double)pose->y_m, sm_strerror(rc));
+        l->failed_frame = 1;
         return -1;
     }
     frame.seq = (uint32_t)k;
@@ -155,6 +158,8 @@ int fw_emit_close(fw_link *l, const fw_options *o, const char *slave, int sig)
         fw_link_log_failed(l, "--out");
     if (l->truth && fclose(l->truth) != 0)
         fw_link_log_failed(l, "--truth");
+    if (l->failed_frame)
+        return 1;   /* said when it happened */
     if (l->failed_log) {
         fprintf(stderr, "firmware_sim: cannot write the %s file %s: %s\n", l->failed_log,
                 strcmp(l->failed_log, "--out") ? o->truth_path : o->out_path,

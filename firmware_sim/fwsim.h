@@ -51,6 +51,7 @@ typedef struct {
     sim_rng rng;            /* faults have their own stream: same readings with or without */
     uint64_t bytes_sent, frames_sent, frames_damaged;
     const char *failed_log; /* "--out" or "--truth": the first that failed a write */
+    int failed_frame;       /* 1: a frame could not be packed; the run stopped there */
     int log_errno;          /* its errno, 0: every byte written */
 } fw_link;
 int fw_link_open_pty(fw_link *l, char *slave_path, size_t len, char *err, size_t err_len);

@@ -5,6 +5,19 @@
 #include <string.h>
 #include "fwsim.h"
 
+/* Whether a pose at (x, y) can be sent: the frame codec's own rule, so
+ * every pose of the route (between its waypoints) can. */
+static int fits_a_frame(double x_m, double y_m)
+{
+    sm_frame frame;
+    sm_pose pose;
+    float no_echo = INFINITY;
+    pose.x_m = (float)x_m;
+    pose.y_m = (float)y_m;
+    pose.theta_rad = 0.0f;
+    return sm_frame_pack(&frame, &pose, &no_echo, 1) == SM_OK;
+}
+
 int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
 {
     FILE *fp = fopen(path, "r");
@@ -25,24 +38,30 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
         if (flags & SIM_LINE_LONG) {
             snprintf(err, err_len, "route %s:%d: a line longer than %d characters", path, lineno,
                      (int)sizeof line - 1);
-            fclose(fp);
-            fw_route_free(r);
-            return -1;
+            goto fail;
         }
         if (sscanf(line, " %lf , %lf", &x, &y) != 2 || !isfinite(x) || !isfinite(y)) {
             if (r->n == 0)
                 continue; /* a header such as "x,y" */
             snprintf(err, err_len, "route %s:%d: expected x,y in metres", path, lineno);
-            fclose(fp);
-            fw_route_free(r);
-            return -1;
+            goto fail;
+        }
+        if (!fits_a_frame(x, y)) {
+            snprintf(err, err_len, "route %s:%d: waypoint (%.10g, %.10g) lies beyond what a frame's "
+                     "pose holds (+-2147 km)", path, lineno, x, y);
+            goto fail;
         }
         if (r->n == cap) {
+            double *nx = realloc(r->x, sizeof(double) * (size_t)cap * 2), *ny;
+            if (nx != NULL)
+                r->x = nx;
+            ny = nx != NULL ? realloc(r->y, sizeof(double) * (size_t)cap * 2) : NULL;
+            if (ny == NULL) {
+                snprintf(err, err_len, "route %s: out of memory", path);
+                goto fail;
+            }
+            r->y = ny;
             cap *= 2;
-            r->x = realloc(r->x, sizeof(double) * (size_t)cap);
-            r->y = realloc(r->y, sizeof(double) * (size_t)cap);
-            if (!r->x || !r->y)
-                break;
         }
         r->x[r->n] = x;
         r->y[r->n] = y;
@@ -50,18 +69,20 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
             r->length_m += hypot(x - r->x[r->n - 1], y - r->y[r->n - 1]);
         r->n++;
     }
-    fclose(fp);
     if (!r->x || !r->y) {
         snprintf(err, err_len, "route %s: out of memory", path);
-        fw_route_free(r);
-        return -1;
+        goto fail;
     }
     if (r->n < 2) {
         snprintf(err, err_len, "route %s: needs at least two waypoints", path);
-        fw_route_free(r);
-        return -1;
+        goto fail;
     }
+    fclose(fp);
     return 0;
+fail:
+    fclose(fp);
+    fw_route_free(r);
+    return -1;
 }
 
 sm_pose fw_route_pose(const fw_route *r, double s_m)

@@ -226,3 +226,14 @@ def test_a_world_image_name_too_long_to_hold_is_refused(world):
     (world / "long.yaml").write_text(yaml)
     line = one_line(fwsim("--world", "long.yaml", "--fast", "--out", "l.log", cwd=world))
     assert "image name longer than 511 characters" in line, line
+
+
+@pytest.mark.parametrize("far", ["2147484,0", "0,-1e308"])
+def test_a_route_beyond_what_a_frame_holds_is_refused_at_load(world, far):
+    """Found in review: the run stopped at the first pose past +-2147 km
+    ("a reading does not fit") and exited 0, after up to gigabytes of log."""
+    (world / "far.csv").write_text(f"x,y\n2147483,0\n{far}\n")
+    line = one_line(fwsim("--world", "doorway.yaml", "--route", "far.csv", "--fast", "--out", "f.log",
+                          cwd=world))
+    assert line.startswith("firmware_sim: route far.csv:3: waypoint (") and "+-2147 km" in line, line
+    assert not (world / "f.log").exists()
