@@ -5,10 +5,11 @@
  * as *_deg or *_rad, not both. Keys bare or quoted; a file of dotted keys,
  * inline tables, arrays or multi-line strings is refused by name (the
  * bridge reads those; fuzz_rigagree holds the two readers alike on the
- * rest, control characters and UTF-8 included). Tables for
- * the bridge alone are skipped: its protocols' ([arcos], [mavlink]) and
- * the mapper's [model] (written by `sonarbridge calibrate`; the simulator
- * has its own). */
+ * rest, control characters and UTF-8 included). Tables for the bridge
+ * alone are skipped: its protocols' ([arcos], [mavlink]) and the mapper's
+ * [model] (written by `sonarbridge calibrate`; the simulator has its
+ * own); a multi-line string there is refused too, as its lines would be
+ * read as the rig's. */
 #include <ctype.h>
 #include <math.h>
 #include <stddef.h>
@@ -312,6 +313,13 @@ static int read_rig(sm_rig *rig, FILE *fp, const char *name, char *err, size_t e
             *hash = 0;
         while (isspace((unsigned char)*s))
             s++;
+        if (section == SEC_SKIPPED && (strstr(s, "\"\"\"") || strstr(s, "'''"))) {
+            /* Its lines would be read as the rig's: a [[sensor]] in one
+             * became a sensor the bridge does not have. */
+            snprintf(err, err_len, "rig %s:%d: a multi-line string (firmware_sim reads the "
+                     "bridge's tables only as far as to skip them)", name, lineno);
+            return -1;
+        }
         if (*s == 0 || (section == SEC_SKIPPED && *s != '['))
             continue;
         if (is_header(s, "[[sensor]]")) {

@@ -146,6 +146,20 @@ def test_a_rig_one_reader_refuses_the_other_refuses(tmp_path, key):
     assert len(run.stderr.splitlines()) == 1
 
 
+def test_a_multi_line_string_in_a_bridge_table_is_never_read_as_the_rig(tmp_path):
+    """Found in review: firmware_sim skipped [arcos] line by line, so a
+    [[sensor]] inside a multi-line string there became a second sensor the
+    bridge's reader (tomllib) does not have. It refuses such a file now."""
+    text = ("[[sensor]]\nx_m = 0.2\ny_m = 0\nyaw_deg = 0\n"
+            '[arcos]\nnote = """\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 90 #"""\n')
+    path = written(tmp_path, "ml", text)
+    assert len(Rig.named(path).sensors) == 1
+    run = subprocess.run([FWSIM, "--rig", path, "--print-rig"], capture_output=True, text=True,
+                         timeout=30)
+    assert run.returncode == 1 and len(run.stderr.splitlines()) == 1, run.stderr
+    assert run.stderr.startswith(f"firmware_sim: rig {path}:6: a multi-line string"), run.stderr
+
+
 def test_any_name_reads_back_from_to_toml(tmp_path):
     """to_toml once wrote a character past U+FFFF as JSON's surrogate pair,
     a TOML neither reader takes."""
