@@ -77,8 +77,9 @@ def transform(ts, t: float, parent: str, child: str, x: float, y: float, yaw: fl
                                                    rotation=quat(ts, yaw)))
 
 
-def messages(ts, pose_source: str = "odom", cloud: bool = False):
-    """(topic, msgtype, t_ns, message) of a drive, in time order."""
+def messages(ts, pose_source: str = "odom", cloud: bool = False, nan_odom_at: int = -1):
+    """(topic, msgtype, t_ns, message) of a drive, in time order; the
+    odometry sample nan_odom_at, if any, with a NaN heading."""
     g = ts.types
     out = []
     tf = g["tf2_msgs/msg/TFMessage"]
@@ -87,6 +88,7 @@ def messages(ts, pose_source: str = "odom", cloud: bool = False):
     for k in range(CYCLES + 1):
         t = k * PERIOD_S
         x, y, th = pose_at(t)
+        th = math.nan if k == nan_odom_at else th
         if pose_source == "odom":
             P = g["geometry_msgs/msg/Pose"](position=g["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
                                             orientation=quat(ts, th))
@@ -185,6 +187,20 @@ def test_bag_replays_to_the_map_of_the_direct_log(tmp_path, kind, pose_source):
     assert [f.range_mm for f in frames] == [f.range_mm for f in NativeDecoder().feed(direct.read_bytes())]
     got, want = replayed(tmp_path, log, str(importers.rig_path(log))), replayed(tmp_path, direct, str(want_rig))
     assert np.array_equal(got, want) and (want > 0.7).any()
+
+
+def test_an_odometry_sample_not_finite_is_left_out_and_said(tmp_path, capsys):
+    """Found in review: one NaN heading reached every later pose through
+    np.unwrap, and the import failed on a later cycle. The track is linear
+    in time, so interpolating over the sample left out is exact."""
+    log = import_bag(tmp_path, write_bag(tmp_path / "nan.bag", nan_odom_at=5))
+    assert "left out 1: odometry poses not finite" in capsys.readouterr().out
+    got = NativeDecoder().feed(log.read_bytes())
+    want = NativeDecoder().feed(direct_log(tmp_path / "direct.log", RIG, [0, 1, 2]).read_bytes())
+    assert len(got) == len(want) == CYCLES
+    for a, b in zip(got, want):
+        assert abs(a.x_mm - b.x_mm) <= 1 and abs(a.y_mm - b.y_mm) <= 1
+        assert abs(a.theta_urad - b.theta_urad) <= 1
 
 
 def test_rosaria_point_cloud(tmp_path):

@@ -11,10 +11,17 @@ import numpy as np
 class PoseTrack:
     """Odometry samples (t_s, x_m, y_m, theta_rad) sorted by time; ``at``
     interpolates, and refuses a time outside the samples (no extrapolation:
-    a reading before the first or after the last pose has no pose)."""
+    a reading before the first or after the last pose has no pose).
+    Samples with a value not finite are left out (``not_finite`` counts
+    them): one NaN heading would otherwise reach every later one through
+    the unwrapping."""
 
     def __init__(self, samples: Sequence[tuple[float, float, float, float]]) -> None:
-        a = np.array(sorted(samples), np.float64).reshape(-1, 4)
+        a = np.array(samples, np.float64).reshape(-1, 4)
+        finite = np.isfinite(a).all(axis=1)
+        self.not_finite = int((~finite).sum())
+        a = a[finite]
+        a = a[np.lexsort(a.T[::-1])]    # by time, ties as sorted() orders tuples
         self.t, self.x, self.y = a[:, 0], a[:, 1], a[:, 2]
         self.theta = np.unwrap(a[:, 3])
 

@@ -155,9 +155,11 @@ def _open(bag: Bag, args: argparse.Namespace) -> Recording:
     sonar = ranges or clouds
     static = _static_tf(bag)
     track, base = _poses(bag, args, sonar[0].topic, static)
-    if ranges:
-        return _range_recording(bag, ranges, static, track, base, args.window)
-    return _cloud_recording(bag, clouds, static, track, base, load_rig(args.rig))
+    rec = (_range_recording(bag, ranges, static, track, base, args.window) if ranges else
+           _cloud_recording(bag, clouds, static, track, base, load_rig(args.rig)))
+    if track.not_finite:
+        rec.dropped["odometry poses not finite"] = track.not_finite
+    return rec
 
 
 def _static_tf(bag: Bag) -> dict[str, tuple[str, Planar]]:
@@ -242,9 +244,11 @@ def _poses(bag: Bag, args: argparse.Namespace, sonar_topic: str,
 
 
 def _track(bag: Bag, samples: list[tuple[float, float, float, float]], what: str) -> PoseTrack:
-    if len(samples) < 2:
-        raise ImportFailed(f"{bag.path}: {len(samples)} poses on {what}: nothing to interpolate")
-    return PoseTrack(samples)
+    track = PoseTrack(samples)
+    if len(track) < 2:
+        bad = f" ({track.not_finite} not finite)" if track.not_finite else ""
+        raise ImportFailed(f"{bag.path}: {len(track)} poses on {what}{bad}: nothing to interpolate")
+    return track
 
 
 def _count(dropped: dict[str, int], why: str) -> None:
