@@ -3,6 +3,7 @@
 #define _GNU_SOURCE
 #include <ctype.h>
 #include <errno.h>
+#include <float.h>
 #include <getopt.h>
 #include <limits.h>
 #include <math.h>
@@ -72,6 +73,20 @@ static double parse_pos(const char *s, const char *name, int *bad)
         *bad = 1;
     }
     return v;
+}
+
+/* A positive number stored as a float: one that float32 holds as neither
+ * inf (1e39 was taken as a sigma of inf) nor 0. */
+static float parse_pos_float(const char *s, const char *name, int *bad)
+{
+    double v = parse_pos(s, name, bad);
+    float f = (float)v;
+    if (!*bad && !(isfinite(f) && f >= FLT_MIN)) {
+        fprintf(stderr, "firmware_sim: %s needs a positive number a float holds (%g to %g), not '%s'\n",
+                name, (double)FLT_MIN, (double)FLT_MAX, s);
+        *bad = 1;
+    }
+    return f;
 }
 
 static double parse_nonneg(const char *s, const char *name, int *bad)
@@ -203,9 +218,9 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
         case O_SEED: o->seed = parse_whole(optarg, "--seed", 0, UINT64_MAX, &bad); break;
         case O_SPEED: o->speed_m_s = parse_pos(optarg, "--speed", &bad); break;
         case O_DT: o->dt_s = parse_pos(optarg, "--dt", &bad); break;
-        case O_SIGMA: o->model.sigma_m = (float)parse_pos(optarg, "--sigma", &bad); break;
+        case O_SIGMA: o->model.sigma_m = parse_pos_float(optarg, "--sigma", &bad); break;
         case O_PMAX: o->model.p_max = (float)parse_prob(optarg, "--p-max", &bad); break;
-        case O_SIGPHI: o->model.sigma_phi_rad = (float)parse_pos(optarg, "--sigma-phi", &bad); break;
+        case O_SIGPHI: o->model.sigma_phi_rad = parse_pos_float(optarg, "--sigma-phi", &bad); break;
         case O_SPECULAR: {
             double deg = parse_pos(optarg, "--specular-deg", &bad);
             if (deg >= 90.0) {

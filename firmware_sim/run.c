@@ -12,6 +12,8 @@ static void sleep_until(double t_s)
     double left = t_s - fw_now_s();
     if (left <= 0)
         return;
+    if (left > 1e9)
+        left = 1e9;   /* 31 years; (time_t)1e300 is undefined (a --rate of 1e-300) */
     ts.tv_sec = (time_t)left;
     ts.tv_nsec = (long)((left - (double)ts.tv_sec) * 1e9);
     nanosleep(&ts, NULL);

@@ -237,3 +237,13 @@ def test_a_route_beyond_what_a_frame_holds_is_refused_at_load(world, far):
                           cwd=world))
     assert line.startswith("firmware_sim: route far.csv:3: waypoint (") and "+-2147 km" in line, line
     assert not (world / "f.log").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--sigma", "1e39"), ("--sigma", "1e-50"),
+                                           ("--sigma-phi", "1e39")])
+def test_a_model_value_a_float_cannot_hold_is_refused(world, option, value):
+    """Found in review: --sigma 1e39 passed its check as a double and became
+    inf as the model's float (every reading 0 mm or no echo), 1e-50 became 0."""
+    line = one_line(fwsim("--world", "doorway.yaml", "--fast", "--out", "v.log", option, value, cwd=world))
+    assert line.startswith(f"firmware_sim: {option} needs a positive number a float holds"), line
+    assert line.endswith(f"not '{value}'") and not (world / "v.log").exists()
