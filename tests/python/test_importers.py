@@ -224,6 +224,10 @@ def test_carmen_interpolates_odometry_and_takes_the_rig_from_the_line(tmp_path, 
     (CARMEN.replace("ODOM 1.000 2.000 -3.100000 0 0 0", "ODOM 1.000 2.000 -3.100000 0 0"), "run.clf:6: ODOM line"),
     (CARMEN.replace("SONAR 0.5236 2 0.75 2.25 0.200", "SONAR 0.5236 2 0.75 2.25 0.300", 1), "geometry changed"),
     ("ODOM 0 0 0 0 0 0 1 h 1\n", "no SONAR line"),
+    # A 1-sonar line's 10 fields, its count garbled: it was read as 1.
+    (CARMEN.replace("SONAR 0.5236 2 1.50 6.00 0.200 0.100 0.000000 -0.200 0.000 -1.570796",
+                    "SONAR 0.5236 1.9 1.50 0.200 0.100 0.000000", 1),
+     "run.clf:5: num_sonars '1.9' is not a whole number"),
     # A cone of 0 made a log that every replay then refused: the derived rig
     # is checked before anything is written.
     (CARMEN.replace("SONAR 0.5236", "SONAR 0"), "rig the mapper refuses, nothing imported: rig 'carmen' sensor 0: cone_deg = 0"),

@@ -109,7 +109,7 @@ def to_frame(seq: int, rec: Record, rig: Rig) -> Frame:
         raise ImportFailed(f"{rec.where}: pose {rec.pose} is not finite")
     x_mm, y_mm = round(x * 1e3), round(y * 1e3)
     if max(abs(x_mm), abs(y_mm)) > _INT32:
-        raise ImportFailed(f"{rec.where}: pose {x:.1f}, {y:.1f} m is beyond a frame's +-2147 km")
+        raise ImportFailed(f"{rec.where}: pose {x:.6g}, {y:.6g} m is beyond a frame's +-2147 km")
     th_urad = round((th + math.pi) % (2 * math.pi) * 1e6 - math.pi * 1e6)
     mm = []
     for k, (r, s) in enumerate(zip(rec.ranges_m, rig.sensors)):

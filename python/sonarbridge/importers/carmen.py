@@ -30,7 +30,10 @@ def _geometry(f: list[str], where: str) -> tuple[float, int, list[tuple[float, f
     if len(f) < 3:
         raise ImportFailed(f"{where}: SONAR line cut short")
     cone = number(f[1], where, "cone_angle")
-    n = int(number(f[2], where, "num_sonars"))
+    count = number(f[2], where, "num_sonars")
+    if not count.is_integer():      # 1.9 sonars is garbled, not 1
+        raise ImportFailed(f"{where}: num_sonars {f[2]!r} is not a whole number")
+    n = int(count)
     if not 1 <= n <= 32 or len(f) != 6 + 4 * n:
         raise ImportFailed(f"{where}: SONAR line with {len(f)} fields for {f[2]} sonars "
                            f"(expected {6 + 4 * n}): truncated or garbled")
