@@ -248,6 +248,22 @@ def test_carmen_gzipped_and_truncated_gzip(tmp_path, capsys):
     assert "b.log.gz: the gzip stream ends early" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("name", ["big.log", "bomb.log.gz"])
+def test_a_text_log_past_the_size_limit_is_refused_unread(tmp_path, capsys, monkeypatch, name):
+    """A small .gz unpacks to any size (a 10 MB bomb to 10 GB): read whole,
+    it would exhaust memory. The limit is lowered here to the log's size."""
+    import gzip
+    from sonarbridge.importers import text
+    monkeypatch.setattr(text, "MAX_TEXT_BYTES", len(CARMEN) - 1)
+    data = gzip.compress(CARMEN.encode()) if name.endswith(".gz") else CARMEN.encode()
+    assert importers.main(["carmen", write(tmp_path, name, data), "-o", str(tmp_path / "o.log")]) == 1
+    err = capsys.readouterr().err
+    assert f"{name}: more than 0 MiB of text" in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o.log").exists()
+    monkeypatch.setattr(text, "MAX_TEXT_BYTES", len(CARMEN))
+    assert importers.main(["carmen", write(tmp_path, name, data), "-o", str(tmp_path / "o.log")]) == 0
+
+
 from hypothesis import HealthCheck, given, settings   # noqa: E402
 from hypothesis import strategies as st               # noqa: E402
 

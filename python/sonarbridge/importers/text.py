@@ -13,18 +13,26 @@ if TYPE_CHECKING:
     from ..rig import Rig
 
 
+# A text log is read whole, and its fields take about ten times its bytes
+# in memory: past this it is refused, not left to exhaust the machine (a
+# small .gz can unpack to any size).
+MAX_TEXT_BYTES = 1 << 30
+
+
 def read_lines(path: str | Path, comment: str = "#", sep: str | None = None) -> list[tuple[str, list[str]]]:
     """(where, fields) of every non-blank line not starting with `comment`,
     where = ``FILE:LINE``; fields split on `sep` (None: whitespace). Undecodable bytes are an ImportFailed at their line."""
     path = Path(path)
     try:
-        data = path.read_bytes()
-        if path.suffix == ".gz":
-            data = gzip.decompress(data)
+        with (gzip.open(path) if path.suffix == ".gz" else open(path, "rb")) as f:
+            data = f.read(MAX_TEXT_BYTES + 1)
     except OSError as exc:
         raise ImportFailed(f"{path}: {exc.strerror or exc}") from None
     except (EOFError, zlib.error):
         raise ImportFailed(f"{path}: the gzip stream ends early: truncated") from None
+    if len(data) > MAX_TEXT_BYTES:
+        raise ImportFailed(f"{path}: more than {MAX_TEXT_BYTES >> 20} MiB of text"
+                           f"{' unpacked' if path.suffix == '.gz' else ''}: too large to import in one piece")
     out = []
     for n, raw in enumerate(data.splitlines(), 1):
         try:
