@@ -27,6 +27,12 @@ def same_file(a: str | Path, b: str | Path) -> bool:
         return Path(a).resolve() == Path(b).resolve()
 
 
+def target(path: Path) -> Path:
+    """Where a write of `path` lands: a symbolic link's file (the link stays
+    a link to the new version), else the path itself."""
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
 def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
     """UsageError, one line naming the user's path, if an output is one of
     the inputs or another output, is a folder or another non-file (a
@@ -46,8 +52,8 @@ def check_outputs(outputs: Sequence[Named], inputs: Sequence[Named]) -> None:
             # (as root, a /dev/null or /dev/full for everyone).
             raise UsageError(f"{name}: {path} is not a regular file (a device, a pipe or a "
                              f"socket); it is not replaced")
-        folder = path.absolute().parent
-        refused = refuses_new_files(folder, _temp_prefix(path))
+        folder = target(path).absolute().parent
+        refused = refuses_new_files(folder, _temp_prefix(target(path)))
         if refused is not None:
             raise UsageError(f"{name}: folder {folder} is missing or not writable "
                              f"({refused.strerror or refused})")
@@ -102,7 +108,7 @@ def remove_stale_temps(paths: Sequence[Path]) -> int:
     """Removes the temporaries a killed writer left beside ``paths`` (a
     SIGKILL mid-save skips write_atomically's clean-up); returns how many."""
     removed = 0
-    for path in paths:
+    for path in map(target, paths):
         for tmp in path.parent.glob(_temp_prefix(path) + "*"):
             try:
                 tmp.unlink()
@@ -163,22 +169,22 @@ def _names_ours(exc: OSError, paths: Sequence[Path]) -> bool:
 
 
 def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
-    """Writes every file to a temporary beside it, then renames them one
-    after another: each file is the old one or the new one, never half
-    written, and if any write or rename fails the files already renamed
-    are put back as they were (the earlier version, or none), no temporary
-    stays and the OSError names the user's file. (A crash between two
-    renames can still leave a new PGM beside the previous YAML, which
-    describes it.)"""
-    temps: list[tuple[str, Path]] = []
+    """Writes every file (a link's own file, the link kept) to a temporary
+    beside it, then renames them one after another: each file is the old
+    one or the new one, never half written, and if any write or rename
+    fails the files already renamed are put back as they were (the earlier
+    version, or none), no temporary stays and the OSError names the user's
+    file. (A crash between two renames can still leave a new PGM beside the
+    previous YAML, which describes it.)"""
+    temps: list[tuple[str, Path, Path]] = []     # (temporary, file written, the user's name)
     placed: list[tuple[Path, Undo]] = []
     mode = 0o666 & ~_umask()  # mkstemp makes 0600; maps are for others to read
     current = None
     try:
-        for path, data in files.items():
-            current = path
+        for named, data in files.items():
+            current, path = named, target(named)
             fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), dir=path.absolute().parent)
-            temps.append((tmp, path))
+            temps.append((tmp, path, named))
             with os.fdopen(fd, "wb") as f:
                 if callable(data):
                     data(f)
@@ -187,8 +193,7 @@ def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
                 f.flush()
                 os.fchmod(f.fileno(), mode)
                 os.fsync(f.fileno())
-        for tmp, path in temps:
-            current = path
+        for tmp, path, current in temps:
             undo = _keep(path, tmp)
             try:
                 os.replace(tmp, path)
@@ -199,14 +204,14 @@ def write_atomically(files: Mapping[Path, Content]) -> list[Path]:
             placed.append((path, undo))
     except OSError as exc:
         _undo(placed)
-        if not _names_ours(exc, list(files)):
+        if not _names_ours(exc, [*files, *(path for _, path, _ in temps)]):
             raise
         raise OSError(exc.errno, exc.strerror or str(exc), str(current)) from None
     except BaseException:
         _undo(placed)
         raise
     finally:
-        for tmp, _ in temps:
+        for tmp, _, _ in temps:
             if os.path.exists(tmp):
                 os.unlink(tmp)
         for _, (_, backup) in placed:

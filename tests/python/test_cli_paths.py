@@ -176,6 +176,24 @@ def test_an_output_that_is_a_pipe_is_refused_and_stays_a_pipe(here, pipe, args):
     refused(res, f"{pipe} is not a regular file")
 
 
+def test_an_output_that_is_a_link_is_written_through_it(here):
+    """Found in review: the rename replaced the link itself, and the file
+    it pointed to kept the old map."""
+    (here / "real").mkdir()
+    for suffix in ("pgm", "yaml", "png"):
+        (here / "real" / f"m.{suffix}").write_bytes(b"old")
+        os.symlink(f"real/m.{suffix}", here / f"link.{suffix}")
+    os.symlink("real/s.json", here / "s.json")          # a link to nothing yet
+    res = cli("--replay", "L.log", "--out", "link.pgm", "--stats-json", "s.json", cwd=here)
+    assert res.returncode == 0, res.stderr
+    for suffix in ("pgm", "yaml", "png"):
+        assert (here / f"link.{suffix}").is_symlink()
+        assert (here / "real" / f"m.{suffix}").read_bytes() != b"old"
+    assert (here / "s.json").is_symlink() and json.loads((here / "real" / "s.json").read_text())
+    assert sb.load_map(here / "link.yaml").probability.size > 0
+    assert not [p for p in (here / "real").iterdir() if ".tmp" in p.name]
+
+
 @pytest.mark.parametrize("args, needle", [
     (["--simulate", "--out", "/proc/x", "--save-every", "1"], "--out /proc/x"),
     (["calibrate", "L.log", "--rig", "R.toml", "-o", "/nonexistent/x.toml"], "-o /nonexistent"),
