@@ -23,6 +23,10 @@ typedef struct {
     double length_m;
 } fw_route;
 int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len);
+/* 0 if every waypoint lies on the world's grid; -1 with a message naming
+ * the first that does not (a robot driven off its world sees nothing). */
+int fw_route_check_world(const fw_route *r, const char *route_path, const sim_world *w,
+                         const char *world_path, char *err, size_t err_len);
 /* Pose at distance s along the route, heading along the segment. */
 sm_pose fw_route_pose(const fw_route *r, double s_m);
 void fw_route_free(fw_route *r);

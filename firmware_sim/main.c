@@ -73,6 +73,7 @@ int main(int argc, char **argv)
         sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
         return die(err);
     if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0 ||
+        fw_route_check_world(&route, opt.route_path, &world, opt.world_path, err, sizeof err) != 0 ||
         load_rig(&rig, opt.rig_name, &opt.model, world.resolution_m, err, sizeof err) != 0 ||
         sim_sonar_init(&sonar, &opt.model, opt.realistic ? &opt.real : NULL, &rig, opt.seed,
                        err, sizeof err) != 0 ||

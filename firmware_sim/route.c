@@ -85,6 +85,24 @@ fail:
     return -1;
 }
 
+int fw_route_check_world(const fw_route *r, const char *route_path, const sim_world *w,
+                         const char *world_path, char *err, size_t err_len)
+{
+    const sm_grid *g = &w->grid;
+    int k;
+    for (k = 0; k < r->n; k++) {
+        int32_t col, row;
+        if (sm_grid_world_to_cell(g, (float)r->x[k], (float)r->y[k], &col, &row) != SM_OK) {
+            snprintf(err, err_len, "route %s: waypoint %d (%.10g, %.10g) lies outside the world %s "
+                     "(x %g..%g m, y %g..%g m)", route_path, k + 1, r->x[k], r->y[k], world_path,
+                     (double)g->origin_x_m, (double)g->origin_x_m + g->width * (double)g->resolution_m,
+                     (double)g->origin_y_m, (double)g->origin_y_m + g->height * (double)g->resolution_m);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 sm_pose fw_route_pose(const fw_route *r, double s_m)
 {
     sm_pose p;

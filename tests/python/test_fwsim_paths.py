@@ -247,3 +247,14 @@ def test_a_model_value_a_float_cannot_hold_is_refused(world, option, value):
     line = one_line(fwsim("--world", "doorway.yaml", "--fast", "--out", "v.log", option, value, cwd=world))
     assert line.startswith(f"firmware_sim: {option} needs a positive number a float holds"), line
     assert line.endswith(f"not '{value}'") and not (world / "v.log").exists()
+
+
+def test_a_route_that_leaves_the_world_is_refused(world):
+    """Found in the new-user run: a waypoint at (500, 1) m drove the robot
+    off a 7 m world, mapping nothing there for thousands of frames."""
+    (world / "off.csv").write_text("x,y\n1,1\n500,1\n")
+    line = one_line(fwsim("--world", "doorway.yaml", "--route", "off.csv", "--fast", "--out", "o.log",
+                          cwd=world))
+    assert line.startswith("firmware_sim: route off.csv: waypoint 2 (500, 1) lies outside the world "
+                           "doorway.yaml (x "), line
+    assert not (world / "o.log").exists()
