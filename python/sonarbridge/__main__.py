@@ -10,26 +10,9 @@ as it grows.
 """
 from __future__ import annotations
 
-import os
-import signal
+from ._quiet_start import quiet_until_loaded
 
-
-def _quit_early(signum: int, frame: object) -> None:
-    os.write(2, b"sonarbridge: interrupted\n")
-    os._exit(130)
-
-
-# A Ctrl-C while numpy and the C library load (about 0.4 s) ends the
-# program with one line, not a traceback out of an import; main() takes
-# over once they are loaded (the run loop's Ctrl-C saves the map).
-_SIGINT_BEFORE = signal.getsignal(signal.SIGINT)
-if _SIGINT_BEFORE is signal.default_int_handler:   # not ignored, not someone else's
-    try:
-        signal.signal(signal.SIGINT, _quit_early)
-    except ValueError:      # imported outside the main thread
-        _SIGINT_BEFORE = None
-else:
-    _SIGINT_BEFORE = None
+_loaded = quiet_until_loaded("sonarbridge")
 
 import argparse  # noqa: E402  (the imports the handler covers)
 import dataclasses
@@ -38,7 +21,9 @@ import itertools
 import json
 import logging
 import math
+import os
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -56,8 +41,7 @@ from .protocol import PROTOCOLS, cut_bytes, decoder_for
 from .rig import Rig
 from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
 
-if _SIGINT_BEFORE is not None:
-    signal.signal(signal.SIGINT, _SIGINT_BEFORE)
+_loaded()
 
 log = logging.getLogger("sonarbridge")
 

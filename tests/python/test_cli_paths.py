@@ -272,13 +272,15 @@ def _loading(pid: int, needle: str) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc")
-@pytest.mark.parametrize("args", [["--replay", "L.log", "--out", "m"],
-                                  ["import", "robond", "pz.txt", "mz.txt", "-o", "i.log"]])
+@pytest.mark.parametrize("args", [["sonarbridge", "--replay", "L.log", "--out", "m"],
+                                  ["sonarbridge", "import", "robond", "pz.txt", "mz.txt", "-o", "i.log"],
+                                  # found in the new-user run: a traceback out of its imports
+                                  ["sonarbridge.experiments", "--quick", "--out", "x"]])
 def test_ctrl_c_while_the_libraries_load_is_quiet(here, args):
     """SIGINT the moment numpy's compiled core is mapped into the process
     (its import goes on for tens of milliseconds after): exit 130, one
     line, no traceback."""
-    proc = subprocess.Popen([PY, "-m", "sonarbridge", *args], cwd=here,
+    proc = subprocess.Popen([PY, "-m", *args], cwd=here,
                             stderr=subprocess.PIPE, text=True)
     t_end = time.monotonic() + 30
     while not _loading(proc.pid, "numpy") and proc.poll() is None and time.monotonic() < t_end:

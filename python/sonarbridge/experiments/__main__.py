@@ -9,7 +9,11 @@ to --out.
 """
 from __future__ import annotations
 
-import argparse
+from .._quiet_start import quiet_until_loaded
+
+_loaded = quiet_until_loaded("sonarbridge.experiments")
+
+import argparse  # noqa: E402  (the imports the handler covers)
 import dataclasses
 import multiprocessing
 import signal
@@ -39,6 +43,8 @@ from .reallog import (FRONTIER_SAMPLES, NOT_TUNED, calibrated, check_mappable, c
 from .reallog import load_inputs as load_real_log_inputs, score as score_real_log
 from .report import write_results
 from .truth import load_truth
+
+_loaded()
 
 WORLDS = {"A": "tune_a", "B": "test_b", "doorway": "doorway"}
 TUNE_WORLD = "A"
