@@ -1,5 +1,6 @@
 /* Routes: CSV waypoints "x,y" in metres, one per line; '#' comments and
- * non-numeric header lines before the first waypoint are skipped. */
+ * one non-numeric header line before the first waypoint are skipped. */
+#include <errno.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -22,7 +23,7 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
 {
     FILE *fp = fopen(path, "r");
     char line[256];
-    int cap = 64, lineno = 0, flags;
+    int cap = 64, lineno = 0, flags, header = 0;
     memset(r, 0, sizeof *r);
     if (fp == NULL) {
         snprintf(err, err_len, "route %s: cannot open", path);
@@ -41,9 +42,10 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
             goto fail;
         }
         if (sscanf(line, " %lf , %lf", &x, &y) != 2 || !isfinite(x) || !isfinite(y)) {
-            if (r->n == 0)
-                continue; /* a header such as "x,y" */
-            snprintf(err, err_len, "route %s:%d: expected x,y in metres", path, lineno);
+            if (r->n == 0 && !header++)
+                continue; /* one header line, such as "x,y" */
+            snprintf(err, err_len, "route %s:%d: expected x,y in metres, comma-separated", path,
+                     lineno);
             goto fail;
         }
         if (!fits_a_frame(x, y)) {
@@ -71,6 +73,10 @@ int fw_route_load(fw_route *r, const char *path, char *err, size_t err_len)
     }
     if (!r->x || !r->y) {
         snprintf(err, err_len, "route %s: out of memory", path);
+        goto fail;
+    }
+    if (ferror(fp)) {   /* a folder, say */
+        snprintf(err, err_len, "route %s: cannot read: %s", path, strerror(errno));
         goto fail;
     }
     if (r->n < 2) {

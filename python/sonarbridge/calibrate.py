@@ -723,6 +723,8 @@ def log_rig(log: Path, rig: str | None) -> Rig:
     with); no guess beyond: the calibrated rig keeps this one's geometry."""
     if rig is not None:
         return Rig.named(rig)
+    if not log.is_file():       # named as such, not as a missing sidecar
+        raise CalibrationError(f"cannot read log {log}: " + ("a folder" if log.is_dir() else "no such file"))
     meta = read_meta(log)
     if meta is None:
         raise CalibrationError(f"log {log}: no --rig and no sidecar {meta_path(log)}: give the log's rig with --rig")

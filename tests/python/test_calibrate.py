@@ -217,6 +217,10 @@ def bad_inputs(tmp_path):
         "damaged, rig mismatch": ([str(damaged(tmp_path, log12)), "--rig", "pioneer-p3dx"], "16 sensors"),
         "bad rig": ([str(log12), "--rig", str(tmp_path / "none.toml")], "rig"),
         "no rig, no sidecar": ([str(log12)], "no --rig and no sidecar"),
+        # Found in the new-user run: both said "no --rig and no sidecar".
+        "missing, no rig": ([str(tmp_path / "nope.log")], "cannot read log " + str(tmp_path / "nope.log") +
+                            ": no such file"),
+        "a folder, no rig": ([str(tmp_path)], f"cannot read log {tmp_path}: a folder"),
         "too few frames": ([str(log12), "--rig", "paper12", "--folds", "30"], "too few"),
         "no iteration": ([str(log12), "--rig", "paper12", "--max-iter", "0"], "at least 2"),
         # Iteration 1 only scores the start: one would write the rig's own model as fitted.

@@ -258,3 +258,17 @@ def test_a_route_that_leaves_the_world_is_refused(world):
     assert line.startswith("firmware_sim: route off.csv: waypoint 2 (500, 1) lies outside the world "
                            "doorway.yaml (x "), line
     assert not (world / "o.log").exists()
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: p.mkdir(), "route bad: cannot read: Is a directory"),
+    (lambda p: p.write_text("1;1\n2;2\n3;3\n"), "route bad:2: expected x,y in metres, comma-separated"),
+    (lambda p: p.write_text("x,y\nthe route\n1,1\n2,2\n"), "route bad:2: expected x,y in metres, comma-separated"),
+])
+def test_a_route_that_is_not_a_csv_of_waypoints_says_why(world, make, message):
+    """Found in the new-user run: a folder, random bytes and ';' between the
+    numbers all said "needs at least two waypoints" (every line had been
+    skipped as a header)."""
+    make(world / "bad")
+    assert one_line(fwsim("--world", "doorway.yaml", "--route", "bad", "--fast", "--out", "b.log",
+                          cwd=world)) == f"firmware_sim: {message}"
