@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from . import __version__, links
-from .bridge import Bridge, LineWatch
+from .bridge import DAMAGED_HINT, Bridge, LineWatch, arrived_damaged
 from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError, one_line,
                      positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, refuse_non_log, write_meta
@@ -445,9 +445,11 @@ def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str, cu
         return f"{source_name}: no bytes read" + (" (the log is empty)" if args.replay else "")
     if d.frames_ok == 0:
         settings = "--baud or --protocol" if args.port else "--protocol"
-        return (f"{source_name}: no {bridge.decoder.name} frame in {b.bytes_read} "
-                f"byte{'s' * (b.bytes_read != 1)} ({d.damage(cut) or 'no frame start'}): not a "
-                f"{bridge.decoder.name} frame stream? (wrong {settings}?)")
+        name = bridge.decoder.name
+        hint = DAMAGED_HINT if arrived_damaged(d) else \
+            f"not a{'n' * (name[0] in 'aeiou')} {name} frame stream? (wrong {settings}?)"
+        return (f"{source_name}: no {name} frame in {b.bytes_read} "
+                f"byte{'s' * (b.bytes_read != 1)} ({d.damage(cut) or 'no frame start'}): {hint}")
     if b.rejected_inputs == 0 and b.skipped_no_pose > 0:
         return f"{b.skipped_no_pose} of {d.frames_ok} frames carry no valid pose: nothing mapped"
     return f"{b.rejected_inputs} of {d.frames_ok} frames rejected: {main_rejection(bridge)}"
@@ -466,7 +468,7 @@ def run(args: argparse.Namespace) -> int:
     if remove_stale_temps(map_paths(args.out)):
         log.info("removed the temporaries of an interrupted save beside %s", map_paths(args.out)[0])
     source = open_source(args)
-    source_name = args.replay or ("firmware_sim" if args.simulate else args.port)
+    source_name = args.replay or ("the line from firmware_sim" if args.simulate else args.port)
     heard = b""
     try:
         if plan.rig is None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .errors import SonarmapError
 from .mapper import Mapper
-from .protocol import Decoder, Frame
+from .protocol import Decoder, DecoderStats, Frame
 
 
 # Update times kept for the p99: the most recent ones, so a robot mapping
@@ -122,7 +122,21 @@ class Bridge:
 # Bytes without one valid frame before the line's settings are suspect:
 # some forty of the largest native frames.
 NO_FRAME_HINT_BYTES = 4096
+# Frames that failed their CRC, from which no-frame is damage, not a
+# foreign stream: noise at another baud rate passes a header check about
+# once in tens of kilobytes.
+DAMAGED_NOT_FOREIGN = 3
 LOSS_REPORT_PERIOD_S = 10.0
+
+
+DAMAGED_HINT = "every frame arrived damaged (a noisy or faulty line?)"
+
+
+def arrived_damaged(stats: DecoderStats) -> bool:
+    """Whether a stream without a valid frame was sent in this protocol and
+    damaged on the way (its frames failed their check), rather than another
+    baud rate or protocol."""
+    return stats.crc_errors >= DAMAGED_NOT_FOREIGN
 
 
 class LineWatch:
@@ -148,7 +162,8 @@ class LineWatch:
         b, d = self.bridge.stats, self.bridge.decoder.stats
         if self.settings is None or d.frames_ok or b.bytes_read < NO_FRAME_HINT_BYTES:
             return None
-        return f"no valid frame in {b.bytes_read} bytes: wrong {self.settings}?"
+        hint = DAMAGED_HINT if arrived_damaged(d) else f"wrong {self.settings}?"
+        return f"no valid frame in {b.bytes_read} bytes: {hint}"
 
     def lost(self) -> str | None:
         d = self.bridge.decoder.stats
