@@ -35,7 +35,7 @@ from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, Source
                      positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, refuse_non_log, write_meta
 from .mapio import load_map, map_paths
-from .mapper import Mapper, resolution_problem, rig_model, too_large
+from .mapper import Mapper, check_params, resolution_problem, rig_model, too_large
 from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, cut_bytes, decoder_for
 from .rig import Rig
@@ -249,6 +249,8 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     # A recording's exact parameters, then an explicit --rig's [model] (e.g.
     # a calibrated sigma_m): options given at replay override the recording,
     # and the recorded rig carries no [model] (docs/protocol.md).
+    if recorded is not None and recorded.method == method:
+        check_params(method, recorded.params, f"{meta_path(args.replay)} params")
     params = {**(recorded.params if recorded and recorded.method == method else {}),
               **(rig_model(rig, method, f"--rig {args.rig}") if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)

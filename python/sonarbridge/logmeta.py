@@ -147,8 +147,16 @@ def read_meta(log_path: str | Path) -> LogMeta | None:
         doc = json.loads(path.read_text())
     except FileNotFoundError:
         return None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"log metadata {path}: {exc}") from None
+    except IsADirectoryError:
+        raise InputError(f"log metadata {path}: a folder, not a sidecar (move it aside)") from None
+    except OSError as exc:
+        raise InputError(f"log metadata {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"log metadata {path}: not text (byte {exc.start + 1} is not UTF-8): "
+                         f"not a sidecar") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"log metadata {path}: not JSON (line {exc.lineno} column {exc.colno}: "
+                         f"{exc.msg}): damaged, or not a sidecar") from None
     except ValueError:
         # int()'s refusal, which json lets out, of an integer of more than
         # sys.get_int_max_str_digits() digits.

@@ -139,6 +139,25 @@ def test_an_unknown_sidecar_parameter_is_one_line(here):
     refused(cli("--replay", "L.log", cwd=here), "L.log.meta.json", "bogus")
 
 
+def test_a_sidecar_parameter_out_of_range_names_the_sidecar(here):
+    doc = json.loads(meta_path(here / "L.log").read_text())
+    doc["params"] = {**doc["params"], "sigma_m": -1.0}
+    meta_path(here / "L.log").write_text(json.dumps(doc))
+    refused(cli("--replay", "L.log", cwd=here), "L.log.meta.json params: mapper parameter sigma_m = -1.0")
+
+
+@pytest.mark.parametrize("damage, needle", [
+    (lambda p: p.write_text('{\n  "format": '), "not JSON (line 2 column 13"),
+    (lambda p: p.write_bytes(b'{"format": "\xa7"}'), "not text (byte 13 is not UTF-8)"),
+    (lambda p: (p.unlink(), p.mkdir()), "a folder, not a sidecar"),
+])
+def test_a_damaged_sidecar_is_said_in_words(here, damage, needle):
+    """Found in the new-user run: Python's own words ("Expecting property
+    name enclosed in double quotes", "[Errno 21] Is a directory")."""
+    damage(meta_path(here / "L.log"))
+    refused(cli("--replay", "L.log", cwd=here), "log metadata", "L.log.meta.json", needle)
+
+
 # ---- 4. and 5. unwritable outputs, found first, leave nothing -----------------
 
 @pytest.mark.parametrize("folder, args, needles", [
