@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -162,9 +163,13 @@ class Mapper:
         self.origin = (float(origin[0]), float(origin[1]))
         if not (self.resolution > 0 and math.isfinite(self.resolution)):
             raise ParameterError(lib.SM_ERR_GRID, f"resolution {resolution!r}")
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+                   for v in (width, height)):
+            raise ParameterError(lib.SM_ERR_GRID, f"map {width!r} x {height!r} m: want two finite sizes > 0")
+        why = too_large(width, height, self.resolution)   # refused before numpy allocates
+        if why is not None:
+            raise ParameterError(lib.SM_ERR_GRID, why)
         cols, rows = round(width / self.resolution), round(height / self.resolution)
-        if cols < 1 or rows < 1:
-            raise ParameterError(lib.SM_ERR_GRID, f"map {width} x {height} m at {resolution} m")
         self._cells = np.zeros((rows, cols), dtype=np.float32)
         self._ws = ffi.new("sm_workspace *")
         self._cone_ws: Any = None

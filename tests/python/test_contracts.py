@@ -81,6 +81,13 @@ def test_errors_name_the_problem():
     with pytest.raises(sb.ParameterError, match="sigma_m = 'wide': not a number"):
         sb.Mapper(5.0, 5.0, 0.1, sigma_m="wide")
     assert isinstance(sb.BadPoseError(-12), ValueError)
+    # Found in the new-user run: a plain ValueError, an OverflowError and
+    # numpy's "array is too big" (none an sb.SonarmapError, as README says).
+    for width, needle in ((math.nan, "want two finite sizes"), (math.inf, "want two finite sizes"),
+                          ("5", "want two finite sizes"), (1e12, r"the limit is 1e\+08")):
+        with pytest.raises(sb.ParameterError, match=needle):
+            sb.Mapper(width, 5.0, 0.1)
+    assert sb.Mapper(np.float32(5.0), 5.0, 0.1).shape == (50, 50)
 
 
 def test_input_the_core_cannot_see_is_refused_as_the_core_would():
