@@ -39,7 +39,7 @@ from .mapper import Mapper, check_params, resolution_problem, rig_model, too_lar
 from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, cut_bytes, decoder_for
 from .rig import Rig
-from .sources import ReplaySource, SerialSource, SimulatorSource, Source, world_file
+from .sources import ReplaySource, SerialSource, SimulatorSource, Source, shipped_worlds, world_file
 
 _loaded()
 
@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--reconnect", action="store_true",
                      help="if the port vanishes, save the map and retry with backoff (else exit 2)")
     sim = ap.add_argument_group("simulator (--simulate)")
-    sim.add_argument("--world", help="a shipped world (doorway, office, tune_a, test_b) or a "
+    sim.add_argument("--world", help=f"a shipped world ({', '.join(shipped_worlds())}) or a "
                                      f"map_server W.yaml (or W.pgm with W.yaml beside it) "
                                      f"[default {DEFAULT_WORLD}]")
     sim.add_argument("--route", help="CSV waypoints x,y in metres [default <world>_route.csv]")
