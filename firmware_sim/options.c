@@ -291,6 +291,8 @@ int fw_options_parse(fw_options *o, int argc, char **argv)
                       "realistic has its own (see --help)");
     if (o->use_pty + (o->port != NULL) > 1)
         return refuse("choose one of --pty and --port");
+    if (o->fast && o->rate_hz > 0)
+        return refuse("choose one of --rate and --fast");
     if (!o->use_pty && o->port == NULL && o->out_path == NULL)
         return refuse("nowhere to send frames: give --pty, --port DEV or --out FILE");
     if (o->route_path == NULL) {

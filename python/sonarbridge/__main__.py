@@ -184,6 +184,22 @@ SOURCE_ONLY = (("baud", "--baud", "port"), ("reconnect", "--reconnect", "port"),
                ("sim_arg", "--sim-arg", "simulate"))
 
 
+# firmware_sim options the bridge sets itself (open_source): one given again
+# through --sim-arg would override it in silence. (option, what to give)
+BRIDGE_SETS = {"--world": "--world", "--route": "--route", "--seed": "--seed", "--rig": "--rig",
+               "--rate": "--rate", "--fast": "no --rate (as fast as the line takes)",
+               "--pty": None, "--port": None}
+
+
+def refuse_sim_args_the_bridge_sets(sim_args: list[str]) -> None:
+    for arg in sim_args:
+        name = arg.split("=", 1)[0]
+        if name in BRIDGE_SETS:
+            give = BRIDGE_SETS[name]
+            raise UsageError(f"--sim-arg={arg}: the bridge sets firmware_sim's {name} itself"
+                             + (f"; give {give}" if give else " (it reads it on its own pseudo-terminal)"))
+
+
 def source_of(args: argparse.Namespace) -> str:
     """replay, simulate or port (an explicit --replay or --simulate beats
     a $SONARBRIDGE_PORT default)."""
@@ -205,6 +221,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     args = ap.parse_args(join_negative_values(ap, argv))
     if args.port or args.simulate or args.replay:
         refuse_other_sources_options(args)
+    refuse_sim_args_the_bridge_sets(args.sim_arg)
     if args.seed is None:
         args.seed = DEFAULT_SEED
     if args.baud is None:

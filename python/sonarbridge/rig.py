@@ -330,8 +330,8 @@ class Rig:
                 raise InputError(f"{where} sensor {k}: {blamed}: the mount must be finite "
                                  f"and within {MOUNT_MAX_M:g} m")
             if status == lib.SM_ERR_CONE_ANGLE:    # the library's words are in radians
-                raise InputError(f"{where} sensor {k}: {blamed}: the cone's full opening angle must "
-                                 f"be in (0, 180] degrees")
+                raise InputError(f"{where} sensor {k}: {blamed}: cone angle (full opening) must be "
+                                 f"in (0, 180] degrees")
             if status < 0 and status != lib.SM_ERR_CONE_TOO_BIG:
                 check(status, f"{where} sensor {k}: {blamed}")
         protocols = {key: _table(data[key], where, key) for key in PROTOCOL_TABLES if key in data}

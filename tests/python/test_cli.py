@@ -293,11 +293,11 @@ def test_help_shows_every_default(tmp_path):
 
 @pytest.mark.parametrize("text,needle", [
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_deg = 200\n",
-     "r.toml sensor 0: cone_deg = 200: the cone's full opening angle must be in (0, 180] degrees"),
+     "r.toml sensor 0: cone_deg = 200: cone angle (full opening) must be in (0, 180] degrees"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\np_max = 1.5\n", "sensor 0: p_max = 1.5: sensor model needs p_max in (0, 1]"),
     ("[[sensor]]\nx_m = inf\ny_m = 0\nyaw_deg = 0\n", "sensor 0: x_m = inf"),
     ("[defaults]\nz_min_m = 4\nz_max_m = 6\ncone_deg = 0\n[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\n",
-     "sensor 0: cone_deg = 0: the cone's full opening angle"),
+     "sensor 0: cone_deg = 0: cone angle"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\nz_max_m = 0.05\n",
      "sensor 0: z_max_m = 0.05: sensor range needs 0 <= z_min < z_max"),
     ("[[sensor]]\nx_m = 0\ny_m = 0\nyaw_deg = 0\ncone_dg = 30\n", "sensor 0: unknown key 'cone_dg'"),

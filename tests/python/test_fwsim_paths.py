@@ -272,3 +272,26 @@ def test_a_route_that_is_not_a_csv_of_waypoints_says_why(world, make, message):
     make(world / "bad")
     assert one_line(fwsim("--world", "doorway.yaml", "--route", "bad", "--fast", "--out", "b.log",
                           cwd=world)) == f"firmware_sim: {message}"
+
+
+def test_rate_and_fast_together_are_refused(world):
+    """Found in the new-user run: --rate 5 --fast ran at full speed."""
+    assert one_line(fwsim("--world", "doorway.yaml", "--rate", "5", "--fast", "--out", "r.log", cwd=world)) == \
+        "firmware_sim: choose one of --rate and --fast"
+
+
+@pytest.mark.parametrize("sim_arg, needle", [
+    ("--fast", "the bridge sets firmware_sim's --fast itself; give no --rate"),
+    ("--rate=5", "the bridge sets firmware_sim's --rate itself; give --rate"),
+    ("--seed=3", "the bridge sets firmware_sim's --seed itself; give --seed"),
+    ("--pty", "the bridge sets firmware_sim's --pty itself (it reads it on its own pseudo-terminal)"),
+])
+def test_a_sim_arg_the_bridge_sets_itself_is_refused(world, sim_arg, needle):
+    """--rate 5 --sim-arg=--fast mapped 611 frames in a second: the later
+    --fast won in silence."""
+    res = subprocess.run([sys.executable, "-m", "sonarbridge", "--simulate", "--rate", "5",
+                          f"--sim-arg={sim_arg}", "--out", "m.pgm"], cwd=world, capture_output=True,
+                         text=True, timeout=60)
+    lines = res.stderr.splitlines()
+    assert res.returncode == 1 and len(lines) == 1 and needle in lines[0], res.stderr
+    assert not (world / "m.pgm").exists()
