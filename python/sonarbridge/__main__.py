@@ -60,6 +60,10 @@ DEFAULT_PROTOCOL = "native"
 DEFAULT_SEED = 1
 RECONNECT_BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0)   # then 8 s per try
 STATUS_PERIOD_S = 0.5
+# A share of readings whose cones miss the map that says the map is in the
+# wrong place (a robot at its edge loses a few; a whole cone off the map is
+# more than a few metres out).
+OFF_MAP_WARN_SHARE = 0.1
 
 
 class Stop(Exception):
@@ -611,6 +615,10 @@ def run(args: argparse.Namespace) -> int:
         log.warning(f"log {args.replay} is damaged ({damage}); mapped its intact frames")
     elif not args.replay and watch.lost() is not None:
         log.warning(watch.lost())
+    ms = bridge.mapper.stats
+    if ms.empty_cones > OFF_MAP_WARN_SHARE * ms.readings:
+        log.warning(f"{ms.empty_cones} of {ms.readings} readings fell wholly off the map: give --origin "
+                    f"and --map-size that hold the route")
     if bridge.stats.rejected_inputs:
         log.warning("%d of %d frames rejected: %s", bridge.stats.rejected_inputs,
                     bridge.decoder.stats.frames_ok, main_rejection(bridge))

@@ -357,6 +357,20 @@ def test_a_replay_whose_cones_all_miss_the_map_mapped_nothing(here):
     assert res.returncode == 0 and (here / "o2.pgm").is_file(), res.stderr
 
 
+def test_a_replay_whose_cones_mostly_miss_the_map_says_so(here):
+    """Found in the new-user run: a 1 m map of a 7 m drive mapped without a
+    word. The map is written (something is in it); a warning says why most
+    readings are lost, and a map that holds the route has no such line."""
+    res = cli("--replay", "L.log", "--origin", "0,0", "--map-size", "1x1", "--out", "small", cwd=here)
+    lines = [l for l in res.stderr.splitlines() if l.strip()]
+    assert res.returncode == 0 and (here / "small.pgm").is_file(), res.stderr
+    assert len(lines) == 1 and "readings fell wholly off the map: give --origin and --map-size" in lines[0], lines
+    n, m = (int(v) for v in lines[0].split()[1:4:2])
+    assert 0.1 * m < n < m, lines
+    res = cli("--replay", "L.log", "--out", "whole", cwd=here)
+    assert res.returncode == 0 and "off the map" not in res.stderr, res.stderr
+
+
 @pytest.mark.parametrize("args", [
     ["import", "robond", "pz.txt", "mz.txt", "-o", "map.yaml"],
     ["--replay", "L.log", "--record", "route.csv", "--out", "o"],
