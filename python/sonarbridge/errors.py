@@ -93,6 +93,11 @@ class PortGone(SourceError):
 USER_ERRORS = (SonarbridgeError, OSError)
 
 
+def plural(n: int, word: str) -> str:
+    """"1 frame", "3 frames": counts in the messages."""
+    return f"{n} {word}{'s' * (n != 1)}"
+
+
 def one_line(exc: BaseException) -> str:
     """The message of a USER_ERRORS exception, for a person."""
     if isinstance(exc, OSError) and exc.filename:

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from .rig import Rig
 
 from ._sonarmap import lib
-from .errors import InputError
+from .errors import InputError, plural
 
 VERSION: int = lib.SM_FRAME_VERSION
 MAX_SENSORS: int = lib.SM_FRAME_MAX_SENSORS
@@ -92,7 +92,6 @@ class DecoderStats:
         header, 57 bytes discarded, ..."), or None if nothing: every command
         that reads a log says it in these words. `cut_bytes`: bytes left
         undecoded at the end of the input (a log cut mid-frame)."""
-        plural = (lambda n, word: f"{n} {word}{'s' * (n != 1)}")
         parts = [plural(self.crc_errors, "CRC error") * bool(self.crc_errors),
                  plural(self.bad_headers, "bad header") * bool(self.bad_headers),
                  f"{plural(self.bytes_discarded, 'byte')} discarded" * bool(self.bytes_discarded),

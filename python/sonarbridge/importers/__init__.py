@@ -19,7 +19,7 @@ from typing import Any, BinaryIO, Callable, Iterable, Iterator, Protocol, Sequen
 
 import numpy as np
 
-from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line
+from ..errors import USER_ERRORS, ImportFailed, OneLineParser, RigError, SonarmapError, one_line, plural
 from ..logmeta import Grid, LogMeta, meta_bytes, meta_path, refuse_non_log
 from ..mapper import rig_model, route_extent, too_large
 from ..outputs import check_outputs, file_inputs, write_atomically
@@ -279,8 +279,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sonarbridge import: {one_line(exc)}", file=sys.stderr)
         return 1
     share = 100 * summary.no_echo / max(summary.readings, 1)
-    print(f"sonarbridge import: {summary.frames} frames over {summary.t_last_s - summary.t_first_s:.1f} s, "
-          f"{summary.readings} readings, {summary.no_echo} no echo ({share:.0f} %) -> {args.out}, rig {rp}")
+    print(f"sonarbridge import: {plural(summary.frames, 'frame')} over "
+          f"{summary.t_last_s - summary.t_first_s:.1f} s, {plural(summary.readings, 'reading')}, "
+          f"{summary.no_echo} no echo ({share:.0f} %) -> {args.out}, rig {rp}")
     for why, count in dropped.items():
         print(f"sonarbridge import: left out {count}: {why}")
     for line in (summary.note, only_no_echo(summary)):
