@@ -6,12 +6,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from .errors import USER_ERRORS, InputError, MissingExtra, OneLineParser, UsageError, one_line
 from .mapio import GridMap, load_map, scale_bar_length_m
+from .outputs import check_outputs, file_inputs, write_atomically
 from .protocol import NativeDecoder
 
 VIEW_HINT = "needs matplotlib: pip install 'sonarbridge[view]'"
@@ -101,9 +102,10 @@ def figure_formats() -> list[str]:
     return sorted(FigureCanvasBase.get_supported_filetypes())
 
 
-def check_out(out: str) -> None:
-    """Refuses an --out before anything is drawn: a folder, or a suffix
-    that names no format matplotlib writes (it would draw, then fail)."""
+def check_out(out: str, inputs: Sequence[tuple[str, str | None]] = ()) -> None:
+    """Refuses an --out before anything is drawn: a folder, a suffix that
+    names no format matplotlib writes (it would draw, then fail), or what
+    check_outputs refuses (an input, a missing or read-only folder)."""
     path = Path(out)
     if path.is_dir():
         raise UsageError(f"--out {out} is a folder: give a file such as {path / 'map.png'}")
@@ -111,6 +113,7 @@ def check_out(out: str) -> None:
     if path.suffix[1:].lower() not in formats:
         raise UsageError(f"--out {out}: the name must end in a figure format, one of "
                          f"{', '.join('.' + f for f in formats)}")
+    check_outputs([(f"--out {out}", path)], file_inputs(inputs))
 
 
 def check_map_path(path: str) -> None:
@@ -127,10 +130,11 @@ def main(argv: list[str]) -> int:
     try:
         check_map_path(args.map)
         if args.out:
-            check_out(args.out)
+            check_out(args.out, [(f"MAP {args.map}", args.map), (f"--log {args.log}", args.log)])
         fig = figure(args.map, args.log)
         if args.out:
-            fig.savefig(args.out, dpi=120)
+            suffix = Path(args.out).suffix[1:].lower()
+            write_atomically({Path(args.out): lambda f: fig.savefig(f, format=suffix, dpi=120)})
         elif interactive(pyplot()):
             pyplot().show()
         else:
