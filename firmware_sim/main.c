@@ -72,8 +72,13 @@ int main(int argc, char **argv)
     if (fw_outputs_check(&opt, err, sizeof err) != 0 ||
         sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
         return die(err);
-    if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0 ||
-        fw_route_check_world(&route, opt.route_path, &world, opt.world_path, err, sizeof err) != 0 ||
+    if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0) {
+        if (opt.route_path == opt.route_buf && strstr(err, "cannot open"))   /* derived from --world */
+            snprintf(err, sizeof err, "route %.900s: cannot open (no route beside the world): give "
+                     "--route R.csv", opt.route_path);
+        return die(err);
+    }
+    if (fw_route_check_world(&route, opt.route_path, &world, opt.world_path, err, sizeof err) != 0 ||
         load_rig(&rig, opt.rig_name, &opt.model, world.resolution_m, err, sizeof err) != 0 ||
         sim_sonar_init(&sonar, &opt.model, opt.realistic ? &opt.real : NULL, &rig, opt.seed,
                        err, sizeof err) != 0 ||

@@ -295,3 +295,9 @@ def test_a_sim_arg_the_bridge_sets_itself_is_refused(world, sim_arg, needle):
     lines = res.stderr.splitlines()
     assert res.returncode == 1 and len(lines) == 1 and needle in lines[0], res.stderr
     assert not (world / "m.pgm").exists()
+
+
+def test_a_world_of_ones_own_without_a_route_asks_for_one(world):
+    (world / "mine.yaml").write_text((world / "doorway.yaml").read_text())
+    assert one_line(fwsim("--world", "mine.yaml", "--fast", "--out", "m.log", cwd=world)) == \
+        "firmware_sim: route mine_route.csv: cannot open (no route beside the world): give --route R.csv"
