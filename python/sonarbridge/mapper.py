@@ -187,7 +187,9 @@ class Mapper:
             "n_cells": self._cells.size, "width": cols, "height": rows,
             "resolution_m": self.resolution, "origin_x_m": self.origin[0],
             "origin_y_m": self.origin[1]})
-        check(lib.sm_mapper_init(self._m, grid, self._c_rig, self._c_params, self._ws), "mapper")
+        check(lib.sm_mapper_init(self._m, grid, self._c_rig, self._c_params, self._ws),
+              f"a {width:g} m x {height:g} m map from ({self.origin[0]:g}, {self.origin[1]:g}) at "
+              f"{self.resolution:g} m")
 
     @property
     def shape(self) -> tuple[int, int]:
