@@ -31,8 +31,8 @@ from typing import Any, BinaryIO
 
 from . import __version__, links
 from .bridge import DAMAGED_HINT, Bridge, LineWatch, arrived_damaged
-from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError, one_line,
-                     positive_int)
+from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError,
+                     non_negative_float, one_line, positive_float, positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, refuse_non_log, write_meta
 from .mapio import load_map, map_paths
 from .mapper import Mapper, check_params, resolution_problem, rig_model, too_large
@@ -75,24 +75,6 @@ def _env(name: str) -> str | None:
     return os.environ.get(name) or None
 
 
-def _float_from(text: str, zero_ok: bool) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value < 0 or (value == 0 and not zero_ok):
-        raise argparse.ArgumentTypeError(f"{text!r} must be {'0 or more' if zero_ok else 'positive'}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    return _float_from(text, zero_ok=False)
-
-
-def _non_negative_float(text: str) -> float:
-    return _float_from(text, zero_ok=True)
-
-
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="sonarbridge", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -121,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      f"[default {DEFAULT_WORLD}]")
     sim.add_argument("--route", help="CSV waypoints x,y in metres [default <world>_route.csv]")
     sim.add_argument("--seed", type=int, help=f"[default {DEFAULT_SEED}]")
-    sim.add_argument("--rate", type=_positive_float,
+    sim.add_argument("--rate", type=positive_float,
                      help="frames per second [default: as fast as the line takes]")
     sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
                      help="extra firmware_sim argument, e.g. --sim-arg=--flip=0.001 (repeatable);"
@@ -133,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    f"the vehicle]")
     mp.add_argument("--method", choices=["fm", "ism"],
                     help=f"fm: forward model, ism: inverse model [default {DEFAULT_METHOD}]")
-    mp.add_argument("--resolution", type=_positive_float, metavar="M",
+    mp.add_argument("--resolution", type=positive_float, metavar="M",
                     help=f"metres per cell [default {DEFAULT_RESOLUTION_M}]")
     mp.add_argument("--map-size", metavar="WxH",
                     help=f"metres [default: the world's size, else {DEFAULT_MAP_SIZE}]")
@@ -143,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--out", default="map.pgm",
                     help="map.pgm (+ .yaml, .png), written atomically; a folder gets map.pgm "
                          "[default %(default)s]")
-    mp.add_argument("--save-every", type=_non_negative_float, default=10.0, metavar="S",
+    mp.add_argument("--save-every", type=non_negative_float, default=10.0, metavar="S",
                     help="seconds; 0: at exit only [default %(default)s]")
     mp.add_argument("--view", action="store_true",
                     help="show the map growing in a window (needs matplotlib: "
@@ -153,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="store every byte read, for --replay, and LOG.meta.json beside it")
     run.add_argument("--stats-json", metavar="FILE", help="counters and timings at exit")
     run.add_argument("--frames", type=positive_int, metavar="N", help="stop after N frames applied")
-    run.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds")
+    run.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds")
     run.add_argument("-v", "--verbose", action="count", default=0)
     run.add_argument("--traceback", action="store_true", help="show tracebacks (for developers)")
     run.add_argument("--version", action="version", version=f"sonarbridge {__version__}")

@@ -15,6 +15,7 @@ C status codes become exceptions here only (``check``)."""
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any, NoReturn
 
 from ._sonarmap import ffi, lib
@@ -152,3 +153,23 @@ def positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
     return value
+
+
+def _float_from(text: str, zero_ok: bool) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero_ok):
+        raise argparse.ArgumentTypeError(f"{text!r} must be {'0 or more' if zero_ok else 'positive'}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0 (seconds, metres, rates)."""
+    return _float_from(text, zero_ok=False)
+
+
+def non_negative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    return _float_from(text, zero_ok=True)

@@ -239,6 +239,17 @@ def test_carmen_refuses_bad_lines(tmp_path, capsys, text, needle):
     assert not (tmp_path / "c.log").exists()
 
 
+@pytest.mark.parametrize("option, value, needle", [("--z-max", "nan", "'nan' must be positive"),
+                                                   ("--z-min", "-1", "'-1' must be 0 or more")])
+def test_carmen_range_options_are_checked_as_options(tmp_path, capsys, option, value, needle):
+    """--z-max nan was blamed on "rig 'carmen' sensor 0: z_max_m", not on the option."""
+    with pytest.raises(SystemExit) as stop:        # argparse's exit, status 1 (OneLineParser)
+        importers.main(["carmen", write(tmp_path, "run.clf", CARMEN), option, value, "-o", str(tmp_path / "c.log")])
+    err = capsys.readouterr().err
+    assert stop.value.code == 1 and f"argument {option}: {needle}" in err and err.count("\n") == 1, err
+    assert not (tmp_path / "c.log").exists()
+
+
 def test_carmen_gzipped_and_truncated_gzip(tmp_path, capsys):
     import gzip
     data = gzip.compress(CARMEN.encode())

@@ -12,6 +12,7 @@ import argparse
 import math
 from typing import Iterator
 
+from ..errors import non_negative_float, positive_float
 from ..rig import Rig, Sensor
 from . import ImportFailed, Record, Recording
 from .poses import PoseTrack
@@ -22,8 +23,8 @@ HELP = "CARMEN log: SONAR lines, poses interpolated from ODOM"
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("log", metavar="LOG", help="CARMEN log (.log, .clf, .gz)")
-    ap.add_argument("--z-min", type=float, default=0.1, help="shortest range, metres [0.1]")
-    ap.add_argument("--z-max", type=float, default=5.0, help="longest range, metres; longer is no echo [5.0]")
+    ap.add_argument("--z-min", type=non_negative_float, default=0.1, help="shortest range, metres [0.1]")
+    ap.add_argument("--z-max", type=positive_float, default=5.0, help="longest range, metres; longer is no echo [5.0]")
 
 
 def _geometry(f: list[str], where: str) -> tuple[float, int, list[tuple[float, float, float]]]:
