@@ -30,8 +30,11 @@ int sim_world_alloc(sim_world *w, int32_t width, int32_t height, float resolutio
     if (sm_grid_init(&w->grid, &(sm_grid_config){.cells = w->cells, .n_cells = n,
             .width = width, .height = height, .resolution_m = resolution_m,
             .origin_x_m = origin_x_m, .origin_y_m = origin_y_m}, 0.0f) != SM_OK) {
-        snprintf(err, err_len, "impossible world geometry (%ld x %ld cells of %g m)",
-                 (long)width, (long)height, (double)resolution_m);
+        snprintf(err, err_len, "impossible world geometry (%ld x %ld cells of %g m from (%g, %g) m; "
+                 "the library takes cells of %g to %g m, corners within %d cells of 0, 0)",
+                 (long)width, (long)height, (double)resolution_m, (double)origin_x_m,
+                 (double)origin_y_m, (double)SM_RESOLUTION_MIN_M, (double)SM_RESOLUTION_MAX_M,
+                 SM_WORLD_MAX_CELLS);
         sim_world_free(w);
         return -1;
     }

@@ -266,6 +266,9 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
         known = rec_grid.width_m, rec_grid.height_m, rec_grid.origin
     elif args.simulate:
         world = load_map(world_file(args.world))
+        why = resolution_problem(world.resolution)     # the simulator's grid is the library's
+        if why is not None:
+            raise UsageError(f"--world {args.world}: its resolution {why}")
         rows, cols = world.probability.shape
         known = cols * world.resolution, rows * world.resolution, world.origin
     if args.map_size is not None:

@@ -301,3 +301,23 @@ def test_a_world_of_ones_own_without_a_route_asks_for_one(world):
     (world / "mine.yaml").write_text((world / "doorway.yaml").read_text())
     assert one_line(fwsim("--world", "mine.yaml", "--fast", "--out", "m.log", cwd=world)) == \
         "firmware_sim: route mine_route.csv: cannot open (no route beside the world): give --route R.csv"
+
+
+@pytest.mark.parametrize("key, value, needle", [
+    ("origin", "[1e30, 0, 0]", "from (1e+30, 0) m; the library takes cells of 0.001 to 100 m, corners "
+                               "within 262144 cells of 0, 0"),
+    ("resolution", "1e-9", "--world w.yaml: its resolution 1e-09 m is outside the library's 0.001..100 m"),
+])
+def test_a_world_the_library_cannot_grid_names_why(world, key, value, needle):
+    """Found in the new-user run: "impossible world geometry (120 x 70 cells
+    of 0.1 m)" without the origin, and "a 1.2e-07 m x 7e-08 m map at 0.1 m
+    has no cell" for a world of 1 nm cells."""
+    text = "".join(f"{key}: {value}\n" if line.startswith(f"{key}:") else line + "\n"
+                   for line in (world / "doorway.yaml").read_text().splitlines())
+    (world / "w.yaml").write_text(text)
+    shutil.copy(world / "r.csv", world / "w_route.csv")
+    res = subprocess.run([sys.executable, "-m", "sonarbridge", "--simulate", "--world", "w.yaml",
+                          "--out", "m.pgm"], cwd=world, capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, SONARBRIDGE_FIRMWARE_SIM=FWSIM))
+    lines = res.stderr.splitlines()
+    assert res.returncode == 1 and len(lines) == 1 and needle in lines[0], res.stderr
