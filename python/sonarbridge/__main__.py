@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from . import __version__, links
-from .bridge import DAMAGED_HINT, Bridge, LineWatch, arrived_damaged
+from .bridge import Bridge, LineWatch, no_frame_hint
 from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, SourceError, UsageError,
                      non_negative_float, one_line, positive_float, positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, refuse_non_log, write_meta
@@ -179,8 +179,11 @@ BRIDGE_SETS = {"--world": "--world", "--route": "--route", "--seed": "--seed", "
 
 def refuse_sim_args_the_bridge_sets(sim_args: list[str]) -> None:
     for arg in sim_args:
-        name = arg.split("=", 1)[0]
-        if name in BRIDGE_SETS:
+        word = arg.split("=", 1)[0]
+        # firmware_sim's getopt_long takes a unique prefix as the option
+        owned = [name for name in BRIDGE_SETS if len(word) > 2 and name.startswith(word)]
+        if owned:
+            name = owned[0]
             give = BRIDGE_SETS[name]
             raise UsageError(f"--sim-arg={arg}: the bridge sets firmware_sim's {name} itself"
                              + (f"; give {give}" if give else " (it reads it on its own pseudo-terminal)"))
@@ -454,7 +457,7 @@ def what_happened(args: argparse.Namespace, bridge: Bridge, source_name: str, cu
     if d.frames_ok == 0:
         settings = "--baud or --protocol" if args.port else "--protocol"
         name = bridge.decoder.name
-        hint = DAMAGED_HINT if arrived_damaged(d) else \
+        hint = no_frame_hint(d, settings) or \
             f"not a{'n' * (name[0] in 'aeiou')} {name} frame stream? (wrong {settings}?)"
         return (f"{source_name}: no {name} frame in {b.bytes_read} "
                 f"byte{'s' * (b.bytes_read != 1)} ({d.damage(cut) or 'no frame start'}): {hint}")

@@ -122,21 +122,21 @@ class Bridge:
 # Bytes without one valid frame before the line's settings are suspect:
 # some forty of the largest native frames.
 NO_FRAME_HINT_BYTES = 4096
-# Frames that failed their CRC, from which no-frame is damage, not a
-# foreign stream: noise at another baud rate passes a header check about
-# once in tens of kilobytes.
-DAMAGED_NOT_FOREIGN = 3
+# Frames that failed their check, from which a stream without a valid frame
+# may be a damaged line too, not only another baud rate or protocol (random
+# bytes pass a native header check about once in 100 kB, MAVLink's weaker
+# one every few kB: the count cannot tell the two apart, so both are said).
+CHECK_FAILURES_HINT = 3
 LOSS_REPORT_PERIOD_S = 10.0
 
 
-DAMAGED_HINT = "every frame arrived damaged (a noisy or faulty line?)"
-
-
-def arrived_damaged(stats: DecoderStats) -> bool:
-    """Whether a stream without a valid frame was sent in this protocol and
-    damaged on the way (its frames failed their check), rather than another
-    baud rate or protocol."""
-    return stats.crc_errors >= DAMAGED_NOT_FOREIGN
+def no_frame_hint(stats: DecoderStats, settings: str) -> str | None:
+    """What to suspect of a stream that gave no valid frame if some of its
+    frames failed their check; None if none did (then another baud rate or
+    protocol is the likely cause)."""
+    if stats.crc_errors < CHECK_FAILURES_HINT:
+        return None
+    return f"its frames fail their check: a noisy or faulty line, or wrong {settings}?"
 
 
 class LineWatch:
@@ -162,7 +162,7 @@ class LineWatch:
         b, d = self.bridge.stats, self.bridge.decoder.stats
         if self.settings is None or d.frames_ok or b.bytes_read < NO_FRAME_HINT_BYTES:
             return None
-        hint = DAMAGED_HINT if arrived_damaged(d) else f"wrong {self.settings}?"
+        hint = no_frame_hint(d, self.settings) or f"wrong {self.settings}?"
         return f"no valid frame in {b.bytes_read} bytes: {hint}"
 
     def lost(self) -> str | None:

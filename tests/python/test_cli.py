@@ -116,9 +116,12 @@ def test_a_log_of_random_bytes(tmp_path):
     assert one_line(res).endswith("not a native frame stream? (wrong --protocol?); no map written")
 
 
-def test_a_log_whose_every_frame_is_damaged_is_not_blamed_on_the_protocol(tmp_path):
+def test_a_log_whose_every_frame_is_damaged_is_not_blamed_on_the_protocol_alone(tmp_path):
     """Found in the new-user run: native frames, each with a flipped byte,
-    were said to be "not a native frame stream? (wrong --protocol?)"."""
+    were said to be "not a native frame stream? (wrong --protocol?)". A
+    count of failed checks cannot tell damage from a foreign stream
+    (MAVLink's header check passes random bytes every few kB), so both
+    are said."""
     frames = [bytearray(proto.encode(proto.Frame(k, 0, 0, 0, 0, proto.FLAG_POSE_VALID, (1000,) * 12)))
               for k in range(30)]
     for f in frames:
@@ -127,7 +130,8 @@ def test_a_log_whose_every_frame_is_damaged_is_not_blamed_on_the_protocol(tmp_pa
     res = cli("--replay", "d.log", cwd=tmp_path)
     assert res.returncode == 1
     assert "(30 CRC errors" in one_line(res)
-    assert one_line(res).endswith("every frame arrived damaged (a noisy or faulty line?); no map written")
+    assert one_line(res).endswith("its frames fail their check: a noisy or faulty line, or wrong "
+                                  "--protocol?; no map written")
 
 
 def test_an_empty_log(tmp_path):

@@ -285,6 +285,9 @@ def test_rate_and_fast_together_are_refused(world):
     ("--rate=5", "the bridge sets firmware_sim's --rate itself; give --rate"),
     ("--seed=3", "the bridge sets firmware_sim's --seed itself; give --seed"),
     ("--pty", "the bridge sets firmware_sim's --pty itself (it reads it on its own pseudo-terminal)"),
+    # getopt_long's unique prefixes (found in review: --see=3 set the seed)
+    ("--see=3", "the bridge sets firmware_sim's --seed itself; give --seed"),
+    ("--wor=office.yaml", "the bridge sets firmware_sim's --world itself; give --world"),
 ])
 def test_a_sim_arg_the_bridge_sets_itself_is_refused(world, sim_arg, needle):
     """--rate 5 --sim-arg=--fast mapped 611 frames in a second: the later
