@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .outputs import write_atomically
+from .outputs import target, write_atomically
 
 
 # map_server's occupied_thresh where a world's YAML leaves it out.
@@ -161,7 +161,12 @@ def save_map(path: str | Path, probability: np.ndarray, resolution: float,
     pixels = to_pixels(probability)
     rows, cols = pixels.shape
     pgm = f"P5\n# sonarbridge map\n{cols} {rows}\n255\n".encode() + pixels.tobytes()
-    yaml = map_yaml(pgm_path.name, resolution, origin, occupied_thresh, free_thresh)
+    # Written through a link, the YAML is read both as the link and as its
+    # file (map_server resolves the image beside the path it is given): only
+    # the PGM's absolute path is right from both.
+    linked = pgm_path.is_symlink() or yaml_path.is_symlink()
+    image = str(target(pgm_path).absolute()) if linked else pgm_path.name
+    yaml = map_yaml(image, resolution, origin, occupied_thresh, free_thresh)
     return write_atomically({pgm_path: pgm, yaml_path: yaml.encode(),
                               png_path: png_bytes(for_people(pixels, resolution))})
 

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import sonarbridge as sb
@@ -209,7 +210,10 @@ def test_an_output_that_is_a_link_is_written_through_it(here):
         assert (here / f"link.{suffix}").is_symlink()
         assert (here / "real" / f"m.{suffix}").read_bytes() != b"old"
     assert (here / "s.json").is_symlink() and json.loads((here / "real" / "s.json").read_text())
-    assert sb.load_map(here / "link.yaml").probability.size > 0
+    # Read as the link and as its file (found in review: the real YAML named
+    # link.pgm, which is not beside it).
+    assert np.array_equal(sb.load_map(here / "link.yaml").probability,
+                          sb.load_map(here / "real" / "m.yaml").probability)
     assert not [p for p in (here / "real").iterdir() if ".tmp" in p.name]
 
 

@@ -13,10 +13,11 @@ if TYPE_CHECKING:
     from ..rig import Rig
 
 
-# A text log is read whole, and its fields take about ten times its bytes
-# in memory: past this it is refused, not left to exhaust the machine (a
-# small .gz can unpack to any size).
-MAX_TEXT_BYTES = 1 << 30
+# A text log is read whole, and an import peaks at about 15 times its bytes
+# in memory (a 30 MB CARMEN log: 504 MB): past this (about 4 GB at the
+# peak) it is refused, not left to exhaust the machine; a small .gz can
+# unpack to any size.
+MAX_TEXT_BYTES = 256 << 20
 
 
 def read_lines(path: str | Path, comment: str = "#", sep: str | None = None) -> list[tuple[str, list[str]]]:
