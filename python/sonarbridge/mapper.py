@@ -159,12 +159,19 @@ class Mapper:
                  method: str = "fm", **params: float) -> None:
         self.rig = rig if rig is not None else Rig.paper12()
         self.method = method
-        self.resolution = float(resolution)
-        self.origin = (float(origin[0]), float(origin[1]))
+        try:    # numbers only, each a float (10**400 overflows one)
+            if not all(isinstance(v, numbers.Real) and not isinstance(v, bool)
+                       for v in (width, height, resolution, *origin)):
+                raise TypeError
+            width, height = float(width), float(height)
+            self.resolution = float(resolution)
+            self.origin = (float(origin[0]), float(origin[1]))
+        except (TypeError, ValueError, OverflowError, IndexError):
+            raise ParameterError(lib.SM_ERR_GRID, f"map {width!r} x {height!r} m from {origin!r} at "
+                                 f"{resolution!r} m: want finite numbers") from None
         if not (self.resolution > 0 and math.isfinite(self.resolution)):
             raise ParameterError(lib.SM_ERR_GRID, f"resolution {resolution!r}")
-        if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-                   for v in (width, height)):
+        if not all(math.isfinite(v) and v > 0 for v in (width, height)):
             raise ParameterError(lib.SM_ERR_GRID, f"map {width!r} x {height!r} m: want two finite sizes > 0")
         why = too_large(width, height, self.resolution)   # refused before numpy allocates
         if why is not None:

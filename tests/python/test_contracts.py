@@ -84,10 +84,14 @@ def test_errors_name_the_problem():
     # Found in the new-user run: a plain ValueError, an OverflowError and
     # numpy's "array is too big" (none an sb.SonarmapError, as README says).
     for width, needle in ((math.nan, "want two finite sizes"), (math.inf, "want two finite sizes"),
-                          ("5", "want two finite sizes"), (1e12, r"the limit is 1e\+08")):
+                          ("5", "want finite numbers"), (1e12, r"the limit is 1e\+08")):
         with pytest.raises(sb.ParameterError, match=needle):
             sb.Mapper(width, 5.0, 0.1)
     assert sb.Mapper(np.float32(5.0), 5.0, 0.1).shape == (50, 50)
+    for kw in ({"width": 10 ** 400}, {"resolution": 10 ** 400}, {"origin": (10 ** 400, 0)},
+               {"origin": (0,)}, {"resolution": "0.1"}):     # an OverflowError, an IndexError, ...
+        with pytest.raises(sb.ParameterError, match="want finite numbers"):
+            sb.Mapper(**{"width": 5.0, "height": 5.0, **kw})
 
 
 def test_input_the_core_cannot_see_is_refused_as_the_core_would():
