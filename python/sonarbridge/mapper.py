@@ -11,7 +11,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ._sonarmap import ffi, lib
-from .errors import BadPoseError, BadReadingError, InputError, ParameterError, SensorCountError, check
+from .errors import BadPoseError, BadReadingError, InputError, ParameterError, SensorCountError, check, positive_float
 from .rig import Rig
 
 METHODS = {"fm": lib.SM_METHOD_FM, "ism": lib.SM_METHOD_ISM}
@@ -463,10 +463,7 @@ def resolution_problem(resolution_m: float) -> str | None:
 def resolution_arg(text: str) -> float:
     """An argparse type: a cell side the library takes, refused before
     any input is read."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    value = positive_float(text)
     why = resolution_problem(value)
     if why is not None:
         raise argparse.ArgumentTypeError(why)

@@ -228,14 +228,15 @@ def bad_inputs(tmp_path):
         "bad resolution": ([str(log12), "--rig", "paper12", "--resolution", "-1"], "resolution"),
         # The library's range (sonarmap.h), named before numpy warns or a rig is blamed.
         "zero resolution": ([str(log12), "--rig", "paper12", "--resolution", "0"],
-                            "--resolution: 0 m is outside the library's 0.001..100 m"),
+                            "--resolution: '0' must be positive"),
         "huge resolution": ([str(log12), "--rig", "paper12", "--resolution", "200"],
                             "--resolution: 200 m is outside"),
         "tiny resolution": ([str(log12), "--rig", "paper12", "--resolution", "1e-5"],
                             "--resolution: 1e-05 m is outside"),
         # Refused before the log is read: no damage warning before it.
         "damaged, bad resolution": ([str(damaged(tmp_path, log12)), "--rig", "paper12",
-                                     "--resolution", "0"], "--resolution: 0 m is outside"),
+                                     "--resolution", "200"],
+                                    "--resolution: 200 m is outside the library's 0.001..100 m"),
         "not a number": ([str(log12), "--rig", "paper12", "--resolution", "fine"],
                          "--resolution: 'fine' is not a number"),
         # 1000 km of odometry in one frame: 1e9 cells at 0.1 m, refused before numpy allocates.
