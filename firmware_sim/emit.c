@@ -174,8 +174,8 @@ int fw_emit_close(fw_link *l, const fw_options *o, const char *slave, int sig)
                 (unsigned long long)l->bytes_sent);
         return 128 + sig;
     }
-    fprintf(stderr, "firmware_sim: %llu frames, %llu damaged by faults, %llu bytes\n",
-            (unsigned long long)l->frames_sent, (unsigned long long)l->frames_damaged,
-            (unsigned long long)l->bytes_sent);
+    fprintf(stderr, "firmware_sim: %llu frame%s, %llu damaged by faults, %llu bytes\n",
+            (unsigned long long)l->frames_sent, l->frames_sent == 1 ? "" : "s",
+            (unsigned long long)l->frames_damaged, (unsigned long long)l->bytes_sent);
     return 0;
 }

@@ -5,6 +5,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include <signal.h>
 #include <string.h>
+#include <unistd.h>
 #include "fwsim.h"
 
 volatile sig_atomic_t fw_stop_requested;
@@ -73,7 +74,7 @@ int main(int argc, char **argv)
         sim_world_load(&world, opt.world_path, err, sizeof err) != 0)
         return die(err);
     if (fw_route_load(&route, opt.route_path, err, sizeof err) != 0) {
-        if (opt.route_path == opt.route_buf && strstr(err, "cannot open"))   /* derived from --world */
+        if (opt.route_path == opt.route_buf && access(opt.route_path, F_OK) != 0)   /* derived from --world */
             snprintf(err, sizeof err, "route %.900s: cannot open (no route beside the world): give "
                      "--route R.csv", opt.route_path);
         return die(err);

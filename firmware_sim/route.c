@@ -100,7 +100,7 @@ int fw_route_check_world(const fw_route *r, const char *route_path, const sim_wo
         int32_t col, row;
         if (sm_grid_world_to_cell(g, (float)r->x[k], (float)r->y[k], &col, &row) != SM_OK) {
             snprintf(err, err_len, "route %s: waypoint %d (%.10g, %.10g) lies outside the world %s "
-                     "(x %g..%g m, y %g..%g m)", route_path, k + 1, r->x[k], r->y[k], world_path,
+                     "(x in [%g, %g) m, y in [%g, %g) m)", route_path, k + 1, r->x[k], r->y[k], world_path,
                      (double)g->origin_x_m, (double)g->origin_x_m + g->width * (double)g->resolution_m,
                      (double)g->origin_y_m, (double)g->origin_y_m + g->height * (double)g->resolution_m);
             return -1;

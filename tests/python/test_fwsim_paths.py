@@ -204,7 +204,9 @@ def test_a_route_comment_of_any_length_is_a_comment(world):
     """Found in review: the tail of a comment longer than the line buffer
     (256 bytes) was read as a waypoint, and the robot drove elsewhere."""
     route = (world / "r.csv").read_text().splitlines()
-    (world / "long.csv").write_text("\n".join([route[0], "#" + "c" * 600, *route[1:]]) + "\n")
+    # The tail past the buffer parses as a waypoint (review: a tail of
+    # letters was skipped as a header by the old reader too).
+    (world / "long.csv").write_text("\n".join([route[0], "#" + "c" * 254 + "5,5", *route[1:]]) + "\n")
     assert fwsim("--world", "doorway.yaml", "--fast", "--out", "a.log", cwd=world).returncode == 0
     res = fwsim("--world", "doorway.yaml", "--route", "long.csv", "--fast", "--out", "b.log", cwd=world)
     assert res.returncode == 0, res.stderr
@@ -256,7 +258,7 @@ def test_a_route_that_leaves_the_world_is_refused(world):
     line = one_line(fwsim("--world", "doorway.yaml", "--route", "off.csv", "--fast", "--out", "o.log",
                           cwd=world))
     assert line.startswith("firmware_sim: route off.csv: waypoint 2 (500, 1) lies outside the world "
-                           "doorway.yaml (x "), line
+                           "doorway.yaml (x in [0, 12) m, y in [0, 7) m)"), line
     assert not (world / "o.log").exists()
 
 
