@@ -130,8 +130,7 @@ def test_view_option_runs_headless(tmp_path):
     (["m.yaml", "--log", "not_a_map.yaml", "--out", "f.png"], "no frame with a valid pose"),
     # Found in the new-user run: a bare "No such file or directory" after drawing.
     (["m.yaml", "--out", "nosuch/f.png"], "--out nosuch/f.png: folder"),
-    (["m.yaml", "--out", "m.pgm"], "--out m.pgm"),                       # not a figure format
-    (["m.yaml", "--out", "m.yaml"], "the name must end in a figure format"),
+    (["m.yaml", "--log", "m.png", "--out", "m.png"], "--out m.png: the same file as --log m.png"),
 ])
 def test_show_refuses_bad_input_in_one_line_writing_nothing(tmp_path, args, needle):
     """matplotlib raised its own ValueError for --out fig.txt after drawing
