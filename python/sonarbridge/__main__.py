@@ -35,7 +35,7 @@ from .errors import (USER_ERRORS, OneLineParser, PortGone, SonarmapError, Source
                      non_negative_float, one_line, positive_float, positive_int)
 from .logmeta import Grid, LogMeta, meta_path, read_meta, refuse_non_log, write_meta
 from .mapio import load_map, map_paths
-from .mapper import Mapper, check_params, resolution_problem, rig_model, too_large
+from .mapper import Mapper, check_params, resolution_arg, resolution_problem, rig_model, too_large
 from .outputs import check_outputs, file_inputs, remove_stale_temps, write_atomically
 from .protocol import PROTOCOLS, cut_bytes, decoder_for
 from .rig import Rig
@@ -115,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    f"the vehicle]")
     mp.add_argument("--method", choices=["fm", "ism"],
                     help=f"fm: forward model, ism: inverse model [default {DEFAULT_METHOD}]")
-    mp.add_argument("--resolution", type=positive_float, metavar="M",
+    mp.add_argument("--resolution", type=resolution_arg, metavar="M",
                     help=f"metres per cell [default {DEFAULT_RESOLUTION_M}]")
     mp.add_argument("--map-size", metavar="WxH",
                     help=f"metres [default: the world's size, else {DEFAULT_MAP_SIZE}]")
@@ -260,10 +260,9 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     params = {**(recorded.params if recorded and recorded.method == method else {}),
               **(rig_model(rig, method, f"--rig {args.rig}") if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
-    why = resolution_problem(resolution)
+    why = None if args.resolution else resolution_problem(resolution)   # --resolution's type checks it
     if why is not None:
-        raise UsageError(f"--resolution {why}" if args.resolution
-                         else f"{meta_path(args.replay)}: its resolution {why}")
+        raise UsageError(f"{meta_path(args.replay)}: its resolution {why}")
     known: tuple[float, float, tuple[float, float]] | None = None
     if rec_grid is not None:
         known = rec_grid.width_m, rec_grid.height_m, rec_grid.origin

@@ -226,8 +226,8 @@ def test_a_resolution_outside_the_library_range_is_named(tmp_path, sim_log, reso
     res = cli("--replay", str(sim_log), "--resolution", resolution, "--map-size", "1000x1000",
               cwd=tmp_path, timeout=30)
     assert res.returncode == 1 and not (tmp_path / "map.pgm").exists()
-    assert one_line(res) == (f"sonarbridge: --resolution {float(resolution):g} m is outside "
-                             "the library's 0.001..100 m")
+    assert one_line(res) == (f"sonarbridge: argument --resolution: {float(resolution):g} m is outside "
+                             "the library's 0.001..100 m (see sonarbridge --help)")
 
 
 def test_a_damaged_replay_is_mapped_and_said_to_be_damaged(tmp_path, sim_log):
