@@ -255,9 +255,10 @@ def plan_map(args: argparse.Namespace) -> tuple[LogMeta, LogMeta | None]:
     # A recording's exact parameters, then an explicit --rig's [model] (e.g.
     # a calibrated sigma_m): options given at replay override the recording,
     # and the recorded rig carries no [model] (docs/protocol.md).
-    if recorded is not None and recorded.method == method:
-        check_params(method, recorded.params, f"{meta_path(args.replay)} params")
-    params = {**(recorded.params if recorded and recorded.method == method else {}),
+    recorded_params = recorded.params if recorded is not None and recorded.method == method else {}
+    if recorded_params:
+        check_params(method, recorded_params, f"{meta_path(args.replay)} params")
+    params = {**recorded_params,
               **(rig_model(rig, method, f"--rig {args.rig}") if args.rig and rig is not None else {})}
     resolution = args.resolution or (rec_grid.resolution_m if rec_grid else DEFAULT_RESOLUTION_M)
     why = None if args.resolution else resolution_problem(resolution)   # --resolution's type checks it
